@@ -1,0 +1,52 @@
+"""Dispersion relation and group velocity: residuals, limits, bracketing."""
+
+import numpy as np
+import pytest
+
+from wecviz.waves import evanescent_wavenumbers, group_velocity, wavenumber
+
+G = 9.81
+
+
+def test_propagating_root_residual_over_whole_range():
+    omega = np.geomspace(0.01, 10.0, 300)[:, None]
+    depth = np.geomspace(1.0, 5000.0, 200)[None, :]
+    k = wavenumber(omega, depth)
+    residual = np.abs(omega**2 - G * k * np.tanh(k * depth)) / omega**2
+    assert residual.max() < 1e-12
+
+
+def test_deep_and_shallow_limits():
+    omega = np.array([1.0, 2.0, 5.0])
+    np.testing.assert_allclose(wavenumber(omega, 5000.0), omega**2 / G, rtol=1e-12)
+    omega_small = np.array([1e-3, 1e-2])
+    np.testing.assert_allclose(wavenumber(omega_small, 1.0), omega_small / np.sqrt(G * 1.0), rtol=1e-4)
+    # group velocity: half the phase speed in deep water, equal to it in shallow water
+    np.testing.assert_allclose(group_velocity(omega, 5000.0), 0.5 * G / omega, rtol=1e-12)
+    np.testing.assert_allclose(group_velocity(omega_small, 1.0), np.sqrt(G), rtol=1e-4)
+
+
+def test_evanescent_roots_are_bracketed_and_satisfy_the_relation():
+    omega = np.array([0.05, 0.3, 1.0, 2.0, 8.0])
+    depth = 50.0
+    kn = evanescent_wavenumbers(omega, depth, 400)
+    n = np.arange(1, 401)
+    x = kn * depth
+    assert np.all(x > (n - 0.5) * np.pi) and np.all(x < n * np.pi)
+    # independent check: brentq on the original relation, mode by mode
+    from scipy.optimize import brentq
+
+    for i, w in enumerate(omega):
+        for j in (0, 1, 9, 99, 399):
+            lo, hi = (j + 0.5) * np.pi / depth * (1 + 1e-12), (j + 1) * np.pi / depth * (1 - 1e-14)
+            root = brentq(lambda k: w**2 + G * k * np.tan(k * depth), lo, hi, xtol=1e-16, rtol=1e-15)
+            assert abs(kn[i, j] - root) <= 1e-12 * root
+    assert np.all(np.diff(kn, axis=-1) > 0)
+
+
+@pytest.mark.parametrize("bad", [0.0, -1.0, np.nan])
+def test_bad_input_is_rejected(bad):
+    with pytest.raises(ValueError, match="omega"):
+        wavenumber(bad, 50.0)
+    with pytest.raises(ValueError, match="depth"):
+        wavenumber(1.0, bad)

@@ -1,0 +1,1 @@
+"""Sub-commands of the ``wecviz`` CLI (one module each; see :mod:`wecviz.cli`)."""
