@@ -1,0 +1,190 @@
+"""Coupled heave equation of motion of a WEC farm and the absorbed power.
+
+For unit-amplitude waves of frequency omega (e^{-i omega t} convention, see
+:mod:`wecviz.conventions`) the complex heave amplitudes xi (m per m of wave
+amplitude) of n coupled bodies solve the full N x N system
+
+    [-omega^2 (M + A(omega)) - i omega (B(omega) + B_pto) + (G + K_pto)] xi = F_e(omega)
+
+with M = rho pi R^2 D (floating equilibrium), G = rho g pi R^2, B_pto = diag(B_i),
+K_pto = diag(K_i). The time-averaged power absorbed by device i is
+
+    p_i(omega) = 1/2 omega^2 B_i |xi_i|^2        (W per m^2 of wave amplitude squared).
+
+Every function here is written once for both numpy arrays and torch tensors
+(complex128), so the optimiser can differentiate p_v through the surrogate path;
+the array library is taken from the inputs (:func:`array_namespace`). All
+functions broadcast over leading batch dimensions (designs, committee members).
+"""
+
+from __future__ import annotations
+
+import math
+from types import ModuleType
+from typing import Any
+
+import numpy as np
+
+from wecviz.conventions import Environment
+
+Array = Any
+"""A numpy array or a torch tensor."""
+
+
+def array_namespace(*arrays: Any) -> ModuleType:
+    """``torch`` if any argument is a torch tensor, else ``numpy``.
+
+    torch is imported only when a tensor is passed (so numpy callers never pay
+    for it).
+    """
+    for a in arrays:
+        if type(a).__module__.startswith("torch"):
+            import torch
+
+            return torch
+    return np
+
+
+def as_array(xp: ModuleType, value: Any, like: Any = None) -> Array:
+    """Convert ``value`` to the namespace ``xp`` (float64/complex128 as appropriate)."""
+    if xp is np:
+        return np.asarray(value)
+    if isinstance(value, xp.Tensor):
+        return value
+    arr = np.asarray(value)
+    dtype = xp.complex128 if np.iscomplexobj(arr) else xp.float64
+    return xp.as_tensor(arr, dtype=dtype)
+
+
+def body_mass(radius: Any, draft: Any, env: Environment = Environment()) -> Array:
+    """Mass of a freely floating cylinder in equilibrium, M = rho pi R^2 D (kg).
+
+    (The reference toolbox uses twice this; the displaced mass is the physical one.)
+    """
+    return env.rho * math.pi * radius**2 * draft
+
+
+def hydrostatic_stiffness(radius: Any, env: Environment = Environment()) -> Array:
+    """Heave hydrostatic stiffness G = rho g pi R^2 (N/m)."""
+    return env.rho * env.g * math.pi * radius**2
+
+
+def impedance_matrix(omega: Array, mass: Array, hydrostatic: Array, added_mass: Array,
+                     radiation_damping: Array, pto_damping: Array, pto_stiffness: Array) -> Array:
+    """The system matrix Z = -omega^2 (M + A) - i omega (B + B_pto) + (G + K_pto).
+
+    Args:
+        omega: (nw,) rad/s.
+        mass, hydrostatic: (...) or (..., n) body mass (kg) and hydrostatic stiffness (N/m);
+            a trailing device axis is optional (identical bodies).
+        added_mass, radiation_damping: (..., nw, n, n) kg and N s/m.
+        pto_damping, pto_stiffness: (..., n) N s/m and N/m.
+
+    Returns:
+        (..., nw, n, n) complex, N/m.
+    """
+    xp = array_namespace(omega, mass, hydrostatic, added_mass, radiation_damping, pto_damping, pto_stiffness)
+    omega = as_array(xp, omega)
+    A = as_array(xp, added_mass)
+    B = as_array(xp, radiation_damping)
+    n = A.shape[-1]
+    mass = as_array(xp, mass)
+    hydro = as_array(xp, hydrostatic)
+    bpto = as_array(xp, pto_damping)
+    kpto = as_array(xp, pto_stiffness)
+    # identical bodies: a per-design scalar gets a device axis; (..., n) is per device already
+    mass = mass if mass.ndim == bpto.ndim else mass[..., None]
+    hydro = hydro if hydro.ndim == bpto.ndim else hydro[..., None]
+    w = omega[:, None]  # (nw, 1)
+    # diagonal (..., nw, n): inertia, PTO and hydrostatics of each body
+    diag = -(w**2) * mass[..., None, :] - 1j * w * bpto[..., None, :] + (hydro + kpto)[..., None, :]
+    eye = xp.eye(n, dtype=xp.float64)
+    w3 = omega[:, None, None]
+    return -(w3**2) * A - 1j * w3 * B + diag[..., :, None] * eye
+
+
+def solve_motion(omega: Array, mass: Array, hydrostatic: Array, added_mass: Array, radiation_damping: Array,
+                 excitation_force: Array, pto_damping: Array, pto_stiffness: Array) -> Array:
+    """Complex heave amplitudes xi (m per m of wave amplitude) of the coupled system.
+
+    Shapes as in :func:`impedance_matrix`; ``excitation_force`` is (..., nw, n)
+    complex (N per m). Returns (..., nw, n) complex. One batched LU solve
+    (numpy.linalg.solve or torch.linalg.solve) over every leading dimension.
+    """
+    xp = array_namespace(omega, added_mass, excitation_force, pto_damping, pto_stiffness)
+    Z = impedance_matrix(omega, mass, hydrostatic, added_mass, radiation_damping, pto_damping, pto_stiffness)
+    F = as_array(xp, excitation_force)
+    if xp is not np:
+        Z = Z.to(xp.complex128)
+        F = F.to(xp.complex128)
+    Z, F = _broadcast_system(xp, Z, F)
+    return xp.linalg.solve(Z, F[..., None])[..., 0]
+
+
+def _broadcast_system(xp: ModuleType, Z: Array, F: Array) -> tuple[Array, Array]:
+    """Broadcast Z (..., n, n) and F (..., n) to common leading dimensions."""
+    lead = np.broadcast_shapes(tuple(Z.shape[:-2]), tuple(F.shape[:-1]))
+    n = Z.shape[-1]
+    if xp is np:
+        return np.broadcast_to(Z, lead + (n, n)), np.broadcast_to(F, lead + (n,))
+    return Z.expand(*lead, n, n), F.expand(*lead, n)
+
+
+def absorbed_power(omega: Array, pto_damping: Array, xi: Array) -> Array:
+    """Time-averaged absorbed power p_i = 1/2 omega^2 B_pto,i |xi_i|^2.
+
+    Args:
+        omega: (nw,) rad/s.
+        pto_damping: (..., n) N s/m.
+        xi: (..., nw, n) complex heave amplitude per m of wave amplitude.
+
+    Returns:
+        (..., nw, n) W per m^2 of wave amplitude squared.
+    """
+    xp = array_namespace(omega, pto_damping, xi)
+    omega = as_array(xp, omega)
+    bpto = as_array(xp, pto_damping)
+    return 0.5 * omega[:, None] ** 2 * bpto[..., None, :] * xp.abs(xi) ** 2
+
+
+def isolated_motion(omega: Array, mass: Array, hydrostatic: Array, added_mass: Array, radiation_damping: Array,
+                    excitation_force: Array, pto_damping: Array, pto_stiffness: Array) -> Array:
+    """Heave amplitude of each device alone (no neighbours) with its own control.
+
+    Args:
+        omega: (nw,) rad/s.
+        mass, hydrostatic: (...) kg and N/m.
+        added_mass, radiation_damping, excitation_force: (..., nw) isolated A33 (kg),
+            B33 (N s/m) and F3 (N per m, complex).
+        pto_damping, pto_stiffness: (..., n) per-device control.
+
+    Returns:
+        (..., nw, n) complex: xi_i = F3 / Z_i(omega).
+    """
+    xp = array_namespace(omega, mass, added_mass, excitation_force, pto_damping, pto_stiffness)
+    omega = as_array(xp, omega)
+    w = omega[:, None]
+    mass = as_array(xp, mass)
+    hydro = as_array(xp, hydrostatic)
+    a = as_array(xp, added_mass)[..., None]
+    b = as_array(xp, radiation_damping)[..., None]
+    f = as_array(xp, excitation_force)[..., None]
+    bpto = as_array(xp, pto_damping)[..., None, :]
+    kpto = as_array(xp, pto_stiffness)[..., None, :]
+    z = -(w**2) * (mass[..., None, None] + a) - 1j * w * (b + bpto) + (hydro[..., None, None] + kpto)
+    return f / z
+
+
+def optimal_control(omega: Array, mass: Array, hydrostatic: Array, added_mass: Array,
+                    radiation_damping: Array) -> tuple[Array, Array]:
+    """Complex-conjugate (reactive) control of an isolated body at each frequency.
+
+    B_pto = B33 and K_pto = omega^2 (M + A33) - G cancel the body's reactance and
+    match its resistance, giving the theoretical maximum power |F3|^2 / (8 B33).
+    Returns (B_pto, K_pto) with the shape of ``added_mass`` (N s/m, N/m).
+    """
+    return radiation_damping, omega**2 * (mass + added_mass) - hydrostatic
+
+
+__all__ = ["array_namespace", "as_array", "body_mass", "hydrostatic_stiffness", "impedance_matrix",
+           "solve_motion", "absorbed_power", "isolated_motion", "optimal_control"]
