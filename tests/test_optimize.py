@@ -1,0 +1,173 @@
+"""Optimisation problems and the GA runner, on an analytical evaluator (fast, hydrodynamics-free)."""
+
+from __future__ import annotations
+
+import threading
+
+import numpy as np
+import pytest
+from test_optimize_fakes import FakeEvaluator
+
+from wecviz.design import PAPER_BOUNDS, FarmDesign
+from wecviz.optimize.problems import PENALTY, FarmProblem, StudySpec, study_spec
+from wecviz.optimize.runner import GARunner, GenerationEvent
+
+
+@pytest.mark.parametrize(
+    ("study", "control", "n_var"),
+    [("P", "farm", 2), ("C", "farm", 2), ("C", "device", 10), ("L", "farm", 8), ("LP", "farm", 10),
+     ("PC", "farm", 4), ("PC", "device", 12), ("PCL", "farm", 12), ("PCL", "device", 20),
+     ("I", None, 10), ("II", None, 12), ("III", None, 20)],
+)
+def test_variables_round_trip(study, control, n_var):
+    problem = FarmProblem(FakeEvaluator(), study_spec(study, control))
+    assert problem.n_var == n_var == len(problem.variable_names)
+    rng = np.random.default_rng(0)
+    X = problem.xl + rng.random((7, n_var)) * (problem.xu - problem.xl)
+    for row in X:
+        design = problem.to_design(row)
+        np.testing.assert_allclose(problem.encode(design), row, rtol=1e-12)
+        assert design.x[0] == 0.0 and design.y[0] == 0.0
+    pop = problem.decode(X)
+    if study_spec(study, control).plant:
+        np.testing.assert_allclose(pop.draft, X[:, 0] / X[:, 1])
+
+
+def test_study_one_uses_the_papers_fixed_control_and_bounds():
+    problem = FarmProblem(FakeEvaluator(), "I")
+    design = problem.to_design((problem.xl + problem.xu) / 2)
+    assert design.pto_damping == (5e5,) * 5 and design.pto_stiffness == (-5e3,) * 5
+    half = 0.5 * np.sqrt(20000 * 5)
+    assert problem.variable_names[:2] == ("radius", "aspect_ratio")
+    np.testing.assert_allclose(problem.xl, [0.5, 0.2] + [0.0] * 4 + [-half] * 4)
+    np.testing.assert_allclose(problem.xu, [10.0, 10.0] + [half] * 4 + [half] * 4)
+    with pytest.raises(ValueError, match="control"):
+        study_spec("II", "device")
+    with pytest.raises(ValueError, match="study"):
+        study_spec("XYZ")
+
+
+def test_constraints_match_a_direct_computation_of_the_design_violations():
+    problem = FarmProblem(FakeEvaluator(), "III")
+    rng = np.random.default_rng(1)
+    X = problem.xl + rng.random((300, problem.n_var)) * (problem.xu - problem.xl)
+    G = problem.geometric_constraints(X)
+    assert G.shape == (300, 12)
+    n_feasible = 0
+    for row, g in zip(X, G):
+        design = problem.to_design(row)
+        # direct computation
+        pos = design.positions()
+        expected = [0.5 - design.draft, design.draft - 20.0]
+        for p in range(5):
+            for q in range(p + 1, 5):
+                expected.append(2 * design.radius + 10.0 - float(np.linalg.norm(pos[p] - pos[q])))
+        np.testing.assert_allclose(g, expected, rtol=1e-12, atol=1e-9)
+        # the same verdict as FarmDesign.violations (the dashboard's and CLI's check)
+        violated = {v.field if v.field.startswith("spacing") else v.field.split("[")[0]
+                    for v in design.violations()}
+        from_g = set()
+        if g[0] > 0 or g[1] > 0:
+            from_g.add("draft")
+        for j, name in enumerate(problem.constraint_names[2:]):
+            if g[2 + j] > 0:
+                from_g.add(name)
+        assert violated == from_g
+        n_feasible += design.is_feasible()
+    assert 0 < n_feasible < 300  # the sample has both kinds
+
+
+def test_population_evaluation_skips_infeasible_and_matches_the_evaluator():
+    evaluator = FakeEvaluator()
+    problem = FarmProblem(evaluator, "III", heave_limit=0.4, device_power_limit_w=2.0e4)
+    rng = np.random.default_rng(2)
+    X = problem.xl + rng.random((200, problem.n_var)) * (problem.xu - problem.xl)
+    out = problem.evaluate(X, return_as_dictionary=True)
+    geo_ok = np.all(problem.geometric_constraints(X) <= 0, axis=1)
+    assert 0 < geo_ok.sum() < 200
+    assert evaluator.n_designs == geo_ok.sum()  # overlapping/out-of-draft designs never reach the physics
+    assert np.all(out["F"][~geo_ok, 0] == PENALTY)
+    assert np.all(np.isnan(out["p_v"][~geo_ok]))
+    for i in np.flatnonzero(geo_ok)[:20]:
+        m = evaluator.evaluate(problem.to_design(X[i]))
+        assert out["F"][i, 0] == pytest.approx(-m.p_v_kw_per_m3[0], rel=1e-12)
+        assert out["p_v"][i] == pytest.approx(m.p_v_kw_per_m3[0], rel=1e-12)
+        assert out["G"][i, 12] == pytest.approx(m.max_significant_heave_over_draft[0] - 0.4, rel=1e-12)
+        np.testing.assert_allclose(out["G"][i, 13:], m.device_power_w[0] / 2.0e4 - 1.0, rtol=1e-12)
+    assert problem.constraint_names[12:] == ("heave_over_draft", *(f"device_power[{i}]" for i in range(5)))
+
+
+def test_objective_choice():
+    rng = np.random.default_rng(3)
+    base = FarmProblem(FakeEvaluator(), "II")
+    X = base.xl + rng.random((50, base.n_var)) * (base.xu - base.xl)
+    ok = np.all(base.geometric_constraints(X) <= 0, axis=1)
+    f_power = FarmProblem(FakeEvaluator(), "II", objective="farm_power").evaluate(X, return_as_dictionary=True)
+    f_aep = FarmProblem(FakeEvaluator(), "II", objective="aep").evaluate(X, return_as_dictionary=True)
+    np.testing.assert_allclose(f_aep["F"][ok, 0], f_power["F"][ok, 0] * 8760.0 / 1e6, rtol=1e-12)
+    with pytest.raises(ValueError, match="objective"):
+        FarmProblem(FakeEvaluator(), "II", objective="lcoe")
+
+
+def _run(seed: int, **kwargs):
+    problem = FarmProblem(FakeEvaluator(), "III")
+    events: list[GenerationEvent] = []
+    result = GARunner(problem, pop_size=24, n_gen=12, seed=seed).run(on_generation=events.append, **kwargs)
+    return problem, result, events
+
+
+def test_short_ga_improves_is_feasible_and_reproducible():
+    problem, result, events = _run(seed=7)
+    assert [e.generation for e in events] == list(range(1, 13)) and result.n_gen == 12 and not result.stopped
+    assert events[-1].best_p_v > events[0].best_p_v  # improves on the initial population's best
+    assert all(b.best_p_v >= a.best_p_v - 1e-12 for a, b in zip(events, events[1:]))  # elitist
+    assert result.feasible and result.best_design.is_feasible()
+    assert isinstance(events[-1].best_design, FarmDesign)
+    direct = FakeEvaluator().evaluate(result.best_design).p_v_kw_per_m3[0]
+    assert result.best_p_v == pytest.approx(direct, rel=1e-12)
+    assert all(0.0 <= e.feasible_fraction <= 1.0 for e in events)
+    assert np.all(np.diff([e.elapsed_s for e in events]) >= 0)
+    _, again, _ = _run(seed=7)
+    np.testing.assert_array_equal(result.best_x, again.best_x)
+
+
+def test_stop_event_stops_between_generations():
+    stop = threading.Event()
+    problem = FarmProblem(FakeEvaluator(), "II")
+    seen = []
+
+    def on_generation(event):
+        seen.append(event.generation)
+        if event.generation == 3:
+            stop.set()
+
+    result = GARunner(problem, pop_size=16, n_gen=50, seed=1).run(on_generation, stop_event=stop)
+    assert seen == [1, 2, 3] and result.stopped and result.n_gen == 3
+
+
+def test_runner_in_a_background_thread_reports_through_a_queue():
+    import queue
+
+    q: queue.Queue = queue.Queue()
+    runner = GARunner(FarmProblem(FakeEvaluator(), "LP"), pop_size=10, n_gen=4, seed=0)
+    thread = threading.Thread(target=lambda: q.put(runner.run(on_generation=q.put)))
+    thread.start()
+    thread.join(timeout=30)
+    items = [q.get_nowait() for _ in range(q.qsize())]
+    assert [e.generation for e in items[:-1]] == [1, 2, 3, 4]
+    assert items[-1].best_design.is_feasible()
+
+
+def test_seeded_initial_population_keeps_a_known_design():
+    problem = FarmProblem(FakeEvaluator(), "LP")
+    good = FarmDesign.from_layout("near-symmetrical", radius=3.0, draft=0.5)
+    result = GARunner(problem, pop_size=10, n_gen=1, seed=0, initial_population=problem.encode(good)).run()
+    assert result.best_p_v >= FakeEvaluator().evaluate(good).p_v_kw_per_m3[0] - 1e-12
+
+
+def test_bad_settings_are_rejected():
+    with pytest.raises(ValueError, match="pop_size"):
+        GARunner(FarmProblem(FakeEvaluator(), "LP"), pop_size=1)
+    with pytest.raises(ValueError, match="toolbox"):
+        StudySpec("X")
+    assert PAPER_BOUNDS.min_spacing(3.0) == 16.0

@@ -1,0 +1,395 @@
+"""pymoo problems for the reference toolbox's studies, vectorised over the population.
+
+Decision vector (only the blocks of the chosen toolbox are present, in this order):
+
+* plant ``P``: R (m), AR = R / D (-);
+* control ``C``: farm level B, K (N s/m, N/m) or device level B_1..B_n, K_1..K_n;
+* layout ``L``: x_2..x_n, y_2..y_n (m); device 1 stays at the origin.
+
+Variables that are not optimised come from a baseline :class:`~wecviz.design.FarmDesign`.
+Bounds are the seed paper's Table 1 (:data:`wecviz.design.PAPER_BOUNDS`). Inequality
+constraints ``G <= 0`` (in this column order):
+
+* draft: ``D_min - R/AR`` and ``R/AR - D_max`` (m);
+* spacing for every pair p < q: ``2R + s_d - l_pq`` (m);
+* optional heave: ``max_i Hs-amplitude_i / D - limit`` (-), from the evaluator;
+* optional per-device power: ``P_i / P_limit - 1`` (-) for each device.
+
+The objective is maximised (pymoo minimises ``F = -objective``): p_v (kW/m^3), the
+delivered farm power (W) or AEP (MWh). Individuals that violate a geometric
+constraint are not sent to the evaluator (their objective is set to a large
+penalty; pymoo ranks by constraint violation first), which keeps overlapping
+cylinders out of the hydrodynamics.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+from pymoo.core.problem import Problem
+
+from wecviz.design import PAPER_BOUNDS, DesignBounds, FarmDesign
+
+__all__ = [
+    "TOOLBOXES", "CONTROL_LEVELS", "OBJECTIVES", "STUDIES", "StudySpec", "Population", "FarmProblem",
+    "study_spec", "make_problem", "geometric_constraints", "PENALTY",
+]
+
+TOOLBOXES: tuple[str, ...] = ("P", "C", "L", "LP", "PC", "PCL")
+"""The reference toolbox's combinations of plant (P), control (C) and layout (L)."""
+
+CONTROL_LEVELS: tuple[str, ...] = ("farm", "device")
+"""Farm level: one (B, K) for all devices; device level: (B_i, K_i) per device."""
+
+OBJECTIVES: tuple[str, ...] = ("p_v", "farm_power", "aep")
+"""Maximised objectives: p_v (kW/m^3), delivered farm power (W), AEP (MWh)."""
+
+PENALTY: float = 1.0e30
+"""F assigned to individuals that are not evaluated (geometrically infeasible) or whose evaluation failed."""
+
+FIXED_PTO_DAMPING: float = 5.0e5
+"""Study I's fixed PTO damping (N s/m), the seed paper's."""
+
+FIXED_PTO_STIFFNESS: float = -5.0e3
+"""Study I's fixed PTO stiffness (N/m), the seed paper's."""
+
+
+@dataclass(frozen=True)
+class StudySpec:
+    """Which variables are optimised.
+
+    Attributes:
+        toolbox: one of :data:`TOOLBOXES`.
+        control: ``"farm"`` or ``"device"`` (only used when the toolbox includes C).
+        pto_damping, pto_stiffness: control used when C is not optimised (N s/m, N/m);
+            ``None`` keeps the baseline design's.
+        name: label used in reports (``"I"``, ``"II"``, ``"III"`` or the toolbox).
+    """
+
+    toolbox: str
+    control: str = "farm"
+    pto_damping: float | None = None
+    pto_stiffness: float | None = None
+    name: str = ""
+
+    def __post_init__(self) -> None:
+        if self.toolbox not in TOOLBOXES:
+            raise ValueError(f"toolbox: {self.toolbox!r} is not one of {', '.join(TOOLBOXES)}")
+        if self.control not in CONTROL_LEVELS:
+            raise ValueError(f"control: {self.control!r} is not one of {', '.join(CONTROL_LEVELS)}")
+        if not self.name:
+            object.__setattr__(self, "name", self.toolbox if "C" not in self.toolbox else f"{self.toolbox}-{self.control}")
+
+    @property
+    def plant(self) -> bool:
+        return "P" in self.toolbox
+
+    @property
+    def has_control(self) -> bool:
+        return "C" in self.toolbox
+
+    @property
+    def layout(self) -> bool:
+        return "L" in self.toolbox
+
+
+STUDIES: dict[str, StudySpec] = {
+    "I": StudySpec("LP", "farm", FIXED_PTO_DAMPING, FIXED_PTO_STIFFNESS, name="I"),
+    "II": StudySpec("PCL", "farm", name="II"),
+    "III": StudySpec("PCL", "device", name="III"),
+}
+"""The seed paper's studies: I = plant + layout with fixed control (K = -5e3 N/m, B = 5e5 N s/m);
+II = plant + farm-level control + layout; III = plant + device-level control + layout."""
+
+
+def study_spec(study: str, control: str | None = None) -> StudySpec:
+    """A study by name: ``"I"``, ``"II"``, ``"III"`` or a toolbox (``"LP"``, ``"PCL"``, ...).
+
+    ``control`` ("farm"/"device") applies to toolboxes with C; for I/II/III it must agree or be None.
+    A toolbox without C keeps the baseline's control (Study I's fixed control by default).
+    """
+    key = study.strip().upper()
+    if key in STUDIES:
+        spec = STUDIES[key]
+        if control is not None and spec.has_control and control != spec.control:
+            raise ValueError(f"control: study {key} uses {spec.control}-level control, got {control!r}")
+        return spec
+    if key in TOOLBOXES:
+        return StudySpec(key, control or "farm")
+    raise ValueError(f"study: {study!r} is not one of {', '.join([*STUDIES, *TOOLBOXES])}")
+
+
+class PopulationEvaluator(Protocol):
+    """What the problems need from :class:`wecviz.evaluate.FarmEvaluator`."""
+
+    def evaluate_population(self, radius, draft, x, y, pto_damping, pto_stiffness) -> Any: ...
+
+
+@dataclass(frozen=True)
+class Population:
+    """Decoded designs: radius, draft (P,) in m; x, y (P, n) in m; pto_damping (P, n) N s/m; pto_stiffness (P, n) N/m."""
+
+    radius: np.ndarray
+    draft: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    pto_damping: np.ndarray
+    pto_stiffness: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.radius)
+
+    def take(self, index: np.ndarray) -> Population:
+        """The sub-population at ``index`` (boolean mask or integer indices)."""
+        return Population(*(np.asarray(a)[index] for a in (self.radius, self.draft, self.x, self.y,
+                                                            self.pto_damping, self.pto_stiffness)))
+
+    def as_kwargs(self) -> dict[str, np.ndarray]:
+        """Keyword arguments of ``FarmEvaluator.evaluate_population``."""
+        return {"radius": self.radius, "draft": self.draft, "x": self.x, "y": self.y,
+                "pto_damping": self.pto_damping, "pto_stiffness": self.pto_stiffness}
+
+
+def geometric_constraints(radius: np.ndarray, draft: np.ndarray, x: np.ndarray, y: np.ndarray,
+                          bounds: DesignBounds = PAPER_BOUNDS) -> np.ndarray:
+    """Draft and spacing constraint values (m), ``<= 0`` when satisfied.
+
+    Args:
+        radius, draft: (P,) in m; x, y: (P, n) in m.
+
+    Returns:
+        (P, 2 + n (n - 1) / 2): ``[D_min - D, D - D_max, 2R + s_d - l_pq for p < q]``.
+    """
+    radius = np.asarray(radius, dtype=float)
+    draft = np.asarray(draft, dtype=float)
+    x = np.atleast_2d(np.asarray(x, dtype=float))
+    y = np.atleast_2d(np.asarray(y, dtype=float))
+    n = x.shape[1]
+    p, q = np.triu_indices(n, k=1)
+    dist = np.hypot(x[:, q] - x[:, p], y[:, q] - y[:, p])
+    spacing = bounds.min_spacing(radius)[:, None] - dist
+    d_lo, d_hi = bounds.draft
+    return np.column_stack([d_lo - draft, draft - d_hi, spacing])
+
+
+class FarmProblem(Problem):
+    """A study as a vectorised pymoo problem over FarmDesign variables.
+
+    Args:
+        evaluator: anything with ``evaluate_population`` (normally ``FarmEvaluator``).
+        spec: a :class:`StudySpec` (or a study name for :func:`study_spec`).
+        baseline: supplies the variables that are not optimised (and n, depth, beta);
+            default: the ``near-symmetrical`` prescribed layout with R = 3 m, D = 0.5 m and the
+            spec's control (Study I's fixed control if the spec names none).
+        objective: one of :data:`OBJECTIVES`.
+        heave_limit: optional limit on max significant heave amplitude / draft (-).
+        device_power_limit_w: optional limit on each device's delivered mean power (W).
+        bounds: variable bounds (default: the paper's Table 1).
+    """
+
+    def __init__(
+        self,
+        evaluator: PopulationEvaluator,
+        spec: StudySpec | str = "III",
+        baseline: FarmDesign | None = None,
+        objective: str = "p_v",
+        heave_limit: float | None = None,
+        device_power_limit_w: float | None = None,
+        bounds: DesignBounds = PAPER_BOUNDS,
+    ) -> None:
+        spec = study_spec(spec) if isinstance(spec, str) else spec
+        if objective not in OBJECTIVES:
+            raise ValueError(f"objective: {objective!r} is not one of {', '.join(OBJECTIVES)}")
+        if heave_limit is not None and not heave_limit > 0:
+            raise ValueError(f"heave_limit: must be > 0, got {heave_limit!r}")
+        if device_power_limit_w is not None and not device_power_limit_w > 0:
+            raise ValueError(f"device_power_limit_w: must be > 0 W, got {device_power_limit_w!r}")
+        if baseline is None:
+            baseline = FarmDesign.from_layout(
+                "near-symmetrical",
+                pto_damping=FIXED_PTO_DAMPING if spec.pto_damping is None else spec.pto_damping,
+                pto_stiffness=FIXED_PTO_STIFFNESS if spec.pto_stiffness is None else spec.pto_stiffness)
+        if spec.pto_damping is not None and not spec.has_control:
+            baseline = baseline.replace(pto_damping=(spec.pto_damping,) * baseline.n)
+        if spec.pto_stiffness is not None and not spec.has_control:
+            baseline = baseline.replace(pto_stiffness=(spec.pto_stiffness,) * baseline.n)
+        if spec.layout and (baseline.x[0] != 0.0 or baseline.y[0] != 0.0):
+            raise ValueError("baseline: device 1 must sit at the origin when the layout is optimised")
+        self.evaluator = evaluator
+        self.spec = spec
+        self.baseline = baseline
+        self.objective = objective
+        self.heave_limit = heave_limit
+        self.device_power_limit_w = device_power_limit_w
+        self.design_bounds = bounds
+        self.n_devices = n = baseline.n
+
+        names: list[str] = []
+        lo: list[float] = []
+        hi: list[float] = []
+
+        def add(name: str, rng: tuple[float, float]) -> None:
+            names.append(name)
+            lo.append(rng[0])
+            hi.append(rng[1])
+
+        if spec.plant:
+            add("radius", bounds.radius)
+            add("aspect_ratio", bounds.aspect_ratio)
+        if spec.has_control:
+            if spec.control == "farm":
+                add("pto_damping", bounds.pto_damping)
+                add("pto_stiffness", bounds.pto_stiffness)
+            else:
+                for i in range(n):
+                    add(f"pto_damping[{i}]", bounds.pto_damping)
+                for i in range(n):
+                    add(f"pto_stiffness[{i}]", bounds.pto_stiffness)
+        if spec.layout:
+            for i in range(1, n):
+                add(f"x[{i}]", bounds.x_range(n))
+            for i in range(1, n):
+                add(f"y[{i}]", bounds.y_range(n))
+        self.variable_names: tuple[str, ...] = tuple(names)
+
+        n_pairs = n * (n - 1) // 2
+        self.n_geometric = 2 + n_pairs
+        self.constraint_names: tuple[str, ...] = (
+            "draft_min", "draft_max", *(f"spacing[{p},{q}]" for p, q in zip(*np.triu_indices(n, k=1))),
+            *(("heave_over_draft",) if heave_limit is not None else ()),
+            *((f"device_power[{i}]" for i in range(n)) if device_power_limit_w is not None else ()),
+        )
+        super().__init__(n_var=len(names), n_obj=1, n_ieq_constr=len(self.constraint_names),
+                         xl=np.array(lo), xu=np.array(hi))
+
+    # ------------------------------------------------------------- encoding
+    def decode(self, X: np.ndarray) -> Population:
+        """Decision vectors (P, n_var) -> designs."""
+        X = np.atleast_2d(np.asarray(X, dtype=float))
+        P, n, b = len(X), self.n_devices, self.baseline
+        col = 0
+        if self.spec.plant:
+            radius, aspect = X[:, 0].copy(), X[:, 1]
+            draft = radius / aspect
+            col = 2
+        else:
+            radius, draft = np.full(P, b.radius), np.full(P, b.draft)
+        damping = np.tile(np.asarray(b.pto_damping), (P, 1))
+        stiffness = np.tile(np.asarray(b.pto_stiffness), (P, 1))
+        if self.spec.has_control:
+            if self.spec.control == "farm":
+                damping = np.repeat(X[:, col:col + 1], n, axis=1)
+                stiffness = np.repeat(X[:, col + 1:col + 2], n, axis=1)
+                col += 2
+            else:
+                damping, stiffness = X[:, col:col + n].copy(), X[:, col + n:col + 2 * n].copy()
+                col += 2 * n
+        x = np.tile(np.asarray(b.x), (P, 1))
+        y = np.tile(np.asarray(b.y), (P, 1))
+        if self.spec.layout:
+            x[:, 1:] = X[:, col:col + n - 1]
+            y[:, 1:] = X[:, col + n - 1:col + 2 * (n - 1)]
+            x[:, 0] = 0.0
+            y[:, 0] = 0.0
+        return Population(radius, draft, x, y, damping, stiffness)
+
+    def encode(self, design: FarmDesign) -> np.ndarray:
+        """A design -> its decision vector (n_var,); the non-optimised fields are ignored.
+
+        Farm-level control takes device 1's (B, K); the layout takes devices 2..n relative to
+        the design's frame (device 1 must sit at the origin).
+        """
+        if design.n != self.n_devices:
+            raise ValueError(f"design: has {design.n} devices, the problem has {self.n_devices}")
+        out: list[float] = []
+        if self.spec.plant:
+            out += [design.radius, design.aspect_ratio]
+        if self.spec.has_control:
+            if self.spec.control == "farm":
+                out += [design.pto_damping[0], design.pto_stiffness[0]]
+            else:
+                out += [*design.pto_damping, *design.pto_stiffness]
+        if self.spec.layout:
+            out += [*design.x[1:], *design.y[1:]]
+        return np.array(out, dtype=float)
+
+    def to_design(self, x: np.ndarray) -> FarmDesign:
+        """A decision vector (n_var,) -> FarmDesign (depth and beta from the baseline)."""
+        pop = self.decode(np.asarray(x, dtype=float)[None, :])
+        return FarmDesign(radius=float(pop.radius[0]), draft=float(pop.draft[0]), x=pop.x[0], y=pop.y[0],
+                          pto_damping=pop.pto_damping[0], pto_stiffness=pop.pto_stiffness[0],
+                          depth=self.baseline.depth, beta=self.baseline.beta)
+
+    # ----------------------------------------------------------- evaluation
+    def geometric_constraints(self, X: np.ndarray) -> np.ndarray:
+        """Draft and spacing constraints (P, 2 + n(n-1)/2) in m for decision vectors X."""
+        pop = self.decode(X)
+        return geometric_constraints(pop.radius, pop.draft, pop.x, pop.y, self.design_bounds)
+
+    def evaluate_metrics(self, X: np.ndarray) -> dict[str, np.ndarray]:
+        """Objective, p_v and constraints for decision vectors X (P, n_var).
+
+        Returns a dict with ``objective`` (P,) (maximised; ``nan`` where not evaluated),
+        ``p_v`` (P,) kW/m^3, ``G`` (P, n_ieq_constr) and ``evaluated`` (P,) bool.
+        """
+        X = np.atleast_2d(np.asarray(X, dtype=float))
+        pop = self.decode(X)
+        P = len(pop)
+        g_geo = geometric_constraints(pop.radius, pop.draft, pop.x, pop.y, self.design_bounds)
+        ok = np.all(g_geo <= 0.0, axis=1)
+        objective = np.full(P, np.nan)
+        p_v = np.full(P, np.nan)
+        extra: list[np.ndarray] = []
+        heave = np.full(P, np.nan)
+        device_power = np.full((P, self.n_devices), np.nan)
+        if np.any(ok):
+            metrics = self.evaluator.evaluate_population(**pop.take(ok).as_kwargs())
+            p_v[ok] = np.asarray(metrics.p_v_kw_per_m3, dtype=float)
+            objective[ok] = self._objective_of(metrics)
+            if self.heave_limit is not None:
+                heave[ok] = np.asarray(metrics.max_significant_heave_over_draft, dtype=float)
+            if self.device_power_limit_w is not None:
+                device_power[ok] = _device_power(metrics)
+        if self.heave_limit is not None:
+            g = heave - self.heave_limit
+            extra.append(np.where(np.isfinite(g), g, 0.0)[:, None])
+        if self.device_power_limit_w is not None:
+            g = device_power / self.device_power_limit_w - 1.0
+            extra.append(np.where(np.isfinite(g), g, 0.0))
+        G = np.column_stack([g_geo, *extra]) if extra else g_geo
+        return {"objective": objective, "p_v": p_v, "G": G, "evaluated": ok}
+
+    def _objective_of(self, metrics: Any) -> np.ndarray:
+        if self.objective == "p_v":
+            return np.asarray(metrics.p_v_kw_per_m3, dtype=float)
+        if self.objective == "farm_power":
+            return np.asarray(metrics.farm_power_delivered_w, dtype=float)
+        aep = getattr(metrics, "aep_mwh", None)
+        if aep is None:
+            raise ValueError("objective 'aep': the evaluator's PopulationMetrics has no aep_mwh field")
+        return np.asarray(aep, dtype=float)
+
+    def _evaluate(self, X, out, *args, **kwargs):
+        res = self.evaluate_metrics(X)
+        F = -res["objective"]
+        F[~np.isfinite(F)] = PENALTY
+        out["F"] = F[:, None]
+        out["G"] = res["G"]
+        out["p_v"] = res["p_v"]
+
+
+def _device_power(metrics: Any) -> np.ndarray:
+    """Per-device delivered mean power (P, n) in W from PopulationMetrics."""
+    for name in ("device_power_delivered_w", "device_power_w"):
+        value = getattr(metrics, name, None)
+        if value is not None:
+            return np.asarray(value, dtype=float)
+    raise ValueError("device_power_limit_w: the evaluator's PopulationMetrics has no per-device power field")
+
+
+def make_problem(evaluator: PopulationEvaluator, study: str = "III", control: str | None = None,
+                 **kwargs: Any) -> FarmProblem:
+    """Shortcut: ``FarmProblem(evaluator, study_spec(study, control), **kwargs)``."""
+    return FarmProblem(evaluator, study_spec(study, control), **kwargs)
