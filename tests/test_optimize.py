@@ -171,3 +171,34 @@ def test_bad_settings_are_rejected():
     with pytest.raises(ValueError, match="toolbox"):
         StudySpec("X")
     assert PAPER_BOUNDS.min_spacing(3.0) == 16.0
+
+
+# ----------------------------------------------------------------- refinement
+from wecviz.optimize.refine import refine  # noqa: E402
+
+
+def test_refinement_never_returns_a_worse_or_infeasible_design():
+    problem, result, _ = _run(seed=3)
+    check = FakeEvaluator(scale=1.1)
+    res = refine(problem, result.best_x, check_evaluator=check, maxiter=30, gradient="finite-difference")
+    assert res.feasible and res.refined_design.is_feasible()
+    assert res.p_v_refined >= res.p_v_ga
+    assert res.improved and res.p_v_refined > 1.02 * res.p_v_ga  # the short GA leaves room
+    # the analytical optimum: draft on its lower bound, R = 3 m, B = 2e5 N s/m, K = -1e5 N/m
+    assert res.refined_design.draft == pytest.approx(0.5, abs=1e-3)
+    assert res.refined_design.radius == pytest.approx(3.0, abs=0.05)
+    np.testing.assert_allclose(res.refined_design.pto_damping, 2e5, rtol=0.02)
+    # the check evaluator was used for both designs
+    assert res.p_v_refined_check == pytest.approx(1.1 * res.p_v_refined, rel=1e-9)
+    assert res.p_v_ga_check == pytest.approx(1.1 * res.p_v_ga, rel=1e-9)
+    assert res.to_dict()["refined_design"]["radius"] == res.refined_design.radius
+
+
+def test_refinement_keeps_the_start_when_the_polish_cannot_help():
+    problem = FarmProblem(FakeEvaluator(), "LP")
+    # start at the analytical optimum of the plant with a feasible layout: nothing to gain but layout noise
+    start = problem.encode(FarmDesign.from_layout("near-symmetrical", radius=3.0, draft=0.5))
+    res = refine(problem, start, maxiter=0, gradient="finite-difference")
+    assert res.p_v_refined >= res.p_v_ga and res.feasible
+    with pytest.raises(ValueError, match="gradient"):
+        refine(problem, start, gradient="adjoint")

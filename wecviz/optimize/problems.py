@@ -24,6 +24,7 @@ cylinders out of the hydrodynamics.
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -328,8 +329,20 @@ class FarmProblem(Problem):
         pop = self.decode(X)
         return geometric_constraints(pop.radius, pop.draft, pop.x, pop.y, self.design_bounds)
 
-    def evaluate_metrics(self, X: np.ndarray) -> dict[str, np.ndarray]:
+    def with_evaluator(self, evaluator: PopulationEvaluator) -> FarmProblem:
+        """The same problem evaluated by another evaluator (e.g. ms for a check)."""
+        other = copy.copy(self)
+        other.evaluator = evaluator
+        return other
+
+    def evaluate_metrics(self, X: np.ndarray, force: bool = False) -> dict[str, np.ndarray]:
         """Objective, p_v and constraints for decision vectors X (P, n_var).
+
+        Args:
+            X: (P, n_var) decision vectors.
+            force: also evaluate designs that violate the draft or spacing constraints, as long as
+                they are physical (cylinders do not overlap, 0 < D < depth): the refinement needs
+                values just outside the feasible set.
 
         Returns a dict with ``objective`` (P,) (maximised; ``nan`` where not evaluated),
         ``p_v`` (P,) kW/m^3, ``G`` (P, n_ieq_constr) and ``evaluated`` (P,) bool.
@@ -338,7 +351,11 @@ class FarmProblem(Problem):
         pop = self.decode(X)
         P = len(pop)
         g_geo = geometric_constraints(pop.radius, pop.draft, pop.x, pop.y, self.design_bounds)
-        ok = np.all(g_geo <= 0.0, axis=1)
+        if force:
+            gap = self.design_bounds.min_gap
+            ok = (np.all(g_geo[:, 2:] < gap, axis=1) & (pop.draft > 0) & (pop.draft < self.baseline.depth))
+        else:
+            ok = np.all(g_geo <= 0.0, axis=1)
         objective = np.full(P, np.nan)
         p_v = np.full(P, np.nan)
         extra: list[np.ndarray] = []
