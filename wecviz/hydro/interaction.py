@@ -1,0 +1,428 @@
+"""Multiple scattering between identical heaving cylinders (Kagemoto & Yue direct matrix method).
+
+Each body's field is expanded in its own partial waves (angular orders -M..M, the
+propagating mode and N_int evanescent modes, normalised as in
+:mod:`wecviz.hydro.cylinder`). Graf's addition theorem maps the waves scattered by
+body q onto the incident waves of body p (overflow-safe scaled Bessel ratios); the
+array system ``(I - B T) a_S = rhs`` is solved with one LU per frequency for every
+radiation and diffraction right-hand side. Conventions: :mod:`wecviz.conventions`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy import special
+
+from wecviz.conventions import Environment
+from wecviz.hydro._bessel import evanescent_norms, propagating_factors
+from wecviz.hydro.cylinder import (
+    SingleBodyOperators,
+    Truncation,
+    _validate_body,
+    _validate_omega,
+    single_body_operators,
+)
+
+_CHUNK_BYTES = 48 * 2**20  # memory budget of one batch of system matrices
+
+
+@dataclass(frozen=True, eq=False)
+class HydroCoefficients:
+    """Heave hydrodynamic coefficients of an array (SI units, conventions of wecviz.conventions).
+
+    Attributes:
+        omega: (nw,) rad/s.
+        added_mass: (nw, n, n) kg.
+        radiation_damping: (nw, n, n) N s/m.
+        excitation_force: complex N per m of wave amplitude, phase at the global origin;
+            (nw, n) when ``beta`` is a float, (nw, nb, n) when ``beta`` is a 1-D array.
+        beta: wave direction(s) (rad), float or (nb,) array.
+        x, y: (n,) body centres (m).  radius, draft: (m).  depth, rho, g: environment.
+    """
+
+    omega: NDArray
+    added_mass: NDArray
+    radiation_damping: NDArray
+    excitation_force: NDArray
+    beta: float | NDArray
+    x: NDArray | None = None
+    y: NDArray | None = None
+    radius: float | None = None
+    draft: float | None = None
+    env: Environment = Environment()
+
+    def to_xarray(self):
+        """Capytaine-layout :class:`xarray.Dataset`.
+
+        Dims ``omega``, ``wave_direction``, ``radiating_dof``, ``influenced_dof``; the
+        complex excitation force is split on a ``complex`` dim with coords ['re', 'im'] (as
+        Capytaine's ``separate_complex_values`` does for NetCDF export).
+        """
+        import xarray as xr
+
+        from wecviz.conventions import CONVENTIONS_BLOCK
+        from wecviz.waves import wavenumber
+
+        n = self.added_mass.shape[-1]
+        dofs = [f"wec{i}__Heave" for i in range(n)]
+        betas = np.atleast_1d(np.asarray(self.beta, dtype=float))
+        fe = self.excitation_force.reshape(self.omega.size, betas.size, n)
+        fe_split = np.stack([fe.real, fe.imag], axis=-1)
+        coords = {
+            "omega": ("omega", self.omega),
+            "wave_direction": ("wave_direction", betas),
+            "radiating_dof": ("radiating_dof", dofs),
+            "influenced_dof": ("influenced_dof", dofs),
+            "complex": ("complex", ["re", "im"]),
+            "wavenumber": ("omega", wavenumber(self.omega, self.env.depth, self.env.g)),
+            "period": ("omega", 2.0 * np.pi / self.omega),
+            "rho": self.env.rho,
+            "g": self.env.g,
+            "water_depth": self.env.depth,
+        }
+        data = {
+            "added_mass": (("omega", "radiating_dof", "influenced_dof"), self.added_mass),
+            "radiation_damping": (("omega", "radiating_dof", "influenced_dof"), self.radiation_damping),
+            "excitation_force": (("omega", "wave_direction", "influenced_dof", "complex"), fe_split),
+        }
+        if self.x is not None:
+            data["body_x"] = (("influenced_dof",), np.asarray(self.x, dtype=float))
+            data["body_y"] = (("influenced_dof",), np.asarray(self.y, dtype=float))
+        attrs = {f"convention_{k}": v for k, v in CONVENTIONS_BLOCK.items()}
+        attrs.update(method="ms", radius=float(self.radius or np.nan), draft=float(self.draft or np.nan))
+        return xr.Dataset(data, coords=coords, attrs=attrs)
+
+
+# --- validation ---------------------------------------------------------------------------
+
+
+def _validate_layout(radius: float, x: ArrayLike, y: ArrayLike) -> tuple[NDArray, NDArray, NDArray]:
+    xa = np.atleast_1d(np.asarray(x, dtype=float))
+    ya = np.atleast_1d(np.asarray(y, dtype=float))
+    if xa.ndim != 1 or ya.ndim != 1 or xa.size == 0:
+        raise ValueError("x and y must be non-empty 1-D sequences of body centres (m)")
+    if xa.size != ya.size:
+        raise ValueError(f"x and y must have the same length, got {xa.size} and {ya.size}")
+    if not (np.all(np.isfinite(xa)) and np.all(np.isfinite(ya))):
+        raise ValueError("x and y must be finite (m)")
+    dist = np.hypot(xa[:, None] - xa[None, :], ya[:, None] - ya[None, :])
+    iu = np.triu_indices(xa.size, 1)
+    if iu[0].size and np.min(dist[iu]) <= 2.0 * radius:
+        k = int(np.argmin(dist[iu]))
+        i, j = iu[0][k], iu[1][k]
+        raise ValueError(
+            f"x, y: cylinders {i} and {j} overlap or touch (centre distance {dist[i, j]:.6g} m <= 2 radius = "
+            f"{2 * radius:.6g} m)"
+        )
+    return xa, ya, dist
+
+
+def _validate_beta(beta: float | ArrayLike) -> tuple[NDArray, bool]:
+    arr = np.asarray(beta, dtype=float)
+    if arr.ndim > 1 or not np.all(np.isfinite(arr)) or arr.size == 0:
+        raise ValueError("beta must be a finite float or a non-empty 1-D array (rad)")
+    return np.atleast_1d(arr), arr.ndim == 1
+
+
+# --- Graf transfer ------------------------------------------------------------------------
+
+
+def _pair_transfer(ops: SingleBodyOperators, dist: NDArray, angle: NDArray) -> NDArray:
+    """Transfer matrices t[w, pair, l, m, n] for the given pairs (emitter q -> receiver p).
+
+    ``angle`` is the direction of x_p - x_q; entries map the normalised scattered
+    coefficient (m, n) of q onto the incident coefficient (l, n) of p.
+    """
+    mmax, nx = ops.truncation.n_angular, ops.truncation.n_exchange
+    a = ops.radius
+    orders = np.arange(-mmax, mmax + 1)
+    nu = orders[None, :] - orders[:, None]  # nu[l, m] = m - l
+    nu_abs = np.arange(2 * mmax + 1)
+    k0 = ops.k0[:, None]  # (nw, 1)
+    L = dist[None, :]  # (1, npair)
+    phase = np.exp(1j * nu[None, None] * angle[None, :, None, None])  # (1, np, l, m)
+    # propagating: H_{m-l}(k0 L) / H_m(k0 a), with H_{-v} = (-1)^v H_v
+    h_l = special.hankel1e(nu_abs[None, None, :], (k0 * L)[:, :, None])  # (nw, np, 2M+1)
+    sgn_nu = np.where(nu < 0, (-1.0) ** np.abs(nu), 1.0)
+    h_nu = h_l[:, :, np.abs(nu)] * sgn_nu  # (nw, np, l, m), scaled by exp(-i k0 L)
+    h_a = special.hankel1e(np.abs(orders)[None, :], k0 * a) * np.where(orders < 0, (-1.0) ** np.abs(orders), 1.0)
+    # H_m(k0 a) scaled by exp(-i k0 a); restore exp(i k0 (L - a))
+    t = np.empty((ops.omega.size, dist.size, orders.size, orders.size, nx + 1), dtype=complex)
+    t[..., 0] = h_nu / h_a[:, None, None, :] * np.exp(1j * k0 * (L - a))[:, :, None, None] * phase
+    if nx:
+        kn = ops.kn[:, :nx]  # (nw, nx)
+        k_l = special.kve(nu_abs[None, None, None, :], (kn[:, None, :] * L[:, :, None])[..., None])  # (nw,np,nx,2M+1)
+        i_a = special.ive(np.abs(orders)[None, None, :], (kn * a)[:, :, None])  # (nw, nx, 2M+1)
+        k_a = special.kve(np.abs(orders)[None, None, :], (kn * a)[:, :, None])
+        decay = np.exp(-kn[:, None, :] * (L[:, :, None] - 2.0 * a))  # (nw, np, nx)
+        sign_l = (-1.0) ** np.abs(orders)  # (-1)^l
+        # (nw, np, l, m, n)
+        ev = k_l[:, :, :, np.abs(nu)]  # (nw, np, nx, l, m)
+        ev = ev * (sign_l[:, None] * 1.0)[None, None, None]
+        ev = ev * i_a[:, None, :, :, None] / k_a[:, None, :, None, :] * decay[..., None, None]
+        t[..., 1:] = np.moveaxis(ev, 2, -1) * phase[..., None]
+    return t
+
+
+# --- array solve --------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class _ArraySolution:
+    ops: SingleBodyOperators
+    a_scat_diff: NDArray  # (nw, nb_dirs, n, 2M+1, N_int+1)
+    a_scat_rad: NDArray  # (nw, n_rad, n, 2M+1, N_int+1), radiating body index first
+    a_inc_diff: NDArray  # (nw, nbeta, n, 2M+1, N_int+1) total incident coefficients
+    a_inc_rad: NDArray  # (nw, n_rad, n, 2M+1, N_int+1) incident part (from the others)
+    added_mass: NDArray
+    radiation_damping: NDArray
+    excitation_force: NDArray  # (nw, nbeta, n)
+
+
+def _solve(
+    radius: float,
+    draft: float,
+    x: NDArray,
+    y: NDArray,
+    dist: NDArray,
+    omega: NDArray,
+    betas: NDArray,
+    env: Environment,
+    truncation: Truncation | None,
+    keep_fields: bool = False,
+) -> _ArraySolution:
+    n = x.size
+    iu = np.triu_indices(n, 1)
+    min_gap = float(np.min(dist[iu]) - 2 * radius) if n > 1 else None
+    ops = single_body_operators(radius, draft, omega, env, truncation, min_gap)
+    mmax, nx = ops.truncation.n_angular, ops.truncation.n_exchange
+    nm, nv = 2 * mmax + 1, nx + 1
+    kb = nm * nv
+    nw = omega.size
+    orders = np.arange(-mmax, mmax + 1)
+
+    # Diffraction blocks for m = -M..M: (nw, m, n, l)
+    bdiag = ops.diffraction[:, np.abs(orders)].copy()
+    odd_neg = (orders < 0) & (np.abs(orders) % 2 == 1)
+    bdiag[:, odd_neg, :, 0] *= -1.0
+
+    # ambient wave incident coefficients (nw, nbeta, n, m) at (m, 0)
+    k0 = ops.k0
+    ph = np.exp(1j * k0[:, None, None] * (x[None, None, :] * np.cos(betas)[None, :, None]
+                                          + y[None, None, :] * np.sin(betas)[None, :, None]))
+    ang = (1j ** orders)[None, :] * np.exp(-1j * orders[None, :] * betas[:, None])  # (nbeta, m)
+    amb = ops.wave_coefficient[:, None, None, None] * ph[..., None] * ang[None, :, None, :]  # (nw,nb,n,m)
+
+    # transfer matrices for p < q (receiver p, emitter q) and the reverse by symmetry
+    nbeta = betas.size
+    if n > 1:
+        p_idx, q_idx = iu
+        angle = np.arctan2(y[p_idx] - y[q_idx], x[p_idx] - x[q_idx])
+        t_pq = _pair_transfer(ops, dist[p_idx, q_idx], angle)  # (nw, npair, l, m, n)
+        parity = (-1.0) ** np.abs(orders[None, :] - orders[:, None])  # (l, m)
+        t_qp = t_pq * parity[None, None, :, :, None]
+    a_scat = np.zeros((nw, nbeta + n, n, nm, nv), dtype=complex)
+    a_inc = np.zeros_like(a_scat)
+    a_inc[:, :nbeta, :, :, 0] = amb
+    rhs = np.zeros_like(a_scat)
+    # diffraction rhs: B a_amb
+    rhs[:, :nbeta] = np.einsum("wmnl,wbpml->wbpmn", bdiag[:, :, :, :1], amb[..., None])
+    for q in range(n):
+        rhs[:, nbeta + q, q, mmax, :] = ops.radiation[:, :nv]
+
+    if n > 1:
+        chunk = max(1, int(_CHUNK_BYTES // (16 * (n * kb) ** 2)))
+        eye = np.eye(n * kb)
+        for s in range(0, nw, chunk):
+            sl = slice(s, min(s + chunk, nw))
+            nwc = sl.stop - sl.start
+            sysm = np.zeros((nwc, n, nm, nv, n, nm, nv), dtype=complex)
+            bd = bdiag[sl]  # (w, m, n, n')
+            for k, (p, q) in enumerate(zip(p_idx, q_idx)):
+                # (B T_pq)[(m,n),(m',n')] = B[m][n,n'] t_pq[m, m', n']
+                sysm[:, p, :, :, q] = -bd[:, :, :, None, :] * t_pq[sl, k][:, :, None, :, :]
+                sysm[:, q, :, :, p] = -bd[:, :, :, None, :] * t_qp[sl, k][:, :, None, :, :]
+            sysm = sysm.reshape(nwc, n * kb, n * kb) + eye
+            b = rhs[sl].reshape(nwc, nbeta + n, n * kb).transpose(0, 2, 1)
+            sol = np.linalg.solve(sysm, b)
+            a_scat[sl] = sol.transpose(0, 2, 1).reshape(nwc, nbeta + n, n, nm, nv)
+        # incident from the other bodies: (T a_S)_p[(l, n)] = sum_q sum_m t_pq[l, m, n] a_S,q[(m, n)]
+        for k, (p, q) in enumerate(zip(p_idx, q_idx)):
+            a_inc[:, :, p] += np.einsum("wlmn,wrmn->wrln", t_pq[:, k], a_scat[:, :, q])
+            a_inc[:, :, q] += np.einsum("wlmn,wrmn->wrln", t_qp[:, k], a_scat[:, :, p])
+    else:
+        a_scat[:] = rhs
+
+    g_vec = ops.force  # (nw, nv), order m = 0
+    f_all = np.einsum("wn,wrpn->wrp", g_vec, a_inc[:, :, :, mmax, :])  # (nw, nbeta+n, n)
+    exc = f_all[:, :nbeta]
+    f_rad = f_all[:, nbeta:].copy()  # (nw, q, p): force on p due to q
+    f_iso = 1j * omega * ops.added_mass - ops.radiation_damping
+    f_rad[:, np.arange(n), np.arange(n)] += f_iso[:, None]
+    f_rad = np.swapaxes(f_rad, 1, 2)  # (nw, p, q)
+    added = f_rad.imag / omega[:, None, None]
+    damping = -f_rad.real
+    return _ArraySolution(
+        ops=ops,
+        a_scat_diff=a_scat[:, :nbeta] if keep_fields else None,
+        a_scat_rad=a_scat[:, nbeta:] if keep_fields else None,
+        a_inc_diff=a_inc[:, :nbeta] if keep_fields else None,
+        a_inc_rad=a_inc[:, nbeta:] if keep_fields else None,
+        added_mass=added,
+        radiation_damping=damping,
+        excitation_force=exc,
+    )
+
+
+def solve_array(
+    radius: float,
+    draft: float,
+    x: ArrayLike,
+    y: ArrayLike,
+    omega: ArrayLike,
+    beta: float | ArrayLike = 0.0,
+    env: Environment = Environment(),
+    truncation: Truncation | None = None,
+) -> HydroCoefficients:
+    """Heave A (kg), B (N s/m) and excitation forces (N/m, phase at the global origin) of an array.
+
+    Args:
+        radius: cylinder radius a (m), > 0.  draft: d (m), 0 < d < depth.
+        x, y: (n,) centres (m); centre distances must exceed 2a.
+        omega: (nw,) rad/s.  beta: wave direction (rad), float or 1-D array.
+        env: fluid and depth.  truncation: orders (automatic where ``None``).
+    """
+    _validate_body(radius, draft, env)
+    w = _validate_omega(omega)
+    xa, ya, dist = _validate_layout(radius, x, y)
+    betas, is_array = _validate_beta(beta)
+    sol = _solve(float(radius), float(draft), xa, ya, dist, w, betas, env, truncation)
+    exc = sol.excitation_force if is_array else sol.excitation_force[:, 0]
+    return HydroCoefficients(
+        omega=w.copy(),
+        added_mass=sol.added_mass,
+        radiation_damping=sol.radiation_damping,
+        excitation_force=exc,
+        beta=betas.copy() if is_array else float(betas[0]),
+        x=xa.copy(),
+        y=ya.copy(),
+        radius=float(radius),
+        draft=float(draft),
+        env=env,
+    )
+
+
+# --- free-surface elevation ---------------------------------------------------------------
+
+
+def wave_field(
+    radius: float,
+    draft: float,
+    x: ArrayLike,
+    y: ArrayLike,
+    omega: float,
+    beta: float,
+    motions: ArrayLike,
+    grid_x: ArrayLike,
+    grid_y: ArrayLike,
+    env: Environment = Environment(),
+    truncation: Truncation | None = None,
+    parts: str = "total",
+) -> NDArray:
+    """Complex free-surface elevation (m per m of wave amplitude) on a grid.
+
+    eta = incident + scattered + radiated (for complex heave displacements ``motions`` (n,)
+    in m per m of wave amplitude); NaN inside the cylinder footprints. ``grid_x`` and
+    ``grid_y`` broadcast together (m). ``parts`` selects "total", "incident",
+    "diffracted" (incident + scattered), or "radiated".
+    """
+    _validate_body(radius, draft, env)
+    w = _validate_omega(omega)
+    if w.size != 1:
+        raise ValueError("omega must be a single frequency (rad/s) for wave_field")
+    xa, ya, dist = _validate_layout(radius, x, y)
+    betas, _ = _validate_beta(beta)
+    if betas.size != 1:
+        raise ValueError("beta must be a single direction (rad) for wave_field")
+    xi = np.atleast_1d(np.asarray(motions, dtype=complex))
+    if xi.shape != xa.shape:
+        raise ValueError(f"motions must have shape ({xa.size},), got {xi.shape}")
+    if parts not in ("total", "incident", "diffracted", "radiated"):
+        raise ValueError(f"parts must be total, incident, diffracted or radiated, got {parts!r}")
+    gx, gy = np.broadcast_arrays(np.asarray(grid_x, dtype=float), np.asarray(grid_y, dtype=float))
+    sol = _solve(float(radius), float(draft), xa, ya, dist, w, betas, env, truncation, keep_fields=True)
+    ops = sol.ops
+    om = float(w[0])
+    k0 = float(ops.k0[0])
+    mmax, nx = ops.truncation.n_angular, ops.truncation.n_exchange
+    orders = np.arange(-mmax, mmax + 1)
+    n_body = xa.size
+    velocity = -1j * om * xi  # U = -i omega X
+
+    # full-depth scattered coefficients per body (all N vertical modes): a_S = B_full a_I (+ R)
+    scat_full = ops.scattered[0]  # (M+1, N+1, nv)
+    coef = np.zeros((n_body, orders.size, ops.truncation.n_modes + 1), dtype=complex)
+    if parts != "incident":
+        for p in range(n_body):
+            a_i = np.zeros((orders.size, nx + 1), dtype=complex)
+            if parts in ("total", "diffracted"):
+                a_i += sol.a_inc_diff[0, 0, p]
+            if parts in ("total", "radiated"):
+                a_i += np.einsum("q,qmn->mn", velocity, sol.a_inc_rad[0, :, p])
+            for mi, m in enumerate(orders):
+                col = a_i[mi].copy()
+                if m < 0 and abs(m) % 2 == 1:
+                    col[0] = -col[0]
+                coef[p, mi] = scat_full[abs(m)] @ col
+            if parts in ("total", "radiated"):
+                coef[p, mmax] += velocity[p] * ops.radiation[0]
+
+    eta = np.zeros(gx.shape, dtype=complex)
+    if parts in ("total", "incident", "diffracted"):
+        eta += np.exp(1j * k0 * (gx * np.cos(betas[0]) + gy * np.sin(betas[0])))
+    h = env.depth
+    sq_over_cosh, _ = propagating_factors(np.array([k0]), h)
+    z0_surface = 1.0 / float(sq_over_cosh[0])  # Z_0(0) = cosh(k0 h)/sqrt(N_0)
+    kn = ops.kn[0]
+    zn_surface = np.cos(kn * h) / evanescent_norms(kn, h)
+    factor = 1j * om / env.g  # eta = (i omega / g) phi(z = 0)
+    inside = np.zeros(gx.shape, dtype=bool)
+    for p in range(n_body):
+        dx, dy = gx - xa[p], gy - ya[p]
+        r = np.hypot(dx, dy)
+        theta = np.arctan2(dy, dx)
+        inside |= r <= radius
+        if parts == "incident":
+            continue
+        out = r > radius
+        ro, th = r[out], theta[out]
+        phi = np.zeros(ro.shape, dtype=complex)
+        for mi, m in enumerate(orders):
+            am = abs(m)
+            hr = special.hankel1e(am, k0 * ro) / special.hankel1e(am, k0 * radius) * np.exp(1j * k0 * (ro - radius))
+            radial = coef[p, mi, 0] * z0_surface * hr
+            for j in range(kn.size):
+                c = coef[p, mi, j + 1]
+                if c == 0:
+                    continue
+                arg = kn[j] * (ro - radius)
+                near = arg < 40.0
+                if not np.any(near):
+                    break
+                kr = np.zeros(ro.shape)
+                kr[near] = special.kve(am, kn[j] * ro[near]) / special.kve(am, kn[j] * radius) * np.exp(-arg[near])
+                radial = radial + c * zn_surface[j] * kr
+            phi += radial * np.exp(1j * m * th)
+        contrib = np.zeros(gx.shape, dtype=complex)
+        contrib[out] = factor * phi
+        eta += contrib
+    eta[inside] = np.nan
+    return eta
+
+
+def export_netcdf(coefficients: HydroCoefficients, path: str) -> None:
+    """Write ``coefficients.to_xarray()`` to a NetCDF file (h5netcdf engine)."""
+    coefficients.to_xarray().to_netcdf(path, engine="h5netcdf")
