@@ -134,3 +134,280 @@ def group_velocity(omega: ArrayLike, depth: ArrayLike, g: float = GRAVITY) -> ND
     with np.errstate(over="ignore"):
         ratio = np.where(two_kh > 700.0, 0.0, two_kh / np.sinh(np.minimum(two_kh, 700.0)))
     return 0.5 * omega_arr / k * (1.0 + ratio)
+
+
+# ---------------------------------------------------------------------------
+# Spectra: JONSWAP (IEC TS 62600-2 Annex C.2), spectral moments, energy flux
+# ---------------------------------------------------------------------------
+#
+# JONSWAP in angular frequency (m^2 s/rad), the form of MHKiT's
+# ``mhkit.wave.resource.jonswap_spectrum`` converted from Hz (S_w = S_f / 2 pi):
+#
+#   S(w) = C(gamma) * (5/16) Hs^2 wp^4 w^-5 exp(-5/4 (wp/w)^4) * gamma^r,
+#   r = exp(-(w - wp)^2 / (2 sigma^2 wp^2)), sigma = 0.07 (w <= wp), 0.09 (w > wp),
+#   C(gamma) = 1 - 0.287 ln(gamma), wp = 2 pi / Tp.
+#
+# The Pierson-Moskowitz part has m0 = Hs^2/16 exactly; C(gamma) makes the
+# JONSWAP m0 only approximately Hs^2/16 (within 1% for gamma in [1, 5]);
+# ``normalise=True`` rescales to m0 = Hs^2/16 exactly.
+#
+# In the scaled frequency x = w / wp the shape S(w) dw / Hs^2 depends on gamma
+# only; the accurate integrals below use fixed composite Gauss-Legendre nodes in
+# log x on [0.3, 1] and [1, 100] (split at the peak, where sigma switches) plus
+# the exact Pierson-Moskowitz tail beyond x = 100 (gamma^r = 1 there to round-off).
+
+GAMMA_MIN: float = 1.0
+GAMMA_MAX: float = 10.0
+_SIGMA_LOW, _SIGMA_HIGH = 0.07, 0.09
+_X_LOW, _X_PEAK, _X_HIGH = 0.3, 1.0, 100.0
+
+
+def jonswap_gamma(hs: ArrayLike, tp: ArrayLike) -> NDArray:
+    """Peak-enhancement factor from the IEC TS 62600-2 / MHKiT rule on Tp / sqrt(Hs).
+
+    gamma = 5 for Tp/sqrt(Hs) <= 3.6, 1 for Tp/sqrt(Hs) > 5, exp(5.75 - 1.15 Tp/sqrt(Hs)) between
+    (Hs in m, Tp in s).
+    """
+    hs_arr, tp_arr = _validate_sea_state(hs, tp)
+    ratio = tp_arr / np.sqrt(hs_arr)
+    return np.where(ratio <= 3.6, 5.0, np.where(ratio > 5.0, 1.0, np.exp(5.75 - 1.15 * ratio)))
+
+
+def _validate_sea_state(hs: ArrayLike, tp: ArrayLike) -> tuple[NDArray, NDArray]:
+    hs_arr = np.asarray(hs, dtype=float)
+    tp_arr = np.asarray(tp, dtype=float)
+    if not np.all(np.isfinite(hs_arr)) or np.any(hs_arr <= 0):
+        raise ValueError("hs (significant wave height) must be finite and > 0 m")
+    if not np.all(np.isfinite(tp_arr)) or np.any(tp_arr <= 0):
+        raise ValueError("tp (peak period) must be finite and > 0 s")
+    return np.broadcast_arrays(hs_arr, tp_arr)
+
+
+def _resolve_gamma(hs: NDArray, tp: NDArray, gamma: ArrayLike | None) -> NDArray:
+    if gamma is None:
+        return jonswap_gamma(hs, tp)
+    gamma_arr = np.asarray(gamma, dtype=float)
+    if not np.all(np.isfinite(gamma_arr)) or np.any(gamma_arr < GAMMA_MIN) or np.any(gamma_arr > GAMMA_MAX):
+        raise ValueError(f"gamma must be in [{GAMMA_MIN:g}, {GAMMA_MAX:g}] (or None for the Tp/sqrt(Hs) rule)")
+    return np.broadcast_to(gamma_arr, hs.shape).astype(float)
+
+
+def _peak_factor_exponent(x: NDArray) -> NDArray:
+    """r(x) = exp(-(x - 1)^2 / (2 sigma^2)) with the IEC sigma switch at the peak (x = w/wp <= 1)."""
+    sigma = np.where(x <= 1.0, _SIGMA_LOW, _SIGMA_HIGH)
+    return np.exp(-((x - 1.0) ** 2) / (2.0 * sigma**2))
+
+
+def _pm_unit_density(x: NDArray) -> NDArray:
+    """Pierson-Moskowitz shape in x = w/wp per unit Hs^2: (5/16) x^-5 exp(-5/4 x^-4); integrates to 1/16."""
+    return (5.0 / 16.0) * x**-5 * np.exp(-1.25 * x**-4)
+
+
+_X_NODES: tuple[NDArray, NDArray, NDArray] | None = None
+
+
+def _x_quadrature() -> tuple[NDArray, NDArray, NDArray]:
+    """Nodes x, weights (of dx, times the PM unit density) and r(x) for the accurate integrals."""
+    global _X_NODES
+    if _X_NODES is None:
+        t, wt = np.polynomial.legendre.leggauss(16)
+        xs, ws = [], []
+        for a, b, panels in ((_X_LOW, _X_PEAK, 6), (_X_PEAK, _X_HIGH, 12)):
+            edges = np.linspace(np.log(a), np.log(b), panels + 1)
+            for lo, hi in zip(edges[:-1], edges[1:]):
+                u = 0.5 * (hi - lo) * t + 0.5 * (hi + lo)
+                xs.append(np.exp(u))
+                ws.append(0.5 * (hi - lo) * wt * np.exp(u))  # dx = x du
+        x = np.concatenate(xs)
+        w = np.concatenate(ws) * _pm_unit_density(x)
+        _X_NODES = (x, w, _peak_factor_exponent(x))
+    return _X_NODES
+
+
+def _pm_tail_m0() -> float:
+    """Exact PM m0 per unit Hs^2 beyond x = _X_HIGH: (1/16)(1 - exp(-5/4 X^-4))."""
+    return -np.expm1(-1.25 * _X_HIGH**-4) / 16.0
+
+
+def jonswap_m0_ratio(gamma: ArrayLike) -> NDArray:
+    """Exact m0 / (Hs^2/16) of the (unnormalised) IEC JONSWAP form, over 0 < w < inf.
+
+    Independent of Tp. (4 sqrt(m0) / Hs is its square root.) Equals 1 for gamma = 1.
+    """
+    gamma_arr = np.asarray(gamma, dtype=float)
+    if not np.all(np.isfinite(gamma_arr)) or np.any(gamma_arr < GAMMA_MIN) or np.any(gamma_arr > GAMMA_MAX):
+        raise ValueError(f"gamma must be in [{GAMMA_MIN:g}, {GAMMA_MAX:g}]")
+    x, w, r = _x_quadrature()
+    log_g = np.log(gamma_arr)[..., None]
+    integral = np.sum(w * np.exp(r * log_g), axis=-1) + _pm_tail_m0()
+    return 16.0 * (1.0 - 0.287 * np.log(gamma_arr)) * integral
+
+
+def jonswap_spectrum(
+    omega: ArrayLike,
+    hs: ArrayLike,
+    tp: ArrayLike,
+    gamma: ArrayLike | None = None,
+    normalise: bool = False,
+) -> NDArray:
+    """JONSWAP spectral density S(omega | Hs, Tp, gamma) (m^2 s/rad), IEC TS 62600-2 Annex C.2 form.
+
+    Args:
+        omega: angular frequencies (rad/s), > 0, any shape.
+        hs: significant wave height (m), > 0.
+        tp: peak period (s), > 0, broadcastable with ``hs``.
+        gamma: peak-enhancement factor in [1, 10], broadcastable with ``hs``; None uses
+            :func:`jonswap_gamma` (the Tp/sqrt(Hs) rule).
+        normalise: rescale so that m0 = Hs^2/16 exactly (the IEC form is approximate).
+
+    Returns:
+        Array of shape ``broadcast(hs, tp).shape + omega.shape``.
+    """
+    omega_arr = np.asarray(omega, dtype=float)
+    if not np.all(np.isfinite(omega_arr)) or np.any(omega_arr <= 0):
+        raise ValueError("omega must be finite and > 0 rad/s")
+    hs_arr, tp_arr = _validate_sea_state(hs, tp)
+    gamma_arr = _resolve_gamma(hs_arr, tp_arr, gamma)
+    expand = (...,) + (None,) * omega_arr.ndim
+    wp = (2.0 * np.pi / tp_arr)[expand]
+    x = omega_arr / wp
+    scale = (1.0 - 0.287 * np.log(gamma_arr)) * hs_arr**2
+    if normalise:
+        scale = scale / jonswap_m0_ratio(gamma_arr)
+    return scale[expand] * _pm_unit_density(x) / wp * gamma_arr[expand] ** _peak_factor_exponent(x)
+
+
+def frequency_weights(omega: ArrayLike) -> NDArray:
+    """Quadrature widths d_omega (rad/s) of a grid: the trapezoid rule over [omega[0], omega[-1]].
+
+    d_omega_i = (omega_{i+1} - omega_{i-1}) / 2 inside, half a step at the two ends, so that
+    ``sum(f * d_omega)`` is the trapezoid integral of f. ``omega`` must be 1-D, strictly increasing,
+    with at least 2 points.
+    """
+    omega_arr = np.asarray(omega, dtype=float)
+    if omega_arr.ndim != 1 or omega_arr.size < 2:
+        raise ValueError("omega must be a 1-D grid of at least 2 frequencies")
+    steps = np.diff(omega_arr)
+    if not np.all(np.isfinite(omega_arr)) or np.any(steps <= 0):
+        raise ValueError("omega must be finite and strictly increasing")
+    widths = np.empty_like(omega_arr)
+    widths[0] = 0.5 * steps[0]
+    widths[-1] = 0.5 * steps[-1]
+    widths[1:-1] = 0.5 * (steps[:-1] + steps[1:])
+    return widths
+
+
+def spectral_moment(omega: ArrayLike, spectrum: ArrayLike, n: int = 0) -> NDArray:
+    """Spectral moment m_n = integral of omega^n S(omega) d omega on the grid (trapezoid weights).
+
+    Units: m^2 (rad/s)^n for S in m^2 s/rad. ``spectrum`` has the grid as its last axis.
+    """
+    omega_arr = np.asarray(omega, dtype=float)
+    return np.sum(np.asarray(spectrum, dtype=float) * omega_arr**n * frequency_weights(omega_arr), axis=-1)
+
+
+def energy_flux(
+    omega: ArrayLike, spectrum: ArrayLike, depth: float, rho: float | None = None, g: float = GRAVITY
+) -> NDArray:
+    """Omnidirectional wave energy flux J = rho g sum_w c_g(w) S(w) d_omega (W/m) on a grid.
+
+    Args:
+        omega: 1-D increasing grid (rad/s); quadrature by :func:`frequency_weights`.
+        spectrum: S (m^2 s/rad) with the grid as its last axis.
+        depth: water depth (m), finite (finite-depth group velocity).
+        rho: water density (kg/m^3), default :data:`wecviz.conventions.RHO`.
+        g: gravitational acceleration (m/s^2).
+    """
+    from wecviz.conventions import RHO
+
+    rho = RHO if rho is None else rho
+    omega_arr = np.asarray(omega, dtype=float)
+    cg = group_velocity(omega_arr, depth, g)
+    return rho * g * np.sum(np.asarray(spectrum, dtype=float) * cg * frequency_weights(omega_arr), axis=-1)
+
+
+def _unique_tp_gamma(tp: NDArray, gamma: NDArray) -> tuple[NDArray, NDArray, NDArray]:
+    """Distinct (Tp, gamma) pairs of flattened inputs: (tp_pairs, gamma_pairs, inverse index).
+
+    gamma is either fixed or a function of (Hs, Tp), so equal pairs are bit-identical; the pairs
+    are found through integer codes (much faster than ``np.unique(..., axis=0)``).
+    """
+    tp_u, tp_i = np.unique(tp.ravel(), return_inverse=True)
+    gamma_u, gamma_i = np.unique(gamma.ravel(), return_inverse=True)
+    codes, inverse = np.unique(tp_i.ravel().astype(np.int64) * len(gamma_u) + gamma_i.ravel(), return_inverse=True)
+    return tp_u[codes // len(gamma_u)], gamma_u[codes % len(gamma_u)], inverse.ravel()
+
+
+def jonswap_energy_flux(
+    hs: ArrayLike,
+    tp: ArrayLike,
+    gamma: ArrayLike | None = None,
+    depth: float = 50.0,
+    normalise: bool = False,
+    rho: float | None = None,
+    g: float = GRAVITY,
+    chunk: int = 16384,
+) -> NDArray:
+    """Energy flux J (W/m) of full JONSWAP sea states (not truncated to any model grid).
+
+    Integrates rho g c_g(w) S(w) over 0 < w < inf with fixed Gauss-Legendre nodes in
+    x = w/wp (relative accuracy ~1e-10) plus the analytic deep-water tail. Vectorised:
+    J = Hs^2 F(Tp, gamma), so the group velocity is evaluated once per distinct Tp and the
+    peak factor once per distinct (Tp, gamma) pair, which makes 10^5-10^6 hourly records cheap.
+
+    Args:
+        hs, tp: significant wave height (m) and peak period (s), broadcastable, > 0.
+        gamma: fixed peak-enhancement factor, or None for :func:`jonswap_gamma`.
+        depth: water depth (m), finite.
+        normalise: use the spectrum renormalised to m0 = Hs^2/16.
+        rho, g: density (default :data:`wecviz.conventions.RHO`) and gravity.
+        chunk: rows per vectorised block (memory bound only).
+
+    Returns:
+        J with shape ``broadcast(hs, tp).shape``.
+    """
+    from wecviz.conventions import RHO
+
+    rho = RHO if rho is None else rho
+    hs_arr, tp_arr = _validate_sea_state(hs, tp)
+    gamma_arr = _resolve_gamma(hs_arr, tp_arr, gamma)
+    shape = hs_arr.shape
+    hs_f, tp_f, gamma_f = hs_arr.ravel(), tp_arr.ravel(), gamma_arr.ravel()
+    x, w, r = _x_quadrature()
+    pair_tp_value, pair_gamma, pair_idx = _unique_tp_gamma(tp_f, gamma_f)
+    tp_u, pair_tp = np.unique(pair_tp_value, return_inverse=True)
+    wp_u = 2.0 * np.pi / tp_u
+    cg = group_velocity(wp_u[:, None] * x[None, :], depth, g)  # (n_tp, nx): once per distinct Tp
+    flux = np.empty(len(pair_gamma))
+    for start in range(0, len(pair_gamma), chunk):
+        sl = slice(start, start + chunk)
+        peak = np.exp(np.log(pair_gamma[sl])[:, None] * r[None, :])
+        flux[sl] = np.sum(w * cg[pair_tp[sl]] * peak, axis=1)
+    # deep-water PM tail beyond x = X: c_g = g / (2 w), integral of (5/16) x^-6 / (2 wp) dx ~ X^-5 / (32 wp)
+    flux += g / (32.0 * wp_u[pair_tp]) * _X_HIGH**-5
+    flux *= 1.0 - 0.287 * np.log(pair_gamma)
+    if normalise:
+        flux /= jonswap_m0_ratio(pair_gamma)
+    return (rho * g * hs_f**2 * flux[pair_idx]).reshape(shape)
+
+
+def jonswap_in_grid_fraction(
+    omega: ArrayLike, hs: ArrayLike, tp: ArrayLike, gamma: ArrayLike | None = None, chunk: int = 8192
+) -> NDArray:
+    """Fraction of each sea state's m0 captured by a frequency grid (trapezoid rule on the grid).
+
+    m0 on ``omega`` (see :func:`frequency_weights`) divided by the exact m0 over 0 < w < inf
+    (:func:`jonswap_m0_ratio`); independent of ``normalise`` and of Hs except through the gamma rule.
+    Returns an array of shape ``broadcast(hs, tp).shape``.
+    """
+    omega_arr = np.asarray(omega, dtype=float)
+    hs_arr, tp_arr = _validate_sea_state(hs, tp)
+    gamma_arr = _resolve_gamma(hs_arr, tp_arr, gamma)
+    tp_p, gamma_p, inverse = _unique_tp_gamma(tp_arr, gamma_arr)
+    weights = frequency_weights(omega_arr)
+    out = np.empty(len(tp_p))
+    for start in range(0, len(tp_p), chunk):
+        sl = slice(start, start + chunk)
+        spectra = jonswap_spectrum(omega_arr, 1.0, tp_p[sl], gamma_p[sl], normalise=True)
+        out[sl] = 16.0 * (spectra @ weights)  # normalised exact m0 = 1/16 per unit Hs^2
+    return out[inverse].reshape(hs_arr.shape)
