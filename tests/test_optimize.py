@@ -202,3 +202,46 @@ def test_refinement_keeps_the_start_when_the_polish_cannot_help():
     assert res.p_v_refined >= res.p_v_ga and res.feasible
     with pytest.raises(ValueError, match="gradient"):
         refine(problem, start, gradient="adjoint")
+
+
+# ------------------------------------------------------------------ baselines
+from wecviz.optimize.baselines import (layout_percentile, plot_layout, plot_percentile,  # noqa: E402
+                                       plot_sensitivity, random_feasible_layouts, sensitivity_map)
+
+
+def test_random_layouts_are_feasible_and_reproducible():
+    x, y = random_feasible_layouts(300, radius=4.0, seed=5)
+    assert x.shape == y.shape == (300, 5)
+    for xi, yi in zip(x[:50], y[:50]):
+        d = FarmDesign(radius=4.0, draft=0.5, x=xi, y=yi, pto_damping=(5e5,) * 5, pto_stiffness=(-5e3,) * 5)
+        assert d.is_feasible()
+    x2, _ = random_feasible_layouts(300, radius=4.0, seed=5)
+    np.testing.assert_array_equal(x, x2)
+    assert np.unique(np.round(x[:, 1], 6)).size > 250  # really random
+
+
+def test_layout_percentile_and_sensitivity_map(tmp_path):
+    evaluator = FakeEvaluator()
+    # the fake rewards 60 m spacing: a layout with all pairs near 60 m beats almost every random one
+    design = FarmDesign(radius=3.0, draft=0.5, x=(0, 52, 52, 104, 104), y=(0, 30, -30, 0, 60),
+                        pto_damping=(2e5,) * 5, pto_stiffness=(-1e5,) * 5)
+    res = layout_percentile(evaluator, design, n_layouts=400, seed=1, batch=128)
+    direct = FakeEvaluator().evaluate(design).p_v_kw_per_m3[0]
+    assert res.p_v_optimum == pytest.approx(direct, rel=1e-12)
+    assert res.p_v_random.shape == (400,)
+    assert res.percentile == pytest.approx(100 * np.mean(res.p_v_random < direct))
+    assert res.percentile > 90
+    assert plot_percentile(res, tmp_path / "hist.png").stat().st_size > 1000
+    smap = sensitivity_map(evaluator, design, device=1, half_width=44.0, n_grid=9)
+    assert smap.p_v.shape == (9, 9)
+    centre = smap.p_v[4, 4]
+    assert centre == pytest.approx(smap.p_v_design, rel=1e-12)
+    assert np.nanmax(smap.p_v) >= centre
+    # NaN exactly where device 2 would break the spacing to another device
+    XX, YY = np.meshgrid(smap.xs, smap.ys)
+    others = np.delete(design.positions(), 1, axis=0)
+    too_close = np.min(np.hypot(XX[..., None] - others[:, 0], YY[..., None] - others[:, 1]), axis=-1) < 16.0
+    assert too_close.any() and not too_close.all()
+    np.testing.assert_array_equal(np.isnan(smap.p_v), too_close)
+    assert plot_sensitivity(smap, tmp_path / "sens.png").stat().st_size > 1000
+    assert plot_layout(design, tmp_path / "layout.png").stat().st_size > 1000

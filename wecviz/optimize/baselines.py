@@ -1,0 +1,253 @@
+"""Baselines from the seed paper's appendix: random feasible layouts and a position sensitivity map.
+
+* :func:`layout_percentile`: the optimum against N random feasible layouts with the same
+  plant and control (the paper: 2,500 layouts by MS); reports the optimum's percentile.
+* :func:`sensitivity_map`: p_v over a grid of positions of one device, the others fixed
+  (the paper's Fig. 8, by MS); positions that break the spacing or box constraints are NaN.
+
+Both accept any evaluator with ``evaluate_population`` (normally ``FarmEvaluator(site, "ms")``)
+and evaluate in batches. Plots are written with matplotlib's object API (no pyplot state),
+so they are safe from worker threads.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from wecviz.design import PAPER_BOUNDS, DesignBounds, FarmDesign
+from wecviz.optimize.problems import PopulationEvaluator, geometric_constraints
+
+__all__ = ["random_feasible_layouts", "PercentileResult", "layout_percentile", "plot_percentile",
+           "SensitivityMap", "sensitivity_map", "plot_sensitivity", "plot_layout"]
+
+
+def random_feasible_layouts(n_layouts: int, radius: float, n: int = 5, seed: int | None = 0,
+                            bounds: DesignBounds = PAPER_BOUNDS) -> tuple[np.ndarray, np.ndarray]:
+    """Uniformly random layouts in the paper's box satisfying the spacing 2R + s_d (device 1 at the origin).
+
+    Rejection sampling of whole layouts (uniform over the feasible set).
+
+    Returns:
+        x, y: (n_layouts, n) in m.
+    """
+    if n_layouts < 1:
+        raise ValueError(f"n_layouts: must be >= 1, got {n_layouts}")
+    rng = np.random.default_rng(seed)
+    (x_lo, x_hi), (y_lo, y_hi) = bounds.x_range(n), bounds.y_range(n)
+    xs, ys = [], []
+    have, tries = 0, 0
+    while have < n_layouts:
+        m = max(256, 4 * (n_layouts - have))
+        x = np.zeros((m, n))
+        y = np.zeros((m, n))
+        x[:, 1:] = rng.uniform(x_lo, x_hi, (m, n - 1))
+        y[:, 1:] = rng.uniform(y_lo, y_hi, (m, n - 1))
+        g = geometric_constraints(np.full(m, radius), np.full(m, bounds.draft[0]), x, y, bounds)[:, 2:]
+        ok = np.all(g <= 0.0, axis=1)
+        xs.append(x[ok])
+        ys.append(y[ok])
+        have += int(ok.sum())
+        tries += 1
+        if tries > 1000:
+            raise RuntimeError(f"could not draw {n_layouts} feasible layouts for R = {radius} m")
+    return np.concatenate(xs)[:n_layouts], np.concatenate(ys)[:n_layouts]
+
+
+def _evaluate_layouts(evaluator: PopulationEvaluator, design: FarmDesign, x: np.ndarray, y: np.ndarray,
+                      batch: int) -> np.ndarray:
+    """p_v (kW/m^3) of the design's plant and control at each layout (N, n)."""
+    N = len(x)
+    out = np.empty(N)
+    for s in range(0, N, batch):
+        e = min(N, s + batch)
+        m = e - s
+        metrics = evaluator.evaluate_population(
+            radius=np.full(m, design.radius), draft=np.full(m, design.draft), x=x[s:e], y=y[s:e],
+            pto_damping=np.tile(design.pto_damping, (m, 1)), pto_stiffness=np.tile(design.pto_stiffness, (m, 1)))
+        out[s:e] = np.asarray(metrics.p_v_kw_per_m3, dtype=float)
+    return out
+
+
+@dataclass
+class PercentileResult:
+    """The optimum vs random feasible layouts (same plant and control).
+
+    Attributes:
+        p_v_optimum: the optimum's p_v (kW/m^3) by ``method``.
+        p_v_random: (N,) p_v of the random layouts (kW/m^3).
+        percentile: percentage of random layouts with p_v strictly below the optimum's.
+        p99: the 99th percentile of ``p_v_random``.
+        method: evaluator method; design: the optimum; elapsed_s: wall time (s).
+    """
+
+    p_v_optimum: float
+    p_v_random: np.ndarray
+    percentile: float
+    p99: float
+    method: str
+    design: FarmDesign
+    elapsed_s: float = 0.0
+    seed: int | None = 0
+
+    def to_dict(self) -> dict[str, Any]:
+        r = self.p_v_random
+        return {"p_v_optimum_kw_per_m3": self.p_v_optimum, "percentile": self.percentile, "p99_kw_per_m3": self.p99,
+                "n_layouts": int(r.size), "p_v_random_min": float(r.min()), "p_v_random_median": float(np.median(r)),
+                "p_v_random_max": float(r.max()), "method": self.method, "seed": self.seed,
+                "elapsed_s": self.elapsed_s, "design": self.design.to_dict()}
+
+
+def layout_percentile(evaluator: PopulationEvaluator, design: FarmDesign, n_layouts: int = 2500,
+                      seed: int | None = 0, batch: int = 250) -> PercentileResult:
+    """Percentile of ``design``'s p_v among ``n_layouts`` random feasible layouts with its plant and control."""
+    start = time.perf_counter()
+    x, y = random_feasible_layouts(n_layouts, design.radius, design.n, seed)
+    p_random = _evaluate_layouts(evaluator, design, x, y, batch)
+    p_opt = float(_evaluate_layouts(evaluator, design, np.array([design.x]), np.array([design.y]), 1)[0])
+    return PercentileResult(
+        p_v_optimum=p_opt, p_v_random=p_random, percentile=float(100.0 * np.mean(p_random < p_opt)),
+        p99=float(np.percentile(p_random, 99)), method=str(getattr(evaluator, "method", "?")), design=design,
+        elapsed_s=time.perf_counter() - start, seed=seed)
+
+
+def plot_percentile(result: PercentileResult, path: str | Path, title: str = "") -> Path:
+    """Histogram of the random layouts' p_v with the optimum and the 99th percentile marked (PNG)."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(6, 4), dpi=120)
+    ax = fig.subplots()
+    ax.hist(result.p_v_random, bins=50, color="#8fb3d9", edgecolor="#3d6a99")
+    ax.axvline(result.p99, color="k", ls="--", label=f"99th percentile {result.p99:.3f}")
+    ax.axvline(result.p_v_optimum, color="#c0392b", lw=2,
+               label=f"optimum {result.p_v_optimum:.3f} ({result.percentile:.1f}th pct)")
+    ax.set_xlabel(f"p_v by {result.method} (kW/m$^3$)")
+    ax.set_ylabel(f"random feasible layouts (of {result.p_v_random.size})")
+    ax.set_title(title or "Optimum vs random feasible layouts (same plant and control)")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path)
+    return path
+
+
+@dataclass
+class SensitivityMap:
+    """p_v over a grid of positions of one device (others fixed).
+
+    Attributes:
+        device: index of the moved device (0-based).
+        xs, ys: grid coordinates (m), (nx,) and (ny,).
+        p_v: (ny, nx) kW/m^3; NaN where the position breaks a spacing or box constraint.
+        best_xy: the grid position with the largest p_v (m).
+        p_v_design: p_v at the design's own position. method: evaluator method.
+    """
+
+    device: int
+    xs: np.ndarray
+    ys: np.ndarray
+    p_v: np.ndarray
+    best_xy: tuple[float, float]
+    p_v_design: float
+    method: str
+    design: FarmDesign = field(repr=False, default=None)  # type: ignore[assignment]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"device": self.device, "best_xy": list(self.best_xy), "p_v_best": float(np.nanmax(self.p_v)),
+                "p_v_design": self.p_v_design, "method": self.method, "nx": int(self.xs.size), "ny": int(self.ys.size),
+                "distance_to_best_m": float(np.hypot(self.best_xy[0] - self.design.x[self.device],
+                                                     self.best_xy[1] - self.design.y[self.device]))}
+
+
+def sensitivity_map(evaluator: PopulationEvaluator, design: FarmDesign, device: int = 1, half_width: float = 30.0,
+                    n_grid: int = 21, batch: int = 250, bounds: DesignBounds = PAPER_BOUNDS) -> SensitivityMap:
+    """Evaluate p_v with device ``device`` moved over a square grid of half-width ``half_width`` (m) around it."""
+    if not 0 <= device < design.n:
+        raise ValueError(f"device: must be in [0, {design.n - 1}], got {device}")
+    if n_grid < 2:
+        raise ValueError(f"n_grid: must be >= 2, got {n_grid}")
+    x0, y0 = design.x[device], design.y[device]
+    xs = np.linspace(x0 - half_width, x0 + half_width, n_grid)
+    ys = np.linspace(y0 - half_width, y0 + half_width, n_grid)
+    XX, YY = np.meshgrid(xs, ys)
+    m = XX.size
+    x = np.tile(design.x, (m, 1))
+    y = np.tile(design.y, (m, 1))
+    x[:, device] = XX.ravel()
+    y[:, device] = YY.ravel()
+    g = geometric_constraints(np.full(m, design.radius), np.full(m, design.draft), x, y, bounds)[:, 2:]
+    (x_lo, x_hi), (y_lo, y_hi) = bounds.x_range(design.n), bounds.y_range(design.n)
+    ok = (np.all(g <= 0.0, axis=1) & (x[:, device] >= x_lo) & (x[:, device] <= x_hi)
+          & (y[:, device] >= y_lo) & (y[:, device] <= y_hi))
+    p_v = np.full(m, np.nan)
+    if np.any(ok):
+        p_v[ok] = _evaluate_layouts(evaluator, design, x[ok], y[ok], batch)
+    grid = p_v.reshape(XX.shape)
+    if np.any(np.isfinite(grid)):
+        i = int(np.nanargmax(p_v))
+        best = (float(XX.ravel()[i]), float(YY.ravel()[i]))
+    else:
+        best = (float("nan"), float("nan"))
+    p_design = float(_evaluate_layouts(evaluator, design, np.array([design.x]), np.array([design.y]), 1)[0])
+    return SensitivityMap(device=device, xs=xs, ys=ys, p_v=grid, best_xy=best, p_v_design=p_design,
+                          method=str(getattr(evaluator, "method", "?")), design=design)
+
+
+def plot_sensitivity(smap: SensitivityMap, path: str | Path, title: str = "") -> Path:
+    """Contour of p_v over the moved device's positions, the farm and the best grid point (PNG)."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(6, 5), dpi=120)
+    ax = fig.subplots()
+    cs = ax.contourf(smap.xs, smap.ys, np.ma.masked_invalid(smap.p_v), levels=20, cmap="viridis")
+    fig.colorbar(cs, ax=ax, label=f"p_v by {smap.method} (kW/m$^3$)")
+    d = smap.design
+    ax.scatter(d.x, d.y, c="w", edgecolors="k", s=40, zorder=3, label="design")
+    ax.scatter([d.x[smap.device]], [d.y[smap.device]], marker="x", c="r", s=60, zorder=4,
+               label=f"device {smap.device + 1} (design)")
+    ax.scatter([smap.best_xy[0]], [smap.best_xy[1]], marker="*", c="orange", s=120, zorder=4, label="best on grid")
+    ax.set_xlim(smap.xs[0], smap.xs[-1])
+    ax.set_ylim(smap.ys[0], smap.ys[-1])
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_title(title or f"Sensitivity of p_v to the position of device {smap.device + 1}")
+    ax.legend(fontsize=7, loc="upper right")
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path)
+    return path
+
+
+def plot_layout(design: FarmDesign, path: str | Path, title: str = "", bounds: DesignBounds = PAPER_BOUNDS) -> Path:
+    """The farm drawn to scale in the paper's layout box, wave direction marked (PNG)."""
+    from matplotlib.figure import Figure
+    from matplotlib.patches import Circle, Rectangle
+
+    fig = Figure(figsize=(4.5, 6), dpi=120)
+    ax = fig.subplots()
+    (x_lo, x_hi), (y_lo, y_hi) = bounds.x_range(design.n), bounds.y_range(design.n)
+    ax.add_patch(Rectangle((x_lo, y_lo), x_hi - x_lo, y_hi - y_lo, fill=False, ls=":", ec="0.5"))
+    for i, (xi, yi) in enumerate(zip(design.x, design.y)):
+        ax.add_patch(Circle((xi, yi), design.radius, fc="#3d6a99", ec="k"))
+        ax.add_patch(Circle((xi, yi), design.radius + bounds.min_gap / 2, fill=False, ls="--", ec="0.6"))
+        ax.annotate(str(i + 1), (xi, yi), xytext=(design.radius + 3, design.radius + 3),
+                    textcoords="offset points", fontsize=8)
+    c, s = np.cos(design.beta), np.sin(design.beta)
+    ax.annotate("", xy=(x_lo + 25 * c + 5, y_hi - 10 + 25 * s), xytext=(x_lo + 5, y_hi - 10),
+                arrowprops={"arrowstyle": "->", "color": "#c0392b"})
+    ax.text(x_lo + 5, y_hi - 20, "waves", color="#c0392b", fontsize=8)
+    ax.set_xlim(x_lo - 10, x_hi + 10)
+    ax.set_ylim(y_lo - 10, y_hi + 10)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_title(title or f"R = {design.radius:.2f} m, D = {design.draft:.2f} m", fontsize=9)
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path)
+    return path
