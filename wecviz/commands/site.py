@@ -1,0 +1,82 @@
+"""``wecviz site ID``: the per-year sea-state probability matrices of one site and their nodes."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+HELP = "Per-year sea-state probability matrix (Hs x Tp nodes) of a site (an id or a CSV file of Hs, Tp)."
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Register the sub-command's options."""
+    parser.add_argument("id", metavar="ID", help="site id (NAWC24, NAEC8, PI14, N46229) or a CSV file with Hs, Tp")
+    parser.add_argument("--scenario", default="hist", help="hist, rcp45 or rcp85 (default hist)")
+    parser.add_argument("--method", default="gauss-kde", help="gauss-kde (default) or scatter")
+    parser.add_argument("--n-gq", default="20", help="Legendre-Gauss nodes per axis for gauss-kde (default 20)")
+    parser.add_argument("--bins", default="0.5,1.0", help="scatter bin widths HS_M,TP_S (default 0.5,1.0)")
+    parser.add_argument("--year", default=None, help="print only this year (1-based block or calendar year)")
+    parser.add_argument("--json", action="store_true", help="print JSON (field names in docs/sites.md)")
+
+
+def _load(args: argparse.Namespace):
+    from wecviz.cli import UsageError
+    from wecviz.sites import METHODS, SCENARIOS, SITE_IDS, SiteDataError, load_csv_site, load_site
+
+    if args.method not in METHODS:
+        raise UsageError(f"--method: must be one of {', '.join(METHODS)}, got {args.method!r}")
+    try:
+        n_gq = int(args.n_gq)
+    except ValueError:
+        raise UsageError(f"--n-gq: expected an integer, got {args.n_gq!r}") from None
+    if not 2 <= n_gq <= 200:
+        raise UsageError(f"--n-gq: must be in [2, 200], got {n_gq}")
+    try:
+        bins = tuple(float(v) for v in str(args.bins).split(","))
+    except ValueError:
+        raise UsageError(f"--bins: expected HS_M,TP_S, got {args.bins!r}") from None
+    if len(bins) != 2 or not all(b > 0 for b in bins):
+        raise UsageError(f"--bins: expected two positive widths HS_M,TP_S, got {args.bins!r}")
+    if args.id in SITE_IDS:
+        if args.scenario not in SCENARIOS:
+            raise UsageError(f"--scenario: must be one of {', '.join(SCENARIOS)}, got {args.scenario!r}")
+        return load_site(args.id, args.scenario, args.method, n_gq, bins)
+    path = Path(args.id)
+    if path.suffix.lower() == ".csv" or path.is_file():
+        try:
+            return load_csv_site(path, name=path.stem, method=args.method, n_gq=n_gq, bins=bins)
+        except SiteDataError as exc:
+            raise UsageError(f"ID: {path}: {exc}") from None
+    raise UsageError(f"ID: unknown site {args.id!r}; known: {', '.join(SITE_IDS)} (or a CSV file path)")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Print the probability matrices."""
+    from wecviz.cli import UsageError
+
+    climate = _load(args)
+    record = climate.probability_record()
+    if args.year is not None:
+        try:
+            label = int(args.year)
+        except ValueError:
+            raise UsageError(f"--year: expected an integer, got {args.year!r}") from None
+        if label not in climate.year_labels:
+            raise UsageError(f"--year: must be one of {climate.year_labels[0]}..{climate.year_labels[-1]}, got {label}")
+        k = climate.year_labels.index(label)
+        record["year_labels"] = [label]
+        record["probability"] = [record["probability"][k]]
+    if args.json:
+        print(json.dumps(record))
+        return 0
+    print(f"{record['site']} ({record['region']}), scenario {record['scenario']}, method {record['method']}, "
+          f"{record['years']} years; rows Hs (m), columns Tp (s); each year's probabilities sum to 1")
+    corner = "Hs\\Tp"
+    tp_head = " ".join(f"{t:>6.2f}" for t in record["tp_nodes_s"])
+    for label, matrix in zip(record["year_labels"], record["probability"]):
+        print(f"\nyear {label}")
+        print(f"{corner:>6} {tp_head}")
+        for hs, row in zip(record["hs_nodes_m"], matrix):
+            print(f"{hs:>6.2f} " + " ".join(f"{p:>6.4f}" for p in row))
+    return 0
