@@ -1,14 +1,13 @@
 """Dashboard entry point: ``panel serve app.py``.
 
 Panel executes this file once per browser session, so every object built here
-is private to that session.
+is private to that session (see wecviz/dashboard/session.py).
 """
 
 import panel as pn
 
-pn.extension(sizing_mode="stretch_width")
+from wecviz.dashboard import create_app
 
-pn.template.FastListTemplate(
-    title="wecviz: wave energy converter farm design",
-    main=[pn.pane.Markdown("The dashboard is being built; see the README.")],
-).servable()
+pn.extension("tabulator", sizing_mode="stretch_width", notifications=False)
+
+create_app().servable()

@@ -1,0 +1,156 @@
+"""Dashboard model objects without a browser, against a small layout-sensitive test double.
+
+The double stands in for FarmEvaluator so these tests check the model's logic
+(recompute once per change, last good state on invalid input, isolation,
+background exact check, GA streaming) quickly; tests/test_dashboard.py runs the
+same model against the real evaluator.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from wecviz.dashboard.jobs import SessionJobs
+from wecviz.dashboard.model import FarmModel
+
+
+class CountingEvaluator:
+    """Metrics that depend on R, D, B, K and every position (not physics; logic only)."""
+
+    def __init__(self, method: str, delay_s: float = 0.0) -> None:
+        self.method, self.calls, self.delay_s = method, 0, delay_s
+        self.lock = threading.Lock()
+
+    def evaluate(self, d):
+        with self.lock:
+            self.calls += 1
+        if self.delay_s:
+            time.sleep(self.delay_s)
+        x, y = np.asarray(d.x), np.asarray(d.y)
+        dist = np.hypot(x[:, None] - x[None], y[:, None] - y[None])
+        inter = np.cos(0.1 * dist[np.triu_indices(len(x), 1)]).sum() if len(x) > 1 else 0.0
+        q_dev = 1.0 + 0.01 * np.cos(0.05 * x + 0.03 * y)
+        base = 1e3 * d.radius**2 * (d.pto_damping[0] / 5e5 + 1e-6 * d.pto_stiffness[0] + 1.0)
+        dev_p = base * q_dev * (1.0 + (0.01 if self.method == "ms" else 0.0))
+        omega = np.linspace(0.3, 2.0, 20)
+        vol = len(x) * math.pi * d.radius**2 * d.draft
+        return SimpleNamespace(
+            p_v_kw_per_m3=dev_p.sum() / 1e3 / vol * (1 + 0.001 * inter), farm_power_w=dev_p.sum(),
+            aep_mwh=dev_p.sum() * 8.76e-3, q_factor=float(q_dev.mean()), device_power_w=dev_p,
+            device_q_factor=q_dev, max_significant_heave_over_draft=0.3 / d.draft, omega=omega,
+            power_spectrum_w=np.outer(np.exp(-(omega - 1.0) ** 2), dev_p) / 10.0,
+            p_v_std_kw_per_m3=0.01 if self.method == "sm-mbe" else None, method=self.method)
+
+
+@pytest.fixture
+def factory():
+    evaluators: dict = {}
+
+    def make(site, scenario, method):
+        return evaluators.setdefault((site, scenario, method), CountingEvaluator(method))
+
+    make.evaluators = evaluators
+    return make
+
+
+def new_model(factory, **kw) -> FarmModel:
+    kw.setdefault("auto_exact", False)
+    return FarmModel(jobs=SessionJobs(), evaluator_factory=factory, method="ms-mbe", **kw)
+
+
+def test_parameter_change_recomputes_once(factory):
+    m = new_model(factory)
+    ev = factory("NAWC24", "hist", "ms-mbe")
+    assert m.design is not None and m.message == ""
+    calls, pv = ev.calls, m.metrics.p_v_kw_per_m3
+    m.param.update(radius=3.5, pto_damping=4e5)  # one batch of two inputs -> one evaluation
+    assert ev.calls == calls + 1
+    assert m.metrics.p_v_kw_per_m3 != pv and m.design.radius == 3.5
+    assert m.design.pto_damping == (4e5,) * 5
+
+
+def test_drag_changes_metrics_and_keeps_first_wec_fixed(factory):
+    m = new_model(factory)
+    pv, q = m.metrics.p_v_kw_per_m3, m.metrics.q_factor
+    xs, ys = list(m.x), list(m.y)
+    xs[3], ys[3] = 100.0, 40.0
+    assert m.set_positions(xs, ys)
+    assert m.design.x[3] == 100.0 and m.metrics.p_v_kw_per_m3 != pv and m.metrics.q_factor != q
+    xs[0] = 5.0  # WEC 0 is fixed: snapped back, with a message
+    m.set_positions(xs, ys)
+    assert m.x[0] == 0.0 and "fixed at the origin" in m.message
+
+
+def test_invalid_drag_keeps_last_good_state_and_names_the_violation(factory):
+    m = new_model(factory)
+    good, metrics = m.design, m.metrics
+    xs, ys = list(m.x), list(m.y)
+    xs[2], ys[2] = xs[1] + 3.0, ys[1]  # 3 m from WEC 1: closer than 2R + 10 m
+    m.set_positions(xs, ys)
+    assert m.design is good and m.metrics is metrics
+    assert "devices 1 and 2" in m.message and "last valid design" in m.message
+    assert m.violators == [1, 2]
+    assert list(m.positions_frame()["status"][1:3]) == ["violates", "violates"]
+    xs[2] = 400.0  # outside the box
+    m.set_positions(xs, ys)
+    assert "x[2]" in m.message and m.design is good
+    # wrong number of points (a Backspace in the browser) is refused
+    assert not m.set_positions(xs[:4], ys[:4])
+    assert len(m.x) == 5 and "exactly 5 WECs" in m.message
+
+
+def test_draft_out_of_range_from_plant_sliders(factory):
+    m = new_model(factory)
+    good = m.design
+    m.param.update(radius=0.6, aspect_ratio=6.0)  # D = 0.1 m < 0.5 m
+    assert m.design is good and "draft" in m.message
+    m.aspect_ratio = 1.0
+    assert m.design is not good and m.design.draft == pytest.approx(0.6)
+
+
+def test_two_models_are_isolated(factory):
+    a, b = new_model(factory), new_model(factory)
+    a.radius = 4.0
+    xs = list(a.x)
+    xs[4] = 120.0
+    a.set_positions(xs, list(a.y))
+    assert b.radius == 3.0 and b.design.radius == 3.0 and b.x[4] != 120.0
+    assert b.metrics.p_v_kw_per_m3 != a.metrics.p_v_kw_per_m3
+    assert a.x is not b.x
+
+
+def test_add_and_remove_wecs_and_device_control(factory):
+    m = new_model(factory)
+    m.n_wecs = 7
+    assert len(m.x) == 7 and m.design.n == 7 and not m.violations
+    m.n_wecs = 2
+    assert m.design.n == 2
+    m.control = "device"
+    m.device_damping = [1e5, 2e5]
+    assert m.design.pto_damping == (1e5, 2e5)
+
+
+def test_background_exact_check_supersedes_older_runs(factory):
+    slow = {}
+
+    def make(site, scenario, method):
+        return slow.setdefault(method, CountingEvaluator(method, delay_s=0.3 if method == "ms" else 0.0))
+
+    m = FarmModel(jobs=SessionJobs(), evaluator_factory=make, method="ms-mbe", auto_exact=True)
+    for r in (3.1, 3.2, 3.3):
+        m.radius = r
+    deadline = time.time() + 10
+    while m.exact is None and time.time() < deadline:
+        m.pump()
+        time.sleep(0.05)
+    assert m.exact is not None and m.exact_status.startswith("done")
+    assert m.summary()["p_v_exact"] == pytest.approx(slow["ms"].evaluate(m.design).p_v_kw_per_m3)
+    # at most the running one plus the newest: superseded pending checks were cancelled
+    assert slow["ms"].calls <= 4
+    m.jobs.shutdown()

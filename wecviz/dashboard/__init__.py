@@ -1,0 +1,17 @@
+"""The Panel dashboard: per-session param models (FarmModel, GASession) and their views.
+
+``create_app()`` builds one session's page; ``app.py`` calls it (``panel serve app.py``).
+Model objects are usable without a browser (see tests/test_dashboard*.py).
+"""
+
+from wecviz.dashboard.ga import GASession
+from wecviz.dashboard.model import FarmModel
+
+__all__ = ["FarmModel", "GASession", "create_app"]
+
+
+def create_app(**kwargs):
+    """Build the dashboard page for the current session (see :func:`wecviz.dashboard.session.create_app`)."""
+    from wecviz.dashboard.session import create_app as _create
+
+    return _create(**kwargs)

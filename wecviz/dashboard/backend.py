@@ -1,0 +1,113 @@
+"""The dashboard's only door into the library: site data, evaluators, designs.
+
+Everything here is process-wide and **read-only** once built (site climates and
+evaluators are cached per process and shared by all browser sessions); mutable
+per-session state lives in :mod:`wecviz.dashboard.model` objects created by
+``create_app()`` for each session.
+"""
+
+from __future__ import annotations
+
+import functools
+import threading
+from pathlib import Path
+from typing import Any
+
+SITES: tuple[str, ...] = ("NAWC24", "NAEC8", "PI14", "N46229")
+"""The four sites of the seed paper (identifiers of :func:`wecviz.sites.load_site`)."""
+
+SITE_LABELS: dict[str, str] = {
+    "NAWC24": "NAWC24 (Alaska, west coast)",
+    "NAEC8": "NAEC8 (north-east coast)",
+    "PI14": "PI14 (Pacific islands)",
+    "N46229": "N46229 (Oregon buoy)",
+}
+
+SCENARIOS: dict[str, str] = {"hist": "Historical", "rcp45": "RCP4.5", "rcp85": "RCP8.5"}
+"""Scenario identifier -> display label."""
+
+METHODS: dict[str, str] = {
+    "sm-mbe": "SM-MBE (surrogate, fast)",
+    "ms-mbe": "MS-MBE (exact pairs, MBE)",
+    "ms": "MS (exact multiple scattering)",
+}
+"""Evaluator method -> display label."""
+
+EXACT_METHOD = "ms"
+"""Method used for the background "exact" check."""
+
+MAX_WECS = 10
+"""Largest farm the dashboard offers (the surrogate MBE's pair models hold for any n)."""
+
+REPO_ROOT = Path(__file__).resolve().parents[2]
+MODELS_DIR = REPO_ROOT / "data" / "models"
+VALIDATION_DIR = REPO_ROOT / "data" / "validation"
+
+_lock = threading.Lock()
+
+
+def box_half_width(n: int) -> float:
+    """Half-width of the allowed farm area (m): x in [0, L], y in [-L, L] (seed Table 1)."""
+    from wecviz.design import PAPER_BOUNDS
+
+    return PAPER_BOUNDS.half_width(n)
+
+
+def min_spacing(radius: float) -> float:
+    """Minimum centre-to-centre distance 2 R + s_d (m)."""
+    from wecviz.design import PAPER_BOUNDS
+
+    return PAPER_BOUNDS.min_spacing(radius)
+
+
+def prescribed_layouts() -> list[str]:
+    """Names of the prescribed 5-WEC layouts."""
+    from wecviz.design import PRESCRIBED_LAYOUTS
+
+    return list(PRESCRIBED_LAYOUTS)
+
+
+def surrogate_available() -> bool:
+    """True once the sm-mbe models are shipped in data/models/."""
+    return MODELS_DIR.is_dir() and any(MODELS_DIR.iterdir())
+
+
+def available_methods() -> list[str]:
+    """Evaluator methods usable on this installation (sm-mbe only when its models exist)."""
+    return [m for m in METHODS if m != "sm-mbe" or surrogate_available()]
+
+
+def default_method() -> str:
+    """sm-mbe when shipped, else ms-mbe."""
+    return "sm-mbe" if surrogate_available() else "ms-mbe"
+
+
+@functools.lru_cache(maxsize=16)
+def site(site_id: str, scenario: str = "hist") -> Any:
+    """The site climate (cached per process, read-only)."""
+    from wecviz.sites import load_site
+
+    return load_site(site_id, scenario)
+
+
+def _evaluator_for(site_climate: Any, method: str) -> Any:
+    from wecviz.evaluate import FarmEvaluator
+
+    return FarmEvaluator(site_climate, method=method)
+
+
+@functools.lru_cache(maxsize=48)
+def evaluator(site_id: str, scenario: str, method: str) -> Any:
+    """A FarmEvaluator for a shipped site (cached per process; evaluate() is read-only)."""
+    return _evaluator_for(site(site_id, scenario), method)
+
+
+def custom_evaluator(site_climate: Any, method: str) -> Any:
+    """An evaluator for an uploaded site (owned by the session that uploaded it)."""
+    return _evaluator_for(site_climate, method)
+
+
+@functools.lru_cache(maxsize=16)
+def site_summary(site_id: str, scenario: str = "hist") -> dict[str, Any]:
+    """SiteClimate.summary() of a shipped site (a few seconds the first time; cached per process)."""
+    return site(site_id, scenario).summary()

@@ -1,0 +1,179 @@
+"""The per-session GA: one background optimisation per browser session, streamed through a queue.
+
+The worker thread runs :class:`wecviz.optimize.runner.GARunner` and only puts
+``GenerationEvent`` records in a queue; :meth:`GASession.drain`, called on the
+event loop by the session's periodic callback (or by hand in tests), moves them
+into the parameters the views watch. ``Stop`` sets a ``threading.Event`` that
+the runner checks between generations. A process-wide semaphore caps the number
+of GA runs that execute at once (the rest wait in their own thread).
+"""
+
+from __future__ import annotations
+
+import queue
+import threading
+import time
+from typing import Any
+
+import param
+
+from wecviz.dashboard import backend
+
+GA_SLOTS = threading.BoundedSemaphore(2)
+"""Process-wide cap on concurrently running GAs (deliberately shared by all sessions)."""
+
+STUDY_LABELS: dict[str, str] = {
+    "I": "Study I: plant + layout, fixed control",
+    "II": "Study II: plant + farm-level control + layout",
+    "III": "Study III: plant + device-level control + layout",
+    "P": "P: plant only", "C": "C: control only (farm level)", "L": "L: layout only",
+    "LP": "LP: layout + plant", "PC": "PC: plant + control", "PCL": "PCL: plant + control + layout",
+}
+
+_DONE = object()
+
+
+class GASession(param.Parameterized):
+    """Settings, state and streamed history of this session's GA run."""
+
+    study = param.Selector(default="I", objects=list(STUDY_LABELS), doc="study or toolbox")
+    site = param.Selector(default=backend.SITES[0], objects=list(backend.SITES), doc="site")
+    scenario = param.Selector(default="hist", objects=list(backend.SCENARIOS), doc="scenario")
+    method = param.Selector(default="ms-mbe", objects=list(backend.METHODS), doc="hydrodynamics method")
+    pop_size = param.Integer(20, bounds=(4, 400), doc="population size")
+    n_gen = param.Integer(15, bounds=(1, 1000), doc="generations")
+    seed = param.Integer(1, bounds=(0, 2**31 - 1), doc="random seed")
+    heave_limit = param.Number(None, allow_None=True, bounds=(0.01, 100.0), doc="max Hs-amplitude / D (-), or None")
+
+    running = param.Boolean(False, doc="a run is in progress")
+    generation = param.Integer(0, doc="last generation received")
+    history = param.List(default=[], doc="GenerationEvent records received so far")
+    best_design = param.Parameter(None, doc="best FarmDesign so far")
+    best_p_v = param.Number(None, allow_None=True, doc="best p_v so far (kW/m^3)")
+    status = param.String("Idle.", doc="human-readable status")
+    result = param.Parameter(None, doc="GAResult of the last finished run")
+    results = param.Dict(default={}, doc="(study, site, scenario) -> GAResult of runs made in this session")
+
+    def __init__(self, evaluator_factory=None, baseline_factory=None, **params: Any) -> None:
+        params.setdefault("method", backend.default_method())
+        super().__init__(**params)
+        self._evaluator_factory = evaluator_factory or backend.evaluator
+        self._baseline_factory = baseline_factory
+        self._queue: queue.SimpleQueue = queue.SimpleQueue()
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._run_id = 0
+        self._batch: list[str] = []
+
+    def start(self, _: Any = None) -> bool:
+        """Start a run with the current settings (no-op while one is running)."""
+        if self.running:
+            return False
+        from wecviz.optimize.problems import make_problem
+        from wecviz.optimize.runner import GARunner
+
+        try:
+            evaluator = self._evaluator_factory(self.site, self.scenario, self.method)
+            baseline = self._baseline_factory() if self._baseline_factory else None
+            kwargs: dict[str, Any] = {"heave_limit": self.heave_limit}
+            if baseline is not None:
+                kwargs["baseline"] = baseline
+            problem = make_problem(evaluator, self.study, **kwargs)
+            runner = GARunner(problem, pop_size=self.pop_size, n_gen=self.n_gen, seed=self.seed)
+        except Exception as exc:
+            self.status = f"Cannot start: {type(exc).__name__}: {exc}"
+            return False
+        self._stop = threading.Event()
+        self._queue = queue.SimpleQueue()
+        self._run_id += 1
+        key = (self.study, self.site, self.scenario)
+        self.param.update(running=True, generation=0, history=[], best_design=None, best_p_v=None,
+                          result=None, status=f"Waiting for a GA slot… ({STUDY_LABELS[self.study]}, {self.site})")
+        self._thread = threading.Thread(target=self._work, args=(runner, self._queue, self._stop, key),
+                                        name=f"wecviz-ga-{self._run_id}", daemon=True)
+        self._thread.start()
+        return True
+
+    def start_batch(self, sites: list[str] | None = None) -> bool:
+        """Run the current study at each site in turn (the site comparison's batch)."""
+        if self.running:
+            return False
+        self._batch = list(sites or backend.SITES)
+        self.site = self._batch.pop(0)
+        ok = self.start()
+        if not ok:
+            self._batch = []
+        return ok
+
+    @property
+    def batch_pending(self) -> list[str]:
+        """Sites still waiting in the batch."""
+        return list(self._batch)
+
+    def stop(self, _: Any = None) -> None:
+        """Ask the running GA to stop after the current generation (and drop any queued batch)."""
+        self._batch = []
+        if self.running:
+            self._stop.set()
+            self.status = "Stopping after the current generation…"
+
+    @staticmethod
+    def _work(runner: Any, q: queue.SimpleQueue, stop: threading.Event, key: tuple) -> None:
+        """Worker thread: never touches Panel or HoloViews objects."""
+        with GA_SLOTS:
+            if stop.is_set():
+                q.put((_DONE, None, "Stopped before starting.", key))
+                return
+            q.put(("started", time.perf_counter()))
+            try:
+                result = runner.run(on_generation=q.put, stop_event=stop)
+                q.put((_DONE, result, None, key))
+            except Exception as exc:
+                q.put((_DONE, None, f"GA failed: {type(exc).__name__}: {exc}", key))
+
+    def drain(self) -> int:
+        """Move queued generations into the parameters (event loop only). Returns how many arrived."""
+        events, done = [], None
+        while True:
+            try:
+                item = self._queue.get_nowait()
+            except queue.Empty:
+                break
+            if isinstance(item, tuple) and item and item[0] is _DONE:
+                done = item
+            elif isinstance(item, tuple) and item and item[0] == "started":
+                self.status = f"Running {STUDY_LABELS[self.study]} at {self.site}…"
+            else:
+                events.append(item)
+        if events:
+            last = events[-1]
+            self.param.update(
+                history=self.history + events, generation=int(last.generation), best_design=last.best_design,
+                best_p_v=float(last.best_p_v),
+                status=(f"Generation {last.generation}/{self.n_gen}: best p_v = {last.best_p_v:.4g} kW/m³, "
+                        f"{100 * last.feasible_fraction:.0f}% feasible, {last.elapsed_s:.1f} s"))
+        if done is not None:
+            _, result, error, key = done
+            if error:
+                self.param.update(running=False, status=error)
+            else:
+                self.results = {**self.results, key: result}
+                what = "Stopped" if result.stopped else "Finished"
+                self.param.update(
+                    running=False, result=result, best_design=result.best_design, best_p_v=result.best_p_v,
+                    status=(f"{what} after {result.n_gen} generations ({result.n_evals} evaluations, "
+                            f"{result.elapsed_s:.1f} s): best p_v = {result.best_p_v:.4g} kW/m³"
+                            f"{'' if result.feasible else ' (infeasible)'}"))
+                if self._batch and not result.stopped:
+                    self.site = self._batch.pop(0)
+                    self.start()
+        return len(events)
+
+    def join(self, timeout: float = 120.0) -> None:
+        """Wait for the worker thread (tests and scripts)."""
+        if self._thread is not None:
+            self._thread.join(timeout)
+
+    def shutdown(self) -> None:
+        """Stop the run (session closed)."""
+        self._stop.set()

@@ -1,0 +1,228 @@
+"""Layout tab: draggable true-scale farm map, metric cards, per-device bars, spectra, wave field."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import holoviews as hv
+import numpy as np
+import pandas as pd
+import panel as pn
+
+from wecviz.dashboard import backend
+from wecviz.dashboard.model import FarmModel
+from wecviz.dashboard.plots import STATUS_COLORS, layout_decor, map_extent
+
+
+def _fmt(v: float | None, digits: int = 3) -> str:
+    if v is None or not np.isfinite(v):
+        return "–"
+    if abs(v) >= 1e4:
+        return f"{v:,.0f}"
+    return f"{v:.{digits}g}" if abs(v) < 1000 else f"{v:,.1f}"
+
+
+CARD_SPECS = (
+    # key, title, unit
+    ("p_v", "Power per volume p<sub>v</sub>", "kW/m³"),
+    ("power_kw", "Farm mean power", "kW"),
+    ("aep", "Annual energy (AEP)", "MWh/yr"),
+    ("q", "q-factor", "–"),
+    ("heave", "Max heave / draft", "H<sub>s</sub>-amplitude / D"),
+)
+
+
+def cards_html(model: FarmModel) -> str:
+    """The metric cards (HTML) for the shown metrics, with the exact MS numbers when known."""
+    s = model.summary()
+    if not s:
+        return '<div class="wv-cards"><div class="wv-card">No valid design evaluated yet.</div></div>'
+    method = backend.METHODS.get(model.method, model.method).split(" (")[0]
+    exact = model.exact is not None and model.method != backend.EXACT_METHOD
+    parts = ['<div class="wv-cards metrics">']
+    for key, title, unit in CARD_SPECS:
+        value = s.get(key)
+        sub = f'<div class="wv-sub">{method}</div>'
+        if key == "p_v" and s.get("p_v_std") is not None:
+            sub = f'<div class="wv-sub">{method} ± {_fmt(s["p_v_std"])} (committee spread)</div>'
+        if exact and f"{key}_exact" in s:
+            ev = s[f"{key}_exact"]
+            diff = 100.0 * (value - ev) / ev if ev not in (0, None) and np.isfinite(ev) else float("nan")
+            sub = (f'<div class="wv-sub">{method}: {_fmt(value)} · '
+                   f'Δ {diff:+.2f}%</div>')
+            value_html = f'{_fmt(ev)}<span class="wv-badge">exact MS</span>'
+        else:
+            value_html = _fmt(value)
+        parts.append(f'<div class="wv-card" data-key="{key}"><div class="wv-title">{title}</div>'
+                     f'<div class="wv-value">{value_html}</div><div class="wv-unit">{unit}</div>{sub}</div>')
+    parts.append("</div>")
+    return "".join(parts)
+
+
+def status_html(model: FarmModel) -> str:
+    """One-line status: message (violations, errors), timing and the exact check state."""
+    bits = []
+    if model.message:
+        bits.append(f'<div class="wv-alert">{model.message}</div>')
+    st = model.exact_status
+    if model.method == backend.EXACT_METHOD:
+        ex = "metrics are exact (MS)"
+    elif st == "running":
+        ex = "exact MS check running in the background…"
+    elif st.startswith("done"):
+        ex = f"exact MS check {st}"
+    elif st.startswith("failed"):
+        ex = f"exact MS check {st}"
+    else:
+        ex = "exact MS check off" if not model.auto_exact else ""
+    bits.append(f'<div class="wv-status">{model.n_wecs} WECs · R = {model.radius:.2f} m · '
+                f'D = {model.draft:.3f} m · evaluation {model.eval_ms:.0f} ms'
+                f'{" · " + ex if ex else ""}</div>')
+    return "".join(bits)
+
+
+class LayoutTab:
+    """The layout map with PointDraw, cards, table and plots for one session's FarmModel."""
+
+    def __init__(self, model: FarmModel) -> None:
+        self.model = model
+        self.pipe = hv.streams.Pipe(data=self._frame())
+        self.points = hv.DynamicMap(self._points, streams=[self.pipe])
+        self.draw = hv.streams.PointDraw(source=self.points, data=self._frame_lists(), add=False,
+                                         tooltip="Drag a WEC; WEC 0 is fixed at the origin")
+        self.draw.param.watch(self._on_draw, "data")
+        self.decor_pipe = hv.streams.Pipe(data=self._decor_args())
+        decor = hv.DynamicMap(lambda data: layout_decor(**data), streams=[self.decor_pipe])
+        (x0, x1), (y0, y1) = map_extent(model.n_wecs)
+        self.map = pn.pane.HoloViews(
+            (decor * self.points).opts(
+                hv.opts.Overlay(xlim=(x0, x1), ylim=(y0, y1), data_aspect=1, responsive=True, min_height=420,
+                                xlabel="x (m)", ylabel="y (m)", title="Farm layout (true scale, m)",
+                                show_legend=False, active_tools=["point_draw"])),
+            sizing_mode="stretch_both", min_height=430, css_classes=["wv-map"])
+        self.cards = pn.pane.HTML(cards_html(model), sizing_mode="stretch_width", css_classes=["wv-cards-pane"])
+        self.status = pn.pane.HTML(status_html(model), sizing_mode="stretch_width", css_classes=["wv-status-pane"])
+        self.table = pn.widgets.Tabulator(
+            self._table_frame(), show_index=False, height=230, sizing_mode="stretch_width",
+            editors={"WEC": None}, formatters={}, layout="fit_columns", css_classes=["wv-table"])
+        self.table.on_edit(self._on_table_edit)
+        self.bars = pn.pane.HoloViews(self._bars(), sizing_mode="stretch_width", height=230)
+        self.spectrum = pn.pane.HoloViews(self._spectrum(), sizing_mode="stretch_width", height=300)
+        self.verify = pn.widgets.Button(label="Verify with MS", color="primary", on_click=self._on_verify,
+                                        description="Run the exact multiple-scattering solver for this design")
+        model.param.watch(self._refresh, ["revision", "layout_reset", "exact", "exact_status"])
+
+    # ------------------------------------------------------------ data
+    def _frame(self) -> pd.DataFrame:
+        return pd.DataFrame(self.model.positions_frame())
+
+    def _frame_lists(self) -> dict[str, list]:
+        return {k: list(v) for k, v in self.model.positions_frame().items()}
+
+    def _decor_args(self) -> dict[str, Any]:
+        m = self.model
+        return dict(x=list(m.x), y=list(m.y), radius=m.radius, status=list(m.positions_frame()["status"]),
+                    beta_deg=m.beta_deg, n=m.n_wecs)
+
+    @staticmethod
+    def _points(data: pd.DataFrame) -> hv.Points:
+        color = hv.dim("status").categorize(STATUS_COLORS, default="#1565c0")
+        return hv.Points(data, ["x", "y"], ["wec", "status"]).opts(
+            color=color, size=13, line_color="white", line_width=1.5, tools=["hover"],
+            hover_tooltips=[("WEC", "@wec"), ("x (m)", "@x{0.0}"), ("y (m)", "@y{0.0}"), ("status", "@status")])
+
+    def _table_frame(self) -> pd.DataFrame:
+        m = self.model
+        return pd.DataFrame({"WEC": np.arange(len(m.x)), "x (m)": np.round(m.x, 2), "y (m)": np.round(m.y, 2),
+                             "B (kN s/m)": np.round(np.asarray(m.damping_per_device()) / 1e3, 3),
+                             "K (kN/m)": np.round(np.asarray(m.stiffness_per_device()) / 1e3, 3)})
+
+    # ------------------------------------------------------------ events
+    def _on_draw(self, event: Any) -> None:
+        data = event.new or {}
+        xs, ys = list(data.get("x", [])), list(data.get("y", []))
+        m = self.model
+        if len(xs) == len(m.x) and np.allclose(xs, m.x) and np.allclose(ys, m.y):
+            return
+        m.set_positions(xs, ys)
+
+    def _on_table_edit(self, event: Any) -> None:
+        df = self.table.value
+        m = self.model
+        col = event.column
+        if col in ("x (m)", "y (m)"):
+            m.set_positions(df["x (m)"].astype(float).tolist(), df["y (m)"].astype(float).tolist())
+        elif col in ("B (kN s/m)", "K (kN/m)"):
+            b = (df["B (kN s/m)"].astype(float) * 1e3).tolist()
+            k = (df["K (kN/m)"].astype(float) * 1e3).tolist()
+            if m.control == "farm" and (len(set(b)) > 1 or len(set(k)) > 1):
+                m.param.update(control="device", device_damping=b, device_stiffness=k)
+            elif m.control == "farm":
+                m.param.update(pto_damping=b[0], pto_stiffness=k[0])
+            else:
+                m.param.update(device_damping=b, device_stiffness=k)
+
+    def _on_verify(self, _: Any = None) -> None:
+        self.model.verify_exact()
+
+    def _refresh(self, *events: Any) -> None:
+        names = {e.name for e in events}
+        m = self.model
+        with pn.io.hold():
+            if names & {"revision", "layout_reset"}:
+                self.pipe.send(self._frame())
+                self.decor_pipe.send(self._decor_args())
+                self.table.value = self._table_frame()
+                self.bars.object = self._bars()
+                self.spectrum.object = self._spectrum()
+            self.cards.object = cards_html(m)
+            self.status.object = status_html(m)
+
+    # ------------------------------------------------------------ plots
+    def _bars(self) -> hv.Layout:
+        m = self.model.metrics
+        if m is None:
+            return hv.Layout([hv.Bars([], "WEC", "power (kW)")])
+        p = np.asarray(m.device_power_w, float) / 1e3
+        q = np.asarray(m.device_q_factor, float)
+        wec = [str(i) for i in range(len(p))]
+        pb = hv.Bars((wec, p), "WEC", "mean power (kW)").opts(
+            title="Per-device mean power (kW)", color="#1565c0", responsive=True, height=220, tools=["hover"])
+        qb = hv.Bars((wec, q), "WEC", "q-factor (-)").opts(
+            title="Per-device q-factor (-)", color="#00897b", responsive=True, height=220, tools=["hover"],
+            ylim=(min(0.0, float(q.min()) - 0.05), max(1.1, float(q.max()) + 0.05)))
+        return (pb + qb).opts(shared_axes=False)
+
+    def _spectrum(self) -> hv.Layout:
+        m = self.model.metrics
+        if m is None:
+            return hv.Layout([hv.Curve([], "omega", "power")])
+        omega = np.asarray(m.omega, float)
+        spec = np.asarray(m.power_spectrum_w, float).sum(axis=1) / 1e3
+        try:
+            weights = np.asarray(self.model.site_climate().lifetime_weights(omega), float)
+        except Exception:  # the site failed to load: show the power alone
+            weights = np.full_like(omega, np.nan)
+        c1 = hv.Curve((omega, spec), "ω (rad/s)", "farm power per bin (kW)").opts(
+            color="#1565c0", line_width=2, title="Farm power vs frequency (kW per ω bin)", tools=["hover"],
+            responsive=True, height=150, xaxis=None)
+        c2 = hv.Area((omega, weights), "ω (rad/s)", "site weight W(ω) (m²)").opts(
+            color="#ef6c00", alpha=0.35, line_color="#ef6c00", title="Site lifetime weights W(ω) (m²)",
+            responsive=True, height=150, tools=["hover"])
+        return (c1 + c2).cols(1).opts(shared_axes=True)
+
+    def panel(self) -> pn.viewable.Viewable:
+        """The tab's layout."""
+        help_md = pn.pane.Markdown(
+            "Drag a WEC (drop to update). WEC 0 stays at the origin. Red: device breaks a constraint "
+            "(spacing 2R + 10 m shown as dotted keep-out circles, or outside the dashed area). "
+            f"Up to {backend.MAX_WECS} WECs.", css_classes=["wv-help"], margin=(0, 10))
+        left = pn.Column(self.map, help_md, sizing_mode="stretch_both", min_width=420)
+        right = pn.Column(self.cards, self.status, pn.Row(self.verify, width=180),
+                          pn.pane.Markdown("**Positions and PTO (editable)**", margin=(4, 10, 0, 10)),
+                          self.table, sizing_mode="stretch_width", min_width=420)
+        return pn.Column(
+            pn.Row(left, right, sizing_mode="stretch_width"),
+            pn.Row(self.bars, self.spectrum, sizing_mode="stretch_width"),
+            sizing_mode="stretch_width")

@@ -1,0 +1,356 @@
+"""The per-session farm model: design inputs in, derived metrics out.
+
+``FarmModel`` holds the design a user is editing (plant R and AR, PTO control
+B and K at farm or device level, positions, wave direction) and the evaluation
+context (site, scenario, method). One watcher recomputes the derived outputs
+once per batch of changes (never per widget): it builds a candidate
+:class:`wecviz.design.FarmDesign`, checks its constraint violations and, only if
+it is feasible, evaluates it. An infeasible candidate keeps the last good design
+and metrics and says why in ``message``; the violating devices are listed in
+``violators``. An exact (MS) evaluation of each new good design then runs in
+the background; the newest request supersedes older ones.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import time
+from typing import Any
+
+import numpy as np
+import param
+
+from wecviz.dashboard import backend
+from wecviz.dashboard.jobs import SessionJobs
+
+# Seed paper Table 1 bounds (used for the widgets; FarmDesign.violations() is the authority).
+RADIUS_BOUNDS = (0.5, 10.0)  # m
+ASPECT_BOUNDS = (0.2, 10.0)  # R / D
+DAMPING_BOUNDS = (0.0, 5e5)  # N s/m
+STIFFNESS_BOUNDS = (-5e5, 5e5)  # N/m
+
+DESIGN_INPUTS = (
+    "radius", "aspect_ratio", "control", "pto_damping", "pto_stiffness", "device_damping",
+    "device_stiffness", "x", "y", "beta_deg",
+)
+CONTEXT_INPUTS = ("site", "scenario", "method")
+
+_INDEX_RE = re.compile(r"\d+")
+
+
+def _violators(violations: list[Any], n: int) -> list[int]:
+    """Device indices (0-based) named in the violations' field names, e.g. 'x[3]' or 'spacing[1,2]'."""
+    out: set[int] = set()
+    for v in violations:
+        field = str(getattr(v, "field", ""))
+        if "[" in field or "(" in field:
+            out.update(int(i) for i in _INDEX_RE.findall(field) if int(i) < n)
+    return sorted(out)
+
+
+def free_position(x: list[float], y: list[float], radius: float, n: int) -> tuple[float, float]:
+    """A point inside the allowed box for ``n`` devices that keeps the minimum spacing (m)."""
+    half = backend.box_half_width(n)
+    gap = backend.min_spacing(radius) * 1.5
+    for ring in range(1, 40):
+        r = ring * gap
+        for k in range(max(6, ring * 6)):
+            a = -math.pi / 2 + math.pi * k / max(6, ring * 6 - 1)
+            px, py = r * math.cos(a), r * math.sin(a)
+            if not (0 <= px <= half and -half <= py <= half):
+                continue
+            if all(math.hypot(px - xi, py - yi) >= gap for xi, yi in zip(x, y)):
+                return round(px, 2), round(py, 2)
+    raise ValueError(f"no free position for WEC {len(x) + 1} in the allowed area")
+
+
+class FarmModel(param.Parameterized):
+    """Design inputs, evaluation context and derived outputs of one browser session."""
+
+    # ---- plant
+    radius = param.Number(3.0, bounds=RADIUS_BOUNDS, step=0.05, doc="WEC radius R (m)")
+    aspect_ratio = param.Number(6.0, bounds=ASPECT_BOUNDS, step=0.05, doc="aspect ratio R/D (-)")
+    # ---- control (seed Study I defaults)
+    control = param.Selector(default="farm", objects=["farm", "device"], doc="farm-level or device-level PTO")
+    pto_damping = param.Number(5e5, bounds=DAMPING_BOUNDS, step=5e3, doc="farm-level PTO damping B (N s/m)")
+    pto_stiffness = param.Number(-5e3, bounds=STIFFNESS_BOUNDS, step=1e3, doc="farm-level PTO stiffness K (N/m)")
+    device_damping = param.List(default=[], item_type=float, doc="per-device B (N s/m), device-level control")
+    device_stiffness = param.List(default=[], item_type=float, doc="per-device K (N/m), device-level control")
+    # ---- layout
+    x = param.List(default=[], item_type=float, doc="device x (m); x[0] = 0")
+    y = param.List(default=[], item_type=float, doc="device y (m); y[0] = 0")
+    n_wecs = param.Integer(5, bounds=(1, backend.MAX_WECS), doc="number of WECs")
+    beta_deg = param.Number(0.0, bounds=(-180.0, 180.0), step=5.0, doc="wave direction of travel (deg, 0 = +x)")
+    # ---- context
+    site = param.Selector(default=backend.SITES[0], objects=list(backend.SITES), doc="site")
+    scenario = param.Selector(default="hist", objects=list(backend.SCENARIOS), doc="climate scenario")
+    method = param.Selector(default="ms-mbe", objects=list(backend.METHODS), doc="hydrodynamics method")
+    auto_exact = param.Boolean(True, doc="run an exact MS check of each new design in the background")
+
+    # ---- derived (read by views; set only by the model)
+    design = param.Parameter(None, doc="last good FarmDesign")
+    metrics = param.Parameter(None, doc="FarmMetrics of `design` with `method`")
+    exact = param.Parameter(None, doc="FarmMetrics of `design` with MS, once the background check is done")
+    exact_status = param.String("", doc="'', 'running', 'done', 'failed: ...'")
+    violations = param.List(default=[], doc="violations of the candidate design")
+    violators = param.List(default=[], item_type=int, doc="0-based indices of devices that violate a constraint")
+    message = param.String("", doc="why the shown metrics are not those of the entered design, or errors")
+    eval_ms = param.Number(0.0, doc="wall time of the last evaluation callback (ms)")
+    revision = param.Integer(0, doc="incremented after every recompute")
+    layout_reset = param.Event(doc="fired when a drag was rejected and the map must show the model's positions")
+
+    def __init__(self, jobs: SessionJobs | None = None, evaluator_factory=None, **params: Any) -> None:
+        params.setdefault("method", backend.default_method())
+        super().__init__(**params)
+        self.param.method.objects = list(backend.METHODS)
+        self.jobs = jobs if jobs is not None else SessionJobs()
+        self._evaluator_factory = evaluator_factory
+        self.custom_sites: dict[str, Any] = {}
+        if not self.x:
+            self.apply_layout("near-symmetrical", recompute=False)
+        self._sync_device_lists()
+        self.param.watch(self._on_change, list(DESIGN_INPUTS + CONTEXT_INPUTS))
+        self.param.watch(self._on_n, ["n_wecs"])
+        self.recompute()
+
+    # ------------------------------------------------------------------ inputs
+    @property
+    def draft(self) -> float:
+        """D = R / AR (m)."""
+        return self.radius / self.aspect_ratio
+
+    def damping_per_device(self) -> list[float]:
+        """B_pto of each device (N s/m) for the current control mode."""
+        return list(self.device_damping) if self.control == "device" else [self.pto_damping] * self.n_wecs
+
+    def stiffness_per_device(self) -> list[float]:
+        """K_pto of each device (N/m) for the current control mode."""
+        return list(self.device_stiffness) if self.control == "device" else [self.pto_stiffness] * self.n_wecs
+
+    def _sync_device_lists(self) -> dict[str, list[float]]:
+        n = len(self.x)
+        upd = {}
+        for name, farm in (("device_damping", self.pto_damping), ("device_stiffness", self.pto_stiffness)):
+            cur = list(getattr(self, name))
+            if len(cur) != n:
+                upd[name] = (cur + [float(farm)] * n)[:n]
+        if upd:
+            with param.discard_events(self):
+                self.param.update(**upd)
+        return upd
+
+    def set_positions(self, xs: list[float], ys: list[float]) -> bool:
+        """Positions from a drag or the table (m). Returns False (and explains) when rejected.
+
+        The first WEC is fixed at the origin; the number of WECs changes only through ``n_wecs``.
+        """
+        xs = [float(v) for v in xs]
+        ys = [float(v) for v in ys]
+        if len(xs) != self.n_wecs or len(ys) != self.n_wecs:
+            self.message = (f"Layout needs exactly {self.n_wecs} WECs (got {len(xs)}); use 'Number of WECs' "
+                            "to add or remove devices. Previous layout kept.")
+            self.param.trigger("layout_reset")
+            return False
+        if not all(math.isfinite(v) for v in xs + ys):
+            self.message = "Positions must be finite numbers (m). Previous layout kept."
+            self.param.trigger("layout_reset")
+            return False
+        snapped = abs(xs[0]) > 1e-9 or abs(ys[0]) > 1e-9
+        xs[0], ys[0] = 0.0, 0.0
+        if xs == list(self.x) and ys == list(self.y):
+            if snapped:
+                self.message = "WEC 1 is fixed at the origin (0, 0) m."
+                self.param.trigger("layout_reset")
+            return not snapped
+        self.param.update(x=xs, y=ys)
+        if snapped:
+            self.message = "WEC 1 is fixed at the origin (0, 0) m; " + self.message if self.message else \
+                "WEC 1 is fixed at the origin (0, 0) m."
+        return True
+
+    def apply_layout(self, name: str, recompute: bool = True) -> None:
+        """Start from a prescribed layout of :data:`wecviz.design.PRESCRIBED_LAYOUTS`."""
+        from wecviz.design import PRESCRIBED_LAYOUTS, FarmDesign
+
+        n_layout = len(PRESCRIBED_LAYOUTS[name][0])
+        if self.n_wecs != n_layout:
+            if recompute:
+                self.message = f"Prescribed layouts are defined for {n_layout} WECs; set 'Number of WECs' to {n_layout}."
+                return
+            with param.discard_events(self):
+                self.n_wecs = n_layout
+        d = FarmDesign.from_layout(name, n=self.n_wecs, radius=self.radius, draft=self.draft,
+                                   pto_damping=self.pto_damping, pto_stiffness=self.pto_stiffness)
+        upd = dict(x=[float(v) for v in d.x], y=[float(v) for v in d.y])
+        if recompute:
+            self.param.update(**upd)
+        else:
+            with param.discard_events(self):
+                self.param.update(**upd)
+
+    def apply_design(self, design: Any) -> None:
+        """Copy a FarmDesign (e.g. the GA's best) into the inputs; one recompute."""
+        n = len(design.x)
+        with param.discard_events(self):
+            self.n_wecs = n
+        b, k = list(map(float, design.pto_damping)), list(map(float, design.pto_stiffness))
+        uniform = len(set(b)) == 1 and len(set(k)) == 1
+        self.param.update(
+            radius=float(design.radius), aspect_ratio=float(design.radius / design.draft),
+            x=[float(v) for v in design.x], y=[float(v) for v in design.y],
+            control="farm" if uniform else "device", pto_damping=b[0], pto_stiffness=k[0],
+            device_damping=b, device_stiffness=k, beta_deg=math.degrees(float(design.beta)),
+        )
+
+    def _on_n(self, event: param.parameterized.Event) -> None:
+        n_old, n_new = event.old, event.new
+        xs, ys = list(self.x), list(self.y)
+        if n_new < len(xs):
+            xs, ys = xs[:n_new], ys[:n_new]
+        while len(xs) < n_new:
+            px, py = free_position(xs, ys, self.radius, n_new)
+            xs.append(px)
+            ys.append(py)
+        b = (list(self.device_damping) + [float(self.pto_damping)] * n_new)[:n_new]
+        k = (list(self.device_stiffness) + [float(self.pto_stiffness)] * n_new)[:n_new]
+        self.param.update(x=xs, y=ys, device_damping=b, device_stiffness=k)
+
+    # ------------------------------------------------------------------ derived
+    def candidate(self) -> Any:
+        """The FarmDesign for the current inputs (may violate constraints)."""
+        from wecviz.design import FarmDesign
+
+        return FarmDesign(
+            radius=float(self.radius), draft=float(self.draft),
+            x=tuple(float(v) for v in self.x), y=tuple(float(v) for v in self.y),
+            pto_damping=tuple(float(v) for v in self.damping_per_device()),
+            pto_stiffness=tuple(float(v) for v in self.stiffness_per_device()),
+            beta=math.radians(float(self.beta_deg)),
+        )
+
+    def add_custom_site(self, name: str, climate: Any) -> str:
+        """Register an uploaded SiteClimate for this session only and select it. Returns its key."""
+        key = f"csv:{name}"
+        self.custom_sites = {k: v for k, v in self.custom_sites.items() if not k.startswith(f"_eval::{key}::")}
+        self.custom_sites[key] = climate
+        if key not in self.param.site.objects:
+            self.param.site.objects = [*self.param.site.objects, key]
+        self.site = key
+        return key
+
+    def site_climate(self, site_id: str | None = None, scenario: str | None = None) -> Any:
+        """The SiteClimate of the current (or a given) site and scenario."""
+        site_id = site_id or self.site
+        if site_id in self.custom_sites:
+            return self.custom_sites[site_id]
+        return backend.site(site_id, scenario or self.scenario)
+
+    def evaluator(self, method: str | None = None, site_id: str | None = None) -> Any:
+        """The evaluator for the current context (process-cached for shipped sites)."""
+        method = method or self.method
+        site_id = site_id or self.site
+        if self._evaluator_factory is not None:
+            return self._evaluator_factory(site_id, self.scenario, method)
+        if site_id in self.custom_sites:
+            key = f"_eval::{site_id}::{method}"
+            if key not in self.custom_sites:
+                self.custom_sites[key] = backend.custom_evaluator(self.custom_sites[site_id], method)
+            return self.custom_sites[key]
+        return backend.evaluator(site_id, self.scenario, method)
+
+    def _on_change(self, *events: param.parameterized.Event) -> None:
+        names = {e.name for e in events}
+        if "control" in names and self.control == "device":
+            with param.discard_events(self):
+                self.param.update(device_damping=[float(self.pto_damping)] * self.n_wecs,
+                                  device_stiffness=[float(self.pto_stiffness)] * self.n_wecs)
+        self.recompute()
+
+    def recompute(self) -> None:
+        """Check the candidate design, evaluate it if feasible, and queue the exact check."""
+        t0 = time.perf_counter()
+        self._sync_device_lists()
+        try:
+            cand = self.candidate()
+            violations = list(cand.violations())
+        except (ValueError, TypeError) as exc:
+            self.param.update(message=f"Invalid input: {exc}. Showing the last valid design.",
+                              revision=self.revision + 1)
+            return
+        if violations:
+            listed = "; ".join(str(getattr(v, "message", v)) for v in violations[:4])
+            more = f" (+{len(violations) - 4} more)" if len(violations) > 4 else ""
+            self.param.update(
+                violations=violations, violators=_violators(violations, len(cand.x)),
+                message=f"Constraint violated: {listed}{more}. Metrics are those of the last valid design.",
+                eval_ms=(time.perf_counter() - t0) * 1e3, revision=self.revision + 1)
+            return
+        try:
+            metrics = self.evaluator().evaluate(cand)
+        except Exception as exc:  # shown in the page; the last good state stays
+            self.param.update(violations=[], violators=[],
+                              message=f"Evaluation failed ({type(exc).__name__}: {exc}). "
+                                      "Showing the last valid design.",
+                              revision=self.revision + 1)
+            return
+        elapsed = (time.perf_counter() - t0) * 1e3
+        self.param.update(design=cand, metrics=metrics, exact=None, violations=[], violators=[],
+                          message="", eval_ms=elapsed, exact_status="", revision=self.revision + 1)
+        if self.auto_exact and self.method != backend.EXACT_METHOD:
+            self.verify_exact()
+
+    # ------------------------------------------------------------------ exact check
+    def verify_exact(self) -> None:
+        """Run MS for the current good design in the background (supersedes a previous check)."""
+        if self.design is None:
+            return
+        if self.method == backend.EXACT_METHOD:
+            self.param.update(exact=self.metrics, exact_status="done")
+            return
+        ev = self.evaluator(backend.EXACT_METHOD)
+        design = self.design
+        self._exact_for = (design, self.site, self.scenario)
+        self.exact_status = "running"
+        self.jobs.submit("exact", ev.evaluate, design)
+
+    def pump(self, results: list | None = None) -> list:
+        """Apply finished exact checks (event loop only); returns the results meant for others."""
+        others = []
+        for res in self.jobs.drain() if results is None else results:
+            if res.key != "exact":
+                others.append(res)
+            elif res.error:
+                self.exact_status = f"failed: {res.error}"
+            elif getattr(self, "_exact_for", (None,))[0] is self.design:
+                self.param.update(exact=res.value, exact_status=f"done in {res.elapsed_s:.1f} s")
+        return others
+
+    # ------------------------------------------------------------------ helpers for views
+    def summary(self) -> dict[str, float | None]:
+        """Display numbers (kW, MWh/yr, kW/m^3) of the shown metrics, with the exact ones when known."""
+        m = self.metrics
+        if m is None:
+            return {}
+        out = {
+            "p_v": float(m.p_v_kw_per_m3), "power_kw": float(m.farm_power_w) / 1e3,
+            "aep": float(m.aep_mwh), "q": float(m.q_factor),
+            "heave": float(m.max_significant_heave_over_draft),
+            "p_v_std": None if m.p_v_std_kw_per_m3 is None else float(m.p_v_std_kw_per_m3),
+        }
+        e = self.exact
+        if e is not None:
+            out.update(p_v_exact=float(e.p_v_kw_per_m3), power_kw_exact=float(e.farm_power_w) / 1e3,
+                       aep_exact=float(e.aep_mwh), q_exact=float(e.q_factor),
+                       heave_exact=float(e.max_significant_heave_over_draft))
+        return out
+
+    def positions_frame(self) -> dict[str, np.ndarray]:
+        """Columns for the layout map: x, y (m), WEC number, and a status colour."""
+        n = len(self.x)
+        bad = set(self.violators)
+        status = ["fixed" if i == 0 else ("violates" if i in bad else "ok") for i in range(n)]
+        if 0 in bad:
+            status[0] = "violates"
+        return {"x": np.asarray(self.x, float), "y": np.asarray(self.y, float),
+                "wec": np.arange(1, n + 1), "status": np.asarray(status)}

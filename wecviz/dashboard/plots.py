@@ -1,0 +1,83 @@
+"""HoloViews elements shared by the dashboard tabs (pure functions of data; no session state)."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import holoviews as hv
+import numpy as np
+
+from wecviz.dashboard import backend
+
+STATUS_COLORS = {"ok": "#1565c0", "fixed": "#37474f", "violates": "#d32f2f"}
+"""Device status -> colour on the layout map."""
+
+ACCENT = "#0b6e99"
+
+
+def circle(xc: float, yc: float, r: float, n: int = 48) -> np.ndarray:
+    """Closed circle polygon (n+1, 2) of radius r (m) around (xc, yc)."""
+    t = np.linspace(0.0, 2.0 * np.pi, n + 1)
+    return np.column_stack([xc + r * np.cos(t), yc + r * np.sin(t)])
+
+
+def map_extent(n: int) -> tuple[tuple[float, float], tuple[float, float]]:
+    """x and y limits (m) of the layout map for an n-device box, with margins for the arrow."""
+    half = backend.box_half_width(n)
+    return (-0.32 * half, 1.12 * half), (-1.12 * half, 1.12 * half)
+
+
+def layout_decor(x: list[float], y: list[float], radius: float, status: list[str], beta_deg: float,
+                 n: int, small: bool = False) -> hv.Overlay:
+    """True-scale bodies (radius R), keep-out circles (diameter 2R + s_d), the allowed box and the wave arrow."""
+    half = backend.box_half_width(n)
+    s_min = backend.min_spacing(radius)
+    bodies = [{("x", "y"): circle(xi, yi, radius), "status": st} for xi, yi, st in zip(x, y, status)]
+    rings = [{("x", "y"): circle(xi, yi, s_min / 2.0), "status": st} for xi, yi, st in zip(x, y, status)]
+    cmap = hv.dim("status").categorize(STATUS_COLORS, default="#1565c0")
+    box = hv.Bounds((0.0, -half, half, half), label="allowed area").opts(
+        color="#2e7d32", line_dash="dashed", line_width=1.5)
+    body_el = hv.Polygons(bodies, vdims="status").opts(color=cmap, line_color=cmap, alpha=0.9)
+    ring_el = hv.Path(rings, vdims="status").opts(color=cmap, line_dash="dotted", line_width=1.2)
+    # wave-direction arrow in the left margin
+    b = math.radians(beta_deg)
+    (x0, x1), _ = map_extent(n)
+    cx, cy, length = x0 * 0.5, 0.78 * half, 0.22 * half
+    ux, uy = math.cos(b), math.sin(b)
+    tail = (cx - ux * length / 2, cy - uy * length / 2)
+    tip = (cx + ux * length / 2, cy + uy * length / 2)
+    hw = 0.05 * half
+    head = np.array([tip, (tip[0] - ux * 2 * hw - uy * hw, tip[1] - uy * 2 * hw + ux * hw),
+                     (tip[0] - ux * 2 * hw + uy * hw, tip[1] - uy * 2 * hw - ux * hw)])
+    shaft = hv.Path([np.array([tail, (tip[0] - ux * hw, tip[1] - uy * hw)])]).opts(color=ACCENT, line_width=3)
+    head_el = hv.Polygons([head]).opts(color=ACCENT, line_color=ACCENT)
+    overlay = box * ring_el * body_el * shaft * head_el
+    if not small:
+        label = hv.Text(cx, cy - 0.16 * half, f"waves {beta_deg:.0f}°").opts(text_color=ACCENT, text_font_size="9pt")
+        overlay = overlay * label
+    return overlay
+
+
+def layout_thumbnail(design: Any, title: str, height: int = 230) -> hv.Overlay:
+    """A small non-interactive layout map of a FarmDesign (m)."""
+    n = len(design.x)
+    status = ["fixed"] + ["ok"] * (n - 1)
+    pts = hv.Points({"x": list(design.x), "y": list(design.y)}, ["x", "y"]).opts(color="#1565c0", size=5)
+    (x0, x1), (y0, y1) = map_extent(n)
+    return (layout_decor(list(design.x), list(design.y), design.radius, status,
+                         math.degrees(design.beta), n, small=True) * pts).opts(
+        hv.opts.Overlay(title=title, xlim=(x0, x1), ylim=(y0, y1), data_aspect=1, height=height,
+                        responsive=True, xlabel="x (m)", ylabel="y (m)", toolbar=None, show_legend=False,
+                        fontsize={"title": "10pt"}))
+
+
+def probability_map(site_climate: Any, title: str = "", height: int = 300, colorbar: bool = True) -> hv.Element:
+    """Mean annual probability (%) of the sea-state nodes on the (Tp, Hs) plane."""
+    ss = site_climate.sea_states
+    z = 100.0 * np.asarray(ss.matrix(), float)  # (n_h, n_t)
+    return hv.QuadMesh((np.asarray(ss.tp_axis, float), np.asarray(ss.hs_axis, float), z),
+                       ["Tp (s)", "Hs (m)"], "probability (%)").opts(
+        cmap="Blues", colorbar=colorbar, clabel="probability (%)", xlabel="peak period Tp (s)",
+        ylabel="significant wave height Hs (m)", title=title, height=height, responsive=True,
+        tools=["hover"], fontsize={"title": "10pt"}, line_width=0)

@@ -1,0 +1,106 @@
+"""One browser session: its models, tabs, the periodic pump and the template.
+
+``create_app()`` is called by ``app.py`` for every session; nothing mutable is
+shared between sessions (site data and evaluators are read-only process caches).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import holoviews as hv
+import panel as pn
+
+from wecviz.dashboard import backend
+from wecviz.dashboard.compare_tab import CompareTab
+from wecviz.dashboard.controls import Controls
+from wecviz.dashboard.ga import GASession
+from wecviz.dashboard.jobs import SessionJobs
+from wecviz.dashboard.layout_tab import LayoutTab
+from wecviz.dashboard.model import FarmModel
+from wecviz.dashboard.optimise_tab import OptimiseTab
+from wecviz.dashboard.site_tab import SiteTab
+from wecviz.dashboard.validation_tab import validation_view
+
+ASSETS = backend.REPO_ROOT / "assets"
+TITLE = "wecviz · WEC farm designer"
+PUMP_PERIOD_MS = 200
+
+
+class DashboardSession:
+    """Everything one browser session owns."""
+
+    def __init__(self, evaluator_factory=None, **model_params: Any) -> None:
+        self.jobs = SessionJobs()
+        self.model = FarmModel(jobs=self.jobs, evaluator_factory=evaluator_factory, **model_params)
+        factory = evaluator_factory or backend.evaluator
+        self.ga = GASession(evaluator_factory=factory, baseline_factory=lambda: self.model.design,
+                            site=self.model.site if self.model.site in backend.SITES else backend.SITES[0],
+                            method=self.model.method)
+        self.controls = Controls(self.model)
+        self.layout = LayoutTab(self.model)
+        self.site = SiteTab(self.model, on_upload=self.controls.refresh_sites)
+        self.optimise = OptimiseTab(self.ga, self.model)
+        self.compare = CompareTab(self.model, self.ga)
+        self._pcb = None
+
+    def pump(self) -> None:
+        """Drain background results into the views (event loop only)."""
+        with pn.io.hold():
+            for res in self.model.pump():
+                if res.error:
+                    if res.key == "compare":
+                        self.compare.msg.object = f'<div class="wv-alert">Site comparison failed: {res.error}</div>'
+                    elif res.key == "site":
+                        self.site.cards.object = f'<div class="wv-alert">Site statistics failed: {res.error}</div>'
+                    continue
+                if res.key == "site":
+                    self.site.apply(res.value)
+                elif res.key == "compare":
+                    self.compare.apply(res.value, res.elapsed_s)
+            self.ga.drain()
+
+    def start(self) -> None:
+        """Start the periodic pump and register clean-up (inside a server session)."""
+        if pn.state.curdoc is not None:
+            self._pcb = pn.state.add_periodic_callback(self.pump, period=PUMP_PERIOD_MS)
+            pn.state.on_session_destroyed(lambda ctx: self.close())
+
+    def close(self) -> None:
+        """Stop the GA and drop pending jobs."""
+        self.ga.shutdown()
+        self.jobs.shutdown()
+        if self._pcb is not None:
+            self._pcb.stop()
+
+    def template(self) -> pn.template.FastListTemplate:
+        """The page."""
+        tabs = pn.Tabs(
+            ("Layout", self.layout.panel()),
+            ("Sites", self.site.panel()),
+            ("Optimise", self.optimise.panel()),
+            ("Site comparison", self.compare.panel()),
+            ("Validation", pn.panel(validation_view, defer_load=False)),
+            dynamic=True, sizing_mode="stretch_width", css_classes=["wv-tabs"])
+        css = (ASSETS / "wecviz.css").read_text() if (ASSETS / "wecviz.css").exists() else ""
+        logo = ASSETS / "logo.svg"
+        return pn.template.FastListTemplate(
+            title=TITLE, logo=str(logo) if logo.exists() else "", favicon=str(logo) if logo.exists() else None,
+            sidebar=[self.controls.panel()], main=[tabs], accent="#0b6e99", header_background="#0b3c5d",
+            sidebar_width=300, raw_css=[css], theme_toggle=False, main_layout=None)
+
+
+def create_app(**kwargs: Any) -> pn.template.FastListTemplate:
+    """Build the dashboard for the current session (call once per session, e.g. from app.py)."""
+    hv.extension("bokeh", logo=False)
+    session = DashboardSession(**kwargs)
+    session.start()
+    page = session.template()
+    page._wecviz_session = session  # for tests and the load test
+    return page
+
+
+def asset_path(name: str) -> Path:
+    """Path of a file under assets/."""
+    return ASSETS / name
