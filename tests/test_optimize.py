@@ -90,10 +90,10 @@ def test_population_evaluation_skips_infeasible_and_matches_the_evaluator():
     assert np.all(np.isnan(out["p_v"][~geo_ok]))
     for i in np.flatnonzero(geo_ok)[:20]:
         m = evaluator.evaluate(problem.to_design(X[i]))
-        assert out["F"][i, 0] == pytest.approx(-m.p_v_kw_per_m3[0], rel=1e-12)
-        assert out["p_v"][i] == pytest.approx(m.p_v_kw_per_m3[0], rel=1e-12)
-        assert out["G"][i, 12] == pytest.approx(m.max_significant_heave_over_draft[0] - 0.4, rel=1e-12)
-        np.testing.assert_allclose(out["G"][i, 13:], m.device_power_w[0] / 2.0e4 - 1.0, rtol=1e-12)
+        assert out["F"][i, 0] == pytest.approx(-m.p_v_kw_per_m3, rel=1e-12)
+        assert out["p_v"][i] == pytest.approx(m.p_v_kw_per_m3, rel=1e-12)
+        assert out["G"][i, 12] == pytest.approx(m.max_significant_heave_over_draft - 0.4, rel=1e-12)
+        np.testing.assert_allclose(out["G"][i, 13:], m.device_power_w / 2.0e4 - 1.0, rtol=1e-12)
     assert problem.constraint_names[12:] == ("heave_over_draft", *(f"device_power[{i}]" for i in range(5)))
 
 
@@ -123,7 +123,7 @@ def test_short_ga_improves_is_feasible_and_reproducible():
     assert all(b.best_p_v >= a.best_p_v - 1e-12 for a, b in zip(events, events[1:]))  # elitist
     assert result.feasible and result.best_design.is_feasible()
     assert isinstance(events[-1].best_design, FarmDesign)
-    direct = FakeEvaluator().evaluate(result.best_design).p_v_kw_per_m3[0]
+    direct = FakeEvaluator().evaluate(result.best_design).p_v_kw_per_m3
     assert result.best_p_v == pytest.approx(direct, rel=1e-12)
     assert all(0.0 <= e.feasible_fraction <= 1.0 for e in events)
     assert np.all(np.diff([e.elapsed_s for e in events]) >= 0)
@@ -162,7 +162,7 @@ def test_seeded_initial_population_keeps_a_known_design():
     problem = FarmProblem(FakeEvaluator(), "LP")
     good = FarmDesign.from_layout("near-symmetrical", radius=3.0, draft=0.5)
     result = GARunner(problem, pop_size=10, n_gen=1, seed=0, initial_population=problem.encode(good)).run()
-    assert result.best_p_v >= FakeEvaluator().evaluate(good).p_v_kw_per_m3[0] - 1e-12
+    assert result.best_p_v >= FakeEvaluator().evaluate(good).p_v_kw_per_m3 - 1e-12
 
 
 def test_bad_settings_are_rejected():
@@ -226,7 +226,7 @@ def test_layout_percentile_and_sensitivity_map(tmp_path):
     design = FarmDesign(radius=3.0, draft=0.5, x=(0, 52, 52, 104, 104), y=(0, 30, -30, 0, 60),
                         pto_damping=(2e5,) * 5, pto_stiffness=(-1e5,) * 5)
     res = layout_percentile(evaluator, design, n_layouts=400, seed=1, batch=128)
-    direct = FakeEvaluator().evaluate(design).p_v_kw_per_m3[0]
+    direct = FakeEvaluator().evaluate(design).p_v_kw_per_m3
     assert res.p_v_optimum == pytest.approx(direct, rel=1e-12)
     assert res.p_v_random.shape == (400,)
     assert res.percentile == pytest.approx(100 * np.mean(res.p_v_random < direct))

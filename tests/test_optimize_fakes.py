@@ -24,14 +24,16 @@ class FakeMetrics:
     device_power_w: np.ndarray
     aep_mwh: np.ndarray
 
+    def to_dict(self) -> dict:
+        return {k: np.asarray(v).tolist() for k, v in self.__dict__.items()}
+
 
 class FakeEvaluator:
     """p_v peaks at R = 3 m, at the lowest draft, B = 2e5 N s/m, K = -1e5 N/m, and rewards ~60 m spacing."""
 
-    method = "fake"
-
-    def __init__(self, scale: float = 1.0) -> None:
+    def __init__(self, scale: float = 1.0, method: str = "fake") -> None:
         self.scale = scale
+        self.method = method
         self.calls = 0
         self.n_designs = 0
 
@@ -63,6 +65,8 @@ class FakeEvaluator:
         )
 
     def evaluate(self, design: FarmDesign) -> FakeMetrics:
-        return self.evaluate_population(np.array([design.radius]), np.array([design.draft]),
+        """One design: scalar fields, (n,) per-device fields (as FarmMetrics)."""
+        m = self.evaluate_population(np.array([design.radius]), np.array([design.draft]),
                                         np.array([design.x]), np.array([design.y]),
                                         np.array([design.pto_damping]), np.array([design.pto_stiffness]))
+        return FakeMetrics(**{k: v[0] for k, v in m.__dict__.items()})

@@ -1,0 +1,75 @@
+"""Single-study runs, result files and the Dask batch runner (analytical evaluator)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from test_optimize_fakes import FakeEvaluator
+
+from wecviz.design import FarmDesign
+from wecviz.optimize.results import read_result, write_json_atomic
+from wecviz.optimize.studies import StudyRequest, run_batch, run_study, study_tables
+
+
+def _fake_run(request_dict):
+    request = StudyRequest(**request_dict)
+    return run_study(request, evaluator=FakeEvaluator(), check_evaluator=FakeEvaluator(scale=0.9, method="fake-check"))
+
+
+def test_run_study_record_and_round_trip(tmp_path):
+    req = StudyRequest(site="NAWC24", study="II", pop_size=16, n_gen=4, seed=2, refine=True, refine_maxiter=20)
+    rec = run_study(req, evaluator=FakeEvaluator(), check_evaluator=FakeEvaluator(scale=0.9, method="fake-check"))
+    for key in ("design", "p_v_kw_per_m3", "history", "settings", "versions", "timings", "check", "refinement"):
+        assert key in rec
+    assert len(rec["history"]) == 4 and rec["settings"]["pop_size"] == 16
+    design = FarmDesign.from_dict(rec["design"])
+    assert design.is_feasible() and rec["feasible"]
+    assert rec["p_v_kw_per_m3"] == pytest.approx(FakeEvaluator().evaluate(design).p_v_kw_per_m3, rel=1e-12)
+    assert rec["p_v_kw_per_m3"] >= rec["ga"]["p_v_kw_per_m3"]  # refinement never worse
+    assert rec["check"]["p_v_kw_per_m3"] == pytest.approx(0.9 * rec["p_v_kw_per_m3"], rel=1e-9)
+    path = write_json_atomic(rec, tmp_path / "out" / "result.json")
+    back = read_result(path)
+    assert back["design"] == design
+    assert back["history"] == json.loads(json.dumps(rec["history"]))
+    assert not list((tmp_path / "out").glob("*.tmp"))
+
+
+def test_atomic_write_leaves_the_old_file_on_failure(tmp_path):
+    path = write_json_atomic({"schema": "x", "a": 1}, tmp_path / "r.json")
+    with pytest.raises(TypeError):
+        write_json_atomic({"bad": object()}, path)
+    assert json.loads(path.read_text()) == {"schema": "x", "a": 1}
+    assert [p.name for p in tmp_path.iterdir()] == ["r.json"]
+    with pytest.raises(ValueError, match="schema"):
+        read_result(path)
+
+
+def test_batch_on_a_local_cluster_writes_tables_and_layouts(tmp_path):
+    from dask.distributed import Client, LocalCluster
+
+    with LocalCluster(n_workers=1, threads_per_worker=2, processes=False, dashboard_address=None) as cluster, \
+            Client(cluster) as client:
+        res = run_batch(sites="NAWC24,PI14", studies="I,III", out_dir=tmp_path, client=client, task=_fake_run,
+                        pop_size=12, n_gen=3, seed=1)
+    assert len(res.records) == 4
+    assert [(r["settings"]["study"], r["settings"]["site"]) for r in res.records] == [
+        ("I", "NAWC24"), ("I", "PI14"), ("III", "NAWC24"), ("III", "PI14")]
+    t2 = (tmp_path / "table2_study_I.csv").read_text()
+    assert "q fake," in t2 and "q fake-check" in t2 and "p_v fake (kW/m3)" in t2 and "NAWC24" in t2
+    md = (tmp_path / "table4_study_III.md").read_text()
+    assert md.count("\n| ") == 3 and "B (kN s/m)" in md
+    assert len(list((tmp_path / "layouts").glob("*.png"))) == 4
+    assert read_result(tmp_path / "runs" / "study-I-PI14.json")["design"].is_feasible()
+    tables = study_tables(res.records)
+    assert set(tables) == {"I", "III"}
+    np.testing.assert_allclose(tables["I"]["p_v fake (kW/m3)"].to_numpy(),
+                               [r["p_v_kw_per_m3"] for r in res.records[:2]])
+
+
+def test_bad_requests_are_rejected():
+    with pytest.raises(ValueError, match="study"):
+        StudyRequest(site="NAWC24", study="IV")
+    with pytest.raises(ValueError, match="sites"):
+        run_batch(sites="MARS", studies="I", task=_fake_run)

@@ -1,0 +1,339 @@
+"""One study at one site (GA, optional refinement, check), and the seed's study grid on Dask.
+
+:func:`run_study` is what ``wecviz optimize`` and the dashboard's Optimise tab call:
+GA with the optimising method (``sm-mbe`` by default), optionally the gradient polish,
+then a check of the answer by ``ms``. It returns a JSON-ready record (see
+:mod:`wecviz.optimize.results`).
+
+:func:`run_batch` runs the grid sites x studies as independent Dask tasks (a
+``LocalCluster`` by default, or any scheduler address) and :func:`write_tables`
+writes the seed paper's Tables 2-4 (Studies I-III) as CSV and Markdown with the
+optimising and check methods side by side, plus a layout plot per site and study.
+"""
+
+from __future__ import annotations
+
+import functools
+import threading
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from wecviz.optimize.problems import OBJECTIVES, FarmProblem, PopulationEvaluator, study_spec
+from wecviz.optimize.refine import refine
+from wecviz.optimize.results import RESULT_SCHEMA, jsonable, versions, write_json_atomic
+from wecviz.optimize.runner import GARunner, GASettings, GenerationEvent
+
+__all__ = ["StudyRequest", "make_evaluator", "run_study", "run_batch", "study_tables", "write_tables",
+           "BatchResult", "METRIC_FIELDS"]
+
+METRIC_FIELDS: tuple[str, ...] = (
+    "p_v_kw_per_m3", "p_v_std_kw_per_m3", "farm_power_w", "farm_power_delivered_w", "device_power_w", "q_factor",
+    "device_q_factor", "aep_mwh", "max_significant_heave_over_draft",
+)
+"""FarmMetrics fields kept in result records (the spectra are left out to keep files small)."""
+
+
+@dataclass(frozen=True)
+class StudyRequest:
+    """One optimisation: a study (I/II/III or a toolbox) at one site.
+
+    Attributes:
+        site: site id (``NAWC24``, ``NAEC8``, ``PI14``, ``N46229``).
+        study: ``I``, ``II``, ``III`` or a toolbox (``P``, ``C``, ``L``, ``LP``, ``PC``, ``PCL``).
+        control: ``farm`` or ``device`` for toolboxes with C (``None``: the study's own).
+        scenario: climate scenario (``hist``, ``rcp45``, ``rcp85``).
+        method: the optimising hydrodynamics (``sm-mbe``, ``ms-mbe`` or ``ms``).
+        check_method: method of the check of the answer (``None``: no check).
+        pop_size, n_gen, seed: GA settings.
+        refine: run the gradient polish after the GA.
+        refine_maxiter: SLSQP iterations of the polish.
+        objective: ``p_v``, ``farm_power`` or ``aep``.
+        heave_limit: optional limit on max significant heave amplitude / draft.
+        device_power_limit_w: optional limit on each device's mean power (W).
+    """
+
+    site: str
+    study: str = "III"
+    control: str | None = None
+    scenario: str = "hist"
+    method: str = "sm-mbe"
+    check_method: str | None = "ms"
+    pop_size: int = 200
+    n_gen: int = 100
+    seed: int | None = 0
+    refine: bool = False
+    refine_maxiter: int = 50
+    objective: str = "p_v"
+    heave_limit: float | None = None
+    device_power_limit_w: float | None = None
+
+    def __post_init__(self) -> None:
+        study_spec(self.study, self.control)  # validates study and control
+        if self.objective not in OBJECTIVES:
+            raise ValueError(f"objective: {self.objective!r} is not one of {', '.join(OBJECTIVES)}")
+        GASettings(pop_size=self.pop_size, n_gen=self.n_gen, seed=self.seed)
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+@functools.lru_cache(maxsize=16)
+def make_evaluator(site: str, scenario: str = "hist", method: str = "sm-mbe") -> PopulationEvaluator:
+    """``FarmEvaluator(load_site(site, scenario), method)``, cached per process."""
+    from wecviz.evaluate import FarmEvaluator
+    from wecviz.sites import load_site
+
+    return FarmEvaluator(load_site(site, scenario), method=method)
+
+
+def _metrics_record(evaluator: PopulationEvaluator, design) -> dict[str, Any]:
+    metrics = evaluator.evaluate(design)
+    return {name: jsonable(getattr(metrics, name)) for name in METRIC_FIELDS if getattr(metrics, name, None) is not None}
+
+
+def _scalar(record: dict[str, Any], name: str) -> float:
+    value = record.get(name)
+    if value is None:
+        return float("nan")
+    return float(np.ravel(value)[0])
+
+
+def run_study(
+    request: StudyRequest,
+    on_generation: Callable[[GenerationEvent], None] | None = None,
+    stop_event: threading.Event | None = None,
+    evaluator: PopulationEvaluator | None = None,
+    check_evaluator: PopulationEvaluator | None = None,
+) -> dict[str, Any]:
+    """GA (+ optional polish) + check for one request; returns the result record (JSON-ready).
+
+    ``evaluator`` / ``check_evaluator`` override the ones built from the request (tests, dashboard).
+    """
+    t0 = time.perf_counter()
+    evaluator = evaluator or make_evaluator(request.site, request.scenario, request.method)
+    if check_evaluator is None and request.check_method:
+        check_evaluator = make_evaluator(request.site, request.scenario, request.check_method)
+    method = str(getattr(evaluator, "method", request.method))
+    check_method = str(getattr(check_evaluator, "method", request.check_method)) if check_evaluator else None
+    spec = study_spec(request.study, request.control)
+    problem = FarmProblem(evaluator, spec, objective=request.objective, heave_limit=request.heave_limit,
+                          device_power_limit_w=request.device_power_limit_w)
+    t_setup = time.perf_counter() - t0
+    ga = GARunner(problem, pop_size=request.pop_size, n_gen=request.n_gen, seed=request.seed).run(
+        on_generation=on_generation, stop_event=stop_event)
+    design = ga.best_design
+    refinement = None
+    t_refine = 0.0
+    if request.refine and not ga.stopped:
+        res = refine(problem, ga.best_x, check_evaluator=check_evaluator, maxiter=request.refine_maxiter)
+        refinement = res.to_dict()
+        design = res.refined_design
+        t_refine = res.elapsed_s
+    t1 = time.perf_counter()
+    metrics = _metrics_record(evaluator, design)
+    ga_metrics = _metrics_record(evaluator, ga.best_design)
+    check = None
+    if check_evaluator is not None:
+        check = {"method": check_method,
+                 "metrics": _metrics_record(check_evaluator, design),
+                 "ga_metrics": _metrics_record(check_evaluator, ga.best_design)}
+        check["p_v_kw_per_m3"] = _scalar(check["metrics"], "p_v_kw_per_m3")
+    t_check = time.perf_counter() - t1
+    total = time.perf_counter() - t0
+    return jsonable({
+        "schema": RESULT_SCHEMA,
+        "design": design.to_dict(),
+        "p_v_kw_per_m3": _scalar(metrics, "p_v_kw_per_m3"),
+        "method": method,
+        "objective": request.objective,
+        "feasible": bool(design.is_feasible()) and (refinement["feasible"] if refinement else ga.feasible),
+        "metrics": metrics,
+        "ga": {"design": ga.best_design.to_dict(), "p_v_kw_per_m3": ga.best_p_v, "objective": ga.best_objective,
+               "feasible": ga.feasible, "metrics": ga_metrics, "n_gen": ga.n_gen, "n_evals": ga.n_evals,
+               "stopped": ga.stopped},
+        "refinement": refinement,
+        "check": check,
+        "history": [e.to_dict() | {"best_design": None} for e in ga.history],
+        "settings": {**request.to_dict(), "toolbox": spec.toolbox, "control_level": spec.control if spec.has_control
+                     else "fixed", "variables": list(problem.variable_names),
+                     "constraints": list(problem.constraint_names), "ga": ga.settings.to_dict()},
+        "versions": versions(),
+        "timings": {"setup_s": t_setup, "ga_s": ga.elapsed_s, "per_generation_s": ga.elapsed_s / max(ga.n_gen, 1),
+                    "refine_s": t_refine, "check_s": t_check, "total_s": total},
+        "stopped": ga.stopped,
+    })
+
+
+def _task(request_dict: dict[str, Any]) -> dict[str, Any]:
+    """Dask task: one study at one site (arguments and result are plain data)."""
+    return run_study(StudyRequest(**request_dict))
+
+
+@dataclass
+class BatchResult:
+    """Records of a batch run and the files written."""
+
+    records: list[dict[str, Any]]
+    files: list[Path] = field(default_factory=list)
+    elapsed_s: float = 0.0
+
+
+def _expand(sites: Sequence[str] | str, studies: Sequence[str] | str) -> tuple[list[str], list[str]]:
+    from wecviz.sites import SITE_IDS
+
+    if isinstance(sites, str):
+        sites = list(SITE_IDS) if sites.strip().lower() == "all" else [s.strip() for s in sites.split(",") if s.strip()]
+    if isinstance(studies, str):
+        studies = [s.strip().upper() for s in studies.split(",") if s.strip()]
+    for s in sites:
+        if s not in SITE_IDS:
+            raise ValueError(f"sites: {s!r} is not one of {', '.join(SITE_IDS)} (or 'all')")
+    for s in studies:
+        study_spec(s)
+    return list(sites), list(studies)
+
+
+def run_batch(
+    sites: Sequence[str] | str = "all",
+    studies: Sequence[str] | str = ("I", "II", "III"),
+    out_dir: str | Path | None = None,
+    scheduler: str | None = None,
+    client: Any = None,
+    cluster_kwargs: dict[str, Any] | None = None,
+    task: Callable[[dict[str, Any]], dict[str, Any]] | None = None,
+    on_done: Callable[[dict[str, Any]], None] | None = None,
+    **request_kwargs: Any,
+) -> BatchResult:
+    """Run every (site, study) as a Dask task; write per-run JSON, Tables 2-4 and layout plots to ``out_dir``.
+
+    Args:
+        sites: site ids or ``"all"``; studies: ``I``, ``II``, ``III`` (or toolboxes).
+        out_dir: output folder (``None``: nothing written).
+        scheduler: address of a running Dask scheduler; ``client``: an existing ``Client``;
+            otherwise a ``LocalCluster(**cluster_kwargs)`` is started and closed.
+        task: the function run per request dict (default: :func:`run_study` on a fresh request).
+        on_done: called with each record as it completes.
+        request_kwargs: :class:`StudyRequest` fields shared by every run (method, pop_size, ...).
+    """
+    from dask.distributed import Client, LocalCluster, as_completed
+
+    t0 = time.perf_counter()
+    site_list, study_list = _expand(sites, studies)
+    requests = [StudyRequest(site=s, study=st, **request_kwargs) for st in study_list for s in site_list]
+    own_client = own_cluster = None
+    if client is None:
+        if scheduler:
+            client = own_client = Client(scheduler)
+        else:
+            own_cluster = LocalCluster(**({"n_workers": 2, "threads_per_worker": 1} | (cluster_kwargs or {})))
+            client = own_client = Client(own_cluster)
+    try:
+        fn = task or _task
+        futures = [client.submit(fn, r.to_dict(), key=f"wecviz-study-{r.study}-{r.site}-{i}", pure=False)
+                   for i, r in enumerate(requests)]
+        records = []
+        for fut in as_completed(futures):
+            rec = fut.result()
+            records.append(rec)
+            if on_done is not None:
+                on_done(rec)
+    finally:
+        if own_client is not None:
+            own_client.close()
+        if own_cluster is not None:
+            own_cluster.close()
+    order = {(r.study, r.site): i for i, r in enumerate(requests)}
+    records.sort(key=lambda rec: order.get((rec["settings"]["study"].upper(), rec["settings"]["site"]), 0))
+    files: list[Path] = []
+    if out_dir is not None:
+        files = write_tables(records, out_dir)
+    return BatchResult(records=records, files=files, elapsed_s=time.perf_counter() - t0)
+
+
+_TABLE_NAMES = {"I": "table2_study_I", "II": "table3_study_II", "III": "table4_study_III"}
+
+
+def study_tables(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """pandas DataFrames, one per study: the seed's Tables 2-4 with both methods side by side."""
+    import pandas as pd
+
+    rows: dict[str, list[dict[str, Any]]] = {}
+    for rec in records:
+        s = rec["settings"]
+        study = str(s["study"]).upper()
+        d = rec["design"]
+        m, meth = rec["metrics"], rec["method"]
+        row: dict[str, Any] = {"site": s["site"], "R (m)": d["radius"], "AR": d["aspect_ratio"], "D (m)": d["draft"]}
+        spec = study_spec(study, s.get("control"))
+        if spec.has_control and spec.control == "farm":
+            row["B (kN s/m)"] = d["pto_damping"][0] / 1e3
+            row["K (kN/m)"] = d["pto_stiffness"][0] / 1e3
+        elif spec.has_control:
+            row["B (kN s/m)"] = " ".join(f"{b / 1e3:.1f}" for b in d["pto_damping"])
+            row["K (kN/m)"] = " ".join(f"{k / 1e3:.1f}" for k in d["pto_stiffness"])
+        row[f"p_v {meth} (kW/m3)"] = rec["p_v_kw_per_m3"]
+        check = rec.get("check")
+        if check:
+            row[f"p_v {check['method']} (kW/m3)"] = check["p_v_kw_per_m3"]
+        row[f"P {meth} (kW)"] = _scalar(m, "farm_power_delivered_w") / 1e3
+        if check:
+            row[f"P {check['method']} (kW)"] = _scalar(check["metrics"], "farm_power_delivered_w") / 1e3
+        if not spec.has_control:
+            row[f"q {meth}"] = _scalar(m, "q_factor")
+            if check:
+                row[f"q {check['method']}"] = _scalar(check["metrics"], "q_factor")
+        if rec.get("refinement"):
+            ref = rec["refinement"]
+            row[f"p_v GA {meth} (kW/m3)"] = ref["p_v_ga_kw_per_m3"]
+            if ref.get("p_v_ga_check_kw_per_m3") is not None:
+                row[f"p_v GA {ref['check_method']} (kW/m3)"] = ref["p_v_ga_check_kw_per_m3"]
+        row["s/gen"] = rec["timings"]["per_generation_s"]
+        row["total (s)"] = rec["timings"]["total_s"]
+        rows.setdefault(study, []).append(row)
+    return {study: pd.DataFrame(r) for study, r in rows.items()}
+
+
+def _markdown(df: Any, floatfmt: str = "{:.4g}") -> str:
+    cols = list(df.columns)
+    lines = ["| " + " | ".join(cols) + " |", "|" + "|".join("---" for _ in cols) + "|"]
+    for _, row in df.iterrows():
+        cells = [floatfmt.format(v) if isinstance(v, (float, np.floating)) else str(v) for v in row.tolist()]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def write_tables(records: Sequence[dict[str, Any]], out_dir: str | Path) -> list[Path]:
+    """Write each record's JSON, the study tables (CSV + Markdown) and a layout plot per record."""
+    from wecviz.design import FarmDesign
+    from wecviz.optimize.baselines import plot_layout
+
+    out = Path(out_dir)
+    (out / "runs").mkdir(parents=True, exist_ok=True)
+    (out / "layouts").mkdir(parents=True, exist_ok=True)
+    files: list[Path] = []
+    for rec in records:
+        s = rec["settings"]
+        stem = f"study-{s['study']}-{s['site']}"
+        files.append(write_json_atomic(rec, out / "runs" / f"{stem}.json"))
+        design = FarmDesign.from_dict(rec["design"])
+        title = (f"Study {s['study']} at {s['site']}: R = {design.radius:.2f} m, D = {design.draft:.2f} m, "
+                 f"p_v = {rec['p_v_kw_per_m3']:.3g} kW/m3")
+        files.append(plot_layout(design, out / "layouts" / f"{stem}.png", title=title))
+    for study, df in study_tables(records).items():
+        name = _TABLE_NAMES.get(study, f"table_study_{study}")
+        csv = out / f"{name}.csv"
+        tmp = csv.with_suffix(".csv.tmp")
+        df.to_csv(tmp, index=False)
+        tmp.replace(csv)
+        md = out / f"{name}.md"
+        tmp = md.with_suffix(".md.tmp")
+        tmp.write_text(f"### Study {study}\n\n" + _markdown(df), encoding="utf-8")
+        tmp.replace(md)
+        files += [csv, md]
+    return files
+
