@@ -171,7 +171,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not args.source.is_dir():
         print(f"--from: {args.source} is not a folder", file=sys.stderr)
         return 2
-    meta = build(args.source, args.out)
+    try:
+        meta = build(args.source, args.out)
+    except (OSError, ValueError) as exc:
+        print(f"build failed: {exc}", file=sys.stderr)
+        return 1
     size = (args.out / NPZ_NAME).stat().st_size
     print(f"wrote {len(meta['series'])} series to {args.out / NPZ_NAME} ({size / 1e6:.2f} MB) and {META_NAME}")
     return 0
