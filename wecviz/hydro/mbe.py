@@ -185,10 +185,12 @@ class MSTerms:
 
     name = "ms"
 
-    def __init__(self, env: Environment = Environment(), truncation: Any = None,
+    def __init__(self, env: Environment = Environment(), truncation: Any = None, min_gap: float = 10.0,
                  round_m: float = 1e-10, round_rad: float = 1e-12):
         self.env = env
         self.truncation = truncation
+        self.min_gap = min_gap
+        self._resolved: dict[tuple, Any] = {}
         self.round_m = round_m
         self.round_rad = round_rad
         self._single: dict[tuple, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
@@ -201,6 +203,7 @@ class MSTerms:
         self._single.clear()
         self._radiation.clear()
         self._excitation.clear()
+        self._resolved.clear()
 
     @staticmethod
     def _omega_key(omega: np.ndarray) -> bytes:
@@ -226,13 +229,28 @@ class MSTerms:
         a = abs(math.remainder(psi, 2 * math.pi))  # in [0, pi]
         return round(a / self.round_rad) * self.round_rad
 
+    def pair_truncation(self, radius: float, draft: float, omega: np.ndarray) -> Any:
+        """The truncation of every pair solve for (R, D, omega grid).
+
+        Unset orders are resolved once with the smallest allowed gap ``min_gap``
+        (m), so all pairs share the same single-body operators (one computation
+        per plant and grid) and are at least as converged as at that gap.
+        """
+        from wecviz.hydro.cylinder import resolve_truncation
+
+        key = (radius, draft, self._omega_key(omega))
+        if key not in self._resolved:
+            self._resolved[key] = resolve_truncation(radius, draft, omega, self.env, self.truncation,
+                                                     min_gap=self.min_gap)
+        return self._resolved[key]
+
     def _solve_pair(self, R: float, D: float, L: float, psis: list[float], omega: np.ndarray) -> None:
         """One MS solve of the canonical pair for several psi; fills both caches."""
         from wecviz.hydro.interaction import solve_array
 
         wk = self._omega_key(omega)
         hc = solve_array(R, D, np.array([0.0, L]), np.array([0.0, 0.0]), omega, beta=np.asarray(psis, float),
-                         env=self.env, truncation=self.truncation)
+                         env=self.env, truncation=self.pair_truncation(R, D, omega))
         self.pair_solves += 1
         A, B = np.asarray(hc.added_mass), np.asarray(hc.radiation_damping)
         self._radiation[(R, D, L, wk)] = (A[:, 0, 0].copy(), A[:, 0, 1].copy(), B[:, 0, 0].copy(), B[:, 0, 1].copy())

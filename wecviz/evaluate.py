@@ -1,0 +1,465 @@
+"""Batched farm evaluator: designs in, lifetime power metrics out (the GA's and dashboard's hot path).
+
+Pipeline for P designs at once (every step vectorised over designs, frequencies
+and sea states): hydrodynamics provider (``ms``, ``ms-mbe``, ``sm-mbe``) ->
+coupled equation of motion (one batched complex LU per design and frequency,
+:mod:`wecviz.dynamics`) -> absorbed power and heave per frequency -> sea-state
+means, power limit, per-year and lifetime means, efficiencies, p_v, q-factor,
+worst significant heave / draft (:mod:`wecviz.metrics`).
+
+A single design is a population of one through the same code, so batched and
+single results agree to round-off. The core (:func:`population_metrics`) runs
+on numpy arrays or torch tensors; :meth:`FarmEvaluator.evaluate_tensors` keeps
+torch end to end so that p_v can be differentiated through torch surrogate
+terms (sm-mbe).
+
+Regular-wave mode (:meth:`FarmEvaluator.evaluate_regular`): a unit-amplitude
+regular wave of frequency omega is a "climate" of one sea state with one
+spectral line of weight a^2 = 1 m^2 and probability 1, so the same code gives
+the absorbed power per device (W), q-factor and heave; AEP is not reported.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from wecviz.conventions import Environment, default_omega
+from wecviz.design import PAPER_BOUNDS, DesignBounds, FarmDesign, Violation
+from wecviz.dynamics import (absorbed_power, array_namespace, as_array, body_mass, hydrostatic_stiffness,
+                             isolated_motion, solve_motion)
+from wecviz.hydro.providers import BatchCoefficients, HydroProvider, get_provider
+from wecviz.metrics import (Efficiencies, annual_energy_mwh, bin_widths, limit_power, power_per_volume_kw,
+                            q_factor, sea_state_power, significant_heave, yearly_mean_power)
+
+Array = Any
+
+
+# ----------------------------------------------------------------------------- climate
+@dataclass(frozen=True)
+class ClimateGrid:
+    """A site climate discretised on a frequency grid.
+
+    Attributes:
+        omega: (nw,) rad/s.
+        spectral_weights: (ns, nw) m^2, W_s(omega_j) = 2 S_s(omega_j) d omega_j.
+        probability: (n_years, ns) sea-state probabilities of each year (rows sum to 1).
+        hs, tp: (ns,) significant wave height (m) and peak period (s) of each sea state.
+        years: (n_years,) year labels.
+        label: site / scenario text.
+        regular: True for the regular-wave pseudo-climate.
+    """
+
+    omega: np.ndarray
+    spectral_weights: np.ndarray
+    probability: np.ndarray
+    hs: np.ndarray
+    tp: np.ndarray
+    years: np.ndarray
+    label: str = ""
+    regular: bool = False
+
+    def __post_init__(self) -> None:
+        ns, nw = self.spectral_weights.shape
+        if self.omega.shape != (nw,) or self.probability.shape[1:] != (ns,):
+            raise ValueError(f"ClimateGrid shapes: omega {self.omega.shape}, spectral_weights "
+                             f"{self.spectral_weights.shape}, probability {self.probability.shape}")
+
+    @property
+    def lifetime_probability(self) -> np.ndarray:
+        """(ns,) mean over years of the sea-state probabilities."""
+        return self.probability.mean(axis=0)
+
+    @property
+    def lifetime_weights(self) -> np.ndarray:
+        """(nw,) m^2: lifetime mean power = sum_j p(omega_j) W(omega_j) (without a power limit)."""
+        return self.lifetime_probability @ self.spectral_weights
+
+    @classmethod
+    def regular_wave(cls, omega: float) -> ClimateGrid:
+        """One unit-amplitude regular wave of frequency ``omega`` (rad/s)."""
+        if not (math.isfinite(omega) and omega > 0):
+            raise ValueError(f"regular: omega must be a positive frequency in rad/s, got {omega!r}")
+        return cls(np.array([float(omega)]), np.ones((1, 1)), np.ones((1, 1)), np.array([math.nan]),
+                   np.array([2 * math.pi / omega]), np.array([0]), f"regular wave omega = {omega:g} rad/s",
+                   regular=True)
+
+    @classmethod
+    def from_site(cls, site: Any, omega: np.ndarray) -> ClimateGrid:
+        """Discretise a :class:`wecviz.sites.SiteClimate` on ``omega``."""
+        omega = np.asarray(omega, dtype=float)
+        spectra = np.asarray(site.sea_state_spectra(omega), dtype=float)  # (ns, nw) m^2 s/rad
+        hs, tp, prob = (np.asarray(v, dtype=float) for v in site.sea_states)
+        prob = np.atleast_2d(prob)
+        weights = 2.0 * spectra * bin_widths(omega)[None, :]
+        years = np.asarray(getattr(site, "years", np.arange(prob.shape[0])))
+        label = f"{getattr(site, 'site_id', 'site')} {getattr(site, 'scenario', '')}".strip()
+        return cls(omega, weights, prob, hs, tp, years, label)
+
+
+# ----------------------------------------------------------------------------- results
+@dataclass
+class PopulationMetrics:
+    """Metrics of P designs (numpy arrays; SI units in the names).
+
+    Attributes (shape):
+        p_v_kw_per_m3 (P,): delivered lifetime mean power per submerged volume, the paper's p_v.
+        farm_power_w (P,): lifetime mean absorbed power of the farm, before efficiencies.
+        farm_power_delivered_w (P,): after eta_pcc eta_oa eta_t.
+        device_power_w (P, n): absorbed, per device.  device_power_delivered_w (P, n).
+        q_factor (P,), device_q_factor (P, n).
+        aep_mwh (P,): delivered annual energy, lifetime mean (MWh/yr); nan in regular mode.
+        aep_mwh_std (P,): inter-annual standard deviation of the AEP (MWh/yr).
+        max_significant_heave_over_draft (P,): worst 4 sqrt(m0) of heave over the sea states
+            (probability > 0) and devices, divided by the draft.
+        p_v_std_kw_per_m3 (P,) or None: committee spread of p_v (sm-mbe only).
+    """
+
+    p_v_kw_per_m3: np.ndarray
+    farm_power_w: np.ndarray
+    farm_power_delivered_w: np.ndarray
+    device_power_w: np.ndarray
+    device_power_delivered_w: np.ndarray
+    q_factor: np.ndarray
+    device_q_factor: np.ndarray
+    aep_mwh: np.ndarray
+    aep_mwh_std: np.ndarray
+    max_significant_heave_over_draft: np.ndarray
+    p_v_std_kw_per_m3: np.ndarray | None = None
+
+    def __len__(self) -> int:
+        return int(np.shape(self.p_v_kw_per_m3)[0])
+
+
+@dataclass
+class FarmMetrics:
+    """All metrics of one design (SI units; :meth:`to_dict` gives the documented JSON)."""
+
+    method: str
+    mode: str  # "lifetime" or "regular"
+    climate: str
+    n_devices: int
+    volume_m3: float
+    p_v_kw_per_m3: float
+    farm_power_w: float
+    farm_power_delivered_w: float
+    device_power_w: np.ndarray
+    device_power_delivered_w: np.ndarray
+    isolated_device_power_w: np.ndarray
+    q_factor: float
+    device_q_factor: np.ndarray
+    aep_mwh: float | None
+    aep_mwh_std: float | None
+    aep_mwh_by_year: np.ndarray
+    years: np.ndarray
+    max_significant_heave_over_draft: float
+    device_max_significant_heave_m: np.ndarray
+    power_spectrum_w: np.ndarray
+    omega: np.ndarray
+    efficiency: float
+    power_limit_w: float | None = None
+    regular_omega: float | None = None
+    p_v_std_kw_per_m3: float | None = None
+    violations: list[Violation] = field(default_factory=list)
+    design: FarmDesign | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dict; field names carry their SI units (see docs/dynamics.md)."""
+
+        def lst(a: Any) -> list:
+            return [float(v) for v in np.asarray(a).ravel()] if np.ndim(a) == 1 else np.asarray(a).tolist()
+
+        out: dict[str, Any] = {
+            "method": self.method,
+            "mode": self.mode,
+            "climate": self.climate,
+            "n_devices": self.n_devices,
+            "volume_m3": self.volume_m3,
+            "p_v_kw_per_m3": self.p_v_kw_per_m3,
+            "p_v_std_kw_per_m3": self.p_v_std_kw_per_m3,
+            "farm_power_w": self.farm_power_w,
+            "farm_power_delivered_w": self.farm_power_delivered_w,
+            "device_power_w": lst(self.device_power_w),
+            "device_power_delivered_w": lst(self.device_power_delivered_w),
+            "isolated_device_power_w": lst(self.isolated_device_power_w),
+            "q_factor": self.q_factor,
+            "device_q_factor": lst(self.device_q_factor),
+            "aep_mwh": self.aep_mwh,
+            "aep_mwh_std": self.aep_mwh_std,
+            "aep_mwh_by_year": lst(self.aep_mwh_by_year),
+            "years": [int(v) for v in np.asarray(self.years).ravel()] if self.mode == "lifetime" else [],
+            "max_significant_heave_over_draft": self.max_significant_heave_over_draft,
+            "device_max_significant_heave_m": lst(self.device_max_significant_heave_m),
+            "efficiency": self.efficiency,
+            "power_limit_w": self.power_limit_w,
+            "regular_omega_rad_per_s": self.regular_omega,
+            "omega_rad_per_s": lst(self.omega),
+            "power_spectrum_w": np.asarray(self.power_spectrum_w).tolist(),
+            "violations": [v.to_dict() for v in self.violations],
+        }
+        if self.design is not None:
+            out["design"] = self.design.to_dict()
+        return out
+
+
+# ----------------------------------------------------------------------------- the core
+def population_metrics(coeffs: BatchCoefficients, radius: Array, draft: Array, pto_damping: Array,
+                       pto_stiffness: Array, climate: ClimateGrid, efficiencies: Efficiencies = Efficiencies(),
+                       env: Environment = Environment(), power_limit_w: float | None = None) -> dict[str, Array]:
+    """Every metric of P designs from their coefficients (numpy or torch, same namespace out).
+
+    Args:
+        coeffs: batched coefficients (P designs, n devices) on ``climate.omega``.
+        radius, draft: (P,) m.  pto_damping, pto_stiffness: (P, n) N s/m, N/m.
+        climate: the discretised climate (or the regular-wave pseudo-climate).
+        efficiencies: power-chain efficiencies.  env: fluid (mass and hydrostatics).
+        power_limit_w: optional per-device limit on each sea state's mean absorbed power (W).
+
+    Returns:
+        dict of arrays: ``xi`` (P, nw, n), ``power_unit`` (P, nw, n) W/m^2, ``device_power_w`` (P, n),
+        ``isolated_device_power_w`` (P, n), ``device_power_by_year_w`` (P, ny, n), ``farm_power_w`` (P,),
+        ``farm_power_delivered_w``, ``p_v_kw_per_m3``, ``q_factor`` (P,), ``device_q_factor`` (P, n),
+        ``aep_mwh`` (P,), ``aep_mwh_by_year`` (P, ny), ``significant_heave_m`` (P, ns, n),
+        ``device_max_significant_heave_m`` (P, n), ``max_significant_heave_over_draft`` (P,),
+        ``power_spectrum_w`` (P, nw, n) (lifetime power density per frequency bin, before any limit).
+    """
+    omega = climate.omega
+    A, B, F = coeffs.added_mass, coeffs.radiation_damping, coeffs.excitation_force
+    xp = array_namespace(A, F, radius, draft, pto_damping, pto_stiffness)
+    radius, draft = as_array(xp, radius), as_array(xp, draft)
+    bpto, kpto = as_array(xp, pto_damping), as_array(xp, pto_stiffness)
+    n = bpto.shape[-1]
+    M = body_mass(radius, draft, env)
+    G = hydrostatic_stiffness(radius, env)
+    xi = solve_motion(omega, M, G, A, B, F, bpto, kpto)
+    p_unit = absorbed_power(omega, bpto, xi)
+    xi_iso = isolated_motion(omega, M, G, coeffs.isolated_added_mass, coeffs.isolated_damping,
+                             coeffs.isolated_force, bpto, kpto)
+    p_unit_iso = absorbed_power(omega, bpto, xi_iso)
+
+    W = climate.spectral_weights
+    prob = climate.probability
+
+    def device_means(power_unit: Array) -> tuple[Array, Array]:
+        per_state = limit_power(sea_state_power(power_unit, W), power_limit_w)
+        by_year = yearly_mean_power(per_state, prob)  # (P, ny, n)
+        return xp.mean(by_year, -2), by_year
+
+    device, device_by_year = device_means(p_unit)
+    device_iso, _ = device_means(p_unit_iso)
+    farm = xp.sum(device, -1)
+    eta = efficiencies.total
+    q, q_dev = q_factor(device, device_iso)
+    heave = significant_heave(xi, W)  # (P, ns, n)
+    active = as_array(xp, (climate.lifetime_probability > 0).astype(float))
+    heave_active = heave * active[:, None]
+    device_heave = xp.amax(heave_active, -2)
+    farm_by_year = xp.sum(device_by_year, -1)
+    return {
+        "xi": xi,
+        "power_unit": p_unit,
+        "device_power_w": device,
+        "isolated_device_power_w": device_iso,
+        "device_power_by_year_w": device_by_year,
+        "farm_power_w": farm,
+        "farm_power_delivered_w": eta * farm,
+        "p_v_kw_per_m3": power_per_volume_kw(eta * farm, n, radius, draft),
+        "q_factor": q,
+        "device_q_factor": q_dev,
+        "aep_mwh": annual_energy_mwh(eta * farm),
+        "aep_mwh_by_year": annual_energy_mwh(eta * farm_by_year),
+        "significant_heave_m": heave,
+        "device_max_significant_heave_m": device_heave,
+        "max_significant_heave_over_draft": xp.amax(device_heave, -1) / draft,
+        "power_spectrum_w": p_unit * as_array(xp, climate.lifetime_weights)[:, None],
+    }
+
+
+def _numpy(a: Any) -> np.ndarray:
+    if type(a).__module__.startswith("torch"):
+        return a.detach().cpu().numpy()
+    return np.asarray(a)
+
+
+# ----------------------------------------------------------------------------- the evaluator
+class FarmEvaluator:
+    """Evaluate farm designs at a site with one hydrodynamics provider.
+
+    Args:
+        site: a :class:`wecviz.sites.SiteClimate` (or a :class:`ClimateGrid`), or None for
+            regular-wave use only.
+        method: ``"ms"``, ``"ms-mbe"`` or ``"sm-mbe"`` (ignored when ``provider`` is given).
+        omega: frequency grid (rad/s), default 200 points in [0.3, 2.0].
+        efficiencies: power-chain efficiencies (paper: 0.8, 0.95, 0.98).
+        env: fluid and depth (the designs' depth must match it).
+        power_limit_w: optional per-device power limit per sea state (W).
+        beta: wave direction (rad) used by :meth:`evaluate_population`.
+        provider: an explicit provider (e.g. a test double or a Capytaine wrapper).
+        bounds: design bounds for the violations reported by :meth:`evaluate`.
+    """
+
+    def __init__(self, site: Any = None, method: str = "sm-mbe", omega: Array | None = None,
+                 efficiencies: Efficiencies = Efficiencies(), env: Environment = Environment(),
+                 power_limit_w: float | None = None, beta: float = 0.0, provider: HydroProvider | None = None,
+                 bounds: DesignBounds = PAPER_BOUNDS):
+        self.omega = default_omega() if omega is None else np.asarray(omega, dtype=float)
+        bin_widths(self.omega)  # validates the grid
+        self.efficiencies = efficiencies
+        self.env = env
+        self.power_limit_w = power_limit_w
+        limit_power(np.zeros(1), power_limit_w)  # validates the limit
+        self.beta = float(beta)
+        self.bounds = bounds
+        self.provider: HydroProvider = provider if provider is not None else get_provider(method, env)
+        self.method = getattr(self.provider, "name", method)
+        if site is None:
+            self.climate = None
+        elif isinstance(site, ClimateGrid):
+            self.climate = site
+        else:
+            self.climate = ClimateGrid.from_site(site, self.omega)
+        if self.climate is not None and not self.climate.regular and not np.array_equal(self.climate.omega,
+                                                                                          self.omega):
+            raise ValueError("site: the ClimateGrid's omega differs from the evaluator's omega grid")
+
+    # ------------------------------------------------------------------ hydrodynamics
+    def hydrodynamics(self, radius: Array, draft: Array, x: Array, y: Array, beta: float | Array | None = None,
+                      omega: Array | None = None) -> BatchCoefficients:
+        """Batched coefficients of P layouts from the provider."""
+        return self.provider.batch(radius, draft, x, y, self.omega if omega is None else omega,
+                                   self.beta if beta is None else beta)
+
+    def _climate(self, climate: ClimateGrid | None) -> ClimateGrid:
+        c = climate or self.climate
+        if c is None:
+            raise ValueError("site: this evaluator has no site climate; pass site=... or use evaluate_regular")
+        return c
+
+    # ------------------------------------------------------------------ populations
+    def metrics_from_coefficients(self, coeffs: BatchCoefficients, radius: Array, draft: Array, pto_damping: Array,
+                                  pto_stiffness: Array, climate: ClimateGrid | None = None) -> PopulationMetrics:
+        """PopulationMetrics from precomputed coefficients (e.g. to vary the control only)."""
+        c = self._climate(climate)
+        core = population_metrics(coeffs, radius, draft, pto_damping, pto_stiffness, c, self.efficiencies,
+                                  self.env, self.power_limit_w)
+        pv_std = None
+        if coeffs.members:
+            pv = np.stack([_numpy(population_metrics(m, radius, draft, pto_damping, pto_stiffness, c,
+                                                     self.efficiencies, self.env,
+                                                     self.power_limit_w)["p_v_kw_per_m3"])
+                           for m in coeffs.members])
+            pv_std = pv.std(axis=0)
+        aep_by_year = _numpy(core["aep_mwh_by_year"])
+        nan = np.full(aep_by_year.shape[0], np.nan)
+        return PopulationMetrics(
+            p_v_kw_per_m3=_numpy(core["p_v_kw_per_m3"]),
+            farm_power_w=_numpy(core["farm_power_w"]),
+            farm_power_delivered_w=_numpy(core["farm_power_delivered_w"]),
+            device_power_w=_numpy(core["device_power_w"]),
+            device_power_delivered_w=self.efficiencies.total * _numpy(core["device_power_w"]),
+            q_factor=_numpy(core["q_factor"]),
+            device_q_factor=_numpy(core["device_q_factor"]),
+            aep_mwh=nan if c.regular else _numpy(core["aep_mwh"]),
+            aep_mwh_std=nan if c.regular else aep_by_year.std(axis=-1),
+            max_significant_heave_over_draft=_numpy(core["max_significant_heave_over_draft"]),
+            p_v_std_kw_per_m3=pv_std,
+        )
+
+    def evaluate_population(self, radius: Array, draft: Array, x: Array, y: Array, pto_damping: Array,
+                            pto_stiffness: Array, beta: float | Array | None = None) -> PopulationMetrics:
+        """Metrics of P designs: radius, draft (P,) m; x, y, pto_damping, pto_stiffness (P, n).
+
+        numpy in, numpy out. Bounds are not checked here (the optimiser does it).
+        """
+        radius = np.atleast_1d(np.asarray(radius, dtype=float))
+        draft = np.atleast_1d(np.asarray(draft, dtype=float))
+        x, y = np.atleast_2d(np.asarray(x, dtype=float)), np.atleast_2d(np.asarray(y, dtype=float))
+        bpto = np.atleast_2d(np.asarray(pto_damping, dtype=float))
+        kpto = np.atleast_2d(np.asarray(pto_stiffness, dtype=float))
+        P, n = x.shape
+        for name, arr, shape in (("radius", radius, (P,)), ("draft", draft, (P,)), ("y", y, (P, n)),
+                                 ("pto_damping", bpto, (P, n)), ("pto_stiffness", kpto, (P, n))):
+            if arr.shape != shape:
+                raise ValueError(f"{name}: expected shape {shape} (x is {x.shape}), got {arr.shape}")
+        coeffs = self.hydrodynamics(radius, draft, x, y, beta)
+        return self.metrics_from_coefficients(coeffs, radius, draft, bpto, kpto)
+
+    def evaluate_tensors(self, radius: Any, draft: Any, x: Any, y: Any, pto_damping: Any, pto_stiffness: Any,
+                         beta: float | None = None) -> dict[str, Any]:
+        """The core metrics as torch tensors (autograd through torch-capable providers, e.g. sm-mbe).
+
+        Inputs are torch tensors (float64): radius, draft (P,), x, y, pto_damping,
+        pto_stiffness (P, n). Returns the dict of :func:`population_metrics`.
+        Gradients w.r.t. the control always flow; w.r.t. the plant and layout only
+        through providers whose terms are torch functions (``ms`` and ``ms-mbe`` are numpy).
+        """
+        coeffs = self.hydrodynamics(radius, draft, x, y, beta)
+        return population_metrics(coeffs, radius, draft, pto_damping, pto_stiffness, self._climate(None),
+                                  self.efficiencies, self.env, self.power_limit_w)
+
+    # ------------------------------------------------------------------ single designs
+    def _check_design(self, design: FarmDesign) -> None:
+        if not math.isclose(design.depth, self.env.depth, rel_tol=1e-12):
+            raise ValueError(f"depth: the design's depth {design.depth:g} m differs from the evaluator's "
+                             f"{self.env.depth:g} m; build FarmEvaluator(env=Environment(depth=...))")
+
+    def _farm_metrics(self, design: FarmDesign, climate: ClimateGrid, omega: np.ndarray) -> FarmMetrics:
+        self._check_design(design)
+        radius, draft = np.array([design.radius]), np.array([design.draft])
+        x, y = np.array([design.x]), np.array([design.y])
+        bpto, kpto = np.array([design.pto_damping]), np.array([design.pto_stiffness])
+        coeffs = self.hydrodynamics(radius, draft, x, y, design.beta, omega)
+        core = {k: _numpy(v)[0] for k, v in population_metrics(coeffs, radius, draft, bpto, kpto, climate,
+                                                                self.efficiencies, self.env,
+                                                                self.power_limit_w).items()}
+        pop = self.metrics_from_coefficients(coeffs, radius, draft, bpto, kpto, climate) if coeffs.members else None
+        eta = self.efficiencies.total
+        regular = climate.regular
+        return FarmMetrics(
+            method=self.method,
+            mode="regular" if regular else "lifetime",
+            climate=climate.label,
+            n_devices=design.n,
+            volume_m3=design.volume,
+            p_v_kw_per_m3=float(core["p_v_kw_per_m3"]),
+            farm_power_w=float(core["farm_power_w"]),
+            farm_power_delivered_w=float(core["farm_power_delivered_w"]),
+            device_power_w=core["device_power_w"],
+            device_power_delivered_w=eta * core["device_power_w"],
+            isolated_device_power_w=core["isolated_device_power_w"],
+            q_factor=float(core["q_factor"]),
+            device_q_factor=core["device_q_factor"],
+            aep_mwh=None if regular else float(core["aep_mwh"]),
+            aep_mwh_std=None if regular else float(np.std(core["aep_mwh_by_year"])),
+            aep_mwh_by_year=np.zeros(0) if regular else core["aep_mwh_by_year"],
+            years=climate.years,
+            max_significant_heave_over_draft=float(core["max_significant_heave_over_draft"]),
+            device_max_significant_heave_m=core["device_max_significant_heave_m"],
+            power_spectrum_w=core["power_spectrum_w"],
+            omega=omega,
+            efficiency=eta,
+            power_limit_w=self.power_limit_w,
+            regular_omega=float(omega[0]) if regular else None,
+            p_v_std_kw_per_m3=None if pop is None else float(pop.p_v_std_kw_per_m3[0]),
+            violations=design.violations(self.bounds),
+            design=design,
+        )
+
+    def evaluate(self, design: FarmDesign) -> FarmMetrics:
+        """All lifetime metrics of one design at the evaluator's site (violations reported, not raised)."""
+        return self._farm_metrics(design, self._climate(None), self.omega)
+
+    def evaluate_regular(self, design: FarmDesign, omega: float) -> FarmMetrics:
+        """Metrics for a unit-amplitude regular wave of frequency ``omega`` (rad/s).
+
+        ``device_power_w`` is the absorbed mechanical power per device (W) for a
+        1 m amplitude wave; the heave metric uses m0 = |xi|^2 / 2.
+        """
+        climate = ClimateGrid.regular_wave(omega)
+        return self._farm_metrics(design, climate, climate.omega)
+
+
+__all__ = ["ClimateGrid", "PopulationMetrics", "FarmMetrics", "population_metrics", "FarmEvaluator"]

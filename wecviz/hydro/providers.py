@@ -1,0 +1,238 @@
+"""Hydrodynamics providers behind one interface: ``ms``, ``ms-mbe``, ``sm-mbe``.
+
+A provider turns a population of P layouts of identical cylinders into batched
+coefficients (:class:`BatchCoefficients`): added mass and radiation damping
+(P, nw, n, n), excitation force (P, nw, n) complex phased at the global origin,
+and the isolated-body terms (P, nw) used for the q-factor (taken from the same
+provider, so that q compares like with like).
+
+* ``ms``: the full multiple-scattering solve of every layout
+  (:func:`wecviz.hydro.interaction.solve_array`), with a small cache of recent
+  geometries (control changes do not change the hydrodynamics).
+* ``ms-mbe``: second-order many-body expansion from cached one- and two-body MS
+  solves (:class:`wecviz.hydro.mbe.MSTerms`).
+* ``sm-mbe``: the same expansion with neural-network terms from
+  :func:`wecviz.hydro.surrogate.load_default_terms`; when the terms expose
+  ``members()`` (a committee) the member coefficients come back in
+  ``BatchCoefficients.members`` for the spread of the metrics.
+
+:func:`get_provider` returns one shared instance per (name, environment,
+truncation), so caches persist across evaluators in a process.
+"""
+
+from __future__ import annotations
+
+from collections import OrderedDict
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+
+from wecviz.conventions import Environment
+from wecviz.hydro.mbe import MBETerms, MSTerms, assemble
+
+Array = Any
+
+METHODS: tuple[str, ...] = ("ms", "ms-mbe", "sm-mbe")
+"""Provider names accepted by :func:`get_provider`."""
+
+
+@dataclass(frozen=True)
+class BatchCoefficients:
+    """Batched heave coefficients of P layouts (SI units; numpy arrays or torch tensors).
+
+    Attributes:
+        omega: (nw,) rad/s.
+        added_mass, radiation_damping: (P, nw, n, n) kg and N s/m.
+        excitation_force: (P, nw, n) complex N per m, phased at the global origin.
+        isolated_added_mass, isolated_damping: (P, nw) A33, B33 of one body alone.
+        isolated_force: (P, nw) complex F3 of one body alone (phase irrelevant here).
+        members: committee members' coefficients (same shapes) or None.
+    """
+
+    omega: np.ndarray
+    added_mass: Array
+    radiation_damping: Array
+    excitation_force: Array
+    isolated_added_mass: Array
+    isolated_damping: Array
+    isolated_force: Array
+    members: tuple[BatchCoefficients, ...] | None = None
+
+    def take(self, index: int) -> BatchCoefficients:
+        """The coefficients of design ``index`` as a population of one."""
+        sl = slice(index, index + 1)
+        members = tuple(m.take(index) for m in self.members) if self.members else None
+        return BatchCoefficients(self.omega, self.added_mass[sl], self.radiation_damping[sl],
+                                 self.excitation_force[sl], self.isolated_added_mass[sl], self.isolated_damping[sl],
+                                 self.isolated_force[sl], members)
+
+
+class HydroProvider(Protocol):
+    """What the evaluator needs from a hydrodynamics provider."""
+
+    name: str
+    env: Environment
+
+    def batch(self, radius: Array, draft: Array, x: Array, y: Array, omega: Array,
+              beta: float | Array = 0.0) -> BatchCoefficients:
+        """Coefficients of P layouts: radius, draft (P,) m; x, y (P, n) m; omega (nw,) rad/s."""
+        ...
+
+    def coefficients(self, radius: float, draft: float, x: Array, y: Array, omega: Array,
+                     beta: float = 0.0) -> Any:
+        """One layout as :class:`wecviz.hydro.interaction.HydroCoefficients`."""
+        ...
+
+
+class _SingleLayout:
+    """``coefficients`` for one layout, from ``batch`` (shared by the providers)."""
+
+    env: Environment
+
+    def coefficients(self, radius: float, draft: float, x: Array, y: Array, omega: Array, beta: float = 0.0):
+        """One layout as :class:`wecviz.hydro.interaction.HydroCoefficients` (numpy)."""
+        from wecviz.hydro.interaction import HydroCoefficients
+
+        bc = self.batch([radius], [draft], np.asarray(x, float)[None], np.asarray(y, float)[None], omega, beta)
+        return HydroCoefficients(omega=np.asarray(omega, float), added_mass=np.asarray(bc.added_mass[0]),
+                                 radiation_damping=np.asarray(bc.radiation_damping[0]),
+                                 excitation_force=np.asarray(bc.excitation_force[0]), beta=float(beta),
+                                 x=np.asarray(x, float), y=np.asarray(y, float), radius=float(radius),
+                                 draft=float(draft), env=self.env)
+
+
+def _population(radius: Array, draft: Array, x: Array, y: Array) -> tuple[np.ndarray, ...]:
+    radius = np.atleast_1d(np.asarray(radius, dtype=float))
+    draft = np.atleast_1d(np.asarray(draft, dtype=float))
+    x = np.atleast_2d(np.asarray(x, dtype=float))
+    y = np.atleast_2d(np.asarray(y, dtype=float))
+    P = x.shape[0]
+    if y.shape != x.shape or radius.shape != (P,) or draft.shape != (P,):
+        raise ValueError(f"population shapes: radius {radius.shape}, draft {draft.shape} must be (P,) and "
+                         f"x {x.shape}, y {y.shape} must be (P, n) with the same P")
+    return radius, draft, x, y
+
+
+class MSProvider(_SingleLayout):
+    """Full multiple scattering of every layout (exact; slow: seconds per design)."""
+
+    name = "ms"
+
+    def __init__(self, env: Environment = Environment(), truncation: Any = None, cache_size: int = 64):
+        self.env = env
+        self.truncation = truncation
+        self.cache_size = cache_size
+        self._cache: OrderedDict[tuple, tuple[np.ndarray, np.ndarray, np.ndarray]] = OrderedDict()
+        self._single = MSTerms(env, truncation)
+        self.solves = 0
+
+    def layout(self, radius: float, draft: float, x: np.ndarray, y: np.ndarray, omega: np.ndarray,
+               beta: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(A, B, F) of one layout, (nw, n, n), (nw, n, n), (nw, n); cached."""
+        from wecviz.hydro.interaction import solve_array
+
+        key = (float(radius), float(draft), np.asarray(x, float).tobytes(), np.asarray(y, float).tobytes(),
+               float(beta), np.asarray(omega, float).tobytes())
+        hit = self._cache.get(key)
+        if hit is None:
+            hc = solve_array(float(radius), float(draft), x, y, omega, beta=float(beta), env=self.env,
+                             truncation=self.truncation)
+            self.solves += 1
+            hit = (np.asarray(hc.added_mass), np.asarray(hc.radiation_damping), np.asarray(hc.excitation_force))
+            self._cache[key] = hit
+            while len(self._cache) > self.cache_size:
+                self._cache.popitem(last=False)
+        else:
+            self._cache.move_to_end(key)
+        return hit
+
+    def batch(self, radius: Array, draft: Array, x: Array, y: Array, omega: Array,
+              beta: float | Array = 0.0) -> BatchCoefficients:
+        """Solve each layout in turn (beta scalar or (P,))."""
+        radius, draft, x, y = _population(radius, draft, x, y)
+        omega = np.asarray(omega, dtype=float)
+        betas = np.broadcast_to(np.asarray(beta, dtype=float), radius.shape)
+        parts = [self.layout(radius[p], draft[p], x[p], y[p], omega, betas[p]) for p in range(radius.size)]
+        A1, B1, F1 = self._single.single(radius, draft, omega)
+        return BatchCoefficients(omega, np.stack([p[0] for p in parts]), np.stack([p[1] for p in parts]),
+                                 np.stack([p[2] for p in parts]), A1, B1, F1)
+
+    def clear(self) -> None:
+        """Drop the cached layouts."""
+        self._cache.clear()
+
+
+class MBEProvider(_SingleLayout):
+    """Second-order many-body expansion over any :class:`~wecviz.hydro.mbe.MBETerms`."""
+
+    def __init__(self, terms: MBETerms, name: str, env: Environment = Environment()):
+        self.terms = terms
+        self.name = name
+        self.env = env
+
+    def _one(self, terms: MBETerms, radius: Array, draft: Array, x: Array, y: Array, omega: np.ndarray,
+             beta: float | Array) -> BatchCoefficients:
+        A, B, F = assemble(terms, radius, draft, x, y, beta, omega, self.env)
+        A1, B1, F1 = terms.single(radius, draft, omega)
+        return BatchCoefficients(omega, A, B, F, A1, B1, F1)
+
+    def batch(self, radius: Array, draft: Array, x: Array, y: Array, omega: Array,
+              beta: float | Array = 0.0) -> BatchCoefficients:
+        """MBE coefficients; numpy in -> numpy out, torch tensors stay torch (autograd)."""
+        omega = np.asarray(omega, dtype=float)
+        if not _is_torch(radius, draft, x, y):
+            radius, draft, x, y = _population(radius, draft, x, y)
+        main = self._one(self.terms, radius, draft, x, y, omega, beta)
+        members_fn = getattr(self.terms, "members", None)
+        if callable(members_fn):
+            members = tuple(self._one(m, radius, draft, x, y, omega, beta) for m in members_fn())
+            main = BatchCoefficients(main.omega, main.added_mass, main.radiation_damping, main.excitation_force,
+                                     main.isolated_added_mass, main.isolated_damping, main.isolated_force,
+                                     members or None)
+        return main
+
+
+def _is_torch(*arrays: Any) -> bool:
+    return any(type(a).__module__.startswith("torch") for a in arrays)
+
+
+_PROVIDERS: dict[tuple, Any] = {}
+
+
+def get_provider(name: str, env: Environment = Environment(), truncation: Any = None) -> HydroProvider:
+    """The shared provider called ``name`` (one of :data:`METHODS`).
+
+    Raises:
+        ValueError: unknown name.
+        RuntimeError: ``sm-mbe`` when no trained surrogate models are available.
+    """
+    if name not in METHODS:
+        raise ValueError(f"method: unknown hydrodynamics method {name!r}; choose one of {', '.join(METHODS)}")
+    key = (name, env, truncation)
+    if key in _PROVIDERS:
+        return _PROVIDERS[key]
+    if name == "ms":
+        provider: Any = MSProvider(env, truncation)
+    elif name == "ms-mbe":
+        provider = MBEProvider(MSTerms(env, truncation), "ms-mbe", env)
+    else:
+        try:
+            from wecviz.hydro import surrogate
+        except ImportError as exc:
+            raise RuntimeError("sm-mbe models not available: wecviz.hydro.surrogate is missing "
+                               f"({exc}); use --method ms or ms-mbe") from exc
+        loader = getattr(surrogate, "load_default_terms", None)
+        if loader is None:
+            raise RuntimeError("sm-mbe models not available: wecviz.hydro.surrogate has no load_default_terms(); "
+                               "use --method ms or ms-mbe")
+        try:
+            terms = loader() if env == Environment() else loader(env=env)
+        except (FileNotFoundError, OSError) as exc:
+            raise RuntimeError(f"sm-mbe models not available: {exc}; use --method ms or ms-mbe") from exc
+        provider = MBEProvider(terms, "sm-mbe", env)
+    _PROVIDERS[key] = provider
+    return provider
+
+
+__all__ = ["METHODS", "BatchCoefficients", "HydroProvider", "MSProvider", "MBEProvider", "get_provider"]

@@ -1,0 +1,164 @@
+"""Farm performance metrics from per-frequency power and motions (numpy or torch).
+
+Irregular seas are linear superpositions: a sea state s with one-sided
+amplitude spectrum S_s(omega) (m^2 s/rad) gives each frequency bin a component
+of amplitude^2 = 2 S_s(omega_j) d omega_j, so with the *spectral weights*
+``W_s(omega_j) = 2 S_s(omega_j) d omega_j`` (m^2)
+
+    mean power of device i in sea state s   P_is = sum_j p_i(omega_j) W_s(omega_j)    (the paper's Eq. 5)
+    heave variance                           m0_is = sum_j 1/2 |xi_i(omega_j)|^2 W_s(omega_j)
+    significant heave (height)               H_is = 4 sqrt(m0_is)                       (m)
+
+Year y has sea-state probabilities p_ys (each year summing to 1); the
+mean power of year y is sum_s p_ys min(P_is, P_limit) and the lifetime mean is
+the mean over years (the paper's p_a before efficiencies). ``P_limit`` is the
+optional per-device power limit per sea state (the reference toolbox's
+PowerBound: a rated power that clips each sea state's mean power).
+
+Delivered power multiplies by eta_pcc eta_oa eta_t (:class:`Efficiencies`);
+the paper's objective is p_v = p_a / (n pi R^2 D) with p_a the *delivered*
+lifetime mean power; it is reported in kW/m^3. AEP is the delivered mean power
+times 8760 h (MWh/yr). The q-factor is the farm's absorbed power over the sum
+of the same devices' power in isolation with the same control.
+
+All functions take leading batch dimensions and work on numpy arrays or torch
+tensors (see :func:`wecviz.dynamics.array_namespace`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from wecviz.conventions import HOURS_PER_YEAR
+from wecviz.dynamics import array_namespace, as_array
+
+Array = Any
+
+
+@dataclass(frozen=True)
+class Efficiencies:
+    """Power-chain efficiencies (the seed paper's Table 1), each in (0, 1].
+
+    Attributes:
+        pcc: power conversion chain eta_pcc.
+        oa: operational availability eta_oa.
+        t: transmission eta_t.
+    """
+
+    pcc: float = 0.8
+    oa: float = 0.95
+    t: float = 0.98
+
+    def __post_init__(self) -> None:
+        for name in ("pcc", "oa", "t"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and 0 < value <= 1):
+                raise ValueError(f"Efficiencies.{name} must be in (0, 1], got {value!r}")
+
+    @property
+    def total(self) -> float:
+        """eta_pcc eta_oa eta_t (0.7448 by default)."""
+        return self.pcc * self.oa * self.t
+
+
+def bin_widths(omega: Array) -> np.ndarray:
+    """Frequency bin widths d omega_j (rad/s) of a grid: half the distance to each neighbour.
+
+    For a uniform grid this is d omega inside and d omega / 2 at both ends (the
+    trapezoid rule), so sum_j f_j d omega_j integrates f over [omega_0, omega_end].
+    """
+    w = np.asarray(omega, dtype=float)
+    if w.ndim != 1 or w.size < 1 or np.any(np.diff(w) <= 0):
+        raise ValueError("omega must be a 1-D increasing grid (rad/s)")
+    if w.size == 1:
+        return np.ones(1)
+    edges = np.concatenate([[w[0]], 0.5 * (w[1:] + w[:-1]), [w[-1]]])
+    return np.diff(edges)
+
+
+def sea_state_power(power_unit: Array, spectral_weights: Array) -> Array:
+    """Mean power per sea state P_is = sum_j p_i(omega_j) W_s(omega_j).
+
+    Args:
+        power_unit: (..., nw, n) W per m^2 of wave amplitude.
+        spectral_weights: (ns, nw) m^2.
+
+    Returns:
+        (..., ns, n) W.
+    """
+    xp = array_namespace(power_unit, spectral_weights)
+    return xp.einsum("...wn,sw->...sn", power_unit, as_array(xp, spectral_weights))
+
+
+def significant_heave(xi: Array, spectral_weights: Array) -> Array:
+    """Significant heave height 4 sqrt(m0) per sea state and device (m).
+
+    Args:
+        xi: (..., nw, n) complex heave per m of wave amplitude.
+        spectral_weights: (ns, nw) m^2.
+
+    Returns:
+        (..., ns, n) m.
+    """
+    xp = array_namespace(xi, spectral_weights)
+    m0 = 0.5 * xp.einsum("...wn,sw->...sn", xp.abs(xi) ** 2, as_array(xp, spectral_weights))
+    return 4.0 * xp.sqrt(m0)
+
+
+def limit_power(sea_state_power_w: Array, limit_w: float | None) -> Array:
+    """Clip each sea state's mean power at the per-device limit (W); ``None`` = no limit."""
+    if limit_w is None:
+        return sea_state_power_w
+    if not (math.isfinite(limit_w) and limit_w > 0):
+        raise ValueError(f"power limit must be a finite positive power in W, got {limit_w!r}")
+    xp = array_namespace(sea_state_power_w)
+    if xp is np:
+        return np.minimum(sea_state_power_w, limit_w)
+    return xp.clamp(sea_state_power_w, max=limit_w)
+
+
+def yearly_mean_power(sea_state_power_w: Array, probability: Array) -> Array:
+    """Mean power of each year, sum_s p_ys P_is.
+
+    Args:
+        sea_state_power_w: (..., ns, n) W.
+        probability: (n_years, ns), each row summing to 1.
+
+    Returns:
+        (..., n_years, n) W.
+    """
+    xp = array_namespace(sea_state_power_w, probability)
+    return xp.einsum("...sn,ys->...yn", sea_state_power_w, as_array(xp, probability))
+
+
+def q_factor(device_power_w: Array, isolated_power_w: Array) -> tuple[Array, Array]:
+    """Farm and per-device q-factors.
+
+    Args:
+        device_power_w: (..., n) power of each device in the farm (W).
+        isolated_power_w: (..., n) power of each device alone with the same control (W).
+
+    Returns:
+        (q (...), q_device (..., n)): sum(device) / sum(isolated) and the ratios per device.
+    """
+    xp = array_namespace(device_power_w, isolated_power_w)
+    q = xp.sum(device_power_w, -1) / xp.sum(isolated_power_w, -1)
+    return q, device_power_w / isolated_power_w
+
+
+def power_per_volume_kw(power_w: Array, n: int, radius: Array, draft: Array) -> Array:
+    """p_v = P / (n pi R^2 D) in kW/m^3 (P in W, R and D in m)."""
+    return power_w / (n * math.pi * radius**2 * draft) / 1000.0
+
+
+def annual_energy_mwh(power_w: Array) -> Array:
+    """Annual energy (MWh/yr) of a mean power (W): P * 8760 h / 1e6."""
+    return power_w * (HOURS_PER_YEAR / 1.0e6)
+
+
+__all__ = ["Efficiencies", "bin_widths", "sea_state_power", "significant_heave", "limit_power",
+           "yearly_mean_power", "q_factor", "power_per_volume_kw", "annual_energy_mwh"]
