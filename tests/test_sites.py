@@ -83,7 +83,7 @@ def test_gauss_kde_matches_a_direct_kernel_sum():
     ss = climate.sea_states
     sl = climate.year_slice(2)
     hs, tp = climate.hs_hourly[sl], climate.tp_hourly[sl]
-    mad = lambda v: np.median(np.abs(v - np.median(v))) / 0.6745  # noqa: E731
+    mad = lambda v: np.median(np.abs(v - np.median(v))) / 0.6745
     bh, bt = mad(hs) * hs.size ** (-1 / 6), mad(tp) * tp.size ** (-1 / 6)
     np.testing.assert_allclose(ss.bandwidth[2], [bh, bt], rtol=1e-12)
     t, w = np.polynomial.legendre.leggauss(8)
@@ -256,8 +256,16 @@ def test_cli_sites_json(capsys):
     assert main(["sites", "--json"]) == 0
     rows = json.loads(capsys.readouterr().out)
     assert len(rows) == 12
-    keys = {"site", "scenario", "years", "mean_hs_m", "mean_tp_s", "mean_energy_flux_kw_per_m",
-            "energy_flux_kw_per_m_by_year", "in_grid_energy_fraction"}
+    keys = {
+        "site",
+        "scenario",
+        "years",
+        "mean_hs_m",
+        "mean_tp_s",
+        "mean_energy_flux_kw_per_m",
+        "energy_flux_kw_per_m_by_year",
+        "in_grid_energy_fraction",
+    }
     assert all(keys <= set(r) for r in rows)
     hist = {r["site"]: r for r in rows if r["scenario"] == "hist"}
     for site, hs in README_MEAN_HS.items():

@@ -71,8 +71,10 @@ def test_gamma_rule():
     np.testing.assert_allclose(jonswap_gamma(hs, tp), expected, rtol=1e-14)
 
 
-@pytest.mark.parametrize(("hs", "tp", "gamma"), [(0.8, 4.5, None), (2.0, 8.0, None), (3.5, 12.0, None),
-                                                  (1.5, 9.0, 3.3), (6.0, 16.0, 1.0), (2.5, 7.0, 5.0)])
+@pytest.mark.parametrize(
+    ("hs", "tp", "gamma"),
+    [(0.8, 4.5, None), (2.0, 8.0, None), (3.5, 12.0, None), (1.5, 9.0, 3.3), (6.0, 16.0, 1.0), (2.5, 7.0, 5.0)],
+)
 def test_agrees_with_mhkit_jonswap(mhkit_resource, hs, tp, gamma):
     f = np.linspace(0.02, 1.5, 700)  # Hz
     s_f = _mhkit_values(mhkit_resource.jonswap_spectrum(f, float(tp), float(hs), gamma=gamma, to_pandas=False))
@@ -85,8 +87,7 @@ def test_agrees_with_mhkit_jonswap(mhkit_resource, hs, tp, gamma):
 def test_energy_flux_agrees_with_mhkit(mhkit_resource, hs, tp):
     f = np.linspace(0.002, 6.0, 12_000)  # Hz, wide and fine: the end bins carry nothing
     spec = mhkit_resource.jonswap_spectrum(f, float(tp), float(hs), to_pandas=False)
-    j_mhkit = float(np.asarray(mhkit_resource.energy_flux(spec, DEPTH, rho=RHO, g=G, to_pandas=False)
-                               ).ravel()[0])
+    j_mhkit = float(np.asarray(mhkit_resource.energy_flux(spec, DEPTH, rho=RHO, g=G, to_pandas=False)).ravel()[0])
     omega = 2 * np.pi * f
     j_grid = float(energy_flux(omega, jonswap_spectrum(omega, hs, tp), DEPTH, rho=RHO, g=G))
     j_exact = float(jonswap_energy_flux(hs, tp, depth=DEPTH, rho=RHO, g=G))
@@ -128,7 +129,9 @@ def test_in_grid_fraction():
     np.testing.assert_allclose(jonswap_in_grid_fraction(WIDE, hs, tp), 1.0, atol=1e-6)
     grid = np.linspace(0.3, 2.0, 200)
     frac = jonswap_in_grid_fraction(grid, hs, tp)
-    direct = spectral_moment(grid, jonswap_spectrum(grid, hs, tp)) / (hs**2 / 16 * jonswap_m0_ratio(jonswap_gamma(hs, tp)))
+    direct = spectral_moment(grid, jonswap_spectrum(grid, hs, tp)) / (
+        hs**2 / 16 * jonswap_m0_ratio(jonswap_gamma(hs, tp))
+    )
     np.testing.assert_allclose(frac, direct, rtol=1e-12)
     assert np.all((frac > 0.5) & (frac < 1.0))
 

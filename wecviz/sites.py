@@ -38,7 +38,7 @@ import io
 import json
 import math
 from dataclasses import dataclass, field
-from functools import cached_property, lru_cache
+from functools import cache, cached_property, lru_cache
 from os import PathLike
 from pathlib import Path
 from typing import IO, Any
@@ -330,8 +330,9 @@ class SiteClimate:
             return jonswap_gamma(self.hs_hourly, self.tp_hourly)
         return np.full(self.hs_hourly.shape, float(self.gamma))
 
-    def hourly_energy_flux(self, env: Environment = Environment()) -> NDArray:
+    def hourly_energy_flux(self, env: Environment | None = None) -> NDArray:
         """Energy flux J (W/m) of each record's full JONSWAP spectrum at ``env.depth`` (cached)."""
+        env = Environment() if env is None else env
         key = ("flux", env)
         if key not in self._cache:
             self._cache[key] = _readonly(
@@ -341,8 +342,9 @@ class SiteClimate:
             )
         return self._cache[key]
 
-    def summary(self, env: Environment = Environment(), omega: ArrayLike | None = None) -> dict[str, Any]:
+    def summary(self, env: Environment | None = None, omega: ArrayLike | None = None) -> dict[str, Any]:
         """JSON-ready statistics (the ``wecviz sites`` record); field names in ``docs/sites.md``."""
+        env = Environment() if env is None else env
         om = self._omega(omega)
         flux = self.hourly_energy_flux(env)
         by_year = [float(flux[self.year_slice(y)].mean()) / 1e3 for y in range(self.years)]
@@ -414,7 +416,7 @@ def _metadata() -> dict:
     return meta
 
 
-@lru_cache(maxsize=None)
+@cache
 def _series(site: str, scenario: str) -> tuple[NDArray, NDArray]:
     """Full hourly (hs, tp) of one stored series, float64 m and s (read-only)."""
     from wecviz.data import decode, series_key
@@ -432,7 +434,13 @@ def list_sites() -> list[dict[str, Any]]:
     meta = _metadata()
     regions = {s["site"]: s["region"] for s in meta["sites"]}
     return [
-        {"site": s["site"], "region": regions[s["site"]], "scenario": s["scenario"], "hours": s["hours"], "years": s["years"]}
+        {
+            "site": s["site"],
+            "region": regions[s["site"]],
+            "scenario": s["scenario"],
+            "hours": s["hours"],
+            "years": s["years"],
+        }
         for s in meta["series"]
     ]
 

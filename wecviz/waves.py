@@ -14,6 +14,7 @@ converge raises instead of returning an inaccurate root.
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Callable
 
 import numpy as np
@@ -214,7 +215,7 @@ def _x_quadrature() -> tuple[NDArray, NDArray, NDArray]:
         xs, ws = [], []
         for a, b, panels in ((_X_LOW, _X_PEAK, 6), (_X_PEAK, _X_HIGH, 12)):
             edges = np.linspace(np.log(a), np.log(b), panels + 1)
-            for lo, hi in zip(edges[:-1], edges[1:]):
+            for lo, hi in itertools.pairwise(edges):
                 u = 0.5 * (hi - lo) * t + 0.5 * (hi + lo)
                 xs.append(np.exp(u))
                 ws.append(0.5 * (hi - lo) * wt * np.exp(u))  # dx = x du
@@ -237,7 +238,7 @@ def jonswap_m0_ratio(gamma: ArrayLike) -> NDArray:
     gamma_arr = np.asarray(gamma, dtype=float)
     if not np.all(np.isfinite(gamma_arr)) or np.any(gamma_arr < GAMMA_MIN) or np.any(gamma_arr > GAMMA_MAX):
         raise ValueError(f"gamma must be in [{GAMMA_MIN:g}, {GAMMA_MAX:g}]")
-    x, w, r = _x_quadrature()
+    _, w, r = _x_quadrature()
     log_g = np.log(gamma_arr)[..., None]
     integral = np.sum(w * np.exp(r * log_g), axis=-1) + _pm_tail_m0()
     return 16.0 * (1.0 - 0.287 * np.log(gamma_arr)) * integral

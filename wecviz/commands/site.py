@@ -70,8 +70,10 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(record))
         return 0
-    print(f"{record['site']} ({record['region']}), scenario {record['scenario']}, method {record['method']}, "
-          f"{record['years']} years; rows Hs (m), columns Tp (s); each year's probabilities sum to 1")
+    print(
+        f"{record['site']} ({record['region']}), scenario {record['scenario']}, method {record['method']}, "
+        f"{record['years']} years; rows Hs (m), columns Tp (s); each year's probabilities sum to 1"
+    )
     corner = "Hs\\Tp"
     tp_head = " ".join(f"{t:>6.2f}" for t in record["tp_nodes_s"])
     for label, matrix in zip(record["year_labels"], record["probability"]):

@@ -33,15 +33,21 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(rows, indent=2))
         return 0
     print(f"Mean wave climate per site (J from each hourly record's full JONSWAP spectrum, depth {depth:g} m;")
-    print(f"in-grid: fraction of m0 inside {rows[0]['omega_grid_rad_per_s'][0]:g}-"
-          f"{rows[0]['omega_grid_rad_per_s'][1]:g} rad/s)")
-    header = f"{'site':<7} {'region':<16} {'scen.':<6} {'years':>5} {'Hs m':>6} {'Tp s':>6} " \
-             f"{'J kW/m':>7} {'J min/max by year':>18} {'in-grid':>7}"
+    print(
+        f"in-grid: fraction of m0 inside {rows[0]['omega_grid_rad_per_s'][0]:g}-"
+        f"{rows[0]['omega_grid_rad_per_s'][1]:g} rad/s)"
+    )
+    header = (
+        f"{'site':<7} {'region':<16} {'scen.':<6} {'years':>5} {'Hs m':>6} {'Tp s':>6} "
+        f"{'J kW/m':>7} {'J min/max by year':>18} {'in-grid':>7}"
+    )
     print(header)
     print("-" * len(header))
     for r in rows:
         span = f"{r['energy_flux_kw_per_m_min_year']:.1f} / {r['energy_flux_kw_per_m_max_year']:.1f}"
-        print(f"{r['site']:<7} {r['region']:<16} {r['scenario']:<6} {r['years']:>5} {r['mean_hs_m']:>6.2f} "
-              f"{r['mean_tp_s']:>6.2f} {r['mean_energy_flux_kw_per_m']:>7.2f} {span:>18} "
-              f"{r['in_grid_energy_fraction']:>7.3f}")
+        print(
+            f"{r['site']:<7} {r['region']:<16} {r['scenario']:<6} {r['years']:>5} {r['mean_hs_m']:>6.2f} "
+            f"{r['mean_tp_s']:>6.2f} {r['mean_energy_flux_kw_per_m']:>7.2f} {span:>18} "
+            f"{r['in_grid_energy_fraction']:>7.3f}"
+        )
     return 0
