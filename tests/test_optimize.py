@@ -93,7 +93,7 @@ def test_population_evaluation_skips_infeasible_and_matches_the_evaluator():
         assert out["F"][i, 0] == pytest.approx(-m.p_v_kw_per_m3, rel=1e-12)
         assert out["p_v"][i] == pytest.approx(m.p_v_kw_per_m3, rel=1e-12)
         assert out["G"][i, 12] == pytest.approx(m.max_significant_heave_over_draft - 0.4, rel=1e-12)
-        np.testing.assert_allclose(out["G"][i, 13:], m.device_power_w / 2.0e4 - 1.0, rtol=1e-12)
+        np.testing.assert_allclose(out["G"][i, 13:], m.device_power_delivered_w / 2.0e4 - 1.0, rtol=1e-12)
     assert problem.constraint_names[12:] == ("heave_over_draft", *(f"device_power[{i}]" for i in range(5)))
 
 
@@ -245,3 +245,23 @@ def test_layout_percentile_and_sensitivity_map(tmp_path):
     np.testing.assert_array_equal(np.isnan(smap.p_v), too_close)
     assert plot_sensitivity(smap, tmp_path / "sens.png").stat().st_size > 1000
     assert plot_layout(design, tmp_path / "layout.png").stat().st_size > 1000
+
+
+def test_autograd_gradients_match_finite_differences_and_drive_the_polish():
+    evaluator = FakeEvaluator(method="sm-mbe", torch_path=True)
+    problem = FarmProblem(evaluator, "III", heave_limit=0.5, device_power_limit_w=1.5e5)
+    assert problem.supports_autograd() and not FarmProblem(FakeEvaluator(), "III").supports_autograd()
+    x = problem.encode(FarmDesign(radius=3.5, draft=0.8, x=(0, 40, 40, 80, 90), y=(0, 30, -30, 10, -50),
+                                  pto_damping=(1e5, 2e5, 3e5, 1.5e5, 2.5e5), pto_stiffness=(-5e4,) * 5))
+    f, G, df, dG = problem.value_and_grad(x)
+    res = problem.evaluate_metrics(x[None, :])
+    assert f == pytest.approx(res["objective"][0], rel=1e-12)
+    np.testing.assert_allclose(G, res["G"][0], rtol=1e-10, atol=1e-12)
+    h = 1e-6 * (problem.xu - problem.xl)
+    X = np.vstack([x + np.diag(h), x - np.diag(h)])
+    fd = problem.evaluate_metrics(X, force=True)
+    n = problem.n_var
+    np.testing.assert_allclose(df, (fd["objective"][:n] - fd["objective"][n:]) / (2 * h), rtol=1e-5, atol=1e-9)
+    np.testing.assert_allclose(dG, ((fd["G"][:n] - fd["G"][n:]) / (2 * h)[:, None]).T, rtol=1e-5, atol=1e-7)
+    ref = refine(problem, x, maxiter=15)
+    assert ref.gradient == "autograd" and ref.feasible and ref.p_v_refined > res["p_v"][0]

@@ -49,7 +49,7 @@ def test_atomic_write_leaves_the_old_file_on_failure(tmp_path):
 def test_batch_on_a_local_cluster_writes_tables_and_layouts(tmp_path):
     from dask.distributed import Client, LocalCluster
 
-    with LocalCluster(n_workers=1, threads_per_worker=2, processes=False, dashboard_address=None) as cluster, \
+    with LocalCluster(n_workers=1, threads_per_worker=2, processes=False, dashboard_address=":0") as cluster, \
             Client(cluster) as client:
         res = run_batch(sites="NAWC24,PI14", studies="I,III", out_dir=tmp_path, client=client, task=_fake_run,
                         pop_size=12, n_gen=3, seed=1)

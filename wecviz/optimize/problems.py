@@ -32,6 +32,7 @@ import numpy as np
 from pymoo.core.problem import Problem
 
 from wecviz.design import PAPER_BOUNDS, DesignBounds, FarmDesign
+from wecviz.dynamics import array_namespace, as_array
 
 __all__ = [
     "TOOLBOXES", "CONTROL_LEVELS", "OBJECTIVES", "STUDIES", "StudySpec", "Population", "FarmProblem",
@@ -153,9 +154,8 @@ class Population:
                 "pto_damping": self.pto_damping, "pto_stiffness": self.pto_stiffness}
 
 
-def geometric_constraints(radius: np.ndarray, draft: np.ndarray, x: np.ndarray, y: np.ndarray,
-                          bounds: DesignBounds = PAPER_BOUNDS) -> np.ndarray:
-    """Draft and spacing constraint values (m), ``<= 0`` when satisfied.
+def geometric_constraints(radius: Any, draft: Any, x: Any, y: Any, bounds: DesignBounds = PAPER_BOUNDS) -> Any:
+    """Draft and spacing constraint values (m), ``<= 0`` when satisfied (numpy or torch).
 
     Args:
         radius, draft: (P,) in m; x, y: (P, n) in m.
@@ -163,16 +163,30 @@ def geometric_constraints(radius: np.ndarray, draft: np.ndarray, x: np.ndarray, 
     Returns:
         (P, 2 + n (n - 1) / 2): ``[D_min - D, D - D_max, 2R + s_d - l_pq for p < q]``.
     """
-    radius = np.asarray(radius, dtype=float)
-    draft = np.asarray(draft, dtype=float)
-    x = np.atleast_2d(np.asarray(x, dtype=float))
-    y = np.atleast_2d(np.asarray(y, dtype=float))
+    xp = array_namespace(radius, draft, x, y)
+    radius, draft = as_array(xp, radius) * 1.0, as_array(xp, draft) * 1.0
+    x, y = as_array(xp, x) * 1.0, as_array(xp, y) * 1.0
+    if x.ndim == 1:
+        x, y = x[None, :], y[None, :]
     n = x.shape[1]
     p, q = np.triu_indices(n, k=1)
-    dist = np.hypot(x[:, q] - x[:, p], y[:, q] - y[:, p])
+    if xp is not np:
+        p, q = xp.as_tensor(p), xp.as_tensor(q)
+    dist = xp.sqrt((x[:, q] - x[:, p]) ** 2 + (y[:, q] - y[:, p]) ** 2)
     spacing = bounds.min_spacing(radius)[:, None] - dist
     d_lo, d_hi = bounds.draft
-    return np.column_stack([d_lo - draft, draft - d_hi, spacing])
+    return xp.concatenate([(d_lo - draft)[:, None], (draft - d_hi)[:, None], spacing], 1) if xp is np else \
+        xp.cat([(d_lo - draft)[:, None], (draft - d_hi)[:, None], spacing], 1)
+
+
+def _constant(xp: Any, value: Any, P: int) -> Any:
+    """``value`` (scalar or (n,)) repeated over P designs, in namespace xp (float64)."""
+    arr = np.tile(np.asarray(value, dtype=float), (P,) + (1,) * np.ndim(value))
+    return as_array(xp, arr)
+
+
+def _hstack(xp: Any, parts: list[Any]) -> Any:
+    return np.concatenate(parts, axis=1) if xp is np else xp.cat(parts, 1)
 
 
 class FarmProblem(Problem):
@@ -266,34 +280,34 @@ class FarmProblem(Problem):
                          xl=np.array(lo), xu=np.array(hi))
 
     # ------------------------------------------------------------- encoding
-    def decode(self, X: np.ndarray) -> Population:
-        """Decision vectors (P, n_var) -> designs."""
-        X = np.atleast_2d(np.asarray(X, dtype=float))
-        P, n, b = len(X), self.n_devices, self.baseline
+    def decode(self, X: Any) -> Population:
+        """Decision vectors (P, n_var) -> designs (numpy in -> numpy out; torch stays torch for autograd)."""
+        xp = array_namespace(X)
+        X = np.atleast_2d(np.asarray(X, dtype=float)) if xp is np else (X if X.ndim == 2 else X[None, :])
+        P, n, b = X.shape[0], self.n_devices, self.baseline
         col = 0
         if self.spec.plant:
-            radius, aspect = X[:, 0].copy(), X[:, 1]
-            draft = radius / aspect
+            radius = X[:, 0] * 1.0
+            draft = radius / X[:, 1]
             col = 2
         else:
-            radius, draft = np.full(P, b.radius), np.full(P, b.draft)
-        damping = np.tile(np.asarray(b.pto_damping), (P, 1))
-        stiffness = np.tile(np.asarray(b.pto_stiffness), (P, 1))
+            radius, draft = _constant(xp, b.radius, P), _constant(xp, b.draft, P)
+        damping, stiffness = _constant(xp, b.pto_damping, P), _constant(xp, b.pto_stiffness, P)
         if self.spec.has_control:
+            ones = _constant(xp, np.ones(n), P)
             if self.spec.control == "farm":
-                damping = np.repeat(X[:, col:col + 1], n, axis=1)
-                stiffness = np.repeat(X[:, col + 1:col + 2], n, axis=1)
+                damping = X[:, col:col + 1] * ones
+                stiffness = X[:, col + 1:col + 2] * ones
                 col += 2
             else:
-                damping, stiffness = X[:, col:col + n].copy(), X[:, col + n:col + 2 * n].copy()
+                damping, stiffness = X[:, col:col + n] * 1.0, X[:, col + n:col + 2 * n] * 1.0
                 col += 2 * n
-        x = np.tile(np.asarray(b.x), (P, 1))
-        y = np.tile(np.asarray(b.y), (P, 1))
         if self.spec.layout:
-            x[:, 1:] = X[:, col:col + n - 1]
-            y[:, 1:] = X[:, col + n - 1:col + 2 * (n - 1)]
-            x[:, 0] = 0.0
-            y[:, 0] = 0.0
+            zero = _constant(xp, [0.0], P)
+            x = _hstack(xp, [zero, X[:, col:col + n - 1]])
+            y = _hstack(xp, [zero, X[:, col + n - 1:col + 2 * (n - 1)]])
+        else:
+            x, y = _constant(xp, b.x, P), _constant(xp, b.y, P)
         return Population(radius, draft, x, y, damping, stiffness)
 
     def encode(self, design: FarmDesign) -> np.ndarray:
@@ -377,6 +391,53 @@ class FarmProblem(Problem):
             extra.append(np.where(np.isfinite(g), g, 0.0))
         G = np.column_stack([g_geo, *extra]) if extra else g_geo
         return {"objective": objective, "p_v": p_v, "G": G, "evaluated": ok}
+
+    def supports_autograd(self) -> bool:
+        """Whether the evaluator differentiates every variable (a torch path through sm-mbe).
+
+        ``FarmEvaluator.evaluate_tensors`` differentiates the control for every method, but the
+        plant and layout only through torch surrogate terms, so only ``sm-mbe`` qualifies.
+        """
+        return callable(getattr(self.evaluator, "evaluate_tensors", None)) and \
+            getattr(self.evaluator, "method", "") == "sm-mbe"
+
+    def value_and_grad(self, x: np.ndarray) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
+        """Objective, constraints and their gradients at one decision vector, by torch autograd.
+
+        Returns:
+            (objective, G (n_constr,), d objective / dx (n_var,), dG / dx (n_constr, n_var)).
+        """
+        import torch
+
+        xt = torch.tensor(np.asarray(x, dtype=float), dtype=torch.float64, requires_grad=True)
+        pop = self.decode(xt[None, :])
+        core = self.evaluator.evaluate_tensors(pop.radius, pop.draft, pop.x, pop.y, pop.pto_damping,
+                                               pop.pto_stiffness)
+        key = {"p_v": "p_v_kw_per_m3", "farm_power": "farm_power_delivered_w", "aep": "aep_mwh"}[self.objective]
+        heavy = [core[key].reshape(1)]
+        if self.heave_limit is not None:
+            heavy.append(core["max_significant_heave_over_draft"].reshape(1) - self.heave_limit)
+        if self.device_power_limit_w is not None:
+            eta = float(self.evaluator.efficiencies.total)
+            heavy.append(eta * core["device_power_w"].reshape(-1) / self.device_power_limit_w - 1.0)
+        heavy_t = torch.cat(heavy)
+        grads = []
+        for i in range(heavy_t.shape[0]):
+            (g,) = torch.autograd.grad(heavy_t[i], xt, retain_graph=i + 1 < heavy_t.shape[0], allow_unused=True)
+            grads.append(torch.zeros_like(xt) if g is None else g)
+        heavy_grad = torch.stack(grads).detach().numpy()
+        heavy_val = heavy_t.detach().numpy()
+
+        def geo(v):
+            p = self.decode(v[None, :])
+            return geometric_constraints(p.radius, p.draft, p.x, p.y, self.design_bounds)[0]
+
+        xg = torch.tensor(np.asarray(x, dtype=float), dtype=torch.float64)
+        g_geo = geo(xg).numpy()
+        j_geo = torch.autograd.functional.jacobian(geo, xg).numpy()
+        G = np.concatenate([g_geo, heavy_val[1:]])
+        dG = np.vstack([j_geo, heavy_grad[1:]])
+        return float(heavy_val[0]), G, heavy_grad[0], dG
 
     def _objective_of(self, metrics: Any) -> np.ndarray:
         if self.objective == "p_v":

@@ -230,7 +230,8 @@ def run_batch(
         if scheduler:
             client = own_client = Client(scheduler)
         else:
-            own_cluster = LocalCluster(**({"n_workers": 2, "threads_per_worker": 1} | (cluster_kwargs or {})))
+            own_cluster = LocalCluster(**({"n_workers": 2, "threads_per_worker": 1, "dashboard_address": ":0"}
+                                            | (cluster_kwargs or {})))
             client = own_client = Client(own_cluster)
     try:
         fn = task or _task
