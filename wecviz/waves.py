@@ -154,13 +154,15 @@ def group_velocity(omega: ArrayLike, depth: ArrayLike, g: float = GRAVITY) -> ND
 #
 # In the scaled frequency x = w / wp the shape S(w) dw / Hs^2 depends on gamma
 # only; the accurate integrals below use fixed composite Gauss-Legendre nodes in
-# log x on [0.3, 1] and [1, 100] (split at the peak, where sigma switches) plus
-# the exact Pierson-Moskowitz tail beyond x = 100 (gamma^r = 1 there to round-off).
+# log x on [0.3, 100] (panels split at the peak, where sigma switches) plus the
+# exact Pierson-Moskowitz tail beyond x = 100 (gamma^r = 1 there to round-off;
+# below x = 0.3 the density is below exp(-154)).
 
 GAMMA_MIN: float = 1.0
 GAMMA_MAX: float = 10.0
 _SIGMA_LOW, _SIGMA_HIGH = 0.07, 0.09
-_X_LOW, _X_PEAK, _X_HIGH = 0.3, 1.0, 100.0
+_X_HIGH = 100.0
+_X_BREAKS = (0.3, 0.6, 0.8, 0.9, 1.0, 1.1, 1.25, 1.6, 2.5, 5.0, 12.0, _X_HIGH)
 
 
 def jonswap_gamma(hs: ArrayLike, tp: ArrayLike) -> NDArray:
@@ -208,17 +210,21 @@ _X_NODES: tuple[NDArray, NDArray, NDArray] | None = None
 
 
 def _x_quadrature() -> tuple[NDArray, NDArray, NDArray]:
-    """Nodes x, weights (of dx, times the PM unit density) and r(x) for the accurate integrals."""
+    """Nodes x, weights (of dx, times the PM unit density) and r(x) for the accurate integrals.
+
+    12-point Gauss-Legendre in log x on panels refined around the peak (x = 1, where sigma
+    switches): 132 nodes, relative error ~5e-11 for the m0 and J integrals (checked against
+    a 1152-node rule).
+    """
     global _X_NODES
     if _X_NODES is None:
-        t, wt = np.polynomial.legendre.leggauss(16)
+        t, wt = np.polynomial.legendre.leggauss(12)
         xs, ws = [], []
-        for a, b, panels in ((_X_LOW, _X_PEAK, 6), (_X_PEAK, _X_HIGH, 12)):
-            edges = np.linspace(np.log(a), np.log(b), panels + 1)
-            for lo, hi in itertools.pairwise(edges):
-                u = 0.5 * (hi - lo) * t + 0.5 * (hi + lo)
-                xs.append(np.exp(u))
-                ws.append(0.5 * (hi - lo) * wt * np.exp(u))  # dx = x du
+        for a, b in itertools.pairwise(_X_BREAKS):
+            lo, hi = np.log(a), np.log(b)
+            u = 0.5 * (hi - lo) * t + 0.5 * (hi + lo)
+            xs.append(np.exp(u))
+            ws.append(0.5 * (hi - lo) * wt * np.exp(u))  # dx = x du
         x = np.concatenate(xs)
         w = np.concatenate(ws) * _pm_unit_density(x)
         _X_NODES = (x, w, _peak_factor_exponent(x))
