@@ -231,11 +231,6 @@ def _x_quadrature() -> tuple[NDArray, NDArray, NDArray]:
     return _X_NODES
 
 
-def _pm_tail_m0() -> float:
-    """Exact PM m0 per unit Hs^2 beyond x = _X_HIGH: (1/16)(1 - exp(-5/4 X^-4))."""
-    return -np.expm1(-1.25 * _X_HIGH**-4) / 16.0
-
-
 def jonswap_m0_ratio(gamma: ArrayLike) -> NDArray:
     """Exact m0 / (Hs^2/16) of the (unnormalised) IEC JONSWAP form, over 0 < w < inf.
 
@@ -246,7 +241,8 @@ def jonswap_m0_ratio(gamma: ArrayLike) -> NDArray:
         raise ValueError(f"gamma must be in [{GAMMA_MIN:g}, {GAMMA_MAX:g}]")
     _, w, r = _x_quadrature()
     log_g = np.log(gamma_arr)[..., None]
-    integral = np.sum(w * np.exp(r * log_g), axis=-1) + _pm_tail_m0()
+    # PM part exactly (1/16) plus the peak enhancement, which vanishes away from the peak
+    integral = 1.0 / 16.0 + np.sum(w * np.expm1(r * log_g), axis=-1)
     return 16.0 * (1.0 - 0.287 * np.log(gamma_arr)) * integral
 
 
