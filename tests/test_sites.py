@@ -192,6 +192,9 @@ def _replace_line(text: str, line: int, new: str) -> str:
         (lambda t: "\n".join(t.splitlines()[:11]) + "\n", "line 11: only 10 records; at least 24 are needed"),
         (lambda t: _replace_line(t, 12, "2019-12-31T10:30,1.0,8.0"), "line 12: irregular time step of 1.5 h"),
         (lambda t: _replace_line(t, 13, "yesterday,1.0,8.0"), "line 13: time value 'yesterday' is not an ISO"),
+        (lambda t: _replace_line(t, 14, "2019-12-31T12:00,1.0"), "line 14: expected 3 fields, found 2"),
+        (lambda t: _replace_line(t, 15, "2019-12-31T13:00,inf,8.0"), "line 15: Hs value 'inf' is not finite"),
+        (lambda t: _replace_line(t, 3, "2019-12-31T00:00,1.0,8.0"), "line 3: time does not increase"),
     ],
 )
 def test_csv_errors_name_the_line(mutate, message):

@@ -112,6 +112,11 @@ class SeaStates:
         return np.tile(self.tp_axis, len(self.hs_axis))
 
     @property
+    def occupied(self) -> NDArray:
+        """(ns,) True where some year has a non-zero probability (empty scatter bins are False)."""
+        return np.any(self.probability > 0, axis=0)
+
+    @property
     def n_years(self) -> int:
         return self.probability.shape[0]
 

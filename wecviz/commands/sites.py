@@ -13,6 +13,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Register the sub-command's options."""
     parser.add_argument("--json", action="store_true", help="print a JSON list (field names in docs/sites.md)")
     parser.add_argument("--depth", default="50", help="water depth for the group velocity (m), default 50")
+    parser.add_argument(
+        "--normalise", action="store_true", help="renormalise each JONSWAP spectrum to m0 = Hs^2/16 exactly"
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -28,7 +31,9 @@ def run(args: argparse.Namespace) -> int:
     if not (math.isfinite(depth) and depth > 0):
         raise UsageError(f"--depth: must be finite and > 0 m, got {args.depth!r}")
     env = Environment(depth=depth)
-    rows = [load_site(site, scenario).summary(env) for site in SITE_IDS for scenario in SCENARIOS]
+    rows = [
+        load_site(site, scenario, normalise=args.normalise).summary(env) for site in SITE_IDS for scenario in SCENARIOS
+    ]
     if args.json:
         print(json.dumps(rows, indent=2))
         return 0
