@@ -72,7 +72,7 @@ def run(args: argparse.Namespace) -> int:
         return 0
     print(
         f"{record['site']} ({record['region']}), scenario {record['scenario']}, method {record['method']}, "
-        f"{record['years']} years; rows Hs (m), columns Tp (s); each year's probabilities sum to 1"
+        f"{record['years']} year{'s' if record['years'] != 1 else ''}; rows Hs (m), columns Tp (s); each year's probabilities sum to 1"
     )
     corner = "Hs\\Tp"
     tp_head = " ".join(f"{t:>6.2f}" for t in record["tp_nodes_s"])
