@@ -27,13 +27,14 @@ from typing import Any
 
 import numpy as np
 
-from wecviz.conventions import Environment, default_omega
+from wecviz.conventions import HOURS_PER_YEAR, Environment, default_omega
 from wecviz.design import PAPER_BOUNDS, DesignBounds, FarmDesign, Violation
 from wecviz.dynamics import (absorbed_power, array_namespace, as_array, body_mass, hydrostatic_stiffness,
                              isolated_motion, solve_motion)
 from wecviz.hydro.providers import BatchCoefficients, HydroProvider, get_provider
-from wecviz.metrics import (Efficiencies, annual_energy_mwh, bin_widths, limit_power, power_per_volume_kw,
-                            q_factor, sea_state_power, significant_heave, yearly_mean_power)
+from wecviz.metrics import (Efficiencies, annual_energy_mwh, limit_power, power_per_volume_kw, q_factor,
+                            sea_state_power, significant_heave, yearly_mean_power)
+from wecviz.waves import frequency_weights
 
 Array = Any
 
@@ -51,6 +52,9 @@ class ClimateGrid:
         years: (n_years,) year labels.
         label: site / scenario text.
         regular: True for the regular-wave pseudo-climate.
+        heave_min_probability: sea states whose lifetime probability is below this are left
+            out of the worst-heave metric (default one hour per year, 1/8760), so that the
+            near-empty corners of the kernel-density grid do not set it.
     """
 
     omega: np.ndarray
@@ -61,6 +65,7 @@ class ClimateGrid:
     years: np.ndarray
     label: str = ""
     regular: bool = False
+    heave_min_probability: float = 1.0 / HOURS_PER_YEAR
 
     def __post_init__(self) -> None:
         ns, nw = self.spectral_weights.shape
@@ -72,6 +77,11 @@ class ClimateGrid:
     def lifetime_probability(self) -> np.ndarray:
         """(ns,) mean over years of the sea-state probabilities."""
         return self.probability.mean(axis=0)
+
+    @property
+    def heave_mask(self) -> np.ndarray:
+        """(ns,) 1.0 for the sea states that count in the worst-heave metric, else 0.0."""
+        return (self.lifetime_probability >= self.heave_min_probability).astype(float)
 
     @property
     def lifetime_weights(self) -> np.ndarray:
@@ -89,15 +99,14 @@ class ClimateGrid:
 
     @classmethod
     def from_site(cls, site: Any, omega: np.ndarray) -> ClimateGrid:
-        """Discretise a :class:`wecviz.sites.SiteClimate` on ``omega``."""
+        """Discretise a :class:`wecviz.sites.SiteClimate` on ``omega`` (its own sea-state weights)."""
         omega = np.asarray(omega, dtype=float)
-        spectra = np.asarray(site.sea_state_spectra(omega), dtype=float)  # (ns, nw) m^2 s/rad
-        hs, tp, prob = (np.asarray(v, dtype=float) for v in site.sea_states)
-        prob = np.atleast_2d(prob)
-        weights = 2.0 * spectra * bin_widths(omega)[None, :]
-        years = np.asarray(getattr(site, "years", np.arange(prob.shape[0])))
-        label = f"{getattr(site, 'site_id', 'site')} {getattr(site, 'scenario', '')}".strip()
-        return cls(omega, weights, prob, hs, tp, years, label)
+        weights = np.asarray(site.sea_state_weights(omega), dtype=float)  # (ns, nw) m^2
+        ss = site.sea_states
+        prob = np.atleast_2d(np.asarray(ss.probability, dtype=float))
+        years = np.asarray(getattr(site, "year_labels", range(prob.shape[0])))
+        label = f"{getattr(site, 'site', 'site')} {getattr(site, 'scenario', '')} {getattr(site, 'method', '')}"
+        return cls(omega, weights, prob, np.asarray(ss.hs, float), np.asarray(ss.tp, float), years, label.strip())
 
 
 # ----------------------------------------------------------------------------- results
@@ -114,7 +123,7 @@ class PopulationMetrics:
         aep_mwh (P,): delivered annual energy, lifetime mean (MWh/yr); nan in regular mode.
         aep_mwh_std (P,): inter-annual standard deviation of the AEP (MWh/yr).
         max_significant_heave_over_draft (P,): worst 4 sqrt(m0) of heave over the sea states
-            (probability > 0) and devices, divided by the draft.
+            (lifetime probability >= 1 h/yr) and devices, divided by the draft.
         p_v_std_kw_per_m3 (P,) or None: committee spread of p_v (sm-mbe only).
     """
 
@@ -254,7 +263,7 @@ def population_metrics(coeffs: BatchCoefficients, radius: Array, draft: Array, p
     eta = efficiencies.total
     q, q_dev = q_factor(device, device_iso)
     heave = significant_heave(xi, W)  # (P, ns, n)
-    active = as_array(xp, (climate.lifetime_probability > 0).astype(float))
+    active = as_array(xp, climate.heave_mask)
     heave_active = heave * active[:, None]
     device_heave = xp.amax(heave_active, -2)
     farm_by_year = xp.sum(device_by_year, -1)
@@ -306,7 +315,7 @@ class FarmEvaluator:
                  power_limit_w: float | None = None, beta: float = 0.0, provider: HydroProvider | None = None,
                  bounds: DesignBounds = PAPER_BOUNDS):
         self.omega = default_omega() if omega is None else np.asarray(omega, dtype=float)
-        bin_widths(self.omega)  # validates the grid
+        frequency_weights(self.omega)  # validates the grid
         self.efficiencies = efficiencies
         self.env = env
         self.power_limit_w = power_limit_w
@@ -406,51 +415,72 @@ class FarmEvaluator:
             raise ValueError(f"depth: the design's depth {design.depth:g} m differs from the evaluator's "
                              f"{self.env.depth:g} m; build FarmEvaluator(env=Environment(depth=...))")
 
-    def _farm_metrics(self, design: FarmDesign, climate: ClimateGrid, omega: np.ndarray) -> FarmMetrics:
-        self._check_design(design)
-        radius, draft = np.array([design.radius]), np.array([design.draft])
-        x, y = np.array([design.x]), np.array([design.y])
-        bpto, kpto = np.array([design.pto_damping]), np.array([design.pto_stiffness])
-        coeffs = self.hydrodynamics(radius, draft, x, y, design.beta, omega)
-        core = {k: _numpy(v)[0] for k, v in population_metrics(coeffs, radius, draft, bpto, kpto, climate,
-                                                                self.efficiencies, self.env,
-                                                                self.power_limit_w).items()}
+    def _farm_metrics(self, designs: list[FarmDesign], climate: ClimateGrid, omega: np.ndarray) -> list[FarmMetrics]:
+        """Designs with the same number of devices, evaluated as one population."""
+        for d in designs:
+            self._check_design(d)
+        radius = np.array([d.radius for d in designs])
+        draft = np.array([d.draft for d in designs])
+        x, y = np.array([d.x for d in designs]), np.array([d.y for d in designs])
+        bpto = np.array([d.pto_damping for d in designs])
+        kpto = np.array([d.pto_stiffness for d in designs])
+        beta = np.array([d.beta for d in designs])
+        coeffs = self.hydrodynamics(radius, draft, x, y, beta if np.any(beta != beta[0]) else float(beta[0]), omega)
+        core = {k: _numpy(v) for k, v in population_metrics(coeffs, radius, draft, bpto, kpto, climate,
+                                                             self.efficiencies, self.env,
+                                                             self.power_limit_w).items()}
         pop = self.metrics_from_coefficients(coeffs, radius, draft, bpto, kpto, climate) if coeffs.members else None
         eta = self.efficiencies.total
         regular = climate.regular
-        return FarmMetrics(
-            method=self.method,
-            mode="regular" if regular else "lifetime",
-            climate=climate.label,
-            n_devices=design.n,
-            volume_m3=design.volume,
-            p_v_kw_per_m3=float(core["p_v_kw_per_m3"]),
-            farm_power_w=float(core["farm_power_w"]),
-            farm_power_delivered_w=float(core["farm_power_delivered_w"]),
-            device_power_w=core["device_power_w"],
-            device_power_delivered_w=eta * core["device_power_w"],
-            isolated_device_power_w=core["isolated_device_power_w"],
-            q_factor=float(core["q_factor"]),
-            device_q_factor=core["device_q_factor"],
-            aep_mwh=None if regular else float(core["aep_mwh"]),
-            aep_mwh_std=None if regular else float(np.std(core["aep_mwh_by_year"])),
-            aep_mwh_by_year=np.zeros(0) if regular else core["aep_mwh_by_year"],
-            years=climate.years,
-            max_significant_heave_over_draft=float(core["max_significant_heave_over_draft"]),
-            device_max_significant_heave_m=core["device_max_significant_heave_m"],
-            power_spectrum_w=core["power_spectrum_w"],
-            omega=omega,
-            efficiency=eta,
-            power_limit_w=self.power_limit_w,
-            regular_omega=float(omega[0]) if regular else None,
-            p_v_std_kw_per_m3=None if pop is None else float(pop.p_v_std_kw_per_m3[0]),
-            violations=design.violations(self.bounds),
-            design=design,
-        )
+        out = []
+        for p, design in enumerate(designs):
+            c = {k: v[p] for k, v in core.items()}
+            out.append(FarmMetrics(
+                method=self.method,
+                mode="regular" if regular else "lifetime",
+                climate=climate.label,
+                n_devices=design.n,
+                volume_m3=design.volume,
+                p_v_kw_per_m3=float(c["p_v_kw_per_m3"]),
+                farm_power_w=float(c["farm_power_w"]),
+                farm_power_delivered_w=float(c["farm_power_delivered_w"]),
+                device_power_w=c["device_power_w"],
+                device_power_delivered_w=eta * c["device_power_w"],
+                isolated_device_power_w=c["isolated_device_power_w"],
+                q_factor=float(c["q_factor"]),
+                device_q_factor=c["device_q_factor"],
+                aep_mwh=None if regular else float(c["aep_mwh"]),
+                aep_mwh_std=None if regular else float(np.std(c["aep_mwh_by_year"])),
+                aep_mwh_by_year=np.zeros(0) if regular else c["aep_mwh_by_year"],
+                years=climate.years,
+                max_significant_heave_over_draft=float(c["max_significant_heave_over_draft"]),
+                device_max_significant_heave_m=c["device_max_significant_heave_m"],
+                power_spectrum_w=c["power_spectrum_w"],
+                omega=omega,
+                efficiency=eta,
+                power_limit_w=self.power_limit_w,
+                regular_omega=float(omega[0]) if regular else None,
+                p_v_std_kw_per_m3=None if pop is None else float(pop.p_v_std_kw_per_m3[p]),
+                violations=design.violations(self.bounds),
+                design=design,
+            ))
+        return out
+
+    def evaluate_designs(self, designs: list[FarmDesign]) -> list[FarmMetrics]:
+        """Many designs, batched per device count (one provider call and one solve per group)."""
+        results: list[FarmMetrics | None] = [None] * len(designs)
+        groups: dict[int, list[int]] = {}
+        for i, d in enumerate(designs):
+            groups.setdefault(d.n, []).append(i)
+        climate = self._climate(None)
+        for idx in groups.values():
+            for i, m in zip(idx, self._farm_metrics([designs[i] for i in idx], climate, self.omega)):
+                results[i] = m
+        return results  # type: ignore[return-value]
 
     def evaluate(self, design: FarmDesign) -> FarmMetrics:
         """All lifetime metrics of one design at the evaluator's site (violations reported, not raised)."""
-        return self._farm_metrics(design, self._climate(None), self.omega)
+        return self._farm_metrics([design], self._climate(None), self.omega)[0]
 
     def evaluate_regular(self, design: FarmDesign, omega: float) -> FarmMetrics:
         """Metrics for a unit-amplitude regular wave of frequency ``omega`` (rad/s).
@@ -459,7 +489,7 @@ class FarmEvaluator:
         1 m amplitude wave; the heave metric uses m0 = |xi|^2 / 2.
         """
         climate = ClimateGrid.regular_wave(omega)
-        return self._farm_metrics(design, climate, climate.omega)
+        return self._farm_metrics([design], climate, climate.omega)[0]
 
 
 __all__ = ["ClimateGrid", "PopulationMetrics", "FarmMetrics", "population_metrics", "FarmEvaluator"]

@@ -3,7 +3,9 @@
 Irregular seas are linear superpositions: a sea state s with one-sided
 amplitude spectrum S_s(omega) (m^2 s/rad) gives each frequency bin a component
 of amplitude^2 = 2 S_s(omega_j) d omega_j, so with the *spectral weights*
-``W_s(omega_j) = 2 S_s(omega_j) d omega_j`` (m^2)
+``W_s(omega_j) = 2 S_s(omega_j) d omega_j`` (m^2; trapezoid widths d omega_j from
+:func:`wecviz.waves.frequency_weights`, as returned by
+:meth:`wecviz.sites.SiteClimate.sea_state_weights`)
 
     mean power of device i in sea state s   P_is = sum_j p_i(omega_j) W_s(omega_j)    (the paper's Eq. 5)
     heave variance                           m0_is = sum_j 1/2 |xi_i(omega_j)|^2 W_s(omega_j)
@@ -63,21 +65,6 @@ class Efficiencies:
     def total(self) -> float:
         """eta_pcc eta_oa eta_t (0.7448 by default)."""
         return self.pcc * self.oa * self.t
-
-
-def bin_widths(omega: Array) -> np.ndarray:
-    """Frequency bin widths d omega_j (rad/s) of a grid: half the distance to each neighbour.
-
-    For a uniform grid this is d omega inside and d omega / 2 at both ends (the
-    trapezoid rule), so sum_j f_j d omega_j integrates f over [omega_0, omega_end].
-    """
-    w = np.asarray(omega, dtype=float)
-    if w.ndim != 1 or w.size < 1 or np.any(np.diff(w) <= 0):
-        raise ValueError("omega must be a 1-D increasing grid (rad/s)")
-    if w.size == 1:
-        return np.ones(1)
-    edges = np.concatenate([[w[0]], 0.5 * (w[1:] + w[:-1]), [w[-1]]])
-    return np.diff(edges)
 
 
 def sea_state_power(power_unit: Array, spectral_weights: Array) -> Array:
@@ -160,5 +147,5 @@ def annual_energy_mwh(power_w: Array) -> Array:
     return power_w * (HOURS_PER_YEAR / 1.0e6)
 
 
-__all__ = ["Efficiencies", "bin_widths", "sea_state_power", "significant_heave", "limit_power",
+__all__ = ["Efficiencies", "sea_state_power", "significant_heave", "limit_power",
            "yearly_mean_power", "q_factor", "power_per_volume_kw", "annual_energy_mwh"]
