@@ -1,0 +1,520 @@
+"""Neural-network surrogates of the one- and two-body MS terms (SM-MBE): inference and loading.
+
+Six committees of K torch MLPs (bootstrap resamples, different initialisations), each
+predicting a whole frequency vector on the training grid (64 points on 0.3-2.0 rad/s);
+predictions are interpolated (cubic spline, linear in the outputs) to the caller's grid
+and then turned into physical quantities. Targets are non-dimensional and, for the
+pair terms, have the fast propagation phase and the (k0 L) decay factored out, so the
+networks learn slowly varying functions (see docs/surrogates.md):
+
+==============  ====================================  ================================================
+family          inputs                                target t (complex ones as [Re, Im] blocks)
+==============  ====================================  ================================================
+``single_a``    log R, log D                          A1 / (rho pi R^3)
+``single_b``    log R, log D                          B1 / (omega rho pi R^3)
+``single_f``    log R, log D                          F1 / (rho g pi R^2)
+``pair_self``   log R, log D, log(L - 2R)             (i dA - dB/omega)/(rho pi R^3) (1 + kL) e^{-2ikL},
+                                                      dA = A_pp^(pq) - A1, dB = B_pp^(pq) - B1
+``pair_cross``  log R, log D, log(L - 2R)             (i A_pq - B_pq/omega)/(rho pi R^3) sqrt(1 + kL) e^{-ikL}
+``pair_exc``    log R, log D, log(L - 2R), cos psi    (f_p - F1)/(rho g pi R^2) sqrt(1 + kL) e^{-ikL(1 + cos psi)}
+==============  ====================================  ================================================
+
+Inputs are clamped to the training box (beyond the layout-box diagonal the scaled pair
+targets are at their far-field limit, so clamping the gap is the physical extrapolation;
+the phase and decay factors always use the true L).
+
+Weights are stored with safetensors (no pickle) next to ``manifest.json``, which records
+their SHA-256: a tampered or malformed file raises :class:`SurrogateLoadError`.
+
+Public API: :func:`load_models`, :func:`load_default_terms`, :class:`SurrogateTerms`
+(an :class:`wecviz.hydro.mbe.MBETerms`: ``single``, ``pair``, ``members()``, ``spread``),
+and the target transforms used by training (:func:`single_targets`, :func:`pair_targets`).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from wecviz.conventions import Environment
+from wecviz.waves import wavenumber
+
+FORMAT = "wecviz-surrogate/1"
+"""Manifest ``format`` value understood by this loader."""
+
+SINGLE_FAMILIES = ("single_a", "single_b", "single_f")
+PAIR_FAMILIES = ("pair_self", "pair_cross", "pair_exc")
+FAMILIES = SINGLE_FAMILIES + PAIR_FAMILIES
+N_INPUTS = {"single_a": 2, "single_b": 2, "single_f": 2, "pair_self": 3, "pair_cross": 3, "pair_exc": 4}
+COMPLEX = {"single_a": False, "single_b": False, "single_f": True, "pair_self": True, "pair_cross": True,
+           "pair_exc": True}
+
+DEFAULT_MODEL_DIR = Path(__file__).resolve().parents[2] / "data" / "models"
+"""Shipped models (override with the ``WECVIZ_MODELS`` environment variable)."""
+
+
+class SurrogateLoadError(RuntimeError):
+    """The surrogate files are missing, malformed, tampered with or incompatible."""
+
+
+# --- target transforms (one definition, used by training forward and inference backward) -----
+
+
+def _factor(kind: str, k: Any, L: Any, cos_psi: Any, xp: Any) -> tuple[Any, Any]:
+    """(Re, Im) of the complex multiplier m with physical_nondim = t * m for a pair family.
+
+    ``k`` (nw,) rad/m; ``L`` and ``cos_psi`` (..., 1) broadcastable; returns (..., nw).
+    """
+    kL = k * L
+    if kind == "pair_self":
+        phase, amp = 2.0 * kL, 1.0 / (1.0 + kL)
+    elif kind == "pair_cross":
+        phase, amp = kL, 1.0 / xp.sqrt(1.0 + kL)
+    elif kind == "pair_exc":
+        phase, amp = kL * (1.0 + cos_psi), 1.0 / xp.sqrt(1.0 + kL)
+    else:
+        raise ValueError(f"unknown pair family {kind!r}")
+    return amp * xp.cos(phase), amp * xp.sin(phase)
+
+
+def single_targets(radius: NDArray, omega: NDArray, A1: NDArray, B1: NDArray, F1: NDArray,
+                   env: Environment = Environment()) -> dict[str, NDArray]:
+    """Training targets of the one-body families from physical (A1, B1, F1) (n, nw)."""
+    r = np.asarray(radius, float)[:, None]
+    w = np.asarray(omega, float)[None, :]
+    sa = env.rho * math.pi * r**3
+    sf = env.rho * env.g * math.pi * r**2
+    f = np.asarray(F1) / sf
+    return {"single_a": np.asarray(A1) / sa, "single_b": np.asarray(B1) / (w * sa),
+            "single_f": np.concatenate([f.real, f.imag], axis=1)}
+
+
+def pair_targets(radius: NDArray, distance: NDArray, omega: NDArray, A1: NDArray, B1: NDArray, F1: NDArray,
+                 a_self: NDArray, a_cross: NDArray, b_self: NDArray, b_cross: NDArray,
+                 psi: NDArray, f_self: NDArray, env: Environment = Environment()) -> dict[str, NDArray]:
+    """Training targets of the pair families.
+
+    Args:
+        radius, distance: (n,) R and L (m) per pair sample; A1, B1, F1: (n, nw) one-body terms
+            of the sample's plant; a_self.. b_cross: (n, nw); psi: (n, na) rad; f_self: (n, na, nw).
+
+    Returns:
+        ``pair_self``, ``pair_cross``: (n, 2 nw); ``pair_exc``: (n, na, 2 nw).
+    """
+    w = np.asarray(omega, float)
+    k = wavenumber(w, env.depth, env.g)
+    r = np.asarray(radius, float)[:, None]
+    L = np.asarray(distance, float)[:, None]
+    sa = env.rho * math.pi * r**3
+    sf = env.rho * env.g * math.pi * r**2
+    out = {}
+    d_self = (1j * (a_self - A1) - (b_self - B1) / w) / sa
+    d_cross = (1j * a_cross - b_cross / w) / sa
+    for name, z in (("pair_self", d_self), ("pair_cross", d_cross)):
+        mr, mi = _factor(name, k, L, None, np)
+        t = z / (mr + 1j * mi)
+        out[name] = np.concatenate([t.real, t.imag], axis=1)
+    z = (f_self - F1[:, None, :]) / sf[:, :, None]
+    mr, mi = _factor("pair_exc", k, L[:, :, None], np.cos(psi)[:, :, None], np)
+    t = z / (mr + 1j * mi)
+    out["pair_exc"] = np.concatenate([t.real, t.imag], axis=2)
+    return out
+
+
+def family_inputs(family: str, radius: Any, draft: Any, distance: Any = None, psi: Any = None, xp: Any = np) -> Any:
+    """Raw (unscaled) network inputs (..., n_in) of a family (numpy or torch)."""
+    lr, ld = xp.log(radius), xp.log(draft)
+    cols = [lr, ld]
+    if family in PAIR_FAMILIES:
+        gap = distance - 2.0 * radius
+        cols.append(xp.log(xp.clip(gap, 1e-3, None) if xp is np else xp.clamp(gap, min=1e-3)))
+    if family == "pair_exc":
+        cols.append(xp.cos(psi))
+    return xp.stack(cols, -1)
+
+
+# --- committees --------------------------------------------------------------------------------
+
+
+@dataclass
+class Committee:
+    """K MLPs with identical architecture, evaluated together (torch, float32).
+
+    Attributes:
+        weights, biases: per layer (K, n_in, n_out) and (K, 1, n_out).
+        x_lo, x_hi: (n_in,) input box (raw inputs are clamped to it, then mapped to [-1, 1]).
+        y_mean, y_scale: (n_out,) output standardisation.
+        activation: "silu" or "tanh".
+    """
+
+    weights: list[Any]
+    biases: list[Any]
+    x_lo: Any
+    x_hi: Any
+    y_mean: Any
+    y_scale: Any
+    activation: str = "silu"
+
+    @property
+    def members(self) -> int:
+        return int(self.weights[0].shape[0])
+
+    def standardised(self, x: Any, member: int | None = None) -> Any:
+        """Network output in standardised units, (K, N, n_out) (or (1, N, n_out) for one member)."""
+        import torch
+
+        act = torch.nn.functional.silu if self.activation == "silu" else torch.tanh
+        lo, hi = self.x_lo, self.x_hi
+        h = (torch.maximum(torch.minimum(x, hi), lo) - lo) * (2.0 / (hi - lo)) - 1.0
+        Ws, bs = self.weights, self.biases
+        if member is not None:
+            Ws = [W[member:member + 1] for W in Ws]
+            bs = [b[member:member + 1] for b in bs]
+        h = torch.einsum("ni,kio->kno", h, Ws[0]) + bs[0]
+        for W, b in zip(Ws[1:], bs[1:]):
+            h = torch.baddbmm(b, act(h), W)
+        return h
+
+    def __call__(self, x: Any, member: int | None = None) -> Any:
+        """Targets (K, N, n_out) in physical target units."""
+        return self.standardised(x, member) * self.y_scale + self.y_mean
+
+    def tensors(self, prefix: str) -> dict[str, Any]:
+        out = {f"{prefix}.x_lo": self.x_lo, f"{prefix}.x_hi": self.x_hi, f"{prefix}.y_mean": self.y_mean,
+               f"{prefix}.y_scale": self.y_scale}
+        for i, (W, b) in enumerate(zip(self.weights, self.biases)):
+            out[f"{prefix}.W{i}"] = W
+            out[f"{prefix}.b{i}"] = b
+        return out
+
+
+@dataclass
+class SurrogateModels:
+    """All committees, the training grid and the manifest."""
+
+    committees: dict[str, Committee]
+    omega: NDArray
+    manifest: dict[str, Any]
+    env: Environment = field(default_factory=Environment)
+
+    @property
+    def members(self) -> int:
+        return min(c.members for c in self.committees.values())
+
+
+def _sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for chunk in iter(lambda: fh.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def save_models(models: SurrogateModels, directory: Path, extra_manifest: dict[str, Any] | None = None) -> Path:
+    """Write ``surrogate.safetensors`` and ``manifest.json`` (with the weights' SHA-256)."""
+    import torch
+    from safetensors.torch import save_file
+
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    tensors: dict[str, Any] = {"omega": torch.as_tensor(np.asarray(models.omega, np.float64))}
+    fams = {}
+    for name, c in models.committees.items():
+        tensors.update({k: v.detach().contiguous().cpu() for k, v in c.tensors(name).items()})
+        fams[name] = {"members": c.members, "layers": len(c.weights), "activation": c.activation,
+                      "n_inputs": int(c.weights[0].shape[1]), "n_outputs": int(c.weights[-1].shape[2]),
+                      "hidden": int(c.weights[0].shape[2])}
+    path = directory / "surrogate.safetensors"
+    tmp = directory / ".surrogate.safetensors.tmp"
+    save_file(tensors, str(tmp))
+    os.replace(tmp, path)
+    manifest = dict(models.manifest)
+    manifest.update(extra_manifest or {})
+    manifest.update({"format": FORMAT, "weights": path.name, "sha256": _sha256(path), "families": fams,
+                     "omega": [float(v) for v in models.omega],
+                     "environment": {"rho": models.env.rho, "g": models.env.g, "depth": models.env.depth}})
+    (directory / "manifest.json").write_text(json.dumps(manifest, indent=2) + "\n")
+    return path
+
+
+def load_models(directory: str | Path | None = None) -> SurrogateModels:
+    """Load and verify the committees (safetensors, never pickle).
+
+    Raises:
+        SurrogateLoadError: missing files, a manifest of another format, a SHA-256 mismatch
+            (tampered weights), a malformed safetensors file or missing/mis-shaped tensors.
+    """
+    import torch
+    from safetensors import SafetensorError
+    from safetensors.torch import load as st_load
+
+    directory = Path(directory or os.environ.get("WECVIZ_MODELS") or DEFAULT_MODEL_DIR)
+    mpath = directory / "manifest.json"
+    if not mpath.exists():
+        raise SurrogateLoadError(f"no surrogate manifest at {mpath}; run `wecviz train` or use --method ms-mbe")
+    try:
+        manifest = json.loads(mpath.read_text())
+    except ValueError as exc:
+        raise SurrogateLoadError(f"{mpath}: malformed JSON ({exc})") from exc
+    if not isinstance(manifest, dict) or manifest.get("format") != FORMAT:
+        raise SurrogateLoadError(f"{mpath}: format must be {FORMAT!r}, got {manifest.get('format') if isinstance(manifest, dict) else manifest!r}")
+    wpath = directory / str(manifest.get("weights", "surrogate.safetensors"))
+    if not wpath.exists():
+        raise SurrogateLoadError(f"missing weights file {wpath}")
+    digest = _sha256(wpath)
+    if digest != manifest.get("sha256"):
+        raise SurrogateLoadError(f"{wpath}: SHA-256 {digest[:12]}... does not match the manifest "
+                                 f"({str(manifest.get('sha256'))[:12]}...): the weights were modified or corrupted")
+    try:
+        tensors = st_load(wpath.read_bytes())
+    except (SafetensorError, ValueError, RuntimeError) as exc:
+        raise SurrogateLoadError(f"{wpath}: not a valid safetensors file ({exc})") from exc
+    fams = manifest.get("families", {})
+    committees = {}
+    for name in FAMILIES:
+        meta = fams.get(name)
+        if meta is None:
+            raise SurrogateLoadError(f"{mpath}: family {name!r} missing")
+        try:
+            nl = int(meta["layers"])
+            W = [tensors[f"{name}.W{i}"].float() for i in range(nl)]
+            b = [tensors[f"{name}.b{i}"].float() for i in range(nl)]
+            c = Committee(W, b, tensors[f"{name}.x_lo"].float(), tensors[f"{name}.x_hi"].float(),
+                          tensors[f"{name}.y_mean"].float(), tensors[f"{name}.y_scale"].float(),
+                          str(meta.get("activation", "silu")))
+        except KeyError as exc:
+            raise SurrogateLoadError(f"{wpath}: tensor {exc} missing for family {name!r}") from exc
+        _check_committee(name, c, wpath)
+        committees[name] = c
+    omega = tensors.get("omega")
+    if omega is None or omega.ndim != 1 or omega.numel() < 4:
+        raise SurrogateLoadError(f"{wpath}: training frequency grid 'omega' missing or malformed")
+    omega_np = omega.double().numpy()
+    nw = omega_np.size
+    for name, c in committees.items():
+        want = (2 if COMPLEX[name] else 1) * nw
+        if c.weights[-1].shape[2] != want:
+            raise SurrogateLoadError(f"{wpath}: family {name!r} has {c.weights[-1].shape[2]} outputs, expected {want}")
+    env_d = manifest.get("environment", {})
+    env = Environment(**env_d) if env_d else Environment()
+    _ = torch  # torch is the tensor backend of the committees
+    return SurrogateModels(committees, omega_np, manifest, env)
+
+
+def _check_committee(name: str, c: Committee, path: Path) -> None:
+    K = c.weights[0].shape[0]
+    if c.weights[0].shape[1] != N_INPUTS[name]:
+        raise SurrogateLoadError(f"{path}: family {name!r} expects {N_INPUTS[name]} inputs, "
+                                 f"weights have {c.weights[0].shape[1]}")
+    for i, (W, b) in enumerate(zip(c.weights, c.biases)):
+        if W.ndim != 3 or W.shape[0] != K or b.shape != (K, 1, W.shape[2]):
+            raise SurrogateLoadError(f"{path}: family {name!r} layer {i} has malformed shapes "
+                                     f"{tuple(W.shape)} / {tuple(b.shape)}")
+        if i and W.shape[1] != c.weights[i - 1].shape[2]:
+            raise SurrogateLoadError(f"{path}: family {name!r} layer {i} does not chain")
+    for t in (c.x_lo, c.x_hi):
+        if t.shape != (N_INPUTS[name],):
+            raise SurrogateLoadError(f"{path}: family {name!r} input box has shape {tuple(t.shape)}")
+    n_out = c.weights[-1].shape[2]
+    if c.y_mean.shape != (n_out,) or c.y_scale.shape != (n_out,):
+        raise SurrogateLoadError(f"{path}: family {name!r} output scaling has the wrong shape")
+    for t in c.weights + c.biases + [c.x_lo, c.x_hi, c.y_mean, c.y_scale]:
+        if not bool(t.isfinite().all()):
+            raise SurrogateLoadError(f"{path}: family {name!r} has non-finite parameters")
+
+
+# --- the MBE terms provider --------------------------------------------------------------------
+
+
+def _spline_matrix(src: NDArray, dst: NDArray) -> NDArray:
+    """(len(dst), len(src)) cubic-spline (not-a-knot) interpolation matrix."""
+    from scipy.interpolate import CubicSpline
+
+    return CubicSpline(src, np.eye(src.size), axis=0)(dst)
+
+
+class SurrogateTerms:
+    """SM-MBE one- and two-body terms from the committees (an :class:`~wecviz.hydro.mbe.MBETerms`).
+
+    ``single`` / ``pair`` return the committee mean, as numpy arrays for numpy inputs or as
+    differentiable torch tensors (float64/complex128) for torch inputs. ``members()`` returns one
+    terms object per committee member (for uncertainty propagation); ``spread(...)`` gives the
+    committee standard deviation of every term.
+
+    Args:
+        models: loaded committees (:func:`load_models`).
+        env: fluid and depth; ``g`` and ``depth`` must be the training ones (rho scales out).
+        member: restrict to one committee member (used by :meth:`members`).
+    """
+
+    name = "sm-mbe"
+
+    def __init__(self, models: SurrogateModels, env: Environment = Environment(), member: int | None = None):
+        if not (math.isclose(env.depth, models.env.depth) and math.isclose(env.g, models.env.g)):
+            raise ValueError(f"the surrogates were trained for depth = {models.env.depth} m and g = {models.env.g} "
+                             f"m/s^2; got depth = {env.depth} m, g = {env.g} m/s^2 (use method 'ms-mbe')")
+        self.models = models
+        self.env = env
+        self.member = member
+        self._grid: dict[bytes, tuple[Any, NDArray]] = {}
+
+    # helpers
+    def members(self) -> list[SurrogateTerms]:
+        """One terms object per committee member (same models, no copies)."""
+        out = []
+        for k in range(self.models.members):
+            t = SurrogateTerms(self.models, self.env, member=k)
+            t._grid = self._grid
+            out.append(t)
+        return out
+
+    def _interp(self, omega: NDArray) -> tuple[Any, NDArray]:
+        import torch
+
+        w = np.asarray(omega, dtype=float)
+        key = w.tobytes()
+        hit = self._grid.get(key)
+        if hit is None:
+            src = self.models.omega
+            tol = 1e-9 * src[-1]
+            if w.ndim != 1 or w.size == 0 or w.min() < src[0] - tol or w.max() > src[-1] + tol:
+                raise ValueError(f"omega must be a 1-D grid inside the surrogates' training range "
+                                 f"[{src[0]:g}, {src[-1]:g}] rad/s; got [{w.min():g}, {w.max():g}]")
+            S = torch.as_tensor(_spline_matrix(src, np.clip(w, src[0], src[-1])).T, dtype=torch.float32)
+            hit = (S, wavenumber(w, self.env.depth, self.env.g))
+            if len(self._grid) > 16:
+                self._grid.clear()
+            self._grid[key] = hit
+        return hit
+
+    def _predict(self, family: str, x: Any, S: Any, per_member: bool = False) -> Any:
+        """Targets on the caller's grid: (N, [2,] nw) float64, mean (or (K, N, ...) per member)."""
+        y = self.models.committees[family](x, self.member)  # (K, N, n_out) float32
+        if not per_member:
+            y = y.mean(0)
+        nw_src = S.shape[0]
+        if COMPLEX[family]:
+            y = y.reshape(*y.shape[:-1], 2, nw_src)
+        return (y @ S).double()
+
+    @staticmethod
+    def _to_torch(*arrays: Any) -> tuple[bool, list[Any]]:
+        import torch
+
+        is_torch = any(isinstance(a, torch.Tensor) for a in arrays)
+        return is_torch, [a if isinstance(a, torch.Tensor) else torch.as_tensor(np.asarray(a, dtype=float))
+                          for a in arrays]
+
+    # MBETerms protocol
+    def single(self, radius: Any, draft: Any, omega: Any) -> tuple[Any, Any, Any]:
+        """Isolated (A1 kg, B1 N s/m, F1 complex N/m phased at the centre), each (P, nw)."""
+        return self._single(radius, draft, omega, per_member=False)
+
+    def _single(self, radius: Any, draft: Any, omega: Any, per_member: bool) -> tuple[Any, Any, Any]:
+        import torch
+
+        is_torch, (R, D) = self._to_torch(radius, draft)
+        R, D = torch.atleast_1d(R).double(), torch.atleast_1d(D).double()
+        S, _ = self._interp(omega)
+        w = torch.as_tensor(np.asarray(omega, float))
+        ctx = torch.enable_grad() if is_torch else torch.no_grad()
+        with ctx:
+            x = family_inputs("single_a", R, D, xp=torch).float()
+            sa = (self.env.rho * math.pi * R**3)[:, None]
+            sf = (self.env.rho * self.env.g * math.pi * R**2)[:, None]
+            ta = self._predict("single_a", x, S, per_member)
+            tb = self._predict("single_b", x, S, per_member)
+            tf = self._predict("single_f", x, S, per_member)
+            A1 = ta * sa
+            B1 = tb * w * sa
+            F1 = torch.complex(tf[..., 0, :], tf[..., 1, :]) * sf
+        if is_torch:
+            return A1, B1, F1
+        return A1.numpy(), B1.numpy(), F1.numpy()
+
+    def pair(self, radius: Any, draft: Any, distance: Any, psi: Any, omega: Any) -> Any:
+        """Pair terms (P, K, nw): totals A_pp^(pq), A_pq^(pq), B.., f_p^(pq) (phased at p)."""
+        return self._pair(radius, draft, distance, psi, omega, per_member=False)
+
+    def _pair(self, radius: Any, draft: Any, distance: Any, psi: Any, omega: Any, per_member: bool) -> Any:
+        import torch
+
+        from wecviz.hydro.mbe import PairTerms
+
+        is_torch, (R, D, L, ps) = self._to_torch(radius, draft, distance, psi)
+        R, D = torch.atleast_1d(R).double(), torch.atleast_1d(D).double()
+        L, ps = torch.atleast_2d(L).double(), torch.atleast_2d(ps).double()
+        P, K = L.shape
+        S, k_np = self._interp(omega)
+        w = torch.as_tensor(np.asarray(omega, float))
+        k = torch.as_tensor(k_np)
+        ctx = torch.enable_grad() if is_torch else torch.no_grad()
+        with ctx:
+            A1, B1, F1 = self._single(R, D, omega, per_member)
+            Rb = R[:, None].expand(P, K)
+            Db = D[:, None].expand(P, K)
+            x3 = family_inputs("pair_self", Rb.reshape(-1), Db.reshape(-1), L.reshape(-1), xp=torch).float()
+            x4 = family_inputs("pair_exc", Rb.reshape(-1), Db.reshape(-1), L.reshape(-1), ps.reshape(-1),
+                               xp=torch).float()
+            lead = (self.models.members,) if per_member and self.member is None else ((1,) if per_member else ())
+            shape = lead + (P, K, -1)
+            sa = (self.env.rho * math.pi * R**3)[:, None, None]
+            sf = (self.env.rho * self.env.g * math.pi * R**2)[:, None, None]
+            Lc = L[..., None]
+            out = {}
+            for fam in ("pair_self", "pair_cross"):
+                t = self._predict(fam, x3, S, per_member)  # ([K,] N, 2, nw)
+                tr, ti = t[..., 0, :].reshape(shape), t[..., 1, :].reshape(shape)
+                mr, mi = _factor(fam, k, Lc, None, torch)
+                zr, zi = tr * mr - ti * mi, tr * mi + ti * mr  # z = i A_n - B_n / omega
+                out[fam] = (zi * sa, -zr * w * sa)
+            t = self._predict("pair_exc", x4, S, per_member)
+            tr, ti = t[..., 0, :].reshape(shape), t[..., 1, :].reshape(shape)
+            mr, mi = _factor("pair_exc", k, Lc, torch.cos(ps)[..., None], torch)
+            f = F1[..., None, :] + torch.complex(tr * mr - ti * mi, tr * mi + ti * mr) * sf
+            a_self = A1[..., None, :] + out["pair_self"][0]
+            b_self = B1[..., None, :] + out["pair_self"][1]
+            a_cross, b_cross = out["pair_cross"]
+        vals = (a_self, a_cross, b_self, b_cross, f)
+        if not is_torch:
+            vals = tuple(v.numpy() for v in vals)
+        return PairTerms(*vals)
+
+    def spread(self, radius: Any, draft: Any, omega: Any, distance: Any = None, psi: Any = None) -> dict[str, NDArray]:
+        """Committee standard deviation (over the K members) of every term, numpy.
+
+        Returns keys A1, B1, F1 (P, nw; |.| of the complex deviation for F1) and, when
+        ``distance``/``psi`` are given, a_self, a_cross, b_self, b_cross, f_self (P, K, nw).
+        """
+        import torch
+
+        def std(v: Any) -> NDArray:
+            v = torch.as_tensor(v)
+            d = v - v.mean(0, keepdim=True)
+            return torch.sqrt((d.abs() ** 2).sum(0) / max(v.shape[0] - 1, 1)).numpy()
+
+        R = np.atleast_1d(np.asarray(radius, float))
+        D = np.atleast_1d(np.asarray(draft, float))
+        A1, B1, F1 = self._single(R, D, omega, per_member=True)
+        out = {"A1": std(A1), "B1": std(B1), "F1": std(F1)}
+        if distance is not None:
+            pt = self._pair(R, D, distance, psi, omega, per_member=True)
+            out.update({n: std(getattr(pt, n)) for n in ("a_self", "a_cross", "b_self", "b_cross", "f_self")})
+        return out
+
+
+def load_default_terms(env: Environment = Environment(), directory: str | Path | None = None) -> SurrogateTerms:
+    """The shipped SM-MBE terms (``data/models``; ``WECVIZ_MODELS`` overrides the directory)."""
+    return SurrogateTerms(load_models(directory), env)
+
+
+__all__ = ["FORMAT", "FAMILIES", "SurrogateLoadError", "Committee", "SurrogateModels", "SurrogateTerms",
+           "load_models", "save_models", "load_default_terms", "single_targets", "pair_targets", "family_inputs"]
