@@ -52,6 +52,8 @@ def as_array(xp: ModuleType, value: Any, like: Any = None) -> Array:
     if isinstance(value, xp.Tensor):
         return value
     arr = np.asarray(value)
+    if not arr.flags.writeable:
+        arr = arr.copy()  # torch does not wrap read-only buffers
     dtype = xp.complex128 if np.iscomplexobj(arr) else xp.float64
     return xp.as_tensor(arr, dtype=dtype)
 

@@ -130,11 +130,16 @@ def q_factor(device_power_w: Array, isolated_power_w: Array) -> tuple[Array, Arr
         isolated_power_w: (..., n) power of each device alone with the same control (W).
 
     Returns:
-        (q (...), q_device (..., n)): sum(device) / sum(isolated) and the ratios per device.
+        (q (...), q_device (..., n)): sum(device) / sum(isolated) and the ratios per device;
+        nan where the isolated power is zero (no PTO damping).
     """
     xp = array_namespace(device_power_w, isolated_power_w)
-    q = xp.sum(device_power_w, -1) / xp.sum(isolated_power_w, -1)
-    return q, device_power_w / isolated_power_w
+    total_iso = xp.sum(isolated_power_w, -1)
+    # no power in isolation (B_pto = 0): q is undefined -> nan, without a division warning
+    q = xp.where(total_iso > 0, xp.sum(device_power_w, -1) / xp.where(total_iso > 0, total_iso, 1.0), math.nan)
+    q_dev = xp.where(isolated_power_w > 0,
+                     device_power_w / xp.where(isolated_power_w > 0, isolated_power_w, 1.0), math.nan)
+    return q, q_dev
 
 
 def power_per_volume_kw(power_w: Array, n: int, radius: Array, draft: Array) -> Array:

@@ -1,0 +1,217 @@
+"""Batched evaluator and metrics: physics bounds, consistency with the site weights, CLI, JSON."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from wecviz.cli import main
+from wecviz.conventions import default_omega
+from wecviz.design import FarmDesign
+from wecviz.dynamics import optimal_control
+from wecviz.evaluate import ClimateGrid, FarmEvaluator
+from wecviz.hydro.cylinder import isolated_coefficients
+from wecviz.hydro.mbe import PairTerms
+from wecviz.hydro.providers import MBEProvider, get_provider
+from wecviz.metrics import Efficiencies
+from wecviz.sites import load_site
+from wecviz.waves import group_velocity, wavenumber
+
+OMEGA = default_omega(24)
+
+
+class SmoothTerms:
+    """Cheap analytic MBE terms with cylinder-like magnitudes (for batching and metric tests only)."""
+
+    def single(self, radius, draft, omega):
+        R, D, w = np.asarray(radius)[:, None], np.asarray(draft)[:, None], np.asarray(omega)[None]
+        k = w**2 / 9.81
+        A1 = 0.6 * 1025 * np.pi * R**3 * np.ones_like(w)
+        F1 = 1025 * 9.81 * np.pi * R**2 * np.exp(-k * D) * np.exp(-0.5j * k * R)
+        B1 = k * np.abs(F1) ** 2 / (4 * 1025 * 9.81 * 4.905 / w)  # deep-water Haskind
+        return A1, B1, F1
+
+    def pair(self, radius, draft, distance, psi, omega):
+        A1, B1, F1 = self.single(radius, draft, omega)
+        kL = (np.asarray(omega)[None, None] ** 2 / 9.81) * np.asarray(distance)[..., None]
+        s = np.asarray(radius)[:, None, None] / np.asarray(distance)[..., None]
+        return PairTerms(a_self=A1[:, None] * (1 + 0.1 * s * np.cos(2 * kL)), a_cross=A1[:, None] * 0.3 * s * np.cos(kL),
+                         b_self=B1[:, None] * (1 + 0.1 * s * np.sin(2 * kL)), b_cross=B1[:, None] * np.cos(kL) * s,
+                         f_self=F1[:, None] * (1 + 0.5 * s * np.cos(np.asarray(psi)[..., None]) * np.exp(1j * kL)))
+
+
+@pytest.fixture(scope="module")
+def site():
+    return load_site("NAWC24")
+
+
+@pytest.fixture(scope="module")
+def smooth(site):
+    return FarmEvaluator(site, omega=OMEGA, provider=MBEProvider(SmoothTerms(), "smooth"))
+
+
+def random_population(P=6, seed=0):
+    rng = np.random.default_rng(seed)
+    radius = rng.uniform(1.0, 5.0, P)
+    draft = radius / rng.uniform(1.0, 6.0, P)
+    x = np.column_stack([np.zeros(P)] + [rng.uniform(0, 150, P) for _ in range(4)])
+    y = np.column_stack([np.zeros(P)] + [rng.uniform(-150, 150, P) for _ in range(4)])
+    return radius, draft, x, y, rng.uniform(1e4, 5e5, (P, 5)), rng.uniform(-5e4, 5e4, (P, 5))
+
+
+def test_batched_population_equals_single_designs(smooth):
+    radius, draft, x, y, bpto, kpto = random_population()
+    pop = smooth.evaluate_population(radius, draft, x, y, bpto, kpto)
+    for p in range(len(radius)):
+        d = FarmDesign(radius[p], draft[p], x[p], y[p], bpto[p], kpto[p])
+        m = smooth.evaluate(d)
+        for name in ("p_v_kw_per_m3", "farm_power_w", "farm_power_delivered_w", "q_factor", "aep_mwh",
+                     "max_significant_heave_over_draft"):
+            assert getattr(m, name) == pytest.approx(getattr(pop, name)[p], rel=1e-10), name
+        np.testing.assert_allclose(m.device_power_w, pop.device_power_w[p], rtol=1e-10)
+        np.testing.assert_allclose(m.device_q_factor, pop.device_q_factor[p], rtol=1e-10)
+    many = smooth.evaluate_designs([FarmDesign(radius[p], draft[p], x[p], y[p], bpto[p], kpto[p]) for p in range(3)])
+    assert [m.farm_power_w for m in many] == pytest.approx(list(pop.farm_power_w[:3]), rel=1e-10)
+
+
+def test_power_matches_site_lifetime_weights_and_efficiencies(smooth, site):
+    d = FarmDesign.from_layout("near-symmetrical", radius=3.0, draft=1.0)
+    m = smooth.evaluate(d)
+    W = site.lifetime_weights(OMEGA)
+    # power_spectrum_w is p_unit * W: its sum is the lifetime power, and a direct sum with the site weights agrees
+    np.testing.assert_allclose(m.power_spectrum_w.sum(axis=0), m.device_power_w, rtol=1e-12)
+    coeffs = smooth.hydrodynamics([3.0], [1.0], [d.x], [d.y])
+    from wecviz.evaluate import population_metrics
+    core = population_metrics(coeffs, np.array([3.0]), np.array([1.0]), np.array([d.pto_damping]),
+                              np.array([d.pto_stiffness]), smooth.climate)
+    assert (core["power_unit"][0] * W[:, None]).sum() == pytest.approx(m.farm_power_w, rel=1e-12)
+    eta = 0.8 * 0.95 * 0.98
+    assert m.farm_power_delivered_w == pytest.approx(eta * m.farm_power_w, rel=1e-14)
+    assert m.p_v_kw_per_m3 == pytest.approx(eta * m.farm_power_w / (5 * math.pi * 9 * 1.0) / 1e3, rel=1e-14)
+    assert m.aep_mwh == pytest.approx(eta * m.farm_power_w * 8760 / 1e6, rel=1e-14)
+    assert len(m.aep_mwh_by_year) == 30 and np.mean(m.aep_mwh_by_year) == pytest.approx(m.aep_mwh, rel=1e-12)
+    assert m.aep_mwh_std == pytest.approx(np.std(m.aep_mwh_by_year)) and m.aep_mwh_std > 0
+    other = FarmEvaluator(site, omega=OMEGA, provider=smooth.provider, efficiencies=Efficiencies(1.0, 1.0, 0.5))
+    assert other.evaluate(d).farm_power_delivered_w == pytest.approx(0.5 * m.farm_power_w, rel=1e-14)
+
+
+def test_power_limit_clips_each_sea_state(smooth, site):
+    d = FarmDesign.from_layout("row", radius=3.0, draft=1.0)
+    free = smooth.evaluate(d)
+    big = FarmEvaluator(site, omega=OMEGA, provider=smooth.provider, power_limit_w=1e12).evaluate(d)
+    assert big.farm_power_w == pytest.approx(free.farm_power_w, rel=1e-14)
+    tiny = FarmEvaluator(site, omega=OMEGA, provider=smooth.provider, power_limit_w=1.0).evaluate(d)
+    # nearly every sea state (by probability) produces more than 1 W: the mean is the limit, less the calm ones
+    assert np.all(tiny.device_power_w <= 1.0 + 1e-12) and np.all(tiny.device_power_w > 0.99)
+    mid = FarmEvaluator(site, omega=OMEGA, provider=smooth.provider,
+                        power_limit_w=float(free.device_power_w.mean())).evaluate(d)
+    assert np.all(mid.device_power_w < free.device_power_w)
+    with pytest.raises(ValueError, match="power limit"):
+        FarmEvaluator(site, omega=OMEGA, provider=smooth.provider, power_limit_w=-5.0)
+
+
+def test_zero_damping_zero_power_and_single_device_q_is_one(smooth):
+    d = FarmDesign(3.0, 1.0, (0.0,), (0.0,), (0.0,), (0.0,))
+    assert smooth.evaluate(d).farm_power_w == 0.0
+    m = smooth.evaluate(d.replace(pto_damping=(2e5,)))
+    assert m.farm_power_w > 0 and m.q_factor == pytest.approx(1.0, rel=1e-14)
+
+
+def test_capture_width_bound_for_a_single_heaving_cylinder():
+    """MS cylinder: optimal control reaches lambda / (2 pi) J exactly; no other control exceeds it."""
+    ev = FarmEvaluator(None, method="ms", omega=OMEGA)
+    R, D = 5.0, 1.5
+    A33, B33, F3 = isolated_coefficients(R, D, OMEGA)
+    M, G = 1025 * math.pi * R**2 * D, 1025 * 9.81 * math.pi * R**2
+    bopt, kopt = optimal_control(OMEGA, M, G, A33, B33)
+    bound = 0.5 * 1025 * 9.81 * group_velocity(OMEGA, 50.0) / wavenumber(OMEGA, 50.0)  # J lambda / (2 pi)
+    rng = np.random.default_rng(1)
+    P = 40
+    for j in (2, 9, 20):
+        w = OMEGA[j:j + 1]
+        climate = ClimateGrid.regular_wave(float(w[0]))
+        bpto = np.concatenate([[bopt[j]], rng.uniform(0, 5e5, P - 1)])[:, None]
+        kpto = np.concatenate([[kopt[j]], rng.uniform(-5e5, 5e5, P - 1)])[:, None]
+        coeffs = ev.hydrodynamics(np.full(P, R), np.full(P, D), np.zeros((P, 1)), np.zeros((P, 1)), omega=w)
+        power = ev.metrics_from_coefficients(coeffs, np.full(P, R), np.full(P, D), bpto, kpto, climate).farm_power_w
+        assert power[0] == pytest.approx(bound[j], rel=1e-8)
+        assert np.all(power[1:] > 0) and np.all(power[1:] <= bound[j] * (1 + 1e-10))
+
+
+def test_regular_mode_heave_and_power_definitions():
+    ev = FarmEvaluator(None, method="ms", omega=OMEGA)
+    R, D, w = 2.0, 1.5, 0.8
+    d = FarmDesign(R, D, (0.0,), (0.0,), (1e5,), (0.0,))
+    A33, B33, F3 = isolated_coefficients(R, D, np.array([w]))
+    M, G = 1025 * math.pi * R**2 * D, 1025 * 9.81 * math.pi * R**2
+    xi = F3[0] / (-w**2 * (M + A33[0]) - 1j * w * (B33[0] + 1e5) + G)
+    m = ev.evaluate_regular(d, w)
+    assert m.device_power_w[0] == pytest.approx(0.5 * w**2 * 1e5 * abs(xi) ** 2, rel=1e-12)
+    assert m.max_significant_heave_over_draft == pytest.approx(4 * math.sqrt(0.5 * abs(xi) ** 2) / D, rel=1e-12)
+    assert m.aep_mwh is None and m.mode == "regular"
+
+
+def test_far_symmetrical_layout_has_q_close_to_one(site):
+    ev = FarmEvaluator(site, method="ms", omega=default_omega(30))
+    m = ev.evaluate(FarmDesign.from_layout("far-symmetrical", radius=5.0, draft=1.0))
+    assert abs(m.q_factor - 1.0) < 0.02
+    assert np.all(np.abs(m.device_q_factor - 1.0) < 0.03)
+    assert m.violations  # outside the paper's box
+
+
+def test_metrics_json_round_trip(smooth):
+    m = smooth.evaluate(FarmDesign.from_layout("column", radius=3.0, draft=1.0))
+    data = json.loads(json.dumps(m.to_dict()))
+    for name in ("p_v_kw_per_m3", "farm_power_w", "farm_power_delivered_w", "q_factor", "aep_mwh",
+                 "max_significant_heave_over_draft"):
+        assert data[name] == pytest.approx(getattr(m, name), rel=1e-15)
+    assert data["device_power_w"] == pytest.approx(list(m.device_power_w), rel=1e-15)
+    assert np.shape(data["power_spectrum_w"]) == (len(OMEGA), 5) and data["violations"] == []
+    assert FarmDesign.from_dict({k: v for k, v in data["design"].items()}) == m.design
+
+
+def test_torch_path_matches_numpy_and_gives_control_gradients(smooth):
+    radius, draft, x, y, bpto, kpto = random_population(P=2, seed=4)
+    pop = smooth.evaluate_population(radius, draft, x, y, bpto, kpto)
+    t = torch.as_tensor
+    b = t(bpto).requires_grad_(True)
+    out = smooth.evaluate_tensors(t(radius), t(draft), t(x), t(y), b, t(kpto))
+    np.testing.assert_allclose(out["p_v_kw_per_m3"].detach().numpy(), pop.p_v_kw_per_m3, rtol=1e-12)
+    out["p_v_kw_per_m3"].sum().backward()
+    assert torch.all(torch.isfinite(b.grad)) and torch.all(b.grad != 0)
+
+
+def test_unknown_method_and_missing_site_are_clear_errors():
+    with pytest.raises(ValueError, match="method"):
+        get_provider("bem")
+    ev = FarmEvaluator(None, method="ms", omega=OMEGA)
+    with pytest.raises(ValueError, match="site"):
+        ev.evaluate(FarmDesign.from_layout("row"))
+    with pytest.raises(ValueError, match="regular"):
+        ClimateGrid.regular_wave(-1.0)
+
+
+def test_cli_regular_json_lists_and_infeasible(tmp_path, capsys):
+    one = FarmDesign(2.0, 1.5, (0.0, 40.0), (0.0, 0.0), (1e5, 1e5), (0.0, 0.0))
+    path = tmp_path / "d.json"
+    path.write_text(one.to_json())
+    assert main(["evaluate", str(path), "--regular", "0.8", "--method", "ms-mbe", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    for name in ("p_v_kw_per_m3", "farm_power_w", "farm_power_delivered_w", "device_power_w", "q_factor",
+                 "device_q_factor", "aep_mwh", "max_significant_heave_over_draft", "violations"):
+        assert name in data
+    assert len(data["device_power_w"]) == 2 and data["violations"] == [] and data["aep_mwh"] is None
+    bad = one.replace(x=(0.0, 10.0))  # closer than 2R + 10 m
+    lst = tmp_path / "list.json"
+    lst.write_text(json.dumps([one.to_dict(), bad.to_dict()]))
+    assert main(["evaluate", str(lst), "--regular", "0.8", "--json"]) == 2
+    report = json.loads(capsys.readouterr().out)
+    assert report[0]["design"] == 1 and report[0]["violations"][0]["field"] == "spacing[0,1]"
+    assert main(["evaluate", str(lst), "--regular", "0.8", "--json", "--allow-infeasible", "--method", "ms-mbe"]) == 0
+    both = json.loads(capsys.readouterr().out)
+    assert isinstance(both, list) and len(both) == 2 and both[1]["violations"] and both[0]["farm_power_w"] > 0
+    assert main(["evaluate", str(path), "--method", "bem", "--regular", "1"]) == 2
+    assert main(["evaluate", str(path)]) == 2  # no --site and no --regular
+    assert "--site" in capsys.readouterr().err
