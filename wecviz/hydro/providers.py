@@ -228,7 +228,7 @@ def get_provider(name: str, env: Environment = Environment(), truncation: Any = 
                                "use --method ms or ms-mbe")
         try:
             terms = loader() if env == Environment() else loader(env=env)
-        except (FileNotFoundError, OSError) as exc:
+        except (FileNotFoundError, OSError, RuntimeError) as exc:
             raise RuntimeError(f"sm-mbe models not available: {exc}; use --method ms or ms-mbe") from exc
         provider = MBEProvider(terms, "sm-mbe", env)
     _PROVIDERS[key] = provider
