@@ -73,3 +73,40 @@ def test_bad_requests_are_rejected():
         StudyRequest(site="NAWC24", study="IV")
     with pytest.raises(ValueError, match="sites"):
         run_batch(sites="MARS", studies="I", task=_fake_run)
+
+
+def test_cli_optimize_json_and_result_file(tmp_path, monkeypatch, capsys):
+    import wecviz.optimize.studies as studies
+    from wecviz.cli import main
+
+    made = []
+
+    def fake_make_evaluator(site, scenario="hist", method="sm-mbe"):
+        made.append((site, scenario, method))
+        return FakeEvaluator(scale=1.0 if method == "sm-mbe" else 0.95, method=method)
+
+    monkeypatch.setattr(studies, "make_evaluator", fake_make_evaluator)
+    rc = main(["optimize", "--study", "I", "--site", "PI14", "--pop", "12", "--gens", "3", "--seed", "4",
+               "--refine", "--out", str(tmp_path), "--json", "--no-progress"])
+    assert rc == 0
+    out = json.loads(capsys.readouterr().out)
+    for key in ("design", "p_v_kw_per_m3", "history", "settings"):
+        assert key in out
+    assert out["settings"]["site"] == "PI14" and out["settings"]["n_gen"] == 3 and len(out["history"]) == 3
+    assert out["design"]["pto_damping"] == [5e5] * 5 and out["design"]["pto_stiffness"] == [-5e3] * 5
+    assert set(made) == {("PI14", "hist", "sm-mbe"), ("PI14", "hist", "ms")}
+    assert out["check"]["method"] == "ms" and out["refinement"]["gradient"] == "finite-difference"
+    path = tmp_path / "optimize-I-PI14-hist-sm-mbe-seed4.json"
+    assert read_result(path)["design"] == FarmDesign.from_dict(out["design"])
+
+
+def test_cli_rejects_bad_arguments(capsys):
+    from wecviz.cli import main
+
+    assert main(["optimize", "--study", "IV"]) == 2
+    assert "--study" in capsys.readouterr().err
+    assert main(["optimize", "--pop", "1"]) == 2
+    assert "--pop" in capsys.readouterr().err
+    assert main(["optimize", "--method", "bem"]) == 2
+    assert main(["study", "--sites", "MARS"]) == 2
+    assert "--sites" in capsys.readouterr().err
