@@ -231,6 +231,13 @@ def test_layout_percentile_and_sensitivity_map(tmp_path):
     assert res.p_v_random.shape == (400,)
     assert res.percentile == pytest.approx(100 * np.mean(res.p_v_random < direct))
     assert res.percentile > 90
+    # resumable: a checkpointed rerun gives the same answer without evaluating the layouts again
+    ckpt = tmp_path / "ckpt.npz"
+    first = layout_percentile(evaluator, design, n_layouts=400, seed=1, batch=128, checkpoint=ckpt)
+    np.testing.assert_array_equal(first.p_v_random, res.p_v_random)
+    counting = FakeEvaluator()
+    again = layout_percentile(counting, design, n_layouts=400, seed=1, batch=128, checkpoint=ckpt)
+    assert counting.n_designs == 1 and again.percentile == res.percentile
     assert plot_percentile(res, tmp_path / "hist.png").stat().st_size > 1000
     smap = sensitivity_map(evaluator, design, device=1, half_width=44.0, n_grid=9)
     assert smap.p_v.shape == (9, 9)

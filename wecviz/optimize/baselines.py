@@ -12,6 +12,7 @@ so they are safe from worker threads.
 
 from __future__ import annotations
 
+import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -103,11 +104,36 @@ class PercentileResult:
 
 
 def layout_percentile(evaluator: PopulationEvaluator, design: FarmDesign, n_layouts: int = 2500,
-                      seed: int | None = 0, batch: int = 250) -> PercentileResult:
-    """Percentile of ``design``'s p_v among ``n_layouts`` random feasible layouts with its plant and control."""
+                      seed: int | None = 0, batch: int = 250, checkpoint: str | Path | None = None,
+                      progress: Any = None) -> PercentileResult:
+    """Percentile of ``design``'s p_v among ``n_layouts`` random feasible layouts with its plant and control.
+
+    Args:
+        checkpoint: optional ``.npz`` file updated (atomically) after every batch; a rerun with the
+            same design, seed and count resumes from it (long MS runs in the background).
+        progress: optional callable ``progress(done, total)`` after each batch.
+    """
     start = time.perf_counter()
     x, y = random_feasible_layouts(n_layouts, design.radius, design.n, seed)
-    p_random = _evaluate_layouts(evaluator, design, x, y, batch)
+    p_random = np.full(n_layouts, np.nan)
+    key = np.array([design.radius, design.draft, *design.x, *design.y, *design.pto_damping, *design.pto_stiffness,
+                    n_layouts, -1 if seed is None else seed], dtype=float)
+    ckpt = Path(checkpoint) if checkpoint is not None else None
+    if ckpt is not None and ckpt.exists():
+        with np.load(ckpt) as saved:
+            if saved["key"].shape == key.shape and np.allclose(saved["key"], key):
+                p_random = saved["p_v_random"].copy()
+    for s in range(0, n_layouts, batch):
+        e = min(n_layouts, s + batch)
+        if np.all(np.isfinite(p_random[s:e])):
+            continue
+        p_random[s:e] = _evaluate_layouts(evaluator, design, x[s:e], y[s:e], batch)
+        if ckpt is not None:
+            tmp = ckpt.with_name(ckpt.name + ".tmp.npz")
+            np.savez(tmp, key=key, p_v_random=p_random, x=x, y=y)
+            os.replace(tmp, ckpt)
+        if progress is not None:
+            progress(e, n_layouts)
     p_opt = float(_evaluate_layouts(evaluator, design, np.array([design.x]), np.array([design.y]), 1)[0])
     return PercentileResult(
         p_v_optimum=p_opt, p_v_random=p_random, percentile=float(100.0 * np.mean(p_random < p_opt)),
