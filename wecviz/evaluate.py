@@ -229,7 +229,7 @@ def population_metrics(coeffs: BatchCoefficients, radius: Array, draft: Array, p
 
     Returns:
         dict of arrays: ``xi`` (P, nw, n), ``power_unit`` (P, nw, n) W/m^2, ``device_power_w`` (P, n),
-        ``isolated_device_power_w`` (P, n), ``device_power_by_year_w`` (P, ny, n), ``farm_power_w`` (P,),
+        ``device_power_delivered_w`` (P, n), ``isolated_device_power_w`` (P, n), ``device_power_by_year_w`` (P, ny, n), ``farm_power_w`` (P,),
         ``farm_power_delivered_w``, ``p_v_kw_per_m3``, ``q_factor`` (P,), ``device_q_factor`` (P, n),
         ``aep_mwh`` (P,), ``aep_mwh_by_year`` (P, ny), ``significant_heave_m`` (P, ns, n),
         ``device_max_significant_heave_m`` (P, n), ``max_significant_heave_over_draft`` (P,),
@@ -271,6 +271,7 @@ def population_metrics(coeffs: BatchCoefficients, radius: Array, draft: Array, p
         "xi": xi,
         "power_unit": p_unit,
         "device_power_w": device,
+        "device_power_delivered_w": eta * device,
         "isolated_device_power_w": device_iso,
         "device_power_by_year_w": device_by_year,
         "farm_power_w": farm,
@@ -493,3 +494,62 @@ class FarmEvaluator:
 
 
 __all__ = ["ClimateGrid", "PopulationMetrics", "FarmMetrics", "population_metrics", "FarmEvaluator"]
+
+
+# ----------------------------------------------------------------------------- benchmark
+def benchmark(site_id: str = "NAWC24", n_omega: int = 200, population: int = 200,
+              layout: str = "near-symmetrical", radius: float = 3.0, draft: float = 0.5) -> list[dict[str, Any]]:
+    """Timings of the evaluator (``wecviz bench evaluate``): one row per case, seconds.
+
+    * MS, one 5-WEC design, ``n_omega`` frequencies, the full site climate (cold caches);
+    * MS-MBE, the same design, cold cache (new terms, single-body operators recomputed), warm cache
+      (the same layout again) and one device moved (4 new pairs);
+    * the batched metrics of ``population`` designs from precomputed hydrodynamics.
+    """
+    import time
+
+    from wecviz.hydro import cylinder
+    from wecviz.hydro.mbe import MSTerms
+    from wecviz.hydro.providers import MBEProvider, MSProvider
+    from wecviz.sites import load_site
+
+    site = load_site(site_id)
+    omega = default_omega(n_omega)
+    design = FarmDesign.from_layout(layout, radius=radius, draft=draft)
+    climate = ClimateGrid.from_site(site, omega)
+    rows: list[dict[str, Any]] = []
+
+    def timed(name: str, fn: Any, note: str = "") -> Any:
+        t0 = time.perf_counter()
+        value = fn()
+        rows.append({"case": name, "seconds": time.perf_counter() - t0, "note": note})
+        return value
+
+    label = f"{design.n} WECs {layout} R={radius:g} m D={draft:g} m, {n_omega} freqs, {site_id} hist"
+    cylinder.clear_cache()
+    ms = FarmEvaluator(climate, omega=omega, provider=MSProvider())
+    m_ms = timed("MS single design (cold)", lambda: ms.evaluate(design), label)
+    cylinder.clear_cache()
+    mbe = FarmEvaluator(climate, omega=omega, provider=MBEProvider(MSTerms(), "ms-mbe"))
+    m_mbe = timed("MS-MBE single design, cold cache", lambda: mbe.evaluate(design), label)
+    timed("MS-MBE single design, warm cache", lambda: mbe.evaluate(design), "same layout again")
+    moved = design.replace(x=(design.x[0], design.x[1] + 7.0) + design.x[2:])
+    timed("MS-MBE single design, one device moved", lambda: mbe.evaluate(moved), "4 new pairs, rest cached")
+    rng = np.random.default_rng(0)
+    coeffs = ms.hydrodynamics([radius], [draft], [design.x], [design.y])
+    tile = BatchCoefficients(
+        omega, *(np.repeat(a, population, axis=0) for a in (coeffs.added_mass, coeffs.radiation_damping,
+                                                             coeffs.excitation_force, coeffs.isolated_added_mass,
+                                                             coeffs.isolated_damping, coeffs.isolated_force)))
+    r = np.full(population, radius)
+    d = np.full(population, draft)
+    b = rng.uniform(0, 5e5, (population, design.n))
+    k = rng.uniform(-5e5, 5e5, (population, design.n))
+    timed(f"batched metrics, {population} designs, precomputed hydrodynamics",
+          lambda: ms.metrics_from_coefficients(tile, r, d, b, k),
+          f"{population} x {n_omega} coupled {design.n}x{design.n} solves + {climate.spectral_weights.shape[0]} "
+          f"sea states x {climate.probability.shape[0]} years")
+    rows.append({"case": "MS-MBE vs MS p_v (relative)", "seconds": float("nan"),
+                 "note": f"{(m_mbe.p_v_kw_per_m3 - m_ms.p_v_kw_per_m3) / m_ms.p_v_kw_per_m3:+.2e} "
+                         f"(p_v MS {m_ms.p_v_kw_per_m3:.4g} kW/m^3)"})
+    return rows

@@ -93,6 +93,9 @@ def significant_heave(xi: Array, spectral_weights: Array) -> Array:
     """
     xp = array_namespace(xi, spectral_weights)
     m0 = 0.5 * xp.einsum("...wn,sw->...sn", xp.abs(xi) ** 2, as_array(xp, spectral_weights))
+    # a floor far below any physical variance keeps the torch gradient of sqrt finite at m0 = 0
+    floor = 1e-300
+    m0 = np.maximum(m0, floor) if xp is np else xp.clamp(m0, min=floor)
     return 4.0 * xp.sqrt(m0)
 
 
