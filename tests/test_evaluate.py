@@ -42,6 +42,22 @@ class SmoothTerms:
                          f_self=F1[:, None] * (1 + 0.5 * s * np.cos(np.asarray(psi)[..., None]) * np.exp(1j * kL)))
 
 
+class ScaledTerms(SmoothTerms):
+    """SmoothTerms with the excitation scaled (a stand-in committee member)."""
+
+    def __init__(self, scale=1.0):
+        self.scale = scale
+
+    def single(self, radius, draft, omega):
+        A1, B1, F1 = super().single(radius, draft, omega)
+        return A1, B1, self.scale * F1
+
+
+class Committee(SmoothTerms):
+    def members(self):
+        return [ScaledTerms(s) for s in (0.9, 1.0, 1.2)]
+
+
 @pytest.fixture(scope="module")
 def site():
     return load_site("NAWC24")
@@ -215,3 +231,12 @@ def test_cli_regular_json_lists_and_infeasible(tmp_path, capsys):
     assert main(["evaluate", str(path), "--method", "bem", "--regular", "1"]) == 2
     assert main(["evaluate", str(path)]) == 2  # no --site and no --regular
     assert "--site" in capsys.readouterr().err
+
+
+def test_committee_members_give_the_p_v_spread(site):
+    d = FarmDesign.from_layout("row", radius=3.0, draft=1.0)
+    m = FarmEvaluator(site, omega=OMEGA, provider=MBEProvider(Committee(), "sm-mbe")).evaluate(d)
+    members = [FarmEvaluator(site, omega=OMEGA, provider=MBEProvider(ScaledTerms(s), "x")).evaluate(d).p_v_kw_per_m3
+               for s in (0.9, 1.0, 1.2)]
+    assert m.p_v_std_kw_per_m3 == pytest.approx(np.std(members), rel=1e-12) and m.p_v_std_kw_per_m3 > 0
+    assert m.p_v_kw_per_m3 == pytest.approx(members[1], rel=1e-12)  # the committee mean terms here = member 2

@@ -229,7 +229,8 @@ def get_provider(name: str, env: Environment = Environment(), truncation: Any = 
         try:
             terms = loader() if env == Environment() else loader(env=env)
         except (FileNotFoundError, OSError, RuntimeError) as exc:
-            raise RuntimeError(f"sm-mbe models not available: {exc}; use --method ms or ms-mbe") from exc
+            hint = "" if "--method" in str(exc) else "; use --method ms or ms-mbe"
+            raise RuntimeError(f"sm-mbe models not available: {exc}{hint}") from exc
         provider = MBEProvider(terms, "sm-mbe", env)
     _PROVIDERS[key] = provider
     return provider
