@@ -100,9 +100,15 @@ def impedance_matrix(omega: Array, mass: Array, hydrostatic: Array, added_mass: 
     w = omega[:, None]  # (nw, 1)
     # diagonal (..., nw, n): inertia, PTO and hydrostatics of each body
     diag = -(w**2) * mass[..., None, :] - 1j * w * bpto[..., None, :] + (hydro + kpto)[..., None, :]
-    eye = xp.eye(n, dtype=xp.float64)
     w3 = omega[:, None, None]
-    return -(w3**2) * A - 1j * w3 * B + diag[..., :, None] * eye
+    if xp is np:  # fill real and imaginary parts in place: the hot path of the batched evaluator
+        Z = np.empty(np.broadcast_shapes(A.shape, B.shape, diag.shape + (n,)), dtype=complex)
+        Z.real = -(w3**2) * A
+        Z.imag = -(w3 * B)
+        idx = np.arange(n)
+        Z[..., idx, idx] += diag
+        return Z
+    return -(w3**2) * A - 1j * (w3 * B) + xp.diag_embed(diag)
 
 
 def solve_motion(omega: Array, mass: Array, hydrostatic: Array, added_mass: Array, radiation_damping: Array,

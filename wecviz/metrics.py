@@ -78,7 +78,7 @@ def sea_state_power(power_unit: Array, spectral_weights: Array) -> Array:
         (..., ns, n) W.
     """
     xp = array_namespace(power_unit, spectral_weights)
-    return xp.einsum("...wn,sw->...sn", power_unit, as_array(xp, spectral_weights))
+    return as_array(xp, spectral_weights) @ power_unit  # (ns, nw) @ (..., nw, n): one batched GEMM
 
 
 def significant_heave(xi: Array, spectral_weights: Array) -> Array:
@@ -92,7 +92,7 @@ def significant_heave(xi: Array, spectral_weights: Array) -> Array:
         (..., ns, n) m.
     """
     xp = array_namespace(xi, spectral_weights)
-    m0 = 0.5 * xp.einsum("...wn,sw->...sn", xp.abs(xi) ** 2, as_array(xp, spectral_weights))
+    m0 = 0.5 * (as_array(xp, spectral_weights) @ (xp.abs(xi) ** 2))
     # a floor far below any physical variance keeps the torch gradient of sqrt finite at m0 = 0
     floor = 1e-300
     m0 = np.maximum(m0, floor) if xp is np else xp.clamp(m0, min=floor)
@@ -122,7 +122,7 @@ def yearly_mean_power(sea_state_power_w: Array, probability: Array) -> Array:
         (..., n_years, n) W.
     """
     xp = array_namespace(sea_state_power_w, probability)
-    return xp.einsum("...sn,ys->...yn", sea_state_power_w, as_array(xp, probability))
+    return as_array(xp, probability) @ sea_state_power_w
 
 
 def q_factor(device_power_w: Array, isolated_power_w: Array) -> tuple[Array, Array]:
