@@ -78,3 +78,61 @@ class FakeEvaluator:
                                      np.array([design.x]), np.array([design.y]),
                                      np.array([design.pto_damping]), np.array([design.pto_stiffness]))
         return FakeMetrics(**{k: v[0] for k, v in m.__dict__.items()})
+
+
+class AnalyticTerms:
+    """Cheap closed-form one- and two-body terms (an MBETerms), numpy or torch.
+
+    Not hydrodynamics: smooth, positive-definite stand-ins with the right units and a weak
+    distance-dependent interaction, so the real FarmEvaluator pipeline (dynamics, site
+    weights, metrics, torch path) runs in milliseconds in tests and timing of the GA layer.
+    """
+
+    name = "analytic"
+
+    def __init__(self, rho: float = 1025.0, g: float = 9.81, depth: float = 50.0) -> None:
+        self.rho, self.g, self.depth = rho, g, depth
+
+    def _k(self, xp, omega):
+        from wecviz.waves import wavenumber
+
+        k = wavenumber(np.asarray(omega, float), self.depth, self.g)
+        return k if xp is np else xp.as_tensor(k, dtype=xp.float64)
+
+    def single(self, radius, draft, omega):
+        xp = array_namespace(radius, draft)
+        k = self._k(xp, omega)
+        w = np.asarray(omega, float) if xp is np else xp.as_tensor(np.asarray(omega, float), dtype=xp.float64)
+        R, D = radius[:, None], draft[:, None]
+        A1 = self.rho * np.pi * R**3 * (0.4 + 0.3 * xp.exp(-k * R))
+        F_abs = self.rho * self.g * np.pi * R**2 * xp.exp(-k * D)
+        B1 = k * F_abs**2 / (8.0 * self.rho * self.g * w * 0.5 * (1 + 2 * k * self.depth / xp.sinh(2 * k * self.depth))
+                             ) / (2 * np.pi)
+        F1 = F_abs * xp.exp(1j * 0.1 * k * R)
+        return A1, B1, F1
+
+    def pair(self, radius, draft, distance, psi, omega):
+        from wecviz.hydro.mbe import PairTerms
+
+        xp = array_namespace(radius, draft, distance, psi)
+        A1, B1, F1 = self.single(radius, draft, omega)
+        k = self._k(xp, omega)
+        kL = k * distance[..., None]
+        decay = 1.0 / xp.sqrt(1.0 + kL)
+        A1k, B1k, F1k = A1[:, None, :], B1[:, None, :], F1[:, None, :]
+        return PairTerms(
+            a_self=A1k * (1 + 0.05 * xp.cos(2 * kL) * decay**2),
+            a_cross=0.05 * A1k * xp.cos(kL) * decay,
+            b_self=B1k * (1 + 0.1 * xp.cos(2 * kL) * decay**2),
+            b_cross=0.3 * B1k * xp.cos(kL) * decay,
+            f_self=F1k * (1 + 0.1 * decay * xp.exp(1j * kL * (1 + xp.cos(psi[..., None])))),
+        )
+
+
+def analytic_evaluator(site: str = "NAWC24", **kwargs):
+    """The real FarmEvaluator on a packaged site, with the analytic terms as its provider."""
+    from wecviz.evaluate import FarmEvaluator
+    from wecviz.hydro.providers import MBEProvider
+    from wecviz.sites import load_site
+
+    return FarmEvaluator(load_site(site), provider=MBEProvider(AnalyticTerms(), "analytic"), **kwargs)

@@ -396,10 +396,14 @@ class FarmProblem(Problem):
         """Whether the evaluator differentiates every variable (a torch path through sm-mbe).
 
         ``FarmEvaluator.evaluate_tensors`` differentiates the control for every method, but the
-        plant and layout only through torch surrogate terms, so only ``sm-mbe`` qualifies.
+        plant and layout only through torch surrogate terms, so only ``sm-mbe`` qualifies (an
+        evaluator attribute ``differentiable`` overrides this, e.g. for torch test terms).
         """
-        return callable(getattr(self.evaluator, "evaluate_tensors", None)) and \
-            getattr(self.evaluator, "method", "") == "sm-mbe"
+        has_path = callable(getattr(self.evaluator, "evaluate_tensors", None))
+        flag = getattr(self.evaluator, "differentiable", None)
+        if flag is not None:
+            return has_path and bool(flag)
+        return has_path and getattr(self.evaluator, "method", "") == "sm-mbe"
 
     def value_and_grad(self, x: np.ndarray) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
         """Objective, constraints and their gradients at one decision vector, by torch autograd.
