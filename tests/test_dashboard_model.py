@@ -48,6 +48,18 @@ class CountingEvaluator:
             p_v_std_kw_per_m3=0.01 if self.method == "sm-mbe" else None, method=self.method)
 
 
+    def evaluate_population(self, radius, draft, x, y, pto_damping, pto_stiffness):
+        from wecviz.design import FarmDesign
+
+        rows = [self.evaluate(FarmDesign(radius=r, draft=d, x=xi, y=yi, pto_damping=b, pto_stiffness=k))
+                for r, d, xi, yi, b, k in zip(radius, draft, x, y, pto_damping, pto_stiffness)]
+        if self.delay_s:
+            time.sleep(self.delay_s)
+        return SimpleNamespace(**{name: np.array([getattr(r, name) for r in rows]) for name in (
+            "p_v_kw_per_m3", "farm_power_w", "q_factor", "max_significant_heave_over_draft")},
+            farm_power_delivered_w=np.array([r.farm_power_w * 0.745 for r in rows]))
+
+
 @pytest.fixture
 def factory():
     evaluators: dict = {}
@@ -154,3 +166,47 @@ def test_background_exact_check_supersedes_older_runs(factory):
     # at most the running one plus the newest: superseded pending checks were cancelled
     assert slow["ms"].calls <= 4
     m.jobs.shutdown()
+
+
+def test_ga_session_streams_generations_and_stops(factory):
+    from wecviz.dashboard.ga import GASession
+
+    ga = GASession(evaluator_factory=factory, method="ms-mbe", pop_size=8, n_gen=500, seed=3)
+    assert ga.start()
+    deadline = time.time() + 30
+    while ga.generation < 3 and time.time() < deadline:
+        ga.drain()
+        time.sleep(0.02)
+    assert ga.generation >= 3 and ga.running and ga.best_design is not None
+    gens = [e.generation for e in ga.history]
+    assert gens == list(range(1, len(gens) + 1))  # in order, none lost
+    ga.stop()
+    ga.join(30)
+    ga.drain()
+    assert not ga.running and ga.result is not None and ga.result.stopped
+    assert ga.result.n_gen < 500 and ("I", "NAWC24", "hist") in ga.results
+    assert ga.status.startswith("Stopped")
+    assert not ga.start() or ga.running  # a new run can start after a stop
+    ga.stop()
+    ga.join(30)
+
+
+def test_dashboard_session_builds_without_a_browser(factory):
+    from wecviz.dashboard.session import DashboardSession
+
+    s = DashboardSession(evaluator_factory=factory, method="ms-mbe", auto_exact=False)
+    page = s.template()
+    assert page.title.startswith("wecviz")
+    html0 = s.layout.cards.object
+    assert 'data-key="p_v"' in html0 and "kW/m³" in html0
+    # a simulated drop on the map goes through the PointDraw stream into the model
+    xs, ys = list(s.model.x), list(s.model.y)
+    xs[4], ys[4] = 110.0, -95.0
+    s.layout.draw.event(data={"x": xs, "y": ys, "wec": list(range(5)), "status": ["ok"] * 5})
+    assert s.model.design.x[4] == 110.0 and s.layout.cards.object != html0
+    assert s.layout.table.value["x (m)"].iloc[4] == 110.0
+    s.compare.run_current()
+    s.jobs.wait("compare", 30)
+    s.pump()
+    assert len(s.compare.current.value) == 4 and "evaluated at 4 sites" in s.compare.msg.object
+    s.close()

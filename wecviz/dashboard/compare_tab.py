@@ -10,6 +10,7 @@ import pandas as pd
 import panel as pn
 
 from wecviz.dashboard import backend
+from wecviz.dashboard.style import html
 from wecviz.dashboard.ga import STUDY_LABELS, GASession
 from wecviz.dashboard.model import FarmModel
 from wecviz.dashboard.plots import layout_thumbnail, probability_map
@@ -57,13 +58,13 @@ class CompareTab:
 
     def __init__(self, model: FarmModel, ga: GASession) -> None:
         self.model, self.ga = model, ga
-        self.study = pn.widgets.Select(name="Study", options={v: k for k, v in STUDY_LABELS.items()}, value="I",
+        self.study = pn.widgets.Select(label="Study", options={v: k for k, v in STUDY_LABELS.items()}, value="I",
                                        width=320)
         self.evaluate = pn.widgets.Button(label="Evaluate current design at all 4 sites", color="primary",
-                                          on_click=self.run_current)
+                                          on_click=self.run_current, css_classes=["wv-compare-run"])
         self.batch = pn.widgets.Button(label="Optimise at all 4 sites (batch GA)", on_click=self._on_batch,
                                        disabled=ga.param.running)
-        self.msg = pn.pane.HTML("", sizing_mode="stretch_width")
+        self.msg = html("", sizing_mode="stretch_width", css_classes=["wv-compare-msg"])
         self.current = pn.widgets.Tabulator(pd.DataFrame(), show_index=False, disabled=True, height=170,
                                             sizing_mode="stretch_width", layout="fit_columns")
         self.optima = pn.widgets.Tabulator(optimum_table(ga, "I", model.scenario), show_index=False, disabled=True,
@@ -124,7 +125,7 @@ class CompareTab:
             card = ("" if m is None else
                     f'<div class="wv-mini">p<sub>v</sub> {m.p_v_kw_per_m3:.4g} kW/m³ · '
                     f'{m.farm_power_w / 1e3:.1f} kW · q {m.q_factor:.3f}</div>')
-            items = [pn.pane.HTML(f'<div class="wv-section">{backend.SITE_LABELS[s]}</div>{card}',
+            items = [html(f'<div class="wv-section">{backend.SITE_LABELS[s]}</div>{card}',
                                   css_classes=["wv-site-name"])]
             items.append(pn.pane.HoloViews(heat, height=220, sizing_mode="stretch_width"))
             if design is not None:
@@ -137,8 +138,8 @@ class CompareTab:
         """The tab's layout."""
         return pn.Column(
             pn.Row(self.evaluate, self.study, self.batch, sizing_mode="stretch_width"), self.msg,
-            pn.Row(pn.Column(pn.pane.HTML('<div class="wv-section">Current design at each site</div>'),
+            pn.Row(pn.Column(html('<div class="wv-section">Current design at each site</div>'),
                              self.current, sizing_mode="stretch_width"),
-                   pn.Column(pn.pane.HTML('<div class="wv-section">Optimised design per site (this session)</div>'),
+                   pn.Column(html('<div class="wv-section">Optimised design per site (this session)</div>'),
                              self.optima, sizing_mode="stretch_width"), sizing_mode="stretch_width"),
             self.bars, self.grid, sizing_mode="stretch_width")

@@ -7,6 +7,7 @@ from typing import Any
 import panel as pn
 
 from wecviz.dashboard import backend
+from wecviz.dashboard.style import html
 from wecviz.dashboard.model import FarmModel
 
 
@@ -26,32 +27,32 @@ class Controls:
         slider = {"type": pn.widgets.FloatSlider, "throttled": True}
         self.plant = pn.Param(
             model, parameters=["radius", "aspect_ratio"], show_name=False, sizing_mode="stretch_width",
-            widgets={"radius": {**slider, "name": "Radius R (m)", "format": "0.00"},
-                     "aspect_ratio": {**slider, "name": "Aspect ratio AR = R/D (-)", "format": "0.00"}})
-        self.draft = pn.pane.HTML(self._draft_html(), css_classes=["wv-derived"], margin=(0, 10))
+            widgets={"radius": {**slider, "label": "Radius R (m)", "format": "0.00"},
+                     "aspect_ratio": {**slider, "label": "Aspect ratio AR = R/D (-)", "format": "0.00"}})
+        self.draft = html(self._draft_html(), css_classes=["wv-derived"], margin=(0, 10))
         self.control = pn.widgets.RadioButtonGroup.from_param(
             model.param.control, options={"Farm-level B, K": "farm", "Device-level (table)": "device"},
-            name="PTO control", sizing_mode="stretch_width")
+            label="PTO control", sizing_mode="stretch_width")
         self.farm_pto = pn.Param(
             model, parameters=["pto_damping", "pto_stiffness"], show_name=False, sizing_mode="stretch_width",
-            widgets={"pto_damping": {**slider, "name": "PTO damping B (N s/m)", "format": "0,0"},
-                     "pto_stiffness": {**slider, "name": "PTO stiffness K (N/m)", "format": "0,0"}})
+            widgets={"pto_damping": {**slider, "label": "PTO damping B (N s/m)", "format": "0,0"},
+                     "pto_stiffness": {**slider, "label": "PTO stiffness K (N/m)", "format": "0,0"}})
         self.farm_pto.visible = model.control == "farm"
         self.device_note = pn.pane.Markdown("Edit each WEC's B and K in the Layout tab's table.",
                                             visible=model.control == "device", css_classes=["wv-help"])
         self.n_wecs = pn.widgets.IntSlider.from_param(model.param.n_wecs, name=f"Number of WECs (1–{backend.MAX_WECS})")
-        self.beta = pn.widgets.FloatSlider.from_param(model.param.beta_deg, name="Wave direction β (deg, 0 = +x)")
-        self.layout = pn.widgets.Select(name="Prescribed layout (5 WECs)", options=backend.prescribed_layouts(),
+        self.beta = pn.widgets.FloatSlider.from_param(model.param.beta_deg, label="Wave direction β (deg, 0 = +x)")
+        self.layout = pn.widgets.Select(label="Prescribed layout (5 WECs)", options=backend.prescribed_layouts(),
                                         value="near-symmetrical")
         self.apply_layout = pn.widgets.Button(label="Apply layout", on_click=self._on_apply_layout)
-        self.site = pn.widgets.Select.from_param(model.param.site, name="Site", options=_site_options(model))
+        self.site = pn.widgets.Select.from_param(model.param.site, label="Site", options=_site_options(model))
         self.scenario = pn.widgets.Select.from_param(
-            model.param.scenario, name="Scenario", options={v: k for k, v in backend.SCENARIOS.items()})
+            model.param.scenario, label="Scenario", options={v: k for k, v in backend.SCENARIOS.items()})
         self.method = pn.widgets.Select.from_param(
-            model.param.method, name="Hydrodynamics",
+            model.param.method, label="Hydrodynamics",
             options={backend.METHODS[k]: k for k in backend.available_methods()})
         self.auto_exact = pn.widgets.Checkbox.from_param(model.param.auto_exact,
-                                                         name="Exact MS check in the background")
+                                                         label="Exact MS check in the background")
         model.param.watch(self._on_model, ["control", "radius", "aspect_ratio", "revision"])
 
     def _draft_html(self) -> str:
@@ -71,7 +72,7 @@ class Controls:
 
     def panel(self) -> pn.viewable.Viewable:
         """The sidebar column."""
-        h = lambda text: pn.pane.HTML(f'<div class="wv-section">{text}</div>', margin=(8, 10, 0, 10))  # noqa: E731
+        h = lambda text: html(f'<div class="wv-section">{text}</div>', margin=(8, 10, 0, 10))  # noqa: E731
         return pn.Column(
             h("Site and method"), self.site, self.scenario, self.method, self.auto_exact,
             h("Plant"), self.plant, self.draft,

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import holoviews as hv
@@ -11,6 +10,7 @@ import pandas as pd
 import panel as pn
 
 from wecviz.dashboard import backend
+from wecviz.dashboard.style import html
 from wecviz.dashboard.model import FarmModel
 from wecviz.dashboard.plots import STATUS_COLORS, layout_decor, map_extent
 
@@ -22,6 +22,9 @@ def _fmt(v: float | None, digits: int = 3) -> str:
         return f"{v:,.0f}"
     return f"{v:.{digits}g}" if abs(v) < 1000 else f"{v:,.1f}"
 
+
+MAP_WIDTH, MAP_HEIGHT = 380, 560
+PLOT_HEIGHT = 240
 
 CARD_SPECS = (
     # key, title, unit
@@ -94,23 +97,24 @@ class LayoutTab:
         self.draw.param.watch(self._on_draw, "data")
         self.decor_pipe = hv.streams.Pipe(data=self._decor_args())
         decor = hv.DynamicMap(lambda data: layout_decor(**data), streams=[self.decor_pipe])
-        (x0, x1), (y0, y1) = map_extent(model.n_wecs)
-        self.map = pn.pane.HoloViews(
-            (decor * self.points).opts(
-                hv.opts.Overlay(xlim=(x0, x1), ylim=(y0, y1), data_aspect=1, responsive=True, min_height=420,
-                                xlabel="x (m)", ylabel="y (m)", title="Farm layout (true scale, m)",
-                                show_legend=False, active_tools=["point_draw"])),
-            sizing_mode="stretch_both", min_height=430, css_classes=["wv-map"])
-        self.cards = pn.pane.HTML(cards_html(model), sizing_mode="stretch_width", css_classes=["wv-cards-pane"])
-        self.status = pn.pane.HTML(status_html(model), sizing_mode="stretch_width", css_classes=["wv-status-pane"])
+        self.decor = decor
+        self._map_n = model.n_wecs
+        self.map = pn.pane.HoloViews(self._map_object(), width=MAP_WIDTH, height=MAP_HEIGHT,
+                                     sizing_mode="fixed", css_classes=["wv-map"])
+        self.cards = html(cards_html(model), sizing_mode="stretch_width", css_classes=["wv-cards-pane"])
+        self.status = html(status_html(model), sizing_mode="stretch_width", css_classes=["wv-status-pane"])
         self.table = pn.widgets.Tabulator(
             self._table_frame(), show_index=False, height=230, sizing_mode="stretch_width",
             editors={"WEC": None}, formatters={}, layout="fit_columns", css_classes=["wv-table"])
         self.table.on_edit(self._on_table_edit)
-        self.bars = pn.pane.HoloViews(self._bars(), sizing_mode="stretch_width", height=230)
-        self.spectrum = pn.pane.HoloViews(self._spectrum(), sizing_mode="stretch_width", height=300)
+        self.power_bars = pn.pane.HoloViews(sizing_mode="stretch_width", height=PLOT_HEIGHT)
+        self.q_bars = pn.pane.HoloViews(sizing_mode="stretch_width", height=PLOT_HEIGHT)
+        self.spectrum = pn.pane.HoloViews(sizing_mode="stretch_width", height=PLOT_HEIGHT)
+        self.weights = pn.pane.HoloViews(sizing_mode="stretch_width", height=PLOT_HEIGHT)
+        self._update_plots()
         self.verify = pn.widgets.Button(label="Verify with MS", color="primary", on_click=self._on_verify,
-                                        description="Run the exact multiple-scattering solver for this design")
+                                        description="Run the exact multiple-scattering solver for this design",
+                                        width=160, sizing_mode="fixed")
         model.param.watch(self._refresh, ["revision", "layout_reset", "exact", "exact_status"])
 
     # ------------------------------------------------------------ data
@@ -173,56 +177,60 @@ class LayoutTab:
             if names & {"revision", "layout_reset"}:
                 self.pipe.send(self._frame())
                 self.decor_pipe.send(self._decor_args())
+                if m.n_wecs != self._map_n:
+                    self._map_n = m.n_wecs
+                    self.map.object = self._map_object()
                 self.table.value = self._table_frame()
-                self.bars.object = self._bars()
-                self.spectrum.object = self._spectrum()
+                self._update_plots()
             self.cards.object = cards_html(m)
             self.status.object = status_html(m)
 
     # ------------------------------------------------------------ plots
-    def _bars(self) -> hv.Layout:
+    def _map_object(self) -> hv.Overlay:
+        (x0, x1), (y0, y1) = map_extent(self.model.n_wecs)
+        fh = MAP_HEIGHT - 90
+        fw = int(fh * (x1 - x0) / (y1 - y0))
+        return (self.decor * self.points).opts(
+            hv.opts.Overlay(xlim=(x0, x1), ylim=(y0, y1), frame_width=fw, frame_height=fh,
+                            xlabel="x (m)", ylabel="y (m)", title="Farm layout (true scale, m)",
+                            show_legend=False, active_tools=["point_draw"], toolbar="below"))
+
+    def _update_plots(self) -> None:
         m = self.model.metrics
         if m is None:
-            return hv.Layout([hv.Bars([], "WEC", "power (kW)")])
+            return
         p = np.asarray(m.device_power_w, float) / 1e3
         q = np.asarray(m.device_q_factor, float)
         wec = [str(i) for i in range(len(p))]
-        pb = hv.Bars((wec, p), "WEC", "mean power (kW)").opts(
-            title="Per-device mean power (kW)", color="#1565c0", responsive=True, height=220, tools=["hover"])
-        qb = hv.Bars((wec, q), "WEC", "q-factor (-)").opts(
-            title="Per-device q-factor (-)", color="#00897b", responsive=True, height=220, tools=["hover"],
-            ylim=(min(0.0, float(q.min()) - 0.05), max(1.1, float(q.max()) + 0.05)))
-        return (pb + qb).opts(shared_axes=False)
-
-    def _spectrum(self) -> hv.Layout:
-        m = self.model.metrics
-        if m is None:
-            return hv.Layout([hv.Curve([], "omega", "power")])
+        common = dict(responsive=True, height=PLOT_HEIGHT, tools=["hover"], fontsize={"title": "10pt"})
+        self.power_bars.object = hv.Bars((wec, p), "WEC", "mean power (kW)").opts(
+            title="Per-device mean power (kW)", color="#1565c0", **common)
+        self.q_bars.object = hv.Bars((wec, q), "WEC", "q-factor (-)").opts(
+            title="Per-device q-factor (-)", color="#00897b",
+            ylim=(min(0.0, float(q.min()) - 0.05), max(1.1, float(q.max()) + 0.05)), **common)
         omega = np.asarray(m.omega, float)
         spec = np.asarray(m.power_spectrum_w, float).sum(axis=1) / 1e3
+        self.spectrum.object = hv.Curve((omega, spec), "ω (rad/s)", "farm power per bin (kW)").opts(
+            color="#1565c0", line_width=2, title="Farm power vs frequency (kW per ω bin)", **common)
         try:
             weights = np.asarray(self.model.site_climate().lifetime_weights(omega), float)
-        except Exception:  # the site failed to load: show the power alone
+        except Exception:  # the site failed to load: the message is in the Sites tab
             weights = np.full_like(omega, np.nan)
-        c1 = hv.Curve((omega, spec), "ω (rad/s)", "farm power per bin (kW)").opts(
-            color="#1565c0", line_width=2, title="Farm power vs frequency (kW per ω bin)", tools=["hover"],
-            responsive=True, height=150, xaxis=None)
-        c2 = hv.Area((omega, weights), "ω (rad/s)", "site weight W(ω) (m²)").opts(
-            color="#ef6c00", alpha=0.35, line_color="#ef6c00", title="Site lifetime weights W(ω) (m²)",
-            responsive=True, height=150, tools=["hover"])
-        return (c1 + c2).cols(1).opts(shared_axes=True)
+        self.weights.object = hv.Area((omega, weights), "ω (rad/s)", "W(ω) (m²)").opts(
+            color="#ef6c00", alpha=0.35, line_color="#ef6c00", title="Site lifetime weights W(ω) (m²)", **common)
 
     def panel(self) -> pn.viewable.Viewable:
         """The tab's layout."""
-        help_md = pn.pane.Markdown(
-            "Drag a WEC (drop to update). WEC 0 stays at the origin. Red: device breaks a constraint "
-            "(spacing 2R + 10 m shown as dotted keep-out circles, or outside the dashed area). "
-            f"Up to {backend.MAX_WECS} WECs.", css_classes=["wv-help"], margin=(0, 10))
-        left = pn.Column(self.map, help_md, sizing_mode="stretch_both", min_width=420)
-        right = pn.Column(self.cards, self.status, pn.Row(self.verify, width=180),
-                          pn.pane.Markdown("**Positions and PTO (editable)**", margin=(4, 10, 0, 10)),
-                          self.table, sizing_mode="stretch_width", min_width=420)
+        help_md = html(
+            '<div class="wv-help">Drag a WEC and drop it to update. WEC 0 stays at the origin. Red: the device '
+            "breaks a constraint (dotted keep-out circles of diameter 2R + 10 m must not overlap; stay inside "
+            f"the dashed area). 1 to {backend.MAX_WECS} WECs.</div>", width=MAP_WIDTH, sizing_mode="fixed")
+        left = pn.Column(self.map, help_md, width=MAP_WIDTH + 10, sizing_mode="fixed")
+        right = pn.Column(self.cards, self.status, self.verify,
+                          html('<div class="wv-section">Positions and PTO (editable)</div>'),
+                          self.table, sizing_mode="stretch_width")
         return pn.Column(
             pn.Row(left, right, sizing_mode="stretch_width"),
-            pn.Row(self.bars, self.spectrum, sizing_mode="stretch_width"),
+            pn.Row(self.power_bars, self.q_bars, sizing_mode="stretch_width"),
+            pn.Row(self.spectrum, self.weights, sizing_mode="stretch_width"),
             sizing_mode="stretch_width")

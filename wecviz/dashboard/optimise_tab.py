@@ -10,6 +10,7 @@ import pandas as pd
 import panel as pn
 
 from wecviz.dashboard import backend
+from wecviz.dashboard.style import html
 from wecviz.dashboard.ga import STUDY_LABELS, GASession
 from wecviz.dashboard.model import FarmModel
 from wecviz.dashboard.plots import layout_thumbnail
@@ -45,18 +46,18 @@ class OptimiseTab:
         self.ga, self.model = ga, model
         self.settings = pn.Param(
             ga, parameters=["study", "site", "scenario", "method", "pop_size", "n_gen", "seed", "heave_limit"],
-            show_name=False, sizing_mode="stretch_width",
+            show_name=False, sizing_mode="stretch_width", css_classes=["wv-ga-settings"],
             widgets={
-                "study": {"type": pn.widgets.Select, "name": "Study", "options": {v: k for k, v in STUDY_LABELS.items()}},
-                "site": {"type": pn.widgets.Select, "name": "Site"},
-                "scenario": {"type": pn.widgets.Select, "name": "Scenario",
+                "study": {"type": pn.widgets.Select, "label": "Study", "options": {v: k for k, v in STUDY_LABELS.items()}},
+                "site": {"type": pn.widgets.Select, "label": "Site"},
+                "scenario": {"type": pn.widgets.Select, "label": "Scenario",
                              "options": {v: k for k, v in backend.SCENARIOS.items()}},
-                "method": {"type": pn.widgets.Select, "name": "Hydrodynamics",
+                "method": {"type": pn.widgets.Select, "label": "Hydrodynamics",
                            "options": {backend.METHODS[k]: k for k in backend.available_methods()}},
-                "pop_size": {"type": pn.widgets.IntInput, "name": "Population (-)"},
-                "n_gen": {"type": pn.widgets.IntInput, "name": "Generations (-)"},
-                "seed": {"type": pn.widgets.IntInput, "name": "Seed"},
-                "heave_limit": {"type": pn.widgets.FloatInput, "name": "Heave limit Hs-amp./D (-), blank = off"},
+                "pop_size": {"type": pn.widgets.IntInput, "label": "Population (-)"},
+                "n_gen": {"type": pn.widgets.IntInput, "label": "Generations (-)"},
+                "seed": {"type": pn.widgets.IntInput, "label": "Seed"},
+                "heave_limit": {"type": pn.widgets.FloatInput, "label": "Heave limit Hs-amp./D (-), blank = off"},
             })
         self.start = pn.widgets.Button(label="Start", color="primary", on_click=self._on_start,
                                        disabled=ga.param.running, css_classes=["wv-start"])
@@ -66,12 +67,12 @@ class OptimiseTab:
                                        disabled=ga.param.best_design.rx.is_(None))
         self.check = pn.widgets.Button(label="Apply + MS check", on_click=self._on_check,
                                        disabled=ga.param.best_design.rx.is_(None))
-        self.status = pn.pane.HTML(self._status_html(), css_classes=["wv-ga-status"], sizing_mode="stretch_width")
+        self.status = html(self._status_html(), css_classes=["wv-ga-status"], sizing_mode="stretch_width")
         self.pipe = hv.streams.Pipe(data=history_frame(ga))
         self.plot = pn.pane.HoloViews(hv.DynamicMap(convergence, streams=[self.pipe]), sizing_mode="stretch_width",
                                       height=330, css_classes=["wv-convergence"])
         self.best = pn.pane.HoloViews(self._best_plot(), sizing_mode="stretch_width", height=300)
-        self.best_md = pn.pane.HTML(self._best_html(), sizing_mode="stretch_width")
+        self.best_md = html(self._best_html(), sizing_mode="stretch_width")
         ga.param.watch(self._on_ga, ["history", "status", "best_design", "running"])
 
     def _on_start(self, _: Any = None) -> None:
@@ -122,7 +123,7 @@ class OptimiseTab:
     def panel(self) -> pn.viewable.Viewable:
         """The tab's layout."""
         buttons = pn.Row(self.start, self.stop, self.apply, self.check, sizing_mode="stretch_width")
-        left = pn.Column(pn.pane.HTML('<div class="wv-section">GA settings</div>'), self.settings,
+        left = pn.Column(html('<div class="wv-section">GA settings</div>'), self.settings,
                          width=320, sizing_mode="fixed")
         right = pn.Column(buttons, self.status, self.plot, self.best_md, self.best, sizing_mode="stretch_width")
         return pn.Row(left, right, sizing_mode="stretch_width")

@@ -28,10 +28,21 @@ TITLE = "wecviz · WEC farm designer"
 PUMP_PERIOD_MS = 200
 
 
+class Fast(pn.theme.Fast):
+    """Panel's Fast design without its Google-hosted web font (the page works offline).
+
+    Named ``Fast`` because Panel resolves a design's relative resources by its class name.
+    """
+
+    _resources = {k: v for k, v in pn.theme.Fast._resources.items() if k != "font"}
+
+
 class DashboardSession:
     """Everything one browser session owns."""
 
     def __init__(self, evaluator_factory=None, **model_params: Any) -> None:
+        if "bokeh" not in hv.Store.renderers:
+            hv.extension("bokeh", logo=False)
         self.jobs = SessionJobs()
         self.model = FarmModel(jobs=self.jobs, evaluator_factory=evaluator_factory, **model_params)
         factory = evaluator_factory or backend.evaluator
@@ -81,19 +92,19 @@ class DashboardSession:
             ("Sites", self.site.panel()),
             ("Optimise", self.optimise.panel()),
             ("Site comparison", self.compare.panel()),
-            ("Validation", pn.panel(validation_view, defer_load=False)),
+            ("Validation", validation_view()),
             dynamic=True, sizing_mode="stretch_width", css_classes=["wv-tabs"])
         css = (ASSETS / "wecviz.css").read_text() if (ASSETS / "wecviz.css").exists() else ""
         logo = ASSETS / "logo.svg"
         return pn.template.FastListTemplate(
             title=TITLE, logo=str(logo) if logo.exists() else "", favicon=str(logo) if logo.exists() else None,
             sidebar=[self.controls.panel()], main=[tabs], accent="#0b6e99", header_background="#0b3c5d",
-            sidebar_width=300, raw_css=[css], theme_toggle=False, main_layout=None)
+            sidebar_width=300, raw_css=[css], theme_toggle=False, main_layout=None, design=Fast,
+            font="system-ui, 'Liberation Sans', sans-serif")
 
 
 def create_app(**kwargs: Any) -> pn.template.FastListTemplate:
     """Build the dashboard for the current session (call once per session, e.g. from app.py)."""
-    hv.extension("bokeh", logo=False)
     session = DashboardSession(**kwargs)
     session.start()
     page = session.template()

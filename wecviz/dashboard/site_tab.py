@@ -11,6 +11,7 @@ import numpy as np
 import panel as pn
 
 from wecviz.dashboard import backend
+from wecviz.dashboard.style import html
 from wecviz.dashboard.model import FarmModel
 from wecviz.dashboard.plots import probability_map
 
@@ -47,11 +48,11 @@ class SiteTab:
         self._on_upload_cb = on_upload
         self.heatmap = pn.pane.HoloViews(sizing_mode="stretch_width", height=340)
         self.flux = pn.pane.HoloViews(sizing_mode="stretch_width", height=340)
-        self.cards = pn.pane.HTML(sizing_mode="stretch_width")
-        self.title = pn.pane.HTML(sizing_mode="stretch_width")
-        self.upload = pn.widgets.FileInput(accept=".csv", multiple=False, name="Upload a site CSV")
+        self.cards = html(sizing_mode="stretch_width")
+        self.title = html(sizing_mode="stretch_width")
+        self.upload = pn.widgets.FileInput(accept=".csv", multiple=False, label="Upload a site CSV")
         self.upload.param.watch(self._on_upload, "value")
-        self.upload_msg = pn.pane.HTML("", sizing_mode="stretch_width", css_classes=["wv-upload-msg"])
+        self.upload_msg = html("", sizing_mode="stretch_width", css_classes=["wv-upload-msg"])
         model.param.watch(self._refresh, ["site", "scenario"])
         self._refresh()
 
@@ -103,10 +104,10 @@ class SiteTab:
     def panel(self) -> pn.viewable.Viewable:
         """The tab's layout."""
         pickers = pn.Row(
-            pn.widgets.Select.from_param(self.model.param.site, name="Site", width=260),
-            pn.widgets.Select.from_param(self.model.param.scenario, name="Scenario", width=180,
+            pn.widgets.Select.from_param(self.model.param.site, label="Site", width=260),
+            pn.widgets.Select.from_param(self.model.param.scenario, label="Scenario", width=180,
                                          options={v: k for k, v in backend.SCENARIOS.items()}),
-            pn.Column(pn.pane.HTML("<b>Bring your own site</b> (CSV with Hs (m), Tp (s), optional ISO time)",
+            pn.Column(html("<b>Bring your own site</b> (CSV with Hs (m), Tp (s), optional ISO time)",
                                    margin=(0, 10)), self.upload, self.upload_msg, width=420))
         return pn.Column(self.title, pickers, self.cards, pn.Row(self.heatmap, self.flux, sizing_mode="stretch_width"),
                          sizing_mode="stretch_width")

@@ -17,6 +17,7 @@ import numpy as np
 import panel as pn
 
 from wecviz.dashboard import backend
+from wecviz.dashboard.style import html
 
 _ALIASES = {"sm-mbe": ("sm_mbe", "sm-mbe", "smmbe"), "ms-mbe": ("ms_mbe", "ms-mbe", "msmbe"), "ms": ("ms",)}
 
@@ -76,7 +77,7 @@ def validation_view(directory: Path = backend.VALIDATION_DIR) -> pn.viewable.Vie
     """Error histograms and parity plots, or a clear 'not available yet'."""
     path, pv = find_record(directory)
     if path is None:
-        return pn.pane.HTML(
+        return html(
             '<div class="wv-alert validation-missing">Validation data not available yet: no usable record in '
             f'<code>{directory.relative_to(backend.REPO_ROOT) if directory.is_relative_to(backend.REPO_ROOT) else directory}'
             '</code>. Run <code>wecviz validate --samples N --json</code> (shipped with the surrogate models) '
@@ -103,7 +104,7 @@ def validation_view(directory: Path = backend.VALIDATION_DIR) -> pn.viewable.Vie
             title=f"Parity: {a} vs {b} (kW/m³)", responsive=True, height=260))
     table = ("<table class='wv-valtable'><tr><th>comparison</th><th>meaning</th><th>designs</th><th>median |e| (%)</th>"
              "<th>95th (%)</th><th>99th (%)</th><th>worst (%)</th></tr>" + "".join(rows) + "</table>")
-    head = pn.pane.HTML(f'<div class="wv-section">Surrogate validation ({path.name})</div>{table}',
+    head = html(f'<div class="wv-section">Surrogate validation ({path.name})</div>{table}',
                         sizing_mode="stretch_width")
     return pn.Column(head, pn.GridBox(*[pn.pane.HoloViews(p, sizing_mode="stretch_width", height=270)
                                         for p in plots], ncols=2, sizing_mode="stretch_width"),

@@ -1,0 +1,173 @@
+"""Playwright browser tests of `panel serve app.py` on the system Chromium (see tests/conftest.py)."""
+
+from __future__ import annotations
+
+import re
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("playwright")
+from playwright.sync_api import Page, expect  # noqa: E402
+
+pytestmark = [pytest.mark.ui, pytest.mark.timeout(240)]
+
+LOAD_TIMEOUT_MS = 90_000
+
+# Data -> viewport pixels through BokehJS' own scales, for the plot whose title starts with `title`.
+PLOT_JS = """
+([title]) => {
+  const views = [...Bokeh.index.query(v => v.frame != null && v.canvas_view != null)];
+  const pv = views.find(v => v.model.title && v.model.title.text && v.model.title.text.startsWith(title)
+                        && v.canvas_view.el.getBoundingClientRect().width > 0);
+  return pv ? pv : null;
+}
+"""
+TO_PX = """
+([title, x, y]) => {
+  const views = [...Bokeh.index.query(v => v.frame != null && v.canvas_view != null)];
+  const pv = views.find(v => v.model.title && v.model.title.text && v.model.title.text.startsWith(title)
+                        && v.canvas_view.el.getBoundingClientRect().width > 0);
+  const r = pv.canvas_view.el.getBoundingClientRect();
+  return [r.left + pv.frame.x_scale.compute(x), r.top + pv.frame.y_scale.compute(y)];
+}
+"""
+N_POINTS = """
+([title]) => {
+  const views = [...Bokeh.index.query(v => v.frame != null && v.canvas_view != null)];
+  const pv = views.find(v => v.model.title && v.model.title.text && v.model.title.text.startsWith(title)
+                        && v.canvas_view.el.getBoundingClientRect().width > 0);
+  if (!pv) return -1;
+  let best = 0;
+  for (const r of pv.model.renderers) {
+    const src = r.data_source; if (!src) continue;
+    const d = src.data; const col = d instanceof Map ? d.get('best') : d['best'];
+    if (col) best = Math.max(best, [...col].filter(v => Number.isFinite(v)).length);
+  }
+  return best;
+}
+"""
+
+
+def wait_loaded(page: Page, url: str) -> None:
+    page.goto(url)
+    expect(page.locator('.wv-card[data-key="p_v"] .wv-value')).to_contain_text(re.compile(r"\d"),
+                                                                             timeout=LOAD_TIMEOUT_MS)
+    page.wait_for_function(f"() => window.Bokeh && ({PLOT_JS.strip()})(['Farm layout']) !== null",
+                           timeout=LOAD_TIMEOUT_MS)
+
+
+def card(page: Page, key: str) -> str:
+    return page.locator(f'.wv-card[data-key="{key}"] .wv-value').first.inner_text()
+
+
+def wait_card_change(page: Page, key: str, old: str, timeout_s: float = 60.0) -> str:
+    deadline = time.time() + timeout_s
+    while time.time() < deadline:
+        new = card(page, key)
+        if new != old:
+            return new
+        page.wait_for_timeout(200)
+    raise AssertionError(f"card {key} stayed at {old!r} for {timeout_s} s")
+
+
+def assert_not_blank(path: Path) -> None:
+    from PIL import Image
+
+    img = np.asarray(Image.open(path).convert("L"), dtype=float)
+    assert img.shape[0] > 300 and img.shape[1] > 1000
+    assert img.std() > 10.0, f"{path} looks blank (std {img.std():.1f})"
+    assert len(np.unique(img.astype(np.uint8))) > 32
+
+
+def drag(page: Page, title: str, src: tuple[float, float], dst: tuple[float, float]) -> None:
+    sx, sy = page.evaluate(TO_PX, [title, *src])
+    tx, ty = page.evaluate(TO_PX, [title, *dst])
+    page.mouse.move(sx, sy)
+    page.mouse.down()
+    page.mouse.move(tx, ty, steps=12)
+    page.mouse.up()
+
+
+def test_page_loads_without_console_errors(page: Page, app_url: str, tmp_path: Path) -> None:
+    problems: list[str] = []
+    page.on("console", lambda m: problems.append(f"console.{m.type}: {m.text}") if m.type == "error" else None)
+    page.on("pageerror", lambda e: problems.append(f"pageerror: {e}"))
+    wait_loaded(page, app_url)
+    for tab in ("Sites", "Optimise", "Site comparison", "Validation", "Layout"):
+        page.locator(".bk-tab", has_text=tab).first.click()
+        page.wait_for_timeout(1500)
+    expect(page.locator(".wv-card").first).to_be_visible()
+    shot = tmp_path / "layout.png"
+    page.screenshot(path=str(shot))
+    assert_not_blank(shot)
+    assert problems == []
+
+
+def test_drag_changes_pv_and_q(page: Page, app_url: str, tmp_path: Path) -> None:
+    wait_loaded(page, app_url)
+    pv0, q0 = card(page, "p_v"), card(page, "q")
+    # near-symmetrical layout: WEC 4 sits at (56.38, -20.52) m; move it far down-stream
+    drag(page, "Farm layout", (56.38, -20.52), (110.0, -95.0))
+    pv1 = wait_card_change(page, "p_v", pv0)
+    q1 = card(page, "q")
+    assert pv1 != pv0 and q1 != q0
+    expect(page.locator(".wv-table")).to_contain_text("110")
+    shot = tmp_path / "after_drag.png"
+    page.screenshot(path=str(shot))
+    assert_not_blank(shot)
+
+
+def test_invalid_drag_shows_message(page: Page, app_url: str) -> None:
+    wait_loaded(page, app_url)
+    pv0 = card(page, "p_v")
+    drag(page, "Farm layout", (56.38, -20.52), (27.0, -15.0))  # onto WEC 2
+    expect(page.locator(".wv-alert")).to_contain_text("apart", timeout=30_000)
+    assert card(page, "p_v") == pv0  # last good metrics kept
+
+
+def test_switching_site_changes_metrics(page: Page, app_url: str) -> None:
+    wait_loaded(page, app_url)
+    pv0 = card(page, "p_v")
+    page.locator("select").first.select_option(label="NAEC8 (north-east coast)")
+    pv1 = wait_card_change(page, "p_v", pv0, timeout_s=90)
+    assert pv1 != pv0
+
+
+def test_short_ga_streams_and_stops(page: Page, app_url: str, tmp_path: Path) -> None:
+    wait_loaded(page, app_url)
+    page.locator(".bk-tab", has_text="Optimise").first.click()
+    pop = page.locator(".wv-ga-settings input").nth(0)
+    expect(pop).to_be_visible(timeout=20_000)
+    inputs = page.locator(".wv-ga-settings input")
+    inputs.nth(0).fill("8")
+    inputs.nth(0).press("Enter")
+    inputs.nth(1).fill("200")
+    inputs.nth(1).press("Enter")
+    page.wait_for_timeout(500)
+    page.locator(".wv-start button").click()
+    page.wait_for_function(f"() => ({N_POINTS.strip()})(['GA convergence']) >= 3", timeout=120_000)
+    page.locator(".wv-stop button").click()
+    expect(page.locator(".wv-ga-status")).to_contain_text(re.compile("Stopped after"), timeout=60_000)
+    n_stop = page.evaluate(N_POINTS, ["GA convergence"])
+    page.wait_for_timeout(2000)
+    assert page.evaluate(N_POINTS, ["GA convergence"]) == n_stop >= 3
+    shot = tmp_path / "ga.png"
+    page.screenshot(path=str(shot))
+    assert_not_blank(shot)
+
+
+def test_site_comparison_renders_four_sites(page: Page, app_url: str, tmp_path: Path) -> None:
+    wait_loaded(page, app_url)
+    page.locator(".bk-tab", has_text="Site comparison").first.click()
+    for site in ("NAWC24", "NAEC8", "PI14", "N46229"):
+        expect(page.locator(".wv-site-name", has_text=site).first).to_be_visible(timeout=30_000)
+    page.locator(".wv-compare-run button").click()
+    expect(page.locator(".wv-compare-msg")).to_contain_text("evaluated at 4 sites", timeout=180_000)
+    for site in ("NAWC24", "NAEC8", "PI14", "N46229"):
+        expect(page.locator(".wv-site-name", has_text=site).first).to_contain_text("kW/m³")
+    shot = tmp_path / "compare.png"
+    page.screenshot(path=str(shot))
+    assert_not_blank(shot)
