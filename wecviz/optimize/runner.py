@@ -251,8 +251,11 @@ class GARunner:
         best = algorithm.opt[:1]
         best_x = np.asarray(best[0].X, dtype=float)
         pop = algorithm.pop
-        p_v = _p_v_of(pop)
-        feasible = _feasible_of(pop)
+        p_v, cv, F = pop.get("p_v", "CV", "F")  # one pass over the individuals
+        if p_v is None or p_v.dtype == object:
+            p_v = -np.asarray(F, dtype=float)[:, 0]
+        p_v = np.asarray(p_v, dtype=float).reshape(len(pop))
+        feasible = np.asarray(cv, dtype=float).reshape(len(pop)) <= 0.0
         finite = np.isfinite(p_v)
         pool = p_v[feasible & finite] if np.any(feasible & finite) else p_v[finite]
         return GenerationEvent(
