@@ -425,11 +425,23 @@ class FarmProblem(Problem):
             eta = float(self.evaluator.efficiencies.total)
             heavy.append(eta * core["device_power_w"].reshape(-1) / self.device_power_limit_w - 1.0)
         heavy_t = torch.cat(heavy)
-        grads = []
-        for i in range(heavy_t.shape[0]):
-            (g,) = torch.autograd.grad(heavy_t[i], xt, retain_graph=i + 1 < heavy_t.shape[0], allow_unused=True)
-            grads.append(torch.zeros_like(xt) if g is None else g)
-        heavy_grad = torch.stack(grads).detach().numpy()
+        m = heavy_t.shape[0]
+        if m == 1:
+            (g,) = torch.autograd.grad(heavy_t[0], xt, allow_unused=True)
+            grads = (torch.zeros_like(xt) if g is None else g)[None, :]
+        else:
+            try:  # all rows of the Jacobian in one vectorised backward pass
+                (grads,) = torch.autograd.grad(heavy_t, xt, grad_outputs=torch.eye(m, dtype=heavy_t.dtype),
+                                               retain_graph=True, is_grads_batched=True, allow_unused=True)
+            except RuntimeError:  # an op without a batching rule: one backward pass per row
+                rows = []
+                for i in range(m):
+                    (g,) = torch.autograd.grad(heavy_t[i], xt, retain_graph=i + 1 < m, allow_unused=True)
+                    rows.append(torch.zeros_like(xt) if g is None else g)
+                grads = torch.stack(rows)
+            if grads is None:
+                grads = torch.zeros(m, xt.shape[0], dtype=torch.float64)
+        heavy_grad = grads.detach().numpy()
         heavy_val = heavy_t.detach().numpy()
 
         def geo(v):
@@ -438,7 +450,7 @@ class FarmProblem(Problem):
 
         xg = torch.tensor(np.asarray(x, dtype=float), dtype=torch.float64)
         g_geo = geo(xg).numpy()
-        j_geo = torch.autograd.functional.jacobian(geo, xg).numpy()
+        j_geo = torch.autograd.functional.jacobian(geo, xg, vectorize=True).numpy()
         G = np.concatenate([g_geo, heavy_val[1:]])
         dG = np.vstack([j_geo, heavy_grad[1:]])
         return float(heavy_val[0]), G, heavy_grad[0], dG
