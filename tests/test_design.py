@@ -6,8 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from wecviz.design import (PAPER_BOUNDS, PRESCRIBED_LAYOUTS, DesignError, FarmDesign, Violation,
-                           designs_from_json)
+from wecviz.design import PAPER_BOUNDS, PRESCRIBED_LAYOUTS, DesignError, FarmDesign, Violation, designs_from_json
 
 
 def feasible() -> FarmDesign:

@@ -7,8 +7,15 @@ import pytest
 import torch
 
 from wecviz.conventions import Environment
-from wecviz.dynamics import (absorbed_power, body_mass, hydrostatic_stiffness, impedance_matrix,
-                             isolated_motion, optimal_control, solve_motion)
+from wecviz.dynamics import (
+    absorbed_power,
+    body_mass,
+    hydrostatic_stiffness,
+    impedance_matrix,
+    isolated_motion,
+    optimal_control,
+    solve_motion,
+)
 from wecviz.waves import group_velocity, wavenumber
 
 ENV = Environment()

@@ -139,7 +139,7 @@ def test_capture_width_bound_for_a_single_heaving_cylinder():
     """MS cylinder: optimal control reaches lambda / (2 pi) J exactly; no other control exceeds it."""
     ev = FarmEvaluator(None, method="ms", omega=OMEGA)
     R, D = 5.0, 1.5
-    A33, B33, F3 = isolated_coefficients(R, D, OMEGA)
+    A33, B33, _F3 = isolated_coefficients(R, D, OMEGA)
     M, G = 1025 * math.pi * R**2 * D, 1025 * 9.81 * math.pi * R**2
     bopt, kopt = optimal_control(OMEGA, M, G, A33, B33)
     bound = 0.5 * 1025 * 9.81 * group_velocity(OMEGA, 50.0) / wavenumber(OMEGA, 50.0)  # J lambda / (2 pi)

@@ -77,7 +77,7 @@ def test_assembly_formula_on_synthetic_terms():
     A, B, F = assemble(SyntheticTerms(), radius, draft, x, y, beta, OMEGA)
     k = wavenumber(OMEGA, 50.0)
     for P in range(2):
-        A1, B1, F1 = SyntheticTerms().single(radius[P:P + 1], draft[P:P + 1], OMEGA)
+        A1, _B1, F1 = SyntheticTerms().single(radius[P:P + 1], draft[P:P + 1], OMEGA)
         for p in range(3):
             expected_app, expected_fp = A1[0].copy(), F1[0].copy()
             for q in range(3):
@@ -102,6 +102,7 @@ def test_assembly_in_torch_matches_numpy_and_has_gradients():
     xt = torch.tensor(x, requires_grad=True)
     At, Bt, Ft = assemble(SyntheticTerms(), torch.tensor([2.0]), torch.tensor([1.0]), xt, torch.tensor(y), 0.2, OMEGA)
     np.testing.assert_allclose(At.detach().numpy(), A, rtol=1e-13)
+    np.testing.assert_allclose(Bt.detach().numpy(), B, rtol=1e-13)
     np.testing.assert_allclose(Ft.detach().numpy(), F, rtol=1e-13)
     (At.sum() + Ft.abs().sum()).backward()
     assert torch.all(torch.isfinite(xt.grad)) and torch.any(xt.grad[0, 1:] != 0)

@@ -6,8 +6,16 @@ import numpy as np
 import pytest
 import torch
 
-from wecviz.metrics import (Efficiencies, annual_energy_mwh, limit_power, power_per_volume_kw, q_factor,
-                            sea_state_power, significant_heave, yearly_mean_power)
+from wecviz.metrics import (
+    Efficiencies,
+    annual_energy_mwh,
+    limit_power,
+    power_per_volume_kw,
+    q_factor,
+    sea_state_power,
+    significant_heave,
+    yearly_mean_power,
+)
 from wecviz.waves import frequency_weights, jonswap_spectrum
 
 

@@ -390,5 +390,13 @@ def designs_from_json(text: str) -> list[FarmDesign]:
     return out
 
 
-__all__ = ["SCHEMA", "Violation", "DesignError", "DesignBounds", "PAPER_BOUNDS", "FarmDesign",
-           "PRESCRIBED_LAYOUTS", "designs_from_json"]
+__all__ = [
+    "PAPER_BOUNDS",
+    "PRESCRIBED_LAYOUTS",
+    "SCHEMA",
+    "DesignBounds",
+    "DesignError",
+    "FarmDesign",
+    "Violation",
+    "designs_from_json",
+]

@@ -194,5 +194,14 @@ def optimal_control(omega: Array, mass: Array, hydrostatic: Array, added_mass: A
     return radiation_damping, omega**2 * (mass + added_mass) - hydrostatic
 
 
-__all__ = ["array_namespace", "as_array", "body_mass", "hydrostatic_stiffness", "impedance_matrix",
-           "solve_motion", "absorbed_power", "isolated_motion", "optimal_control"]
+__all__ = [
+    "absorbed_power",
+    "array_namespace",
+    "as_array",
+    "body_mass",
+    "hydrostatic_stiffness",
+    "impedance_matrix",
+    "isolated_motion",
+    "optimal_control",
+    "solve_motion",
+]

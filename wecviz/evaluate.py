@@ -29,11 +29,26 @@ import numpy as np
 
 from wecviz.conventions import HOURS_PER_YEAR, Environment, default_omega
 from wecviz.design import PAPER_BOUNDS, DesignBounds, FarmDesign, Violation
-from wecviz.dynamics import (absorbed_power, array_namespace, as_array, body_mass, hydrostatic_stiffness,
-                             isolated_motion, solve_motion)
+from wecviz.dynamics import (
+    absorbed_power,
+    array_namespace,
+    as_array,
+    body_mass,
+    hydrostatic_stiffness,
+    isolated_motion,
+    solve_motion,
+)
 from wecviz.hydro.providers import BatchCoefficients, HydroProvider, get_provider
-from wecviz.metrics import (Efficiencies, annual_energy_mwh, limit_power, power_per_volume_kw, q_factor,
-                            sea_state_power, significant_heave, yearly_mean_power)
+from wecviz.metrics import (
+    Efficiencies,
+    annual_energy_mwh,
+    limit_power,
+    power_per_volume_kw,
+    q_factor,
+    sea_state_power,
+    significant_heave,
+    yearly_mean_power,
+)
 from wecviz.waves import frequency_weights
 
 Array = Any
@@ -229,8 +244,8 @@ def population_metrics(coeffs: BatchCoefficients, radius: Array, draft: Array, p
 
     Returns:
         dict of arrays: ``xi`` (P, nw, n), ``power_unit`` (P, nw, n) W/m^2, ``device_power_w`` (P, n),
-        ``device_power_delivered_w`` (P, n), ``isolated_device_power_w`` (P, n), ``device_power_by_year_w`` (P, ny, n), ``farm_power_w`` (P,),
-        ``farm_power_delivered_w``, ``p_v_kw_per_m3``, ``q_factor`` (P,), ``device_q_factor`` (P, n),
+        ``device_power_delivered_w`` (P, n), ``isolated_device_power_w`` (P, n),
+        ``device_power_by_year_w`` (P, ny, n), ``farm_power_w`` (P,), ``farm_power_delivered_w``, ``p_v_kw_per_m3``, ``q_factor`` (P,), ``device_q_factor`` (P, n),
         ``aep_mwh`` (P,), ``aep_mwh_by_year`` (P, ny), ``significant_heave_m`` (P, ns, n),
         ``device_max_significant_heave_m`` (P, n), ``max_significant_heave_over_draft`` (P,),
         ``power_spectrum_w`` (P, nw, n) (lifetime power density per frequency bin, before any limit).
@@ -493,7 +508,7 @@ class FarmEvaluator:
         return self._farm_metrics([design], climate, climate.omega)[0]
 
 
-__all__ = ["ClimateGrid", "PopulationMetrics", "FarmMetrics", "population_metrics", "FarmEvaluator"]
+__all__ = ["ClimateGrid", "FarmEvaluator", "FarmMetrics", "PopulationMetrics", "population_metrics"]
 
 
 # ----------------------------------------------------------------------------- benchmark

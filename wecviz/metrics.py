@@ -155,5 +155,13 @@ def annual_energy_mwh(power_w: Array) -> Array:
     return power_w * (HOURS_PER_YEAR / 1.0e6)
 
 
-__all__ = ["Efficiencies", "sea_state_power", "significant_heave", "limit_power",
-           "yearly_mean_power", "q_factor", "power_per_volume_kw", "annual_energy_mwh"]
+__all__ = [
+    "Efficiencies",
+    "annual_energy_mwh",
+    "limit_power",
+    "power_per_volume_kw",
+    "q_factor",
+    "sea_state_power",
+    "significant_heave",
+    "yearly_mean_power",
+]

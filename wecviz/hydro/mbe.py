@@ -307,4 +307,4 @@ class MSTerms:
         return PairTerms(f_self=f, **out)
 
 
-__all__ = ["PairTerms", "MBETerms", "pair_geometry", "assemble", "MSTerms"]
+__all__ = ["MBETerms", "MSTerms", "PairTerms", "assemble", "pair_geometry"]

@@ -236,4 +236,4 @@ def get_provider(name: str, env: Environment = Environment(), truncation: Any = 
     return provider
 
 
-__all__ = ["METHODS", "BatchCoefficients", "HydroProvider", "MSProvider", "MBEProvider", "get_provider"]
+__all__ = ["METHODS", "BatchCoefficients", "HydroProvider", "MBEProvider", "MSProvider", "get_provider"]
