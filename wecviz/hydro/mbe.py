@@ -180,13 +180,16 @@ class MSTerms:
     at psi also yields f(L, psi + pi) (the partner, see the module docstring),
     which is stored too. Distances and angles are rounded to ``round_m`` (m) and
     ``round_rad`` (rad) for the cache keys; the solve uses the rounded values, so
-    a cache hit returns exactly what a fresh solve at the key would.
+    a cache hit returns exactly what a fresh solve at the key would. Each cache
+    keeps at most ``max_entries`` entries (oldest dropped first; about 3-6 kB each
+    on a 200-frequency grid).
     """
 
     name = "ms"
 
     def __init__(self, env: Environment = Environment(), truncation: Any = None, min_gap: float = 10.0,
-                 round_m: float = 1e-10, round_rad: float = 1e-12):
+                 round_m: float = 1e-10, round_rad: float = 1e-12, max_entries: int = 20000):
+        self.max_entries = max_entries
         self.env = env
         self.truncation = truncation
         self.min_gap = min_gap
@@ -262,6 +265,9 @@ class MSTerms:
             self._excitation[(R, D, L, self._fold(psi), wk)] = F[:, j, 0].copy()
             partner = F[:, j, 1] * np.exp(-1j * k * L * math.cos(psi))  # force on q phased at q
             self._excitation.setdefault((R, D, L, self._fold(psi + math.pi), wk), partner)
+        for cache in (self._radiation, self._excitation):  # bounded memory: drop the oldest entries
+            while len(cache) > self.max_entries:
+                cache.pop(next(iter(cache)))
 
     def pair(self, radius: Array, draft: Array, distance: Array, psi: Array, omega: Array) -> PairTerms:
         """Exact pair terms (P, K, nw) from cached two-body MS solves."""
