@@ -42,16 +42,39 @@ from wecviz.waves import evanescent_wavenumbers, wavenumber
 
 # --- truncation ---------------------------------------------------------------------------
 
-N_MODES_PER_DEPTH_RATIO = 6.0
-"""Single-body exterior modes per unit h/a (N = ceil(6 h/a), see docs/hydrodynamics.md)."""
-N_MODES_MIN = 60
+N_MODES_PER_DEPTH_RATIO = 8.0
+"""Single-body exterior modes per unit h/a (N = ceil(8 h/a)); see docs/hydrodynamics.md."""
+N_MODES_MIN = 200
 N_MODES_MAX = 1200
+ANGULAR_TOL = 1e-4
+"""M: the smallest order >= 3 with |J_{M+1}'(k0 a) / H_{M+1}'(k0 a)| |H_{M+1}(k0 L_min)| < ANGULAR_TOL."""
+N_ANGULAR_MIN = 3
+N_ANGULAR_MAX = 30
 ANGULAR_MARGIN = 4
-"""M = ceil(k0 a) + ANGULAR_MARGIN at the highest frequency of the grid."""
-EXCHANGE_DECAY = 9.0
-"""Evanescent exchange modes N_int: keep modes until exp(-k_n gap) < exp(-EXCHANGE_DECAY)."""
+"""Without a neighbour (isolated body) M = ceil(k0 a) + ANGULAR_MARGIN."""
+EXCHANGE_DECAY = 5.5
+"""N_int = ceil(EXCHANGE_DECAY h / (pi gap)): mode N_int decays by exp(-5.5) across the gap."""
 N_EXCHANGE_MIN = 4
 N_EXCHANGE_MAX = 24
+
+
+def angular_order(radius: float, k0: ArrayLike, min_distance: float | None) -> int:
+    """Angular truncation M for bodies of radius a (m) at centre distance >= min_distance (m).
+
+    The importance of order m in the exchange is estimated by the bottom-mounted
+    cylinder's scattering |J_m'(k0 a)/H_m'(k0 a)| times the Graf factor |H_m(k0 L_min)|.
+    """
+    k = np.atleast_1d(np.asarray(k0, dtype=float))
+    if min_distance is None or not np.isfinite(min_distance):
+        return int(math.ceil(float(np.max(k)) * radius)) + ANGULAR_MARGIN
+    for m in range(N_ANGULAR_MIN, N_ANGULAR_MAX):
+        nxt = m + 1
+        est = np.abs(special.jvp(nxt, k * radius) / special.h1vp(nxt, k * radius)) * np.abs(
+            special.hankel1(nxt, k * min_distance)
+        )
+        if np.all(est < ANGULAR_TOL):
+            return m
+    return N_ANGULAR_MAX
 
 
 @dataclass(frozen=True)
@@ -93,13 +116,13 @@ def resolve_truncation(
 ) -> Truncation:
     """Fill the ``None`` orders of ``truncation`` by the rule documented in docs/hydrodynamics.md.
 
-    * N = clip(ceil(6 h / a), 60, 1200): the corner singularity makes the convergence
+    * N = clip(ceil(8 h / a), 200, 1200): the corner singularity makes the convergence
       algebraic with a rate set by h/a (brief §1.8);
     * J = max(ceil(N (h - d)/h), 8): matched vertical wavelengths;
-    * M = ceil(k0 a) + 4 at the highest frequency;
-    * N_int = smallest n with k_n * gap >= 9 at the lowest frequency (``min_gap`` = the
-      smallest surface-to-surface distance L - 2a in m; 4 <= N_int <= 24), or 4 when
-      there is no neighbour.
+    * M from :func:`angular_order` (the smallest order whose next order's estimated exchange
+      weight is < 1e-4 over the grid; ceil(k0 a) + 4 for an isolated body);
+    * N_int = ceil(5.5 h / (pi gap)), 4 <= N_int <= 24, with ``min_gap`` the smallest
+      surface-to-surface distance L - 2a (m); 4 when there is no neighbour.
     """
     t = truncation or Truncation()
     h = env.depth
@@ -111,15 +134,14 @@ def resolve_truncation(
         n_interior = max(int(math.ceil(n_modes * (h - draft) / h)), 8)
     n_angular = t.n_angular
     if n_angular is None:
-        k0max = float(np.max(wavenumber(np.max(omega), h, env.g)))
-        n_angular = int(math.ceil(k0max * radius)) + ANGULAR_MARGIN
+        k0 = wavenumber(np.asarray(omega, dtype=float), h, env.g)
+        n_angular = angular_order(radius, k0, None if min_gap is None else min_gap + 2.0 * radius)
     n_exchange = t.n_exchange
     if n_exchange is None:
         if min_gap is None or not np.isfinite(min_gap):
             n_exchange = N_EXCHANGE_MIN
         else:
-            # k_n > (n - 1/2) pi / h: a lower bound valid at every frequency.
-            n_exchange = int(math.ceil(EXCHANGE_DECAY * h / (np.pi * max(min_gap, 1e-6)) + 0.5))
+            n_exchange = int(math.ceil(EXCHANGE_DECAY * h / (np.pi * max(min_gap, 1e-6))))
             n_exchange = int(np.clip(n_exchange, N_EXCHANGE_MIN, N_EXCHANGE_MAX))
     n_exchange = min(n_exchange, n_modes)
     return Truncation(n_modes, n_interior, n_angular, n_exchange)
@@ -265,33 +287,35 @@ def _compute_operators(
         rho_int[0] = m / a
         rho_int[1:] = lam[1:] * log_derivative_i(m, x_l)
         dvec = rho_int / (b * eps)
-        W = np.einsum("wjn,j,wjk->wnk", L, dvec, L, optimize=True)  # L^T D L, (nw, N+1, N+1)
-        mat = -W.astype(complex)
-        diag = np.empty((nw, n_ev + 1), dtype=complex)
-        diag[:, 0] = h * k0 * log_derivative_h(m, k0a)
-        diag[:, 1:] = h * kn * log_derivative_k(m, kna)
-        idx = np.arange(n_ev + 1)
-        mat[:, idx, idx] += diag
-        # Incident partial waves l = 0..N_int: R(a) and R'(a).
+        LT = np.ascontiguousarray(L.transpose(0, 2, 1))
+        W = np.matmul(LT * dvec, L)  # L^T D L, (nw, N+1, N+1), real
+        diag0 = h * k0 * log_derivative_h(m, k0a)  # the only complex entry of the matrix
+        mat = -W
+        idx = np.arange(1, n_ev + 1)
+        mat[:, idx, idx] += h * kn * log_derivative_k(m, kna)
+        mat[:, 0, 0] += diag0.real
+        # Incident partial waves l = 0..N_int: R(a) and R'(a) (real).
         r_a = np.ones((nw, n_x + 1))
         r_da = np.empty((nw, n_x + 1))
         r_a[:, 0] = special.jv(m, k0a)
         r_da[:, 0] = k0 * derivative_j(m, k0a)
         r_da[:, 1:] = kn[:, :n_x] * log_derivative_i(m, kna[:, :n_x])
-        rhs = (W[:, :, : n_x + 1] * r_a[:, None, :]).astype(complex)
-        rhs[:, lrange, lrange] -= h * r_da
+        cols = [W[:, :, : n_x + 1] * r_a[:, None, :]]
         if m == 0:
-            rad = S - np.einsum("wjn,j,j->wn", L, dvec, P)
-            rhs = np.concatenate([rhs, rad[:, :, None].astype(complex)], axis=2)
-        sol = np.linalg.solve(mat, rhs)
+            cols.append((S - np.matmul(LT, (dvec * P)[:, None])[..., 0])[:, :, None])
+        e0 = np.zeros((nw, n_ev + 1, 1))
+        e0[:, 0] = 1.0
+        rhs = np.concatenate(cols + [e0], axis=2)
+        rhs[:, lrange, lrange] -= h * r_da
+        sol = _solve_rank_one(mat, rhs, 1j * diag0.imag)
         scattered[:, m] = sol[:, :, : n_x + 1]
         if m == 0:
             # G_l = 2 pi i omega rho sum_j (-1)^j Q_j C_j, C = (L A + R(a) L[:, l]) / (b eps)
-            la = np.einsum("wjn,wnl->wjl", L, sol[:, :, : n_x + 1])
+            la = np.matmul(L, sol[:, :, : n_x + 1])
             la += L[:, :, : n_x + 1] * r_a[:, None, :]
             force[:] = 2j * np.pi * omega[:, None] * rho * np.einsum("j,wjl->wl", wq, la)
             radiation[:] = sol[:, :, -1]
-            lar = np.einsum("wjn,wn->wj", L, radiation) - P[None, :]
+            lar = np.matmul(L, radiation[:, :, None])[..., 0] - P[None, :]
             c_rad[:] = np.einsum("j,wj->w", wq, lar)
 
     cp = 2.0 * np.pi * rho * (a * a * b / 4.0 - a**4 / (16.0 * b) + c_rad)  # A + i B / omega
@@ -317,6 +341,25 @@ def _compute_operators(
     )
     _freeze(ops.omega, k0, kn, scattered, radiation, force, added_mass, damping, excitation, alpha0)
     return ops
+
+
+def _solve_rank_one(mat: NDArray, rhs: NDArray, delta: NDArray) -> NDArray:
+    """Solve (mat + delta e0 e0^T) x = rhs[..., :-1] batched, with mat, rhs real and delta complex.
+
+    ``rhs``'s last column must be e0. One real LU per matrix (Sherman-Morrison); matrices
+    whose real part is nearly singular are re-solved in complex arithmetic.
+    """
+    y = np.linalg.solve(mat, rhs)
+    z = y[:, :, -1]
+    y = y[:, :, :-1]
+    denom = 1.0 + delta * z[:, 0]
+    x = y - z[:, :, None] * (delta[:, None] * y[:, 0, :] / denom[:, None])[:, None, :]
+    bad = ~np.isfinite(x).all(axis=(1, 2)) | (np.abs(delta * z[:, 0]) > 1e6) | (np.abs(denom) < 1e-6)
+    if np.any(bad):
+        full = mat[bad].astype(complex)
+        full[:, 0, 0] += delta[bad]
+        x[bad] = np.linalg.solve(full, rhs[bad][:, :, :-1].astype(complex))
+    return x
 
 
 _CACHE: OrderedDict = OrderedDict()
