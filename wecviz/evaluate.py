@@ -514,7 +514,7 @@ __all__ = ["ClimateGrid", "FarmEvaluator", "FarmMetrics", "PopulationMetrics", "
 # ----------------------------------------------------------------------------- benchmark
 def benchmark(site_id: str = "NAWC24", n_omega: int = 200, population: int = 200,
               layout: str = "near-symmetrical", radius: float = 3.0, draft: float = 0.5) -> list[dict[str, Any]]:
-    """Timings of the evaluator (``wecviz bench evaluate``): one row per case, seconds.
+    """Timings of the evaluator (``wecviz bench evaluate``): rows {name, value, unit, note}.
 
     * MS, one 5-WEC design, ``n_omega`` frequencies, the full site climate (cold caches);
     * MS-MBE, the same design, cold cache (new terms, single-body operators recomputed), warm cache
@@ -537,7 +537,7 @@ def benchmark(site_id: str = "NAWC24", n_omega: int = 200, population: int = 200
     def timed(name: str, fn: Any, note: str = "") -> Any:
         t0 = time.perf_counter()
         value = fn()
-        rows.append({"case": name, "seconds": time.perf_counter() - t0, "note": note})
+        rows.append({"name": name, "value": time.perf_counter() - t0, "unit": "s", "note": note})
         return value
 
     label = f"{design.n} WECs {layout} R={radius:g} m D={draft:g} m, {n_omega} freqs, {site_id} hist"
@@ -564,7 +564,7 @@ def benchmark(site_id: str = "NAWC24", n_omega: int = 200, population: int = 200
           lambda: ms.metrics_from_coefficients(tile, r, d, b, k),
           f"{population} x {n_omega} coupled {design.n}x{design.n} solves + {climate.spectral_weights.shape[0]} "
           f"sea states x {climate.probability.shape[0]} years")
-    rows.append({"case": "MS-MBE vs MS p_v (relative)", "seconds": float("nan"),
-                 "note": f"{(m_mbe.p_v_kw_per_m3 - m_ms.p_v_kw_per_m3) / m_ms.p_v_kw_per_m3:+.2e} "
-                         f"(p_v MS {m_ms.p_v_kw_per_m3:.4g} kW/m^3)"})
+    rows.append({"name": "MS-MBE vs MS: relative p_v difference", "unit": "-",
+                 "value": (m_mbe.p_v_kw_per_m3 - m_ms.p_v_kw_per_m3) / m_ms.p_v_kw_per_m3,
+                 "note": f"p_v MS {m_ms.p_v_kw_per_m3:.4g} kW/m^3"})
     return rows
