@@ -130,7 +130,9 @@ def test_power_limit_clips_each_sea_state(smooth, site):
 
 def test_zero_damping_zero_power_and_single_device_q_is_one(smooth):
     d = FarmDesign(3.0, 1.0, (0.0,), (0.0,), (0.0,), (0.0,))
-    assert smooth.evaluate(d).farm_power_w == 0.0
+    zero = smooth.evaluate(d)
+    assert zero.farm_power_w == 0.0 and math.isnan(zero.q_factor)
+    assert json.loads(json.dumps(zero.to_dict(), allow_nan=False))["q_factor"] is None
     m = smooth.evaluate(d.replace(pto_damping=(2e5,)))
     assert m.farm_power_w > 0 and m.q_factor == pytest.approx(1.0, rel=1e-14)
 

@@ -191,7 +191,7 @@ class FarmMetrics:
     design: FarmDesign | None = None
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready dict; field names carry their SI units (see docs/dynamics.md)."""
+        """JSON-ready dict; field names carry their SI units (see docs/dynamics.md); nan -> null."""
 
         def lst(a: Any) -> list:
             return [float(v) for v in np.asarray(a).ravel()] if np.ndim(a) == 1 else np.asarray(a).tolist()
@@ -226,7 +226,20 @@ class FarmMetrics:
         }
         if self.design is not None:
             out["design"] = self.design.to_dict()
-        return out
+        return _json_safe(out)
+
+
+def _json_safe(value: Any) -> Any:
+    """Replace non-finite floats (e.g. q without PTO damping) by None so the JSON stays standard."""
+    if isinstance(value, dict):
+        return {k: _json_safe(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_json_safe(v) for v in value]
+    if isinstance(value, (float, np.floating)):
+        return float(value) if math.isfinite(value) else None
+    if isinstance(value, np.integer):
+        return int(value)
+    return value
 
 
 # ----------------------------------------------------------------------------- the core
