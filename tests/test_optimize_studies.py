@@ -81,7 +81,7 @@ def test_cli_optimize_json_and_result_file(tmp_path, monkeypatch, capsys):
 
     made = []
 
-    def fake_make_evaluator(site, scenario="hist", method="sm-mbe"):
+    def fake_make_evaluator(site, scenario="hist", method="sm-mbe", n_omega=None):
         made.append((site, scenario, method))
         return FakeEvaluator(scale=1.0 if method == "sm-mbe" else 0.95, method=method)
 

@@ -26,11 +26,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--gens", default="100", help="GA generations (default 100)")
     parser.add_argument("--seed", default="0", help="random seed (default 0)")
     parser.add_argument("--refine", action="store_true", help="gradient polish (SLSQP) of the GA's best")
+    parser.add_argument("--refine-iter", default="50", help="SLSQP iterations of the polish (default 50)")
     parser.add_argument("--objective", default="p_v", help="maximised objective: p_v, farm_power, aep (default p_v)")
     parser.add_argument("--heave-limit", default=None,
                         help="constraint: max significant heave amplitude / draft <= this (optional)")
     parser.add_argument("--power-limit-kw", default=None,
                         help="constraint: each device's delivered mean power <= this many kW (optional)")
+    parser.add_argument("--n-omega", default=None,
+                        help="frequencies of the grid on 0.3-2.0 rad/s (default 200, the paper's)")
     parser.add_argument("--out", default="results", help="folder of the result file (default ./results)")
     parser.add_argument("--json", action="store_true", help="print the result JSON to stdout")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -91,16 +94,19 @@ def request_from_args(args: argparse.Namespace):
         site=args.site, study=args.study.upper(), control=args.control if spec.has_control else None,
         scenario=args.scenario, method=args.method, check_method=check, pop_size=_int(args.pop, "--pop", 2),
         n_gen=_int(args.gens, "--gens", 1), seed=_int(args.seed, "--seed", 0), refine=bool(args.refine),
+        refine_maxiter=_int(args.refine_iter, "--refine-iter", 0),
         objective=args.objective, heave_limit=_positive(args.heave_limit, "--heave-limit"),
-        device_power_limit_w=None if limit_kw is None else 1e3 * limit_kw)
+        device_power_limit_w=None if limit_kw is None else 1e3 * limit_kw,
+        n_omega=None if args.n_omega is None else _int(args.n_omega, "--n-omega", 2))
 
 
 def result_path(out_dir: str, request) -> str:
-    """``OUT/optimize-<study>-<site>-<scenario>-<method>-seed<N>.json``."""
+    """``OUT/optimize-<study>-<site>-<scenario>-<method>[-nw<N>]-seed<N>.json``."""
     from pathlib import Path
 
+    grid = "" if request.n_omega is None else f"-nw{request.n_omega}"
     return str(Path(out_dir) / f"optimize-{request.study}-{request.site}-{request.scenario}-{request.method}"
-                                f"-seed{request.seed}.json")
+                                f"{grid}-seed{request.seed}.json")
 
 
 def run(args: argparse.Namespace) -> int:

@@ -22,6 +22,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--gens", default="100", help="GA generations (default 100)")
     parser.add_argument("--seed", default="0", help="random seed (default 0)")
     parser.add_argument("--refine", action="store_true", help="gradient polish of each GA answer")
+    parser.add_argument("--n-omega", default=None, help="frequencies of the grid (default 200)")
     parser.add_argument("--out", default="results/studies", help="output folder (default ./results/studies)")
 
 
@@ -58,7 +59,8 @@ def run(args: argparse.Namespace) -> int:
         res = run_batch(sites, studies, out_dir=args.out, scheduler=args.scheduler,
                         cluster_kwargs={"n_workers": workers}, on_done=done, scenario=args.scenario,
                         method=args.method, check_method=check, pop_size=_int(args.pop, "--pop", 2),
-                        n_gen=_int(args.gens, "--gens", 1), seed=_int(args.seed, "--seed", 0), refine=args.refine)
+                        n_gen=_int(args.gens, "--gens", 1), seed=_int(args.seed, "--seed", 0), refine=args.refine,
+                        n_omega=None if args.n_omega is None else _int(args.n_omega, "--n-omega", 2))
     except RuntimeError as exc:
         print(f"wecviz study: error: {exc}", file=sys.stderr)
         return 1

@@ -55,6 +55,7 @@ class StudyRequest:
         objective: ``p_v``, ``farm_power`` or ``aep``.
         heave_limit: optional limit on max significant heave amplitude / draft.
         device_power_limit_w: optional limit on each device's mean power (W).
+        n_omega: frequencies of the evaluators' grid on [0.3, 2.0] rad/s (``None``: the default 200).
     """
 
     site: str
@@ -71,24 +72,30 @@ class StudyRequest:
     objective: str = "p_v"
     heave_limit: float | None = None
     device_power_limit_w: float | None = None
+    n_omega: int | None = None
 
     def __post_init__(self) -> None:
         study_spec(self.study, self.control)  # validates study and control
         if self.objective not in OBJECTIVES:
             raise ValueError(f"objective: {self.objective!r} is not one of {', '.join(OBJECTIVES)}")
         GASettings(pop_size=self.pop_size, n_gen=self.n_gen, seed=self.seed)
+        if self.n_omega is not None and int(self.n_omega) < 2:
+            raise ValueError(f"n_omega: must be >= 2, got {self.n_omega!r}")
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
 
 
 @functools.lru_cache(maxsize=16)
-def make_evaluator(site: str, scenario: str = "hist", method: str = "sm-mbe") -> PopulationEvaluator:
-    """``FarmEvaluator(load_site(site, scenario), method)``, cached per process."""
+def make_evaluator(site: str, scenario: str = "hist", method: str = "sm-mbe",
+                   n_omega: int | None = None) -> PopulationEvaluator:
+    """``FarmEvaluator(load_site(site, scenario), method, omega)``, cached per process."""
+    from wecviz.conventions import default_omega
     from wecviz.evaluate import FarmEvaluator
     from wecviz.sites import load_site
 
-    return FarmEvaluator(load_site(site, scenario), method=method)
+    omega = None if n_omega is None else default_omega(int(n_omega))
+    return FarmEvaluator(load_site(site, scenario), method=method, omega=omega)
 
 
 def _metrics_record(evaluator: PopulationEvaluator, design) -> dict[str, Any]:
@@ -115,9 +122,9 @@ def run_study(
     ``evaluator`` / ``check_evaluator`` override the ones built from the request (tests, dashboard).
     """
     t0 = time.perf_counter()
-    evaluator = evaluator or make_evaluator(request.site, request.scenario, request.method)
+    evaluator = evaluator or make_evaluator(request.site, request.scenario, request.method, request.n_omega)
     if check_evaluator is None and request.check_method:
-        check_evaluator = make_evaluator(request.site, request.scenario, request.check_method)
+        check_evaluator = make_evaluator(request.site, request.scenario, request.check_method, request.n_omega)
     method = str(getattr(evaluator, "method", request.method))
     check_method = str(getattr(check_evaluator, "method", request.check_method)) if check_evaluator else None
     spec = study_spec(request.study, request.control)
