@@ -187,6 +187,12 @@ def test_metrics_json_round_trip(smooth):
         assert data[name] == pytest.approx(getattr(m, name), rel=1e-15)
     assert data["device_power_w"] == pytest.approx(list(m.device_power_w), rel=1e-15)
     assert np.shape(data["power_spectrum_w"]) == (len(OMEGA), 5) and data["violations"] == []
+    ns = len(data["sea_state_hs_m"])
+    assert ns == 400 and np.shape(data["significant_heave_m"]) == (ns, 5)
+    # per-sea-state power weighted by the lifetime probabilities gives the lifetime power (no limit)
+    np.testing.assert_allclose(np.asarray(data["sea_state_probability"]) @ np.asarray(data["sea_state_power_w"]),
+                               m.device_power_w, rtol=1e-12)
+    assert max(map(max, data["significant_heave_m"])) >= m.device_max_significant_heave_m.max()
     assert FarmDesign.from_dict({k: v for k, v in data["design"].items()}) == m.design
 
 

@@ -184,6 +184,11 @@ class FarmMetrics:
     power_spectrum_w: np.ndarray
     omega: np.ndarray
     efficiency: float
+    sea_state_hs_m: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    sea_state_tp_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    sea_state_probability: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    sea_state_power_w: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    significant_heave_m: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     power_limit_w: float | None = None
     regular_omega: float | None = None
     p_v_std_kw_per_m3: float | None = None
@@ -222,6 +227,11 @@ class FarmMetrics:
             "regular_omega_rad_per_s": self.regular_omega,
             "omega_rad_per_s": lst(self.omega),
             "power_spectrum_w": np.asarray(self.power_spectrum_w).tolist(),
+            "sea_state_hs_m": lst(self.sea_state_hs_m),
+            "sea_state_tp_s": lst(self.sea_state_tp_s),
+            "sea_state_probability": lst(self.sea_state_probability),
+            "sea_state_power_w": np.asarray(self.sea_state_power_w).tolist(),
+            "significant_heave_m": np.asarray(self.significant_heave_m).tolist(),
             "violations": [v.to_dict() for v in self.violations],
         }
         if self.design is not None:
@@ -259,7 +269,8 @@ def population_metrics(coeffs: BatchCoefficients, radius: Array, draft: Array, p
         dict of arrays: ``xi`` (P, nw, n), ``power_unit`` (P, nw, n) W/m^2, ``device_power_w`` (P, n),
         ``device_power_delivered_w`` (P, n), ``isolated_device_power_w`` (P, n),
         ``device_power_by_year_w`` (P, ny, n), ``farm_power_w`` (P,), ``farm_power_delivered_w``, ``p_v_kw_per_m3``, ``q_factor`` (P,), ``device_q_factor`` (P, n),
-        ``aep_mwh`` (P,), ``aep_mwh_by_year`` (P, ny), ``significant_heave_m`` (P, ns, n),
+        ``aep_mwh`` (P,), ``aep_mwh_by_year`` (P, ny), ``sea_state_power_w`` (P, ns, n) (absorbed, after
+        the limit), ``significant_heave_m`` (P, ns, n),
         ``device_max_significant_heave_m`` (P, n), ``max_significant_heave_over_draft`` (P,),
         ``power_spectrum_w`` (P, nw, n) (lifetime power density per frequency bin, before any limit).
     """
@@ -280,13 +291,13 @@ def population_metrics(coeffs: BatchCoefficients, radius: Array, draft: Array, p
     W = climate.spectral_weights
     prob = climate.probability
 
-    def device_means(power_unit: Array) -> tuple[Array, Array]:
-        per_state = limit_power(sea_state_power(power_unit, W), power_limit_w)
+    def device_means(power_unit: Array) -> tuple[Array, Array, Array]:
+        per_state = limit_power(sea_state_power(power_unit, W), power_limit_w)  # (P, ns, n)
         by_year = yearly_mean_power(per_state, prob)  # (P, ny, n)
-        return xp.mean(by_year, -2), by_year
+        return xp.mean(by_year, -2), by_year, per_state
 
-    device, device_by_year = device_means(p_unit)
-    device_iso, _ = device_means(p_unit_iso)
+    device, device_by_year, per_state = device_means(p_unit)
+    device_iso, _, _ = device_means(p_unit_iso)
     farm = xp.sum(device, -1)
     eta = efficiencies.total
     q, q_dev = q_factor(device, device_iso)
@@ -309,6 +320,7 @@ def population_metrics(coeffs: BatchCoefficients, radius: Array, draft: Array, p
         "device_q_factor": q_dev,
         "aep_mwh": annual_energy_mwh(eta * farm),
         "aep_mwh_by_year": annual_energy_mwh(eta * farm_by_year),
+        "sea_state_power_w": per_state,
         "significant_heave_m": heave,
         "device_max_significant_heave_m": device_heave,
         "max_significant_heave_over_draft": xp.amax(device_heave, -1) / draft,
@@ -492,6 +504,11 @@ class FarmEvaluator:
                 p_v_std_kw_per_m3=None if pop is None else float(pop.p_v_std_kw_per_m3[p]),
                 violations=design.violations(self.bounds),
                 design=design,
+                sea_state_hs_m=np.zeros(0) if regular else climate.hs,
+                sea_state_tp_s=np.zeros(0) if regular else climate.tp,
+                sea_state_probability=np.zeros(0) if regular else climate.lifetime_probability,
+                sea_state_power_w=np.zeros((0, design.n)) if regular else c["sea_state_power_w"],
+                significant_heave_m=np.zeros((0, design.n)) if regular else c["significant_heave_m"],
             ))
         return out
 
