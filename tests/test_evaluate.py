@@ -88,6 +88,13 @@ def test_batched_population_equals_single_designs(smooth):
             assert getattr(m, name) == pytest.approx(getattr(pop, name)[p], rel=1e-10), name
         np.testing.assert_allclose(m.device_power_w, pop.device_power_w[p], rtol=1e-10)
         np.testing.assert_allclose(m.device_q_factor, pop.device_q_factor[p], rtol=1e-10)
+    smooth.chunk_size = 4  # chunked evaluation gives the same numbers
+    try:
+        chunked = smooth.evaluate_population(radius, draft, x, y, bpto, kpto)
+    finally:
+        smooth.chunk_size = 512
+    np.testing.assert_allclose(chunked.p_v_kw_per_m3, pop.p_v_kw_per_m3, rtol=1e-12)
+    np.testing.assert_allclose(chunked.device_q_factor, pop.device_q_factor, rtol=1e-12)
     many = smooth.evaluate_designs([FarmDesign(radius[p], draft[p], x[p], y[p], bpto[p], kpto[p]) for p in range(3)])
     assert [m.farm_power_w for m in many] == pytest.approx(list(pop.farm_power_w[:3]), rel=1e-10)
 

@@ -363,6 +363,7 @@ class FarmEvaluator:
         limit_power(np.zeros(1), power_limit_w)  # validates the limit
         self.beta = float(beta)
         self.bounds = bounds
+        self.chunk_size = 512
         self.provider: HydroProvider = provider if provider is not None else get_provider(method, env)
         self.method = getattr(self.provider, "name", method)
         if site is None:
@@ -423,6 +424,8 @@ class FarmEvaluator:
         """Metrics of P designs: radius, draft (P,) m; x, y, pto_damping, pto_stiffness (P, n).
 
         numpy in, numpy out. Bounds are not checked here (the optimiser does it).
+        Large populations are evaluated in chunks of ``self.chunk_size`` designs to
+        bound memory (about 1 MB per design on a 200-frequency grid).
         """
         radius = np.atleast_1d(np.asarray(radius, dtype=float))
         draft = np.atleast_1d(np.asarray(draft, dtype=float))
@@ -434,8 +437,20 @@ class FarmEvaluator:
                                  ("pto_damping", bpto, (P, n)), ("pto_stiffness", kpto, (P, n))):
             if arr.shape != shape:
                 raise ValueError(f"{name}: expected shape {shape} (x is {x.shape}), got {arr.shape}")
-        coeffs = self.hydrodynamics(radius, draft, x, y, beta)
-        return self.metrics_from_coefficients(coeffs, radius, draft, bpto, kpto)
+        betas = None if beta is None or np.ndim(beta) == 0 else np.asarray(beta, dtype=float)
+        parts = []
+        for lo in range(0, P, self.chunk_size):
+            sl = slice(lo, min(P, lo + self.chunk_size))
+            b = beta if betas is None else betas[sl]
+            coeffs = self.hydrodynamics(radius[sl], draft[sl], x[sl], y[sl], b)
+            parts.append(self.metrics_from_coefficients(coeffs, radius[sl], draft[sl], bpto[sl], kpto[sl]))
+        if len(parts) == 1:
+            return parts[0]
+        fields = {}
+        for name in PopulationMetrics.__dataclass_fields__:
+            values = [getattr(part, name) for part in parts]
+            fields[name] = None if values[0] is None else np.concatenate(values)
+        return PopulationMetrics(**fields)
 
     def evaluate_tensors(self, radius: Any, draft: Any, x: Any, y: Any, pto_damping: Any, pto_stiffness: Any,
                          beta: float | None = None) -> dict[str, Any]:
