@@ -255,3 +255,23 @@ def test_committee_members_give_the_p_v_spread(site):
                for s in (0.9, 1.0, 1.2)]
     assert m.p_v_std_kw_per_m3 == pytest.approx(np.std(members), rel=1e-12) and m.p_v_std_kw_per_m3 > 0
     assert m.p_v_kw_per_m3 == pytest.approx(members[1], rel=1e-12)  # the committee mean terms here = member 2
+
+
+def test_coupled_power_balance_with_ms_coefficients():
+    """Excitation work = radiated + absorbed power: 1/2 Re(F conj(u)) = 1/2 w^2 xi^H (B + B_pto) xi."""
+    ev = FarmEvaluator(None, method="ms", omega=OMEGA)
+    R, D = 3.0, 1.0
+    x, y = np.array([[0.0, 25.0, 10.0]]), np.array([[0.0, 5.0, 30.0]])
+    w = OMEGA[[3, 12]]
+    coeffs = ev.hydrodynamics([R], [D], x, y, beta=0.4, omega=w)
+    bpto, kpto = np.array([[1e5, 2e5, 3e4]]), np.array([[0.0, -2e4, 1e4]])
+    from wecviz.dynamics import absorbed_power, body_mass, hydrostatic_stiffness, solve_motion
+
+    xi = solve_motion(w, body_mass(R, D), hydrostatic_stiffness(R), coeffs.added_mass, coeffs.radiation_damping,
+                      coeffs.excitation_force, bpto, kpto)[0]
+    u = -1j * w[:, None] * xi
+    work = 0.5 * np.real(np.sum(coeffs.excitation_force[0] * np.conj(u), axis=-1))
+    radiated = 0.5 * w**2 * np.real(np.einsum("wi,wij,wj->w", np.conj(xi), coeffs.radiation_damping[0], xi))
+    absorbed = absorbed_power(w, bpto[0], xi).sum(-1)
+    np.testing.assert_allclose(work, radiated + absorbed, rtol=1e-10)
+    assert np.all(radiated > 0) and np.all(absorbed > 0)
