@@ -110,3 +110,26 @@ def test_cli_rejects_bad_arguments(capsys):
     assert main(["optimize", "--method", "bem"]) == 2
     assert main(["study", "--sites", "MARS"]) == 2
     assert "--sites" in capsys.readouterr().err
+
+
+def test_cli_baselines_from_a_result_file(tmp_path, monkeypatch, capsys):
+    import wecviz.optimize.studies as studies
+    from wecviz.cli import main
+
+    monkeypatch.setattr(studies, "make_evaluator",
+                        lambda site, scenario="hist", method="sm-mbe", n_omega=None: FakeEvaluator(method=method))
+    assert main(["optimize", "--study", "II", "--pop", "10", "--gens", "2", "--out", str(tmp_path),
+                 "--check-method", "none", "--no-progress"]) == 0
+    first = tmp_path / "optimize-II-NAWC24-hist-sm-mbe-seed0.json"
+    capsys.readouterr()
+    assert main(["optimize", "--from", str(first), "--percentile", "60", "--sensitivity", "2,3", "--sens-grid", "5",
+                 "--out", str(tmp_path / "b"), "--no-progress", "--json"]) == 0
+    rec = json.loads(capsys.readouterr().out)
+    b = rec["baselines"]
+    assert b["method"] == "ms" and b["percentile"]["n_layouts"] == 60
+    assert 0.0 <= b["percentile"]["percentile"] <= 100.0
+    assert [m["device"] for m in b["sensitivity"]] == [1, 2]
+    assert (tmp_path / "b" / "optimize-II-NAWC24-hist-sm-mbe-seed0-percentile.png").exists()
+    assert len(list((tmp_path / "b").glob("*sensitivity-wec*.png"))) == 2
+    assert read_result(tmp_path / "b" / first.name)["design"] == read_result(first)["design"]
+    assert main(["optimize", "--from", str(tmp_path / "missing.json"), "--percentile", "5"]) == 2

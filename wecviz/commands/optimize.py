@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import sys
@@ -36,6 +37,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="frequencies of the grid on 0.3-2.0 rad/s (default 200, the paper's)")
     parser.add_argument("--out", default="results", help="folder of the result file (default ./results)")
     parser.add_argument("--json", action="store_true", help="print the result JSON to stdout")
+    base = parser.add_argument_group("baselines (the seed's appendix), evaluated by --baseline-method")
+    base.add_argument("--from", dest="from_result", default=None, metavar="RESULT",
+                      help="skip the GA: take the design of an earlier result file")
+    base.add_argument("--percentile", default=None, metavar="N",
+                      help="compare with N random feasible layouts (same plant and control); histogram PNG")
+    base.add_argument("--sensitivity", default=None, metavar="DEVICES",
+                      help="comma-separated device numbers (1-based) for position sensitivity maps (PNG)")
+    base.add_argument("--sens-half-width", default="30", help="half-width of the sensitivity grid (m, default 30)")
+    base.add_argument("--sens-grid", default="21", help="points per axis of the sensitivity grid (default 21)")
+    base.add_argument("--baseline-method", default="ms", help="method of the baselines (default ms)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -109,14 +120,12 @@ def result_path(out_dir: str, request) -> str:
                                 f"{grid}-seed{request.seed}.json")
 
 
-def run(args: argparse.Namespace) -> int:
-    """Run the study (GA in a worker thread so Ctrl-C stops cleanly between generations)."""
+def _ga_record(args: argparse.Namespace, request) -> tuple[dict, bool]:
+    """Run the study with a progress bar (GA in a worker thread: Ctrl-C stops between generations)."""
     import threading
 
-    from wecviz.optimize.results import write_json_atomic
     from wecviz.optimize.studies import run_study
 
-    request = request_from_args(args)
     bar = None
     if not args.no_progress:
         from tqdm import tqdm
@@ -152,12 +161,79 @@ def run(args: argparse.Namespace) -> int:
     if bar is not None:
         bar.close()
     if "error" in box:
-        exc = box["error"]
-        if isinstance(exc, (RuntimeError, ValueError)):
-            print(f"wecviz optimize: error: {exc}", file=sys.stderr)
-            return 1
-        raise exc
-    record = box["record"]
+        raise box["error"]
+    return box["record"], interrupted
+
+
+def _baselines(args: argparse.Namespace, request, record: dict, out_dir: str) -> dict:
+    """Random-layout percentile and sensitivity maps of the record's design (files in out_dir)."""
+    from pathlib import Path
+
+    from wecviz.cli import UsageError
+    from wecviz.design import FarmDesign
+    from wecviz.hydro.providers import METHODS
+    from wecviz.optimize.baselines import layout_percentile, plot_percentile, plot_sensitivity, sensitivity_map
+    from wecviz.optimize.studies import make_evaluator
+
+    if args.baseline_method not in METHODS:
+        raise UsageError(f"--baseline-method: {args.baseline_method!r} is not one of {', '.join(METHODS)}")
+    design = FarmDesign.from_dict(record["design"]) if isinstance(record["design"], dict) else record["design"]
+    evaluator = make_evaluator(request.site, request.scenario, args.baseline_method, request.n_omega)
+    stem = Path(result_path(out_dir, request)).stem
+    out: dict = {"method": args.baseline_method, "n_omega": request.n_omega}
+    if args.percentile is not None:
+        n = _int(args.percentile, "--percentile", 1)
+
+        def progress(done: int, total: int) -> None:
+            if not args.no_progress:
+                print(f"  random layouts: {done}/{total}", file=sys.stderr)
+
+        res = layout_percentile(evaluator, design, n_layouts=n, seed=request.seed or 0, batch=50,
+                                checkpoint=Path(out_dir) / f"{stem}-percentile.npz", progress=progress)
+        png = plot_percentile(res, Path(out_dir) / f"{stem}-percentile.png",
+                              title=f"Study {request.study} at {request.site}: optimum vs {n} random layouts")
+        out["percentile"] = res.to_dict() | {"png": str(png)}
+    if args.sensitivity is not None:
+        half = _positive(args.sens_half_width, "--sens-half-width")
+        grid = _int(args.sens_grid, "--sens-grid", 2)
+        maps = []
+        for text in str(args.sensitivity).split(","):
+            device = _int(text.strip(), "--sensitivity", 1)
+            if device > design.n:
+                raise UsageError(f"--sensitivity: device {device} does not exist (the design has {design.n})")
+            smap = sensitivity_map(evaluator, design, device=device - 1, half_width=half, n_grid=grid, batch=50)
+            png = plot_sensitivity(smap, Path(out_dir) / f"{stem}-sensitivity-wec{device}.png")
+            maps.append(smap.to_dict() | {"png": str(png)})
+        out["sensitivity"] = maps
+    return out
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the study (or load one with --from), then the requested baselines; write the result file."""
+    from wecviz.cli import UsageError
+    from wecviz.optimize.results import jsonable, read_result, write_json_atomic
+
+    request = request_from_args(args)
+    interrupted = False
+    try:
+        if args.from_result is not None:
+            try:
+                record = read_result(args.from_result)
+            except (OSError, ValueError) as exc:
+                raise UsageError(f"--from: cannot read {args.from_result!r}: {exc}") from None
+            record = jsonable(record)
+            s = record["settings"]
+            request = dataclasses.replace(request, **{k: s[k] for k in ("site", "scenario", "study", "control",
+                                                                        "method", "seed", "n_omega") if k in s})
+        else:
+            record, interrupted = _ga_record(args, request)
+        if (args.percentile is not None or args.sensitivity is not None) and not interrupted:
+            record["baselines"] = jsonable(_baselines(args, request, record, args.out))
+    except (RuntimeError, ValueError) as exc:
+        if isinstance(exc, UsageError):
+            raise
+        print(f"wecviz optimize: error: {exc}", file=sys.stderr)
+        return 1
     path = write_json_atomic(record, result_path(args.out, request))
     if args.json:
         print(json.dumps(record, indent=1))
@@ -173,5 +249,13 @@ def run(args: argparse.Namespace) -> int:
                   f"{r['p_v_refined_kw_per_m3']:.4g} kW/m^3 by {r['method']}")
         t = record["timings"]
         print(f"  GA {t['ga_s']:.1f} s ({t['per_generation_s']:.3f} s/gen), total {t['total_s']:.1f} s")
+        b = record.get("baselines") or {}
+        if "percentile" in b:
+            pc = b["percentile"]
+            print(f"  vs {pc['n_layouts']} random layouts by {b['method']}: percentile {pc['percentile']:.1f} "
+                  f"(99th pct {pc['p99_kw_per_m3']:.4g}, optimum {pc['p_v_optimum_kw_per_m3']:.4g} kW/m^3)")
+        for m in b.get("sensitivity", []):
+            print(f"  sensitivity WEC {m['device'] + 1}: best grid point {m['distance_to_best_m']:.1f} m away, "
+                  f"p_v {m['p_v_best']:.4g} vs {m['p_v_design']:.4g} kW/m^3")
         print(f"  result: {path}")
     return 130 if interrupted or record.get("stopped") else 0

@@ -119,6 +119,8 @@ def layout_percentile(evaluator: PopulationEvaluator, design: FarmDesign, n_layo
     key = np.array([design.radius, design.draft, *design.x, *design.y, *design.pto_damping, *design.pto_stiffness,
                     n_layouts, -1 if seed is None else seed], dtype=float)
     ckpt = Path(checkpoint) if checkpoint is not None else None
+    if ckpt is not None:
+        ckpt.parent.mkdir(parents=True, exist_ok=True)
     if ckpt is not None and ckpt.exists():
         with np.load(ckpt) as saved:
             if saved["key"].shape == key.shape and np.allclose(saved["key"], key):
@@ -157,6 +159,7 @@ def plot_percentile(result: PercentileResult, path: str | Path, title: str = "")
     ax.legend(fontsize=8)
     fig.tight_layout()
     path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path)
     return path
 
@@ -245,6 +248,7 @@ def plot_sensitivity(smap: SensitivityMap, path: str | Path, title: str = "") ->
     ax.legend(fontsize=7, loc="upper right")
     fig.tight_layout()
     path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path)
     return path
 
@@ -275,5 +279,6 @@ def plot_layout(design: FarmDesign, path: str | Path, title: str = "", bounds: D
     ax.set_title(title or f"R = {design.radius:.2f} m, D = {design.draft:.2f} m", fontsize=9)
     fig.tight_layout()
     path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path)
     return path
