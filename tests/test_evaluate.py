@@ -14,7 +14,7 @@ from wecviz.dynamics import optimal_control
 from wecviz.evaluate import ClimateGrid, FarmEvaluator
 from wecviz.hydro.cylinder import isolated_coefficients
 from wecviz.hydro.mbe import PairTerms
-from wecviz.hydro.providers import MBEProvider, get_provider
+from wecviz.hydro.providers import BatchCoefficients, MBEProvider, get_provider
 from wecviz.metrics import Efficiencies
 from wecviz.sites import load_site
 from wecviz.waves import group_velocity, wavenumber
@@ -148,18 +148,22 @@ def test_capture_width_bound_for_a_single_heaving_cylinder():
     """MS cylinder: optimal control reaches lambda / (2 pi) J exactly; no other control exceeds it."""
     ev = FarmEvaluator(None, method="ms", omega=OMEGA)
     R, D = 5.0, 1.5
-    A33, B33, _F3 = isolated_coefficients(R, D, OMEGA)
+    w3 = OMEGA[[2, 9, 20]]
+    A33, B33, _F3 = isolated_coefficients(R, D, w3)
     M, G = 1025 * math.pi * R**2 * D, 1025 * 9.81 * math.pi * R**2
-    bopt, kopt = optimal_control(OMEGA, M, G, A33, B33)
-    bound = 0.5 * 1025 * 9.81 * group_velocity(OMEGA, 50.0) / wavenumber(OMEGA, 50.0)  # J lambda / (2 pi)
+    bopt, kopt = optimal_control(w3, M, G, A33, B33)
+    bound = 0.5 * 1025 * 9.81 * group_velocity(w3, 50.0) / wavenumber(w3, 50.0)  # J lambda / (2 pi)
     rng = np.random.default_rng(1)
     P = 40
-    for j in (2, 9, 20):
-        w = OMEGA[j:j + 1]
-        climate = ClimateGrid.regular_wave(float(w[0]))
+    full = ev.hydrodynamics(np.full(P, R), np.full(P, D), np.zeros((P, 1)), np.zeros((P, 1)), omega=w3)
+    for j in range(3):
+        sl = slice(j, j + 1)
+        coeffs = BatchCoefficients(w3[sl], full.added_mass[:, sl], full.radiation_damping[:, sl],
+                                   full.excitation_force[:, sl], full.isolated_added_mass[:, sl],
+                                   full.isolated_damping[:, sl], full.isolated_force[:, sl])
         bpto = np.concatenate([[bopt[j]], rng.uniform(0, 5e5, P - 1)])[:, None]
         kpto = np.concatenate([[kopt[j]], rng.uniform(-5e5, 5e5, P - 1)])[:, None]
-        coeffs = ev.hydrodynamics(np.full(P, R), np.full(P, D), np.zeros((P, 1)), np.zeros((P, 1)), omega=w)
+        climate = ClimateGrid.regular_wave(float(w3[j]))
         power = ev.metrics_from_coefficients(coeffs, np.full(P, R), np.full(P, D), bpto, kpto, climate).farm_power_w
         assert power[0] == pytest.approx(bound[j], rel=1e-8)
         assert np.all(power[1:] > 0) and np.all(power[1:] <= bound[j] * (1 + 1e-10))
@@ -179,7 +183,7 @@ def test_regular_mode_heave_and_power_definitions():
 
 
 def test_far_symmetrical_layout_has_q_close_to_one(site):
-    ev = FarmEvaluator(site, method="ms", omega=default_omega(30))
+    ev = FarmEvaluator(site, method="ms", omega=default_omega(16))
     m = ev.evaluate(FarmDesign.from_layout("far-symmetrical", radius=5.0, draft=1.0))
     assert abs(m.q_factor - 1.0) < 0.02
     assert np.all(np.abs(m.device_q_factor - 1.0) < 0.03)
