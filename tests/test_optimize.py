@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import threading
 
 import numpy as np
@@ -9,15 +10,35 @@ import pytest
 from test_optimize_fakes import FakeEvaluator
 
 from wecviz.design import PAPER_BOUNDS, FarmDesign
+from wecviz.optimize.baselines import (
+    layout_percentile,
+    plot_layout,
+    plot_percentile,
+    plot_sensitivity,
+    random_feasible_layouts,
+    sensitivity_map,
+)
 from wecviz.optimize.problems import PENALTY, FarmProblem, StudySpec, study_spec
+from wecviz.optimize.refine import refine
 from wecviz.optimize.runner import GARunner, GenerationEvent
 
 
 @pytest.mark.parametrize(
     ("study", "control", "n_var"),
-    [("P", "farm", 2), ("C", "farm", 2), ("C", "device", 10), ("L", "farm", 8), ("LP", "farm", 10),
-     ("PC", "farm", 4), ("PC", "device", 12), ("PCL", "farm", 12), ("PCL", "device", 20),
-     ("I", None, 10), ("II", None, 12), ("III", None, 20)],
+    [
+        ("P", "farm", 2),
+        ("C", "farm", 2),
+        ("C", "device", 10),
+        ("L", "farm", 8),
+        ("LP", "farm", 10),
+        ("PC", "farm", 4),
+        ("PC", "device", 12),
+        ("PCL", "farm", 12),
+        ("PCL", "device", 20),
+        ("I", None, 10),
+        ("II", None, 12),
+        ("III", None, 20),
+    ],
 )
 def test_variables_round_trip(study, control, n_var):
     problem = FarmProblem(FakeEvaluator(), study_spec(study, control))
@@ -64,8 +85,7 @@ def test_constraints_match_a_direct_computation_of_the_design_violations():
                 expected.append(2 * design.radius + 10.0 - float(np.linalg.norm(pos[p] - pos[q])))
         np.testing.assert_allclose(g, expected, rtol=1e-12, atol=1e-9)
         # the same verdict as FarmDesign.violations (the dashboard's and CLI's check)
-        violated = {v.field if v.field.startswith("spacing") else v.field.split("[")[0]
-                    for v in design.violations()}
+        violated = {v.field if v.field.startswith("spacing") else v.field.split("[")[0] for v in design.violations()}
         from_g = set()
         if g[0] > 0 or g[1] > 0:
             from_g.add("draft")
@@ -117,10 +137,10 @@ def _run(seed: int, **kwargs):
 
 
 def test_short_ga_improves_is_feasible_and_reproducible():
-    problem, result, events = _run(seed=7)
+    _, result, events = _run(seed=7)
     assert [e.generation for e in events] == list(range(1, 13)) and result.n_gen == 12 and not result.stopped
     assert events[-1].best_p_v > events[0].best_p_v  # improves on the initial population's best
-    assert all(b.best_p_v >= a.best_p_v - 1e-12 for a, b in zip(events, events[1:]))  # elitist
+    assert all(b.best_p_v >= a.best_p_v - 1e-12 for a, b in itertools.pairwise(events))  # elitist
     assert result.feasible and result.best_design.is_feasible()
     assert isinstance(events[-1].best_design, FarmDesign)
     direct = FakeEvaluator().evaluate(result.best_design).p_v_kw_per_m3
@@ -174,7 +194,6 @@ def test_bad_settings_are_rejected():
 
 
 # ----------------------------------------------------------------- refinement
-from wecviz.optimize.refine import refine  # noqa: E402
 
 
 def test_refinement_never_returns_a_worse_or_infeasible_design():
@@ -205,8 +224,6 @@ def test_refinement_keeps_the_start_when_the_polish_cannot_help():
 
 
 # ------------------------------------------------------------------ baselines
-from wecviz.optimize.baselines import (layout_percentile, plot_layout, plot_percentile,  # noqa: E402
-                                       plot_sensitivity, random_feasible_layouts, sensitivity_map)
 
 
 def test_random_layouts_are_feasible_and_reproducible():
@@ -223,8 +240,14 @@ def test_random_layouts_are_feasible_and_reproducible():
 def test_layout_percentile_and_sensitivity_map(tmp_path):
     evaluator = FakeEvaluator()
     # the fake rewards 60 m spacing: a layout with all pairs near 60 m beats almost every random one
-    design = FarmDesign(radius=3.0, draft=0.5, x=(0, 52, 52, 104, 104), y=(0, 30, -30, 0, 60),
-                        pto_damping=(2e5,) * 5, pto_stiffness=(-1e5,) * 5)
+    design = FarmDesign(
+        radius=3.0,
+        draft=0.5,
+        x=(0, 52, 52, 104, 104),
+        y=(0, 30, -30, 0, 60),
+        pto_damping=(2e5,) * 5,
+        pto_stiffness=(-1e5,) * 5,
+    )
     res = layout_percentile(evaluator, design, n_layouts=400, seed=1, batch=128)
     direct = FakeEvaluator().evaluate(design).p_v_kw_per_m3
     assert res.p_v_optimum == pytest.approx(direct, rel=1e-12)
@@ -258,8 +281,16 @@ def test_autograd_gradients_match_finite_differences_and_drive_the_polish():
     evaluator = FakeEvaluator(method="sm-mbe", torch_path=True)
     problem = FarmProblem(evaluator, "III", heave_limit=0.5, device_power_limit_w=1.5e5)
     assert problem.supports_autograd() and not FarmProblem(FakeEvaluator(), "III").supports_autograd()
-    x = problem.encode(FarmDesign(radius=3.5, draft=0.8, x=(0, 40, 40, 80, 90), y=(0, 30, -30, 10, -50),
-                                  pto_damping=(1e5, 2e5, 3e5, 1.5e5, 2.5e5), pto_stiffness=(-5e4,) * 5))
+    x = problem.encode(
+        FarmDesign(
+            radius=3.5,
+            draft=0.8,
+            x=(0, 40, 40, 80, 90),
+            y=(0, 30, -30, 10, -50),
+            pto_damping=(1e5, 2e5, 3e5, 1.5e5, 2.5e5),
+            pto_stiffness=(-5e4,) * 5,
+        )
+    )
     f, G, df, dG = problem.value_and_grad(x)
     res = problem.evaluate_metrics(x[None, :])
     assert f == pytest.approx(res["objective"][0], rel=1e-12)

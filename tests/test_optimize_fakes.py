@@ -58,10 +58,16 @@ class FakeEvaluator:
         volume = n * np.pi * radius**2 * draft
         farm = device.sum(1)
         heave = 0.3 / draft * (control.amax(1) if xp is not np else control.max(1))
-        return {"p_v_kw_per_m3": 0.8 * farm / volume / 1e3, "farm_power_w": farm, "farm_power_delivered_w": 0.8 * farm,
-                "q_factor": farm / isolated.sum(1), "max_significant_heave_over_draft": heave,
-                "device_power_w": device, "device_power_delivered_w": 0.8 * device,
-                "aep_mwh": 0.8 * farm * 8760.0 / 1e6}
+        return {
+            "p_v_kw_per_m3": 0.8 * farm / volume / 1e3,
+            "farm_power_w": farm,
+            "farm_power_delivered_w": 0.8 * farm,
+            "q_factor": farm / isolated.sum(1),
+            "max_significant_heave_over_draft": heave,
+            "device_power_w": device,
+            "device_power_delivered_w": 0.8 * device,
+            "aep_mwh": 0.8 * farm * 8760.0 / 1e6,
+        }
 
     def evaluate_population(self, radius, draft, x, y, pto_damping, pto_stiffness) -> FakeMetrics:
         self.calls += 1
@@ -74,9 +80,14 @@ class FakeEvaluator:
 
     def evaluate(self, design: FarmDesign) -> FakeMetrics:
         """One design: scalar fields, (n,) per-device fields (as FarmMetrics)."""
-        m = self.evaluate_population(np.array([design.radius]), np.array([design.draft]),
-                                     np.array([design.x]), np.array([design.y]),
-                                     np.array([design.pto_damping]), np.array([design.pto_stiffness]))
+        m = self.evaluate_population(
+            np.array([design.radius]),
+            np.array([design.draft]),
+            np.array([design.x]),
+            np.array([design.y]),
+            np.array([design.pto_damping]),
+            np.array([design.pto_stiffness]),
+        )
         return FakeMetrics(**{k: v[0] for k, v in m.__dict__.items()})
 
 
@@ -106,8 +117,12 @@ class AnalyticTerms:
         R, D = radius[:, None], draft[:, None]
         A1 = self.rho * np.pi * R**3 * (0.4 + 0.3 * xp.exp(-k * R))
         F_abs = self.rho * self.g * np.pi * R**2 * xp.exp(-k * D)
-        B1 = k * F_abs**2 / (8.0 * self.rho * self.g * w * 0.5 * (1 + 2 * k * self.depth / xp.sinh(2 * k * self.depth))
-                             ) / (2 * np.pi)
+        B1 = (
+            k
+            * F_abs**2
+            / (8.0 * self.rho * self.g * w * 0.5 * (1 + 2 * k * self.depth / xp.sinh(2 * k * self.depth)))
+            / (2 * np.pi)
+        )
         F1 = F_abs * xp.exp(1j * 0.1 * k * R)
         return A1, B1, F1
 

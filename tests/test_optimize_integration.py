@@ -42,7 +42,7 @@ def test_ga_and_autograd_polish_on_the_real_pipeline(evaluator):
     evaluator.differentiable = True  # the analytic terms are torch functions
     try:
         assert problem.supports_autograd()
-        f, G, df, dG = problem.value_and_grad(result.best_x)
+        f, _, df, _ = problem.value_and_grad(result.best_x)
         h = 1e-6 * (problem.xu - problem.xl)
         X = np.vstack([result.best_x + np.diag(h), result.best_x - np.diag(h)])
         fd = problem.evaluate_metrics(X, force=True)["objective"]

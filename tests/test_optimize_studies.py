@@ -49,13 +49,27 @@ def test_atomic_write_leaves_the_old_file_on_failure(tmp_path):
 def test_batch_on_a_local_cluster_writes_tables_and_layouts(tmp_path):
     from dask.distributed import Client, LocalCluster
 
-    with LocalCluster(n_workers=1, threads_per_worker=2, processes=False, dashboard_address=":0") as cluster, \
-            Client(cluster) as client:
-        res = run_batch(sites="NAWC24,PI14", studies="I,III", out_dir=tmp_path, client=client, task=_fake_run,
-                        pop_size=12, n_gen=3, seed=1)
+    with (
+        LocalCluster(n_workers=1, threads_per_worker=2, processes=False, dashboard_address=":0") as cluster,
+        Client(cluster) as client,
+    ):
+        res = run_batch(
+            sites="NAWC24,PI14",
+            studies="I,III",
+            out_dir=tmp_path,
+            client=client,
+            task=_fake_run,
+            pop_size=12,
+            n_gen=3,
+            seed=1,
+        )
     assert len(res.records) == 4
     assert [(r["settings"]["study"], r["settings"]["site"]) for r in res.records] == [
-        ("I", "NAWC24"), ("I", "PI14"), ("III", "NAWC24"), ("III", "PI14")]
+        ("I", "NAWC24"),
+        ("I", "PI14"),
+        ("III", "NAWC24"),
+        ("III", "PI14"),
+    ]
     t2 = (tmp_path / "table2_study_I.csv").read_text()
     assert "q fake," in t2 and "q fake-check" in t2 and "p_v fake (kW/m3)" in t2 and "NAWC24" in t2
     md = (tmp_path / "table4_study_III.md").read_text()
@@ -64,8 +78,9 @@ def test_batch_on_a_local_cluster_writes_tables_and_layouts(tmp_path):
     assert read_result(tmp_path / "runs" / "study-I-PI14.json")["design"].is_feasible()
     tables = study_tables(res.records)
     assert set(tables) == {"I", "III"}
-    np.testing.assert_allclose(tables["I"]["p_v fake (kW/m3)"].to_numpy(),
-                               [r["p_v_kw_per_m3"] for r in res.records[:2]])
+    np.testing.assert_allclose(
+        tables["I"]["p_v fake (kW/m3)"].to_numpy(), [r["p_v_kw_per_m3"] for r in res.records[:2]]
+    )
 
 
 def test_bad_requests_are_rejected():
@@ -76,8 +91,8 @@ def test_bad_requests_are_rejected():
 
 
 def test_cli_optimize_json_and_result_file(tmp_path, monkeypatch, capsys):
-    import wecviz.optimize.studies as studies
     from wecviz.cli import main
+    from wecviz.optimize import studies
 
     made = []
 
@@ -86,8 +101,26 @@ def test_cli_optimize_json_and_result_file(tmp_path, monkeypatch, capsys):
         return FakeEvaluator(scale=1.0 if method == "sm-mbe" else 0.95, method=method)
 
     monkeypatch.setattr(studies, "make_evaluator", fake_make_evaluator)
-    rc = main(["optimize", "--study", "I", "--site", "PI14", "--pop", "12", "--gens", "3", "--seed", "4",
-               "--refine", "--out", str(tmp_path), "--json", "--no-progress"])
+    rc = main(
+        [
+            "optimize",
+            "--study",
+            "I",
+            "--site",
+            "PI14",
+            "--pop",
+            "12",
+            "--gens",
+            "3",
+            "--seed",
+            "4",
+            "--refine",
+            "--out",
+            str(tmp_path),
+            "--json",
+            "--no-progress",
+        ]
+    )
     assert rc == 0
     out = json.loads(capsys.readouterr().out)
     for key in ("design", "p_v_kw_per_m3", "history", "settings"):
@@ -113,17 +146,55 @@ def test_cli_rejects_bad_arguments(capsys):
 
 
 def test_cli_baselines_from_a_result_file(tmp_path, monkeypatch, capsys):
-    import wecviz.optimize.studies as studies
     from wecviz.cli import main
+    from wecviz.optimize import studies
 
-    monkeypatch.setattr(studies, "make_evaluator",
-                        lambda site, scenario="hist", method="sm-mbe", n_omega=None: FakeEvaluator(method=method))
-    assert main(["optimize", "--study", "II", "--pop", "10", "--gens", "2", "--out", str(tmp_path),
-                 "--check-method", "none", "--no-progress"]) == 0
+    monkeypatch.setattr(
+        studies,
+        "make_evaluator",
+        lambda site, scenario="hist", method="sm-mbe", n_omega=None: FakeEvaluator(method=method),
+    )
+    assert (
+        main(
+            [
+                "optimize",
+                "--study",
+                "II",
+                "--pop",
+                "10",
+                "--gens",
+                "2",
+                "--out",
+                str(tmp_path),
+                "--check-method",
+                "none",
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
     first = tmp_path / "optimize-II-NAWC24-hist-sm-mbe-seed0.json"
     capsys.readouterr()
-    assert main(["optimize", "--from", str(first), "--percentile", "60", "--sensitivity", "2,3", "--sens-grid", "5",
-                 "--out", str(tmp_path / "b"), "--no-progress", "--json"]) == 0
+    assert (
+        main(
+            [
+                "optimize",
+                "--from",
+                str(first),
+                "--percentile",
+                "60",
+                "--sensitivity",
+                "2,3",
+                "--sens-grid",
+                "5",
+                "--out",
+                str(tmp_path / "b"),
+                "--no-progress",
+                "--json",
+            ]
+        )
+        == 0
+    )
     rec = json.loads(capsys.readouterr().out)
     b = rec["baselines"]
     assert b["method"] == "ms" and b["percentile"]["n_layouts"] == 60

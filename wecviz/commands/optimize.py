@@ -13,37 +13,63 @@ HELP = "Optimise plant, control and layout at a site (pymoo GA; optional gradien
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Register the sub-command's options."""
-    parser.add_argument("--study", default="III",
-                        help="I (plant+layout, fixed control), II (+farm control), III (+device control), "
-                             "or a toolbox P, C, L, LP, PC, PCL (default III)")
-    parser.add_argument("--control", choices=("farm", "device"), default=None,
-                        help="control level for toolboxes with C (default: farm; I/II/III fix their own)")
+    parser.add_argument(
+        "--study",
+        default="III",
+        help="I (plant+layout, fixed control), II (+farm control), III (+device control), "
+        "or a toolbox P, C, L, LP, PC, PCL (default III)",
+    )
+    parser.add_argument(
+        "--control",
+        choices=("farm", "device"),
+        default=None,
+        help="control level for toolboxes with C (default: farm; I/II/III fix their own)",
+    )
     parser.add_argument("--site", default="NAWC24", help="site id: NAWC24, NAEC8, PI14, N46229 (default NAWC24)")
     parser.add_argument("--scenario", default="hist", help="climate scenario: hist, rcp45, rcp85 (default hist)")
     parser.add_argument("--method", default="sm-mbe", help="hydrodynamics optimised with: sm-mbe, ms-mbe, ms")
-    parser.add_argument("--check-method", default="ms",
-                        help="method that checks the answer (default ms; 'none' to skip)")
+    parser.add_argument(
+        "--check-method", default="ms", help="method that checks the answer (default ms; 'none' to skip)"
+    )
     parser.add_argument("--pop", default="200", help="GA population size (default 200)")
     parser.add_argument("--gens", default="100", help="GA generations (default 100)")
     parser.add_argument("--seed", default="0", help="random seed (default 0)")
     parser.add_argument("--refine", action="store_true", help="gradient polish (SLSQP) of the GA's best")
     parser.add_argument("--refine-iter", default="50", help="SLSQP iterations of the polish (default 50)")
     parser.add_argument("--objective", default="p_v", help="maximised objective: p_v, farm_power, aep (default p_v)")
-    parser.add_argument("--heave-limit", default=None,
-                        help="constraint: max significant heave amplitude / draft <= this (optional)")
-    parser.add_argument("--power-limit-kw", default=None,
-                        help="constraint: each device's delivered mean power <= this many kW (optional)")
-    parser.add_argument("--n-omega", default=None,
-                        help="frequencies of the grid on 0.3-2.0 rad/s (default 200, the paper's)")
+    parser.add_argument(
+        "--heave-limit", default=None, help="constraint: max significant heave amplitude / draft <= this (optional)"
+    )
+    parser.add_argument(
+        "--power-limit-kw",
+        default=None,
+        help="constraint: each device's delivered mean power <= this many kW (optional)",
+    )
+    parser.add_argument(
+        "--n-omega", default=None, help="frequencies of the grid on 0.3-2.0 rad/s (default 200, the paper's)"
+    )
     parser.add_argument("--out", default="results", help="folder of the result file (default ./results)")
     parser.add_argument("--json", action="store_true", help="print the result JSON to stdout")
     base = parser.add_argument_group("baselines (the seed's appendix), evaluated by --baseline-method")
-    base.add_argument("--from", dest="from_result", default=None, metavar="RESULT",
-                      help="skip the GA: take the design of an earlier result file")
-    base.add_argument("--percentile", default=None, metavar="N",
-                      help="compare with N random feasible layouts (same plant and control); histogram PNG")
-    base.add_argument("--sensitivity", default=None, metavar="DEVICES",
-                      help="comma-separated device numbers (1-based) for position sensitivity maps (PNG)")
+    base.add_argument(
+        "--from",
+        dest="from_result",
+        default=None,
+        metavar="RESULT",
+        help="skip the GA: take the design of an earlier result file",
+    )
+    base.add_argument(
+        "--percentile",
+        default=None,
+        metavar="N",
+        help="compare with N random feasible layouts (same plant and control); histogram PNG",
+    )
+    base.add_argument(
+        "--sensitivity",
+        default=None,
+        metavar="DEVICES",
+        help="comma-separated device numbers (1-based) for position sensitivity maps (PNG)",
+    )
     base.add_argument("--sens-half-width", default="30", help="half-width of the sensitivity grid (m, default 30)")
     base.add_argument("--sens-grid", default="21", help="points per axis of the sensitivity grid (default 21)")
     base.add_argument("--baseline-method", default="ms", help="method of the baselines (default ms)")
@@ -102,13 +128,22 @@ def request_from_args(args: argparse.Namespace):
         raise UsageError(f"{name}: {str(exc).split(': ', 1)[-1]}") from None
     limit_kw = _positive(args.power_limit_kw, "--power-limit-kw")
     return StudyRequest(
-        site=args.site, study=args.study.upper(), control=args.control if spec.has_control else None,
-        scenario=args.scenario, method=args.method, check_method=check, pop_size=_int(args.pop, "--pop", 2),
-        n_gen=_int(args.gens, "--gens", 1), seed=_int(args.seed, "--seed", 0), refine=bool(args.refine),
+        site=args.site,
+        study=args.study.upper(),
+        control=args.control if spec.has_control else None,
+        scenario=args.scenario,
+        method=args.method,
+        check_method=check,
+        pop_size=_int(args.pop, "--pop", 2),
+        n_gen=_int(args.gens, "--gens", 1),
+        seed=_int(args.seed, "--seed", 0),
+        refine=bool(args.refine),
         refine_maxiter=_int(args.refine_iter, "--refine-iter", 0),
-        objective=args.objective, heave_limit=_positive(args.heave_limit, "--heave-limit"),
+        objective=args.objective,
+        heave_limit=_positive(args.heave_limit, "--heave-limit"),
         device_power_limit_w=None if limit_kw is None else 1e3 * limit_kw,
-        n_omega=None if args.n_omega is None else _int(args.n_omega, "--n-omega", 2))
+        n_omega=None if args.n_omega is None else _int(args.n_omega, "--n-omega", 2),
+    )
 
 
 def result_path(out_dir: str, request) -> str:
@@ -116,8 +151,10 @@ def result_path(out_dir: str, request) -> str:
     from pathlib import Path
 
     grid = "" if request.n_omega is None else f"-nw{request.n_omega}"
-    return str(Path(out_dir) / f"optimize-{request.study}-{request.site}-{request.scenario}-{request.method}"
-                                f"{grid}-seed{request.seed}.json")
+    return str(
+        Path(out_dir) / f"optimize-{request.study}-{request.site}-{request.scenario}-{request.method}"
+        f"{grid}-seed{request.seed}.json"
+    )
 
 
 def _ga_record(args: argparse.Namespace, request) -> tuple[dict, bool]:
@@ -130,14 +167,20 @@ def _ga_record(args: argparse.Namespace, request) -> tuple[dict, bool]:
     if not args.no_progress:
         from tqdm import tqdm
 
-        bar = tqdm(total=request.n_gen, desc=f"Study {request.study} {request.site} {request.method}",
-                   unit="gen", file=sys.stderr, leave=True)
+        bar = tqdm(
+            total=request.n_gen,
+            desc=f"Study {request.study} {request.site} {request.method}",
+            unit="gen",
+            file=sys.stderr,
+            leave=True,
+        )
 
     def on_generation(event) -> None:
         if bar is not None:
             bar.update(1)
-            bar.set_postfix(best=f"{event.best_p_v:.4g}", mean=f"{event.mean_p_v:.4g}",
-                            feasible=f"{event.feasible_fraction:.2f}")
+            bar.set_postfix(
+                best=f"{event.best_p_v:.4g}", mean=f"{event.mean_p_v:.4g}", feasible=f"{event.feasible_fraction:.2f}"
+            )
 
     stop = threading.Event()
     box: dict = {}
@@ -145,7 +188,7 @@ def _ga_record(args: argparse.Namespace, request) -> tuple[dict, bool]:
     def work() -> None:
         try:
             box["record"] = run_study(request, on_generation=on_generation, stop_event=stop)
-        except BaseException as exc:  # reported in the main thread
+        except BaseException as exc:  # noqa: BLE001 -- re-raised in the main thread
             box["error"] = exc
 
     thread = threading.Thread(target=work, name="wecviz-optimize", daemon=True)
@@ -188,10 +231,20 @@ def _baselines(args: argparse.Namespace, request, record: dict, out_dir: str) ->
             if not args.no_progress:
                 print(f"  random layouts: {done}/{total}", file=sys.stderr)
 
-        res = layout_percentile(evaluator, design, n_layouts=n, seed=request.seed or 0, batch=50,
-                                checkpoint=Path(out_dir) / f"{stem}-percentile.npz", progress=progress)
-        png = plot_percentile(res, Path(out_dir) / f"{stem}-percentile.png",
-                              title=f"Study {request.study} at {request.site}: optimum vs {n} random layouts")
+        res = layout_percentile(
+            evaluator,
+            design,
+            n_layouts=n,
+            seed=request.seed or 0,
+            batch=50,
+            checkpoint=Path(out_dir) / f"{stem}-percentile.npz",
+            progress=progress,
+        )
+        png = plot_percentile(
+            res,
+            Path(out_dir) / f"{stem}-percentile.png",
+            title=f"Study {request.study} at {request.site}: optimum vs {n} random layouts",
+        )
         out["percentile"] = res.to_dict() | {"png": str(png)}
     if args.sensitivity is not None:
         half = _positive(args.sens_half_width, "--sens-half-width")
@@ -223,8 +276,10 @@ def run(args: argparse.Namespace) -> int:
                 raise UsageError(f"--from: cannot read {args.from_result!r}: {exc}") from None
             record = jsonable(record)
             s = record["settings"]
-            request = dataclasses.replace(request, **{k: s[k] for k in ("site", "scenario", "study", "control",
-                                                                        "method", "seed", "n_omega") if k in s})
+            request = dataclasses.replace(
+                request,
+                **{k: s[k] for k in ("site", "scenario", "study", "control", "method", "seed", "n_omega") if k in s},
+            )
         else:
             record, interrupted = _ga_record(args, request)
         if (args.percentile is not None or args.sensitivity is not None) and not interrupted:
@@ -239,23 +294,31 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(record, indent=1))
     else:
         d = record["design"]
-        print(f"Study {request.study} at {request.site} ({request.scenario}), {record['method']}: "
-              f"p_v = {record['p_v_kw_per_m3']:.4g} kW/m^3, R = {d['radius']:.3f} m, D = {d['draft']:.3f} m")
+        print(
+            f"Study {request.study} at {request.site} ({request.scenario}), {record['method']}: "
+            f"p_v = {record['p_v_kw_per_m3']:.4g} kW/m^3, R = {d['radius']:.3f} m, D = {d['draft']:.3f} m"
+        )
         if record.get("check"):
             print(f"  check by {record['check']['method']}: p_v = {record['check']['p_v_kw_per_m3']:.4g} kW/m^3")
         if record.get("refinement"):
             r = record["refinement"]
-            print(f"  refinement ({r['gradient']}): GA {r['p_v_ga_kw_per_m3']:.4g} -> "
-                  f"{r['p_v_refined_kw_per_m3']:.4g} kW/m^3 by {r['method']}")
+            print(
+                f"  refinement ({r['gradient']}): GA {r['p_v_ga_kw_per_m3']:.4g} -> "
+                f"{r['p_v_refined_kw_per_m3']:.4g} kW/m^3 by {r['method']}"
+            )
         t = record["timings"]
         print(f"  GA {t['ga_s']:.1f} s ({t['per_generation_s']:.3f} s/gen), total {t['total_s']:.1f} s")
         b = record.get("baselines") or {}
         if "percentile" in b:
             pc = b["percentile"]
-            print(f"  vs {pc['n_layouts']} random layouts by {b['method']}: percentile {pc['percentile']:.1f} "
-                  f"(99th pct {pc['p99_kw_per_m3']:.4g}, optimum {pc['p_v_optimum_kw_per_m3']:.4g} kW/m^3)")
+            print(
+                f"  vs {pc['n_layouts']} random layouts by {b['method']}: percentile {pc['percentile']:.1f} "
+                f"(99th pct {pc['p99_kw_per_m3']:.4g}, optimum {pc['p_v_optimum_kw_per_m3']:.4g} kW/m^3)"
+            )
         for m in b.get("sensitivity", []):
-            print(f"  sensitivity WEC {m['device'] + 1}: best grid point {m['distance_to_best_m']:.1f} m away, "
-                  f"p_v {m['p_v_best']:.4g} vs {m['p_v_design']:.4g} kW/m^3")
+            print(
+                f"  sensitivity WEC {m['device'] + 1}: best grid point {m['distance_to_best_m']:.1f} m away, "
+                f"p_v {m['p_v_best']:.4g} vs {m['p_v_design']:.4g} kW/m^3"
+            )
         print(f"  result: {path}")
     return 130 if interrupted or record.get("stopped") else 0

@@ -12,8 +12,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Register the sub-command's options."""
     parser.add_argument("--sites", default="all", help="comma-separated site ids or 'all' (default all)")
     parser.add_argument("--studies", default="I,II,III", help="comma-separated studies (default I,II,III)")
-    parser.add_argument("--scheduler", default=None, help="address of a running Dask scheduler "
-                                                          "(default: start a LocalCluster)")
+    parser.add_argument(
+        "--scheduler", default=None, help="address of a running Dask scheduler (default: start a LocalCluster)"
+    )
     parser.add_argument("--workers", default="2", help="LocalCluster worker processes (default 2)")
     parser.add_argument("--scenario", default="hist", help="climate scenario (default hist)")
     parser.add_argument("--method", default="sm-mbe", help="hydrodynamics optimised with (default sm-mbe)")
@@ -50,17 +51,33 @@ def run(args: argparse.Namespace) -> int:
 
     def done(rec) -> None:
         s = rec["settings"]
-        print(f"  done: Study {s['study']} at {s['site']}: p_v = {rec['p_v_kw_per_m3']:.4g} kW/m^3 "
-              f"({rec['timings']['total_s']:.1f} s)", file=sys.stderr)
+        print(
+            f"  done: Study {s['study']} at {s['site']}: p_v = {rec['p_v_kw_per_m3']:.4g} kW/m^3 "
+            f"({rec['timings']['total_s']:.1f} s)",
+            file=sys.stderr,
+        )
 
-    print(f"wecviz study: {len(sites) * len(studies)} runs on "
-          f"{args.scheduler or f'a LocalCluster of {workers} workers'}", file=sys.stderr)
+    print(
+        f"wecviz study: {len(sites) * len(studies)} runs on {args.scheduler or f'a LocalCluster of {workers} workers'}",
+        file=sys.stderr,
+    )
     try:
-        res = run_batch(sites, studies, out_dir=args.out, scheduler=args.scheduler,
-                        cluster_kwargs={"n_workers": workers}, on_done=done, scenario=args.scenario,
-                        method=args.method, check_method=check, pop_size=_int(args.pop, "--pop", 2),
-                        n_gen=_int(args.gens, "--gens", 1), seed=_int(args.seed, "--seed", 0), refine=args.refine,
-                        n_omega=None if args.n_omega is None else _int(args.n_omega, "--n-omega", 2))
+        res = run_batch(
+            sites,
+            studies,
+            out_dir=args.out,
+            scheduler=args.scheduler,
+            cluster_kwargs={"n_workers": workers},
+            on_done=done,
+            scenario=args.scenario,
+            method=args.method,
+            check_method=check,
+            pop_size=_int(args.pop, "--pop", 2),
+            n_gen=_int(args.gens, "--gens", 1),
+            seed=_int(args.seed, "--seed", 0),
+            refine=args.refine,
+            n_omega=None if args.n_omega is None else _int(args.n_omega, "--n-omega", 2),
+        )
     except RuntimeError as exc:
         print(f"wecviz study: error: {exc}", file=sys.stderr)
         return 1

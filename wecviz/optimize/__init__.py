@@ -14,5 +14,15 @@
 from wecviz.optimize.problems import STUDIES, TOOLBOXES, FarmProblem, StudySpec, make_problem, study_spec
 from wecviz.optimize.runner import GAResult, GARunner, GASettings, GenerationEvent
 
-__all__ = ["STUDIES", "TOOLBOXES", "FarmProblem", "StudySpec", "make_problem", "study_spec", "GAResult", "GARunner",
-           "GASettings", "GenerationEvent"]
+__all__ = [
+    "STUDIES",
+    "TOOLBOXES",
+    "FarmProblem",
+    "GAResult",
+    "GARunner",
+    "GASettings",
+    "GenerationEvent",
+    "StudySpec",
+    "make_problem",
+    "study_spec",
+]

@@ -23,12 +23,21 @@ import numpy as np
 from wecviz.design import PAPER_BOUNDS, DesignBounds, FarmDesign
 from wecviz.optimize.problems import PopulationEvaluator, geometric_constraints
 
-__all__ = ["random_feasible_layouts", "PercentileResult", "layout_percentile", "plot_percentile",
-           "SensitivityMap", "sensitivity_map", "plot_sensitivity", "plot_layout"]
+__all__ = [
+    "PercentileResult",
+    "SensitivityMap",
+    "layout_percentile",
+    "plot_layout",
+    "plot_percentile",
+    "plot_sensitivity",
+    "random_feasible_layouts",
+    "sensitivity_map",
+]
 
 
-def random_feasible_layouts(n_layouts: int, radius: float, n: int = 5, seed: int | None = 0,
-                            bounds: DesignBounds = PAPER_BOUNDS) -> tuple[np.ndarray, np.ndarray]:
+def random_feasible_layouts(
+    n_layouts: int, radius: float, n: int = 5, seed: int | None = 0, bounds: DesignBounds = PAPER_BOUNDS
+) -> tuple[np.ndarray, np.ndarray]:
     """Uniformly random layouts in the paper's box satisfying the spacing 2R + s_d (device 1 at the origin).
 
     Rejection sampling of whole layouts (uniform over the feasible set).
@@ -59,8 +68,9 @@ def random_feasible_layouts(n_layouts: int, radius: float, n: int = 5, seed: int
     return np.concatenate(xs)[:n_layouts], np.concatenate(ys)[:n_layouts]
 
 
-def _evaluate_layouts(evaluator: PopulationEvaluator, design: FarmDesign, x: np.ndarray, y: np.ndarray,
-                      batch: int) -> np.ndarray:
+def _evaluate_layouts(
+    evaluator: PopulationEvaluator, design: FarmDesign, x: np.ndarray, y: np.ndarray, batch: int
+) -> np.ndarray:
     """p_v (kW/m^3) of the design's plant and control at each layout (N, n)."""
     N = len(x)
     out = np.empty(N)
@@ -68,8 +78,13 @@ def _evaluate_layouts(evaluator: PopulationEvaluator, design: FarmDesign, x: np.
         e = min(N, s + batch)
         m = e - s
         metrics = evaluator.evaluate_population(
-            radius=np.full(m, design.radius), draft=np.full(m, design.draft), x=x[s:e], y=y[s:e],
-            pto_damping=np.tile(design.pto_damping, (m, 1)), pto_stiffness=np.tile(design.pto_stiffness, (m, 1)))
+            radius=np.full(m, design.radius),
+            draft=np.full(m, design.draft),
+            x=x[s:e],
+            y=y[s:e],
+            pto_damping=np.tile(design.pto_damping, (m, 1)),
+            pto_stiffness=np.tile(design.pto_stiffness, (m, 1)),
+        )
         out[s:e] = np.asarray(metrics.p_v_kw_per_m3, dtype=float)
     return out
 
@@ -97,15 +112,30 @@ class PercentileResult:
 
     def to_dict(self) -> dict[str, Any]:
         r = self.p_v_random
-        return {"p_v_optimum_kw_per_m3": self.p_v_optimum, "percentile": self.percentile, "p99_kw_per_m3": self.p99,
-                "n_layouts": int(r.size), "p_v_random_min": float(r.min()), "p_v_random_median": float(np.median(r)),
-                "p_v_random_max": float(r.max()), "method": self.method, "seed": self.seed,
-                "elapsed_s": self.elapsed_s, "design": self.design.to_dict()}
+        return {
+            "p_v_optimum_kw_per_m3": self.p_v_optimum,
+            "percentile": self.percentile,
+            "p99_kw_per_m3": self.p99,
+            "n_layouts": int(r.size),
+            "p_v_random_min": float(r.min()),
+            "p_v_random_median": float(np.median(r)),
+            "p_v_random_max": float(r.max()),
+            "method": self.method,
+            "seed": self.seed,
+            "elapsed_s": self.elapsed_s,
+            "design": self.design.to_dict(),
+        }
 
 
-def layout_percentile(evaluator: PopulationEvaluator, design: FarmDesign, n_layouts: int = 2500,
-                      seed: int | None = 0, batch: int = 250, checkpoint: str | Path | None = None,
-                      progress: Any = None) -> PercentileResult:
+def layout_percentile(
+    evaluator: PopulationEvaluator,
+    design: FarmDesign,
+    n_layouts: int = 2500,
+    seed: int | None = 0,
+    batch: int = 250,
+    checkpoint: str | Path | None = None,
+    progress: Any = None,
+) -> PercentileResult:
     """Percentile of ``design``'s p_v among ``n_layouts`` random feasible layouts with its plant and control.
 
     Args:
@@ -116,8 +146,19 @@ def layout_percentile(evaluator: PopulationEvaluator, design: FarmDesign, n_layo
     start = time.perf_counter()
     x, y = random_feasible_layouts(n_layouts, design.radius, design.n, seed)
     p_random = np.full(n_layouts, np.nan)
-    key = np.array([design.radius, design.draft, *design.x, *design.y, *design.pto_damping, *design.pto_stiffness,
-                    n_layouts, -1 if seed is None else seed], dtype=float)
+    key = np.array(
+        [
+            design.radius,
+            design.draft,
+            *design.x,
+            *design.y,
+            *design.pto_damping,
+            *design.pto_stiffness,
+            n_layouts,
+            -1 if seed is None else seed,
+        ],
+        dtype=float,
+    )
     ckpt = Path(checkpoint) if checkpoint is not None else None
     if ckpt is not None:
         ckpt.parent.mkdir(parents=True, exist_ok=True)
@@ -138,9 +179,15 @@ def layout_percentile(evaluator: PopulationEvaluator, design: FarmDesign, n_layo
             progress(e, n_layouts)
     p_opt = float(_evaluate_layouts(evaluator, design, np.array([design.x]), np.array([design.y]), 1)[0])
     return PercentileResult(
-        p_v_optimum=p_opt, p_v_random=p_random, percentile=float(100.0 * np.mean(p_random < p_opt)),
-        p99=float(np.percentile(p_random, 99)), method=str(getattr(evaluator, "method", "?")), design=design,
-        elapsed_s=time.perf_counter() - start, seed=seed)
+        p_v_optimum=p_opt,
+        p_v_random=p_random,
+        percentile=float(100.0 * np.mean(p_random < p_opt)),
+        p99=float(np.percentile(p_random, 99)),
+        method=str(getattr(evaluator, "method", "?")),
+        design=design,
+        elapsed_s=time.perf_counter() - start,
+        seed=seed,
+    )
 
 
 def plot_percentile(result: PercentileResult, path: str | Path, title: str = "") -> Path:
@@ -151,8 +198,12 @@ def plot_percentile(result: PercentileResult, path: str | Path, title: str = "")
     ax = fig.subplots()
     ax.hist(result.p_v_random, bins=50, color="#8fb3d9", edgecolor="#3d6a99")
     ax.axvline(result.p99, color="k", ls="--", label=f"99th percentile {result.p99:.3f}")
-    ax.axvline(result.p_v_optimum, color="#c0392b", lw=2,
-               label=f"optimum {result.p_v_optimum:.3f} ({result.percentile:.1f}th pct)")
+    ax.axvline(
+        result.p_v_optimum,
+        color="#c0392b",
+        lw=2,
+        label=f"optimum {result.p_v_optimum:.3f} ({result.percentile:.1f}th pct)",
+    )
     ax.set_xlabel(f"p_v by {result.method} (kW/m$^3$)")
     ax.set_ylabel(f"random feasible layouts (of {result.p_v_random.size})")
     ax.set_title(title or "Optimum vs random feasible layouts (same plant and control)")
@@ -186,14 +237,29 @@ class SensitivityMap:
     design: FarmDesign = field(repr=False, default=None)  # type: ignore[assignment]
 
     def to_dict(self) -> dict[str, Any]:
-        return {"device": self.device, "best_xy": list(self.best_xy), "p_v_best": float(np.nanmax(self.p_v)),
-                "p_v_design": self.p_v_design, "method": self.method, "nx": int(self.xs.size), "ny": int(self.ys.size),
-                "distance_to_best_m": float(np.hypot(self.best_xy[0] - self.design.x[self.device],
-                                                     self.best_xy[1] - self.design.y[self.device]))}
+        return {
+            "device": self.device,
+            "best_xy": list(self.best_xy),
+            "p_v_best": float(np.nanmax(self.p_v)),
+            "p_v_design": self.p_v_design,
+            "method": self.method,
+            "nx": int(self.xs.size),
+            "ny": int(self.ys.size),
+            "distance_to_best_m": float(
+                np.hypot(self.best_xy[0] - self.design.x[self.device], self.best_xy[1] - self.design.y[self.device])
+            ),
+        }
 
 
-def sensitivity_map(evaluator: PopulationEvaluator, design: FarmDesign, device: int = 1, half_width: float = 30.0,
-                    n_grid: int = 21, batch: int = 250, bounds: DesignBounds = PAPER_BOUNDS) -> SensitivityMap:
+def sensitivity_map(
+    evaluator: PopulationEvaluator,
+    design: FarmDesign,
+    device: int = 1,
+    half_width: float = 30.0,
+    n_grid: int = 21,
+    batch: int = 250,
+    bounds: DesignBounds = PAPER_BOUNDS,
+) -> SensitivityMap:
     """Evaluate p_v with device ``device`` moved over a square grid of half-width ``half_width`` (m) around it."""
     if not 0 <= device < design.n:
         raise ValueError(f"device: must be in [0, {design.n - 1}], got {device}")
@@ -210,8 +276,13 @@ def sensitivity_map(evaluator: PopulationEvaluator, design: FarmDesign, device: 
     y[:, device] = YY.ravel()
     g = geometric_constraints(np.full(m, design.radius), np.full(m, design.draft), x, y, bounds)[:, 2:]
     (x_lo, x_hi), (y_lo, y_hi) = bounds.x_range(design.n), bounds.y_range(design.n)
-    ok = (np.all(g <= 0.0, axis=1) & (x[:, device] >= x_lo) & (x[:, device] <= x_hi)
-          & (y[:, device] >= y_lo) & (y[:, device] <= y_hi))
+    ok = (
+        np.all(g <= 0.0, axis=1)
+        & (x[:, device] >= x_lo)
+        & (x[:, device] <= x_hi)
+        & (y[:, device] >= y_lo)
+        & (y[:, device] <= y_hi)
+    )
     p_v = np.full(m, np.nan)
     if np.any(ok):
         p_v[ok] = _evaluate_layouts(evaluator, design, x[ok], y[ok], batch)
@@ -222,8 +293,16 @@ def sensitivity_map(evaluator: PopulationEvaluator, design: FarmDesign, device: 
     else:
         best = (float("nan"), float("nan"))
     p_design = float(_evaluate_layouts(evaluator, design, np.array([design.x]), np.array([design.y]), 1)[0])
-    return SensitivityMap(device=device, xs=xs, ys=ys, p_v=grid, best_xy=best, p_v_design=p_design,
-                          method=str(getattr(evaluator, "method", "?")), design=design)
+    return SensitivityMap(
+        device=device,
+        xs=xs,
+        ys=ys,
+        p_v=grid,
+        best_xy=best,
+        p_v_design=p_design,
+        method=str(getattr(evaluator, "method", "?")),
+        design=design,
+    )
 
 
 def plot_sensitivity(smap: SensitivityMap, path: str | Path, title: str = "") -> Path:
@@ -236,8 +315,15 @@ def plot_sensitivity(smap: SensitivityMap, path: str | Path, title: str = "") ->
     fig.colorbar(cs, ax=ax, label=f"p_v by {smap.method} (kW/m$^3$)")
     d = smap.design
     ax.scatter(d.x, d.y, c="w", edgecolors="k", s=40, zorder=3, label="design")
-    ax.scatter([d.x[smap.device]], [d.y[smap.device]], marker="x", c="r", s=60, zorder=4,
-               label=f"device {smap.device + 1} (design)")
+    ax.scatter(
+        [d.x[smap.device]],
+        [d.y[smap.device]],
+        marker="x",
+        c="r",
+        s=60,
+        zorder=4,
+        label=f"device {smap.device + 1} (design)",
+    )
     ax.scatter([smap.best_xy[0]], [smap.best_xy[1]], marker="*", c="orange", s=120, zorder=4, label="best on grid")
     ax.set_xlim(smap.xs[0], smap.xs[-1])
     ax.set_ylim(smap.ys[0], smap.ys[-1])
@@ -265,11 +351,16 @@ def plot_layout(design: FarmDesign, path: str | Path, title: str = "", bounds: D
     for i, (xi, yi) in enumerate(zip(design.x, design.y)):
         ax.add_patch(Circle((xi, yi), design.radius, fc="#3d6a99", ec="k"))
         ax.add_patch(Circle((xi, yi), design.radius + bounds.min_gap / 2, fill=False, ls="--", ec="0.6"))
-        ax.annotate(str(i + 1), (xi, yi), xytext=(design.radius + 3, design.radius + 3),
-                    textcoords="offset points", fontsize=8)
+        ax.annotate(
+            str(i + 1), (xi, yi), xytext=(design.radius + 3, design.radius + 3), textcoords="offset points", fontsize=8
+        )
     c, s = np.cos(design.beta), np.sin(design.beta)
-    ax.annotate("", xy=(x_lo + 25 * c + 5, y_hi - 10 + 25 * s), xytext=(x_lo + 5, y_hi - 10),
-                arrowprops={"arrowstyle": "->", "color": "#c0392b"})
+    ax.annotate(
+        "",
+        xy=(x_lo + 25 * c + 5, y_hi - 10 + 25 * s),
+        xytext=(x_lo + 5, y_hi - 10),
+        arrowprops={"arrowstyle": "->", "color": "#c0392b"},
+    )
     ax.text(x_lo + 5, y_hi - 20, "waves", color="#c0392b", fontsize=8)
     ax.set_xlim(x_lo - 10, x_hi + 10)
     ax.set_ylim(y_lo - 10, y_hi + 10)

@@ -35,8 +35,17 @@ from wecviz.design import PAPER_BOUNDS, DesignBounds, FarmDesign
 from wecviz.dynamics import array_namespace, as_array
 
 __all__ = [
-    "TOOLBOXES", "CONTROL_LEVELS", "OBJECTIVES", "STUDIES", "StudySpec", "Population", "FarmProblem",
-    "study_spec", "make_problem", "geometric_constraints", "PENALTY",
+    "CONTROL_LEVELS",
+    "OBJECTIVES",
+    "PENALTY",
+    "STUDIES",
+    "TOOLBOXES",
+    "FarmProblem",
+    "Population",
+    "StudySpec",
+    "geometric_constraints",
+    "make_problem",
+    "study_spec",
 ]
 
 TOOLBOXES: tuple[str, ...] = ("P", "C", "L", "LP", "PC", "PCL")
@@ -82,7 +91,9 @@ class StudySpec:
         if self.control not in CONTROL_LEVELS:
             raise ValueError(f"control: {self.control!r} is not one of {', '.join(CONTROL_LEVELS)}")
         if not self.name:
-            object.__setattr__(self, "name", self.toolbox if "C" not in self.toolbox else f"{self.toolbox}-{self.control}")
+            object.__setattr__(
+                self, "name", self.toolbox if "C" not in self.toolbox else f"{self.toolbox}-{self.control}"
+            )
 
     @property
     def plant(self) -> bool:
@@ -145,13 +156,23 @@ class Population:
 
     def take(self, index: np.ndarray) -> Population:
         """The sub-population at ``index`` (boolean mask or integer indices)."""
-        return Population(*(np.asarray(a)[index] for a in (self.radius, self.draft, self.x, self.y,
-                                                            self.pto_damping, self.pto_stiffness)))
+        return Population(
+            *(
+                np.asarray(a)[index]
+                for a in (self.radius, self.draft, self.x, self.y, self.pto_damping, self.pto_stiffness)
+            )
+        )
 
     def as_kwargs(self) -> dict[str, np.ndarray]:
         """Keyword arguments of ``FarmEvaluator.evaluate_population``."""
-        return {"radius": self.radius, "draft": self.draft, "x": self.x, "y": self.y,
-                "pto_damping": self.pto_damping, "pto_stiffness": self.pto_stiffness}
+        return {
+            "radius": self.radius,
+            "draft": self.draft,
+            "x": self.x,
+            "y": self.y,
+            "pto_damping": self.pto_damping,
+            "pto_stiffness": self.pto_stiffness,
+        }
 
 
 def geometric_constraints(radius: Any, draft: Any, x: Any, y: Any, bounds: DesignBounds = PAPER_BOUNDS) -> Any:
@@ -175,8 +196,11 @@ def geometric_constraints(radius: Any, draft: Any, x: Any, y: Any, bounds: Desig
     dist = xp.sqrt((x[:, q] - x[:, p]) ** 2 + (y[:, q] - y[:, p]) ** 2)
     spacing = bounds.min_spacing(radius)[:, None] - dist
     d_lo, d_hi = bounds.draft
-    return xp.concatenate([(d_lo - draft)[:, None], (draft - d_hi)[:, None], spacing], 1) if xp is np else \
-        xp.cat([(d_lo - draft)[:, None], (draft - d_hi)[:, None], spacing], 1)
+    return (
+        xp.concatenate([(d_lo - draft)[:, None], (draft - d_hi)[:, None], spacing], 1)
+        if xp is np
+        else xp.cat([(d_lo - draft)[:, None], (draft - d_hi)[:, None], spacing], 1)
+    )
 
 
 def _constant(xp: Any, value: Any, P: int) -> Any:
@@ -225,7 +249,8 @@ class FarmProblem(Problem):
             baseline = FarmDesign.from_layout(
                 "near-symmetrical",
                 pto_damping=FIXED_PTO_DAMPING if spec.pto_damping is None else spec.pto_damping,
-                pto_stiffness=FIXED_PTO_STIFFNESS if spec.pto_stiffness is None else spec.pto_stiffness)
+                pto_stiffness=FIXED_PTO_STIFFNESS if spec.pto_stiffness is None else spec.pto_stiffness,
+            )
         if spec.pto_damping is not None and not spec.has_control:
             baseline = baseline.replace(pto_damping=(spec.pto_damping,) * baseline.n)
         if spec.pto_stiffness is not None and not spec.has_control:
@@ -272,12 +297,15 @@ class FarmProblem(Problem):
         n_pairs = n * (n - 1) // 2
         self.n_geometric = 2 + n_pairs
         self.constraint_names: tuple[str, ...] = (
-            "draft_min", "draft_max", *(f"spacing[{p},{q}]" for p, q in zip(*np.triu_indices(n, k=1))),
+            "draft_min",
+            "draft_max",
+            *(f"spacing[{p},{q}]" for p, q in zip(*np.triu_indices(n, k=1))),
             *(("heave_over_draft",) if heave_limit is not None else ()),
             *((f"device_power[{i}]" for i in range(n)) if device_power_limit_w is not None else ()),
         )
-        super().__init__(n_var=len(names), n_obj=1, n_ieq_constr=len(self.constraint_names),
-                         xl=np.array(lo), xu=np.array(hi))
+        super().__init__(
+            n_var=len(names), n_obj=1, n_ieq_constr=len(self.constraint_names), xl=np.array(lo), xu=np.array(hi)
+        )
 
     # ------------------------------------------------------------- encoding
     def decode(self, X: Any) -> Population:
@@ -296,16 +324,16 @@ class FarmProblem(Problem):
         if self.spec.has_control:
             ones = _constant(xp, np.ones(n), P)
             if self.spec.control == "farm":
-                damping = X[:, col:col + 1] * ones
-                stiffness = X[:, col + 1:col + 2] * ones
+                damping = X[:, col : col + 1] * ones
+                stiffness = X[:, col + 1 : col + 2] * ones
                 col += 2
             else:
-                damping, stiffness = X[:, col:col + n] * 1.0, X[:, col + n:col + 2 * n] * 1.0
+                damping, stiffness = X[:, col : col + n] * 1.0, X[:, col + n : col + 2 * n] * 1.0
                 col += 2 * n
         if self.spec.layout:
             zero = _constant(xp, [0.0], P)
-            x = _hstack(xp, [zero, X[:, col:col + n - 1]])
-            y = _hstack(xp, [zero, X[:, col + n - 1:col + 2 * (n - 1)]])
+            x = _hstack(xp, [zero, X[:, col : col + n - 1]])
+            y = _hstack(xp, [zero, X[:, col + n - 1 : col + 2 * (n - 1)]])
         else:
             x, y = _constant(xp, b.x, P), _constant(xp, b.y, P)
         return Population(radius, draft, x, y, damping, stiffness)
@@ -333,9 +361,16 @@ class FarmProblem(Problem):
     def to_design(self, x: np.ndarray) -> FarmDesign:
         """A decision vector (n_var,) -> FarmDesign (depth and beta from the baseline)."""
         pop = self.decode(np.asarray(x, dtype=float)[None, :])
-        return FarmDesign(radius=float(pop.radius[0]), draft=float(pop.draft[0]), x=pop.x[0], y=pop.y[0],
-                          pto_damping=pop.pto_damping[0], pto_stiffness=pop.pto_stiffness[0],
-                          depth=self.baseline.depth, beta=self.baseline.beta)
+        return FarmDesign(
+            radius=float(pop.radius[0]),
+            draft=float(pop.draft[0]),
+            x=pop.x[0],
+            y=pop.y[0],
+            pto_damping=pop.pto_damping[0],
+            pto_stiffness=pop.pto_stiffness[0],
+            depth=self.baseline.depth,
+            beta=self.baseline.beta,
+        )
 
     # ----------------------------------------------------------- evaluation
     def geometric_constraints(self, X: np.ndarray) -> np.ndarray:
@@ -367,7 +402,7 @@ class FarmProblem(Problem):
         g_geo = geometric_constraints(pop.radius, pop.draft, pop.x, pop.y, self.design_bounds)
         if force:
             gap = self.design_bounds.min_gap
-            ok = (np.all(g_geo[:, 2:] < gap, axis=1) & (pop.draft > 0) & (pop.draft < self.baseline.depth))
+            ok = np.all(g_geo[:, 2:] < gap, axis=1) & (pop.draft > 0) & (pop.draft < self.baseline.depth)
         else:
             ok = np.all(g_geo <= 0.0, axis=1)
         objective = np.full(P, np.nan)
@@ -415,8 +450,7 @@ class FarmProblem(Problem):
 
         xt = torch.tensor(np.asarray(x, dtype=float), dtype=torch.float64, requires_grad=True)
         pop = self.decode(xt[None, :])
-        core = self.evaluator.evaluate_tensors(pop.radius, pop.draft, pop.x, pop.y, pop.pto_damping,
-                                               pop.pto_stiffness)
+        core = self.evaluator.evaluate_tensors(pop.radius, pop.draft, pop.x, pop.y, pop.pto_damping, pop.pto_stiffness)
         key = {"p_v": "p_v_kw_per_m3", "farm_power": "farm_power_delivered_w", "aep": "aep_mwh"}[self.objective]
         heavy = [core[key].reshape(1)]
         if self.heave_limit is not None:
@@ -431,8 +465,14 @@ class FarmProblem(Problem):
             grads = (torch.zeros_like(xt) if g is None else g)[None, :]
         else:
             try:  # all rows of the Jacobian in one vectorised backward pass
-                (grads,) = torch.autograd.grad(heavy_t, xt, grad_outputs=torch.eye(m, dtype=heavy_t.dtype),
-                                               retain_graph=True, is_grads_batched=True, allow_unused=True)
+                (grads,) = torch.autograd.grad(
+                    heavy_t,
+                    xt,
+                    grad_outputs=torch.eye(m, dtype=heavy_t.dtype),
+                    retain_graph=True,
+                    is_grads_batched=True,
+                    allow_unused=True,
+                )
             except RuntimeError:  # an op without a batching rule: one backward pass per row
                 rows = []
                 for i in range(m):
@@ -483,7 +523,8 @@ def _device_power(metrics: Any) -> np.ndarray:
     raise ValueError("device_power_limit_w: the evaluator's PopulationMetrics has no per-device power field")
 
 
-def make_problem(evaluator: PopulationEvaluator, study: str = "III", control: str | None = None,
-                 **kwargs: Any) -> FarmProblem:
+def make_problem(
+    evaluator: PopulationEvaluator, study: str = "III", control: str | None = None, **kwargs: Any
+) -> FarmProblem:
     """Shortcut: ``FarmProblem(evaluator, study_spec(study, control), **kwargs)``."""
     return FarmProblem(evaluator, study_spec(study, control), **kwargs)

@@ -31,7 +31,7 @@ from scipy.optimize import minimize
 from wecviz.design import FarmDesign
 from wecviz.optimize.problems import FarmProblem, PopulationEvaluator
 
-__all__ = ["RefineResult", "refine", "GRADIENTS"]
+__all__ = ["GRADIENTS", "RefineResult", "refine"]
 
 GRADIENTS: tuple[str, ...] = ("auto", "autograd", "finite-difference")
 
@@ -118,8 +118,9 @@ class _Polish:
         self._cache: tuple[float, np.ndarray, np.ndarray, np.ndarray] | None = None
         g_names = problem.constraint_names
         # constraints in m are scaled by the minimum gap (10 m); the others are dimensionless
-        self.g_scale = np.array([problem.design_bounds.min_gap if (n.startswith("draft") or n.startswith("spacing"))
-                                 else 1.0 for n in g_names])
+        self.g_scale = np.array(
+            [problem.design_bounds.min_gap if n.startswith(("draft", "spacing")) else 1.0 for n in g_names]
+        )
         self.f_scale = 1.0
 
     def x_of(self, u: np.ndarray) -> np.ndarray:
@@ -151,8 +152,13 @@ class _Polish:
         h = self.step
         up = np.minimum(u + h, 1.0)
         down = np.maximum(u - h, 0.0)
-        U = np.vstack([u, np.where(np.eye(n, dtype=bool), up[None, :], u[None, :]),
-                       np.where(np.eye(n, dtype=bool), down[None, :], u[None, :])])
+        U = np.vstack(
+            [
+                u,
+                np.where(np.eye(n, dtype=bool), up[None, :], u[None, :]),
+                np.where(np.eye(n, dtype=bool), down[None, :], u[None, :]),
+            ]
+        )
         X = self.lo + U * self.span
         res = self.problem.evaluate_metrics(X, force=True)
         self._record(X, res)
@@ -160,16 +166,28 @@ class _Polish:
         G = res["G"]
         if not np.isfinite(f[0]):
             raise FloatingPointError("the objective is not finite at the current point")
-        f_up, f_dn = f[1:n + 1], f[n + 1:]
-        G_up, G_dn = G[1:n + 1], G[n + 1:]
-        du_c = (up - down)
+        f_up, f_dn = f[1 : n + 1], f[n + 1 :]
+        G_up, G_dn = G[1 : n + 1], G[n + 1 :]
+        du_c = up - down
         ok_up, ok_dn = np.isfinite(f_up), np.isfinite(f_dn)
-        df = np.where(ok_up & ok_dn, (f_up - f_dn) / np.where(du_c > 0, du_c, 1.0),
-                      np.where(ok_up, (f_up - f[0]) / np.where(up - u > 0, up - u, 1.0),
-                               np.where(ok_dn, (f[0] - f_dn) / np.where(u - down > 0, u - down, 1.0), 0.0)))
-        dG = np.where((ok_up & ok_dn)[:, None], (G_up - G_dn) / np.where(du_c > 0, du_c, 1.0)[:, None],
-                      np.where(ok_up[:, None], (G_up - G[0]) / np.where(up - u > 0, up - u, 1.0)[:, None],
-                               (G[0] - G_dn) / np.where(u - down > 0, u - down, 1.0)[:, None]))
+        df = np.where(
+            ok_up & ok_dn,
+            (f_up - f_dn) / np.where(du_c > 0, du_c, 1.0),
+            np.where(
+                ok_up,
+                (f_up - f[0]) / np.where(up - u > 0, up - u, 1.0),
+                np.where(ok_dn, (f[0] - f_dn) / np.where(u - down > 0, u - down, 1.0), 0.0),
+            ),
+        )
+        dG = np.where(
+            (ok_up & ok_dn)[:, None],
+            (G_up - G_dn) / np.where(du_c > 0, du_c, 1.0)[:, None],
+            np.where(
+                ok_up[:, None],
+                (G_up - G[0]) / np.where(up - u > 0, up - u, 1.0)[:, None],
+                (G[0] - G_dn) / np.where(u - down > 0, u - down, 1.0)[:, None],
+            ),
+        )
         return float(f[0]), G[0], df, dG.T
 
     def _autograd(self, u: np.ndarray) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
@@ -222,8 +240,7 @@ def refine(
     supports = getattr(problem, "supports_autograd", None)
     has_autograd = bool(callable(supports) and supports())
     if gradient == "autograd" and not has_autograd:
-        raise ValueError("gradient: 'autograd' needs an evaluator with a torch gradient path; "
-                         "use 'finite-difference'")
+        raise ValueError("gradient: 'autograd' needs an evaluator with a torch gradient path; use 'finite-difference'")
     mode = "autograd" if (gradient == "autograd" or (gradient == "auto" and has_autograd)) else "finite-difference"
     start = time.perf_counter()
     if isinstance(x0, FarmDesign):
@@ -241,9 +258,15 @@ def refine(
     u0 = (x0 - polish.lo) / polish.span
     n_iter, message = 0, "not run"
     try:
-        sol = minimize(polish.fun, u0, jac=polish.jac, method="SLSQP", bounds=[(0.0, 1.0)] * len(u0),
-                       constraints=[{"type": "ineq", "fun": polish.cons, "jac": polish.cons_jac}],
-                       options={"maxiter": int(maxiter), "ftol": ftol})
+        sol = minimize(
+            polish.fun,
+            u0,
+            jac=polish.jac,
+            method="SLSQP",
+            bounds=[(0.0, 1.0)] * len(u0),
+            constraints=[{"type": "ineq", "fun": polish.cons, "jac": polish.cons_jac}],
+            options={"maxiter": int(maxiter), "ftol": ftol},
+        )
         n_iter, message = int(sol.nit), str(sol.message)
         final = polish.x_of(sol.x)
         polish._record(final[None, :], problem.evaluate_metrics(final[None, :]))
@@ -273,9 +296,23 @@ def refine(
         p_ga_check, p_ref_check = (float(v) for v in both["p_v"])
 
     return RefineResult(
-        ga_design=problem.to_design(x0), refined_design=problem.to_design(best_x), ga_x=x0, refined_x=best_x,
-        method=_method_name(problem.evaluator), p_v_ga=p_v_ga, p_v_refined=float(best["p_v"][0]),
-        objective_ga=objective_ga, objective_refined=float(best["objective"][0]), check_method=check_method,
-        p_v_ga_check=p_ga_check, p_v_refined_check=p_ref_check, feasible=feasible, improved=improved,
-        gradient=mode, n_iter=n_iter, n_evaluations=n_evaluations, message=message,
-        elapsed_s=time.perf_counter() - start)
+        ga_design=problem.to_design(x0),
+        refined_design=problem.to_design(best_x),
+        ga_x=x0,
+        refined_x=best_x,
+        method=_method_name(problem.evaluator),
+        p_v_ga=p_v_ga,
+        p_v_refined=float(best["p_v"][0]),
+        objective_ga=objective_ga,
+        objective_refined=float(best["objective"][0]),
+        check_method=check_method,
+        p_v_ga_check=p_ga_check,
+        p_v_refined_check=p_ref_check,
+        feasible=feasible,
+        improved=improved,
+        gradient=mode,
+        n_iter=n_iter,
+        n_evaluations=n_evaluations,
+        message=message,
+        elapsed_s=time.perf_counter() - start,
+    )

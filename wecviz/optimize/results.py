@@ -22,7 +22,7 @@ import numpy as np
 
 from wecviz.design import FarmDesign
 
-__all__ = ["RESULT_SCHEMA", "write_json_atomic", "read_result", "versions", "jsonable"]
+__all__ = ["RESULT_SCHEMA", "jsonable", "read_result", "versions", "write_json_atomic"]
 
 RESULT_SCHEMA = "wecviz.optimize-result/1"
 

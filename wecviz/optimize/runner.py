@@ -26,7 +26,7 @@ from pymoo.operators.crossover.sbx import SBX
 from pymoo.operators.mutation.pm import PM
 from pymoo.operators.sampling.rnd import FloatRandomSampling
 
-__all__ = ["GASettings", "GenerationEvent", "GAResult", "GARunner"]
+__all__ = ["GAResult", "GARunner", "GASettings", "GenerationEvent"]
 
 
 @dataclass(frozen=True)
@@ -192,7 +192,9 @@ class GARunner:
         sampling: Any = FloatRandomSampling()
         if self.initial_population is not None:
             sampling = _SeededSampling(self.initial_population)
-        mutation = PM(eta=s.mutation_eta) if s.mutation_prob is None else PM(eta=s.mutation_eta, prob_var=s.mutation_prob)
+        mutation = (
+            PM(eta=s.mutation_eta) if s.mutation_prob is None else PM(eta=s.mutation_eta, prob_var=s.mutation_prob)
+        )
         return GA(
             pop_size=s.pop_size,
             sampling=sampling,
@@ -208,7 +210,9 @@ class GARunner:
     ) -> GAResult:
         """Run up to ``n_gen`` generations; ``stop_event.set()`` stops before the next one."""
         algorithm = self._algorithm()
-        algorithm.setup(self.problem, termination=("n_gen", self.settings.n_gen), seed=self.settings.seed, verbose=False)
+        algorithm.setup(
+            self.problem, termination=("n_gen", self.settings.n_gen), seed=self.settings.seed, verbose=False
+        )
         to_design = getattr(self.problem, "to_design", None)
         start = time.perf_counter()
         history: list[GenerationEvent] = []

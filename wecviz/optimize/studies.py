@@ -28,12 +28,27 @@ from wecviz.optimize.refine import refine
 from wecviz.optimize.results import RESULT_SCHEMA, jsonable, versions, write_json_atomic
 from wecviz.optimize.runner import GARunner, GASettings, GenerationEvent
 
-__all__ = ["StudyRequest", "make_evaluator", "run_study", "run_batch", "study_tables", "write_tables",
-           "BatchResult", "METRIC_FIELDS"]
+__all__ = [
+    "METRIC_FIELDS",
+    "BatchResult",
+    "StudyRequest",
+    "make_evaluator",
+    "run_batch",
+    "run_study",
+    "study_tables",
+    "write_tables",
+]
 
 METRIC_FIELDS: tuple[str, ...] = (
-    "p_v_kw_per_m3", "p_v_std_kw_per_m3", "farm_power_w", "farm_power_delivered_w", "device_power_w", "q_factor",
-    "device_q_factor", "aep_mwh", "max_significant_heave_over_draft",
+    "p_v_kw_per_m3",
+    "p_v_std_kw_per_m3",
+    "farm_power_w",
+    "farm_power_delivered_w",
+    "device_power_w",
+    "q_factor",
+    "device_q_factor",
+    "aep_mwh",
+    "max_significant_heave_over_draft",
 )
 """FarmMetrics fields kept in result records (the spectra are left out to keep files small)."""
 
@@ -87,8 +102,9 @@ class StudyRequest:
 
 
 @functools.lru_cache(maxsize=16)
-def make_evaluator(site: str, scenario: str = "hist", method: str = "sm-mbe",
-                   n_omega: int | None = None) -> PopulationEvaluator:
+def make_evaluator(
+    site: str, scenario: str = "hist", method: str = "sm-mbe", n_omega: int | None = None
+) -> PopulationEvaluator:
     """``FarmEvaluator(load_site(site, scenario), method, omega)``, cached per process."""
     from wecviz.conventions import default_omega
     from wecviz.evaluate import FarmEvaluator
@@ -100,7 +116,9 @@ def make_evaluator(site: str, scenario: str = "hist", method: str = "sm-mbe",
 
 def _metrics_record(evaluator: PopulationEvaluator, design) -> dict[str, Any]:
     metrics = evaluator.evaluate(design)
-    return {name: jsonable(getattr(metrics, name)) for name in METRIC_FIELDS if getattr(metrics, name, None) is not None}
+    return {
+        name: jsonable(getattr(metrics, name)) for name in METRIC_FIELDS if getattr(metrics, name, None) is not None
+    }
 
 
 def _scalar(record: dict[str, Any], name: str) -> float:
@@ -128,11 +146,17 @@ def run_study(
     method = str(getattr(evaluator, "method", request.method))
     check_method = str(getattr(check_evaluator, "method", request.check_method)) if check_evaluator else None
     spec = study_spec(request.study, request.control)
-    problem = FarmProblem(evaluator, spec, objective=request.objective, heave_limit=request.heave_limit,
-                          device_power_limit_w=request.device_power_limit_w)
+    problem = FarmProblem(
+        evaluator,
+        spec,
+        objective=request.objective,
+        heave_limit=request.heave_limit,
+        device_power_limit_w=request.device_power_limit_w,
+    )
     t_setup = time.perf_counter() - t0
     ga = GARunner(problem, pop_size=request.pop_size, n_gen=request.n_gen, seed=request.seed).run(
-        on_generation=on_generation, stop_event=stop_event)
+        on_generation=on_generation, stop_event=stop_event
+    )
     design = ga.best_design
     refinement = None
     t_refine = 0.0
@@ -146,34 +170,56 @@ def run_study(
     ga_metrics = _metrics_record(evaluator, ga.best_design)
     check = None
     if check_evaluator is not None:
-        check = {"method": check_method,
-                 "metrics": _metrics_record(check_evaluator, design),
-                 "ga_metrics": _metrics_record(check_evaluator, ga.best_design)}
+        check = {
+            "method": check_method,
+            "metrics": _metrics_record(check_evaluator, design),
+            "ga_metrics": _metrics_record(check_evaluator, ga.best_design),
+        }
         check["p_v_kw_per_m3"] = _scalar(check["metrics"], "p_v_kw_per_m3")
     t_check = time.perf_counter() - t1
     total = time.perf_counter() - t0
-    return jsonable({
-        "schema": RESULT_SCHEMA,
-        "design": design.to_dict(),
-        "p_v_kw_per_m3": _scalar(metrics, "p_v_kw_per_m3"),
-        "method": method,
-        "objective": request.objective,
-        "feasible": bool(design.is_feasible()) and (refinement["feasible"] if refinement else ga.feasible),
-        "metrics": metrics,
-        "ga": {"design": ga.best_design.to_dict(), "p_v_kw_per_m3": ga.best_p_v, "objective": ga.best_objective,
-               "feasible": ga.feasible, "metrics": ga_metrics, "n_gen": ga.n_gen, "n_evals": ga.n_evals,
-               "stopped": ga.stopped},
-        "refinement": refinement,
-        "check": check,
-        "history": [e.to_dict() | {"best_design": None} for e in ga.history],
-        "settings": {**request.to_dict(), "toolbox": spec.toolbox, "control_level": spec.control if spec.has_control
-                     else "fixed", "variables": list(problem.variable_names),
-                     "constraints": list(problem.constraint_names), "ga": ga.settings.to_dict()},
-        "versions": versions(),
-        "timings": {"setup_s": t_setup, "ga_s": ga.elapsed_s, "per_generation_s": ga.elapsed_s / max(ga.n_gen, 1),
-                    "refine_s": t_refine, "check_s": t_check, "total_s": total},
-        "stopped": ga.stopped,
-    })
+    return jsonable(
+        {
+            "schema": RESULT_SCHEMA,
+            "design": design.to_dict(),
+            "p_v_kw_per_m3": _scalar(metrics, "p_v_kw_per_m3"),
+            "method": method,
+            "objective": request.objective,
+            "feasible": bool(design.is_feasible()) and (refinement["feasible"] if refinement else ga.feasible),
+            "metrics": metrics,
+            "ga": {
+                "design": ga.best_design.to_dict(),
+                "p_v_kw_per_m3": ga.best_p_v,
+                "objective": ga.best_objective,
+                "feasible": ga.feasible,
+                "metrics": ga_metrics,
+                "n_gen": ga.n_gen,
+                "n_evals": ga.n_evals,
+                "stopped": ga.stopped,
+            },
+            "refinement": refinement,
+            "check": check,
+            "history": [e.to_dict() | {"best_design": None} for e in ga.history],
+            "settings": {
+                **request.to_dict(),
+                "toolbox": spec.toolbox,
+                "control_level": spec.control if spec.has_control else "fixed",
+                "variables": list(problem.variable_names),
+                "constraints": list(problem.constraint_names),
+                "ga": ga.settings.to_dict(),
+            },
+            "versions": versions(),
+            "timings": {
+                "setup_s": t_setup,
+                "ga_s": ga.elapsed_s,
+                "per_generation_s": ga.elapsed_s / max(ga.n_gen, 1),
+                "refine_s": t_refine,
+                "check_s": t_check,
+                "total_s": total,
+            },
+            "stopped": ga.stopped,
+        }
+    )
 
 
 def _task(request_dict: dict[str, Any]) -> dict[str, Any]:
@@ -237,13 +283,16 @@ def run_batch(
         if scheduler:
             client = own_client = Client(scheduler)
         else:
-            own_cluster = LocalCluster(**({"n_workers": 2, "threads_per_worker": 1, "dashboard_address": ":0"}
-                                            | (cluster_kwargs or {})))
+            own_cluster = LocalCluster(
+                **({"n_workers": 2, "threads_per_worker": 1, "dashboard_address": ":0"} | (cluster_kwargs or {}))
+            )
             client = own_client = Client(own_cluster)
     try:
         fn = task or _task
-        futures = [client.submit(fn, r.to_dict(), key=f"wecviz-study-{r.study}-{r.site}-{i}", pure=False)
-                   for i, r in enumerate(requests)]
+        futures = [
+            client.submit(fn, r.to_dict(), key=f"wecviz-study-{r.study}-{r.site}-{i}", pure=False)
+            for i, r in enumerate(requests)
+        ]
         records = []
         for fut in as_completed(futures):
             rec = fut.result()
@@ -329,8 +378,10 @@ def write_tables(records: Sequence[dict[str, Any]], out_dir: str | Path) -> list
         stem = f"study-{s['study']}-{s['site']}"
         files.append(write_json_atomic(rec, out / "runs" / f"{stem}.json"))
         design = FarmDesign.from_dict(rec["design"])
-        title = (f"Study {s['study']} at {s['site']}: R = {design.radius:.2f} m, D = {design.draft:.2f} m, "
-                 f"p_v = {rec['p_v_kw_per_m3']:.3g} kW/m3")
+        title = (
+            f"Study {s['study']} at {s['site']}: R = {design.radius:.2f} m, D = {design.draft:.2f} m, "
+            f"p_v = {rec['p_v_kw_per_m3']:.3g} kW/m3"
+        )
         files.append(plot_layout(design, out / "layouts" / f"{stem}.png", title=title))
     for study, df in study_tables(records).items():
         name = _TABLE_NAMES.get(study, f"table_study_{study}")
@@ -344,4 +395,3 @@ def write_tables(records: Sequence[dict[str, Any]], out_dir: str | Path) -> list
         tmp.replace(md)
         files += [csv, md]
     return files
-
