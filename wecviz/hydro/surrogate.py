@@ -85,6 +85,25 @@ def _factor(kind: str, k: Any, L: Any, cos_psi: Any, xp: Any) -> tuple[Any, Any]
     return amp * xp.cos(phase), amp * xp.sin(phase)
 
 
+def radiation_from_targets(family: str, tr: Any, ti: Any, k: Any, L: Any, omega: Any, scale_a: Any,
+                           xp: Any = np) -> tuple[Any, Any]:
+    """Inverse transform of ``pair_self`` / ``pair_cross``: (A kg, B N s/m) from target (Re, Im).
+
+    For ``pair_self`` these are the corrections A_pp^(pq) - A1 and B_pp^(pq) - B1. ``scale_a`` is
+    rho pi R^3 (broadcastable); ``k``, ``omega`` (nw,) on the target grid; ``L`` broadcastable.
+    """
+    mr, mi = _factor(family, k, L, None, xp)
+    zr, zi = tr * mr - ti * mi, tr * mi + ti * mr  # z = i A_n - B_n / omega
+    return zi * scale_a, -zr * omega * scale_a
+
+
+def excitation_from_targets(tr: Any, ti: Any, k: Any, L: Any, cos_psi: Any, scale_f: Any, xp: Any = np) -> Any:
+    """Inverse transform of ``pair_exc``: the correction f_p^(pq) - F1 (complex N/m, phased at p)."""
+    mr, mi = _factor("pair_exc", k, L, cos_psi, xp)
+    re, im = (tr * mr - ti * mi) * scale_f, (tr * mi + ti * mr) * scale_f
+    return xp.complex(re, im) if xp is not np else re + 1j * im
+
+
 def single_targets(radius: NDArray, omega: NDArray, A1: NDArray, B1: NDArray, F1: NDArray,
                    env: Environment = Environment()) -> dict[str, NDArray]:
     """Training targets of the one-body families from physical (A1, B1, F1) (n, nw)."""
@@ -334,7 +353,7 @@ def _check_committee(name: str, c: Committee, path: Path) -> None:
 # --- the MBE terms provider --------------------------------------------------------------------
 
 
-def _spline_matrix(src: NDArray, dst: NDArray) -> NDArray:
+def spline_matrix(src: NDArray, dst: NDArray) -> NDArray:
     """(len(dst), len(src)) cubic-spline (not-a-knot) interpolation matrix."""
     from scipy.interpolate import CubicSpline
 
@@ -388,7 +407,7 @@ class SurrogateTerms:
             if w.ndim != 1 or w.size == 0 or w.min() < src[0] - tol or w.max() > src[-1] + tol:
                 raise ValueError(f"omega must be a 1-D grid inside the surrogates' training range "
                                  f"[{src[0]:g}, {src[-1]:g}] rad/s; got [{w.min():g}, {w.max():g}]")
-            S = torch.as_tensor(_spline_matrix(src, np.clip(w, src[0], src[-1])).T, dtype=torch.float32)
+            S = torch.as_tensor(spline_matrix(src, np.clip(w, src[0], src[-1])).T, dtype=torch.float32)
             hit = (S, wavenumber(w, self.env.depth, self.env.g))
             if len(self._grid) > 16:
                 self._grid.clear()
@@ -472,14 +491,11 @@ class SurrogateTerms:
             out = {}
             for fam in ("pair_self", "pair_cross"):
                 t = self._predict(fam, x3, S, per_member)  # ([K,] N, 2, nw)
-                tr, ti = t[..., 0, :].reshape(shape), t[..., 1, :].reshape(shape)
-                mr, mi = _factor(fam, k, Lc, None, torch)
-                zr, zi = tr * mr - ti * mi, tr * mi + ti * mr  # z = i A_n - B_n / omega
-                out[fam] = (zi * sa, -zr * w * sa)
+                out[fam] = radiation_from_targets(fam, t[..., 0, :].reshape(shape), t[..., 1, :].reshape(shape),
+                                                  k, Lc, w, sa, torch)
             t = self._predict("pair_exc", x4, S, per_member)
-            tr, ti = t[..., 0, :].reshape(shape), t[..., 1, :].reshape(shape)
-            mr, mi = _factor("pair_exc", k, Lc, torch.cos(ps)[..., None], torch)
-            f = F1[..., None, :] + torch.complex(tr * mr - ti * mi, tr * mi + ti * mr) * sf
+            f = F1[..., None, :] + excitation_from_targets(t[..., 0, :].reshape(shape), t[..., 1, :].reshape(shape),
+                                                           k, Lc, torch.cos(ps)[..., None], sf, torch)
             a_self = A1[..., None, :] + out["pair_self"][0]
             b_self = B1[..., None, :] + out["pair_self"][1]
             a_cross, b_cross = out["pair_cross"]
@@ -517,4 +533,5 @@ def load_default_terms(env: Environment = Environment(), directory: str | Path |
 
 
 __all__ = ["FORMAT", "FAMILIES", "SurrogateLoadError", "Committee", "SurrogateModels", "SurrogateTerms",
-           "load_models", "save_models", "load_default_terms", "single_targets", "pair_targets", "family_inputs"]
+           "load_models", "save_models", "load_default_terms", "single_targets", "pair_targets", "family_inputs",
+           "radiation_from_targets", "excitation_from_targets", "spline_matrix"]

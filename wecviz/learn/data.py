@@ -86,19 +86,23 @@ class PlantTask:
 # --- MS evaluation of one task (runs on a worker) ----------------------------------------------
 
 
-def _sliced_operators(ops: Any, n_exchange: int) -> Any:
-    """The single-body operators restricted to the first ``n_exchange`` evanescent exchange modes.
+def _sliced_operators(ops: Any, n_angular: int, n_exchange: int) -> Any:
+    """The single-body operators restricted to angular orders 0..n_angular and the first
+    ``n_exchange`` evanescent exchange modes.
 
-    Exact: the exchange modes are the leading rows/columns of the same single-body
-    solution (see :func:`wecviz.hydro.cylinder._compute_operators`).
+    Exact: both are leading blocks of the same single-body solution (one solve per order m;
+    the exchange modes are the leading incident columns, see
+    :func:`wecviz.hydro.cylinder._compute_operators`).
     """
     from wecviz.hydro.cylinder import Truncation
 
     t = ops.truncation
+    if n_angular > t.n_angular or n_exchange > t.n_exchange:
+        raise ValueError("can only restrict operators to lower orders")
     return dataclasses.replace(
         ops,
-        truncation=Truncation(t.n_modes, t.n_interior, t.n_angular, n_exchange),
-        scattered=ops.scattered[..., : n_exchange + 1],
+        truncation=Truncation(t.n_modes, t.n_interior, n_angular, n_exchange),
+        scattered=ops.scattered[:, : n_angular + 1, :, : n_exchange + 1],
         force=ops.force[:, : n_exchange + 1],
     )
 
@@ -130,6 +134,10 @@ def solve_task(task: dict[str, Any], omega: Sequence[float], env: dict[str, floa
     gaps = [L - 2.0 * R for L in pt.distances]
     nearest = min(gaps) if gaps else None
     t_max = resolve_truncation(R, D, w, environment, base, nearest)
+    t_all = [resolve_truncation(R, D, w, environment, base, g) for g in gaps]
+    if t_all:  # orders large enough for every gap of the task (the nearest need not set all of them)
+        t_max = dataclasses.replace(t_max, n_angular=max(t.n_angular for t in t_all + [t_max]),
+                                    n_exchange=max(t.n_exchange for t in t_all + [t_max]))
     ops = single_body_operators(R, D, w, environment, t_max)
     k0 = np.asarray(ops.k0)
 
@@ -140,12 +148,11 @@ def solve_task(task: dict[str, Any], omega: Sequence[float], env: dict[str, floa
     b_self, b_cross = np.empty((nL, nw)), np.empty((nL, nw))
     psi_all = np.concatenate([psi, math.pi - psi[n_fixed:]])
     f = np.empty((nL, psi_all.size, nw), dtype=complex)
-    for i, (L, gap) in enumerate(zip(pt.distances, gaps)):
-        t_L = resolve_truncation(R, D, w, environment, base, gap)
+    for i, (L, t_L) in enumerate(zip(pt.distances, t_all)):
         if t_L != ops.truncation:
             # exact restriction of the operators; seeded so the solver finds them instead of re-solving
             key = (float(R), float(D), environment, w.tobytes(), t_L)
-            cylinder._CACHE[key] = _sliced_operators(ops, t_L.n_exchange)
+            cylinder._CACHE[key] = _sliced_operators(ops, t_L.n_angular, t_L.n_exchange)
         hc = solve_array(R, D, np.array([0.0, L]), np.array([0.0, 0.0]), w, beta=psi, env=environment,
                          truncation=t_L)
         A, B = np.asarray(hc.added_mass), np.asarray(hc.radiation_damping)
@@ -398,6 +405,27 @@ def plan_tasks(unit_plant: NDArray, n_distances: int, first_id: int, stage: str,
 # --- the Dask runner ----------------------------------------------------------------------------
 
 
+def _raise_on_sigterm() -> Any:
+    """Turn SIGTERM (and SIGINT, which background jobs ignore) into KeyboardInterrupt (main thread only)."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return None
+
+    def handler(signum: int, frame: Any) -> None:
+        raise KeyboardInterrupt(f"signal {signum}")
+
+    return {sig: signal.signal(sig, handler) for sig in (signal.SIGTERM, signal.SIGINT)}
+
+
+def _restore_sigterm(previous: Any) -> None:
+    import signal
+
+    for sig, h in (previous or {}).items():
+        signal.signal(sig, h)
+
+
 def _limit_threads() -> None:
     for var in _THREAD_VARS:
         os.environ.setdefault(var, "1")
@@ -465,6 +493,7 @@ def run_tasks(store: SampleStore, tasks: Sequence[PlantTask], omega: NDArray = O
     futures = [client.submit(solve_task, t.to_dict(), np.asarray(omega), env_d, truncation, pure=False,
                              key=f"wecviz-task-{t.task_id}-{time.time_ns()}") for t in todo]
     timeout = None if deadline is None else max(1.0, deadline - time.time())
+    previous = _raise_on_sigterm()
     try:
         try:
             for fut in as_completed(futures, timeout=timeout):
@@ -486,6 +515,7 @@ def run_tasks(store: SampleStore, tasks: Sequence[PlantTask], omega: NDArray = O
                 log(f"deadline reached: {n_done}/{len(todo)} tasks done, the rest stay planned")
     finally:
         store.write_batch(buffer)
+        _restore_sigterm(previous)
         for fut in futures:
             fut.cancel()
         if bar is not None:

@@ -1,0 +1,213 @@
+"""SM-MBE surrogates: safe loading, shapes and spread, batching, gradients, accuracy vs MS."""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+
+import numpy as np
+import pytest
+import torch
+
+from wecviz.conventions import Environment, default_omega
+from wecviz.hydro.surrogate import (
+    COMPLEX,
+    DEFAULT_MODEL_DIR,
+    FAMILIES,
+    N_INPUTS,
+    Committee,
+    SurrogateLoadError,
+    SurrogateModels,
+    SurrogateTerms,
+    excitation_from_targets,
+    load_default_terms,
+    load_models,
+    pair_targets,
+    radiation_from_targets,
+    save_models,
+    single_targets,
+    spline_matrix,
+)
+from wecviz.learn.data import OMEGA_TRAIN, PlantTask, solve_task
+from wecviz.waves import wavenumber
+
+OMEGA = np.linspace(0.3, 2.0, 16)
+
+
+def _random_models(members: int = 3, hidden: int = 8, nw: int = 16, seed: int = 0) -> SurrogateModels:
+    gen = torch.Generator().manual_seed(seed)
+    committees = {}
+    for name in FAMILIES:
+        n_in, n_out = N_INPUTS[name], (2 if COMPLEX[name] else 1) * nw
+        sizes = [n_in, hidden, n_out]
+        W = [torch.randn(members, a, b, generator=gen) * 0.3 for a, b in zip(sizes[:-1], sizes[1:])]
+        b = [torch.randn(members, 1, s, generator=gen) * 0.1 for s in sizes[1:]]
+        committees[name] = Committee(W, b, torch.full((n_in,), -1.0), torch.full((n_in,), 6.0),
+                                     torch.zeros(n_out), torch.full((n_out,), 0.05))
+    return SurrogateModels(committees, np.linspace(0.3, 2.0, nw), {"note": "random test weights"})
+
+
+@pytest.fixture()
+def model_dir(tmp_path):
+    save_models(_random_models(), tmp_path / "m")
+    return tmp_path / "m"
+
+
+# --- safe loading -----------------------------------------------------------------------------
+
+
+def test_roundtrip_and_weights_are_safetensors(model_dir):
+    models = load_models(model_dir)
+    assert set(models.committees) == set(FAMILIES)
+    assert models.members == 3
+    raw = (model_dir / "surrogate.safetensors").read_bytes()
+    header_len = int.from_bytes(raw[:8], "little")
+    header = json.loads(raw[8:8 + header_len])  # safetensors: a JSON header, no pickle opcodes
+    assert "pair_exc.W0" in header
+    manifest = json.loads((model_dir / "manifest.json").read_text())
+    assert manifest["format"] == "wecviz-surrogate/1" and len(manifest["sha256"]) == 64
+
+
+def test_tampered_weights_give_clear_error(model_dir):
+    path = model_dir / "surrogate.safetensors"
+    raw = bytearray(path.read_bytes())
+    raw[-5] ^= 0xFF
+    path.write_bytes(bytes(raw))
+    with pytest.raises(SurrogateLoadError, match="SHA-256"):
+        load_models(model_dir)
+
+
+def test_malformed_weights_give_clear_error(model_dir):
+    import hashlib
+
+    path = model_dir / "surrogate.safetensors"
+    path.write_bytes(b"\x80\x04garbage, e.g. a pickle")
+    manifest = json.loads((model_dir / "manifest.json").read_text())
+    manifest["sha256"] = hashlib.sha256(path.read_bytes()).hexdigest()  # consistent hash, bad content
+    (model_dir / "manifest.json").write_text(json.dumps(manifest))
+    with pytest.raises(SurrogateLoadError, match="not a valid safetensors"):
+        load_models(model_dir)
+
+
+def test_missing_or_wrong_manifest(tmp_path, model_dir):
+    with pytest.raises(SurrogateLoadError, match="no surrogate manifest"):
+        load_models(tmp_path / "nowhere")
+    manifest = json.loads((model_dir / "manifest.json").read_text())
+    manifest["format"] = "something-else"
+    (model_dir / "manifest.json").write_text(json.dumps(manifest))
+    with pytest.raises(SurrogateLoadError, match="format"):
+        load_models(model_dir)
+    (model_dir / "manifest.json").write_text("{not json")
+    with pytest.raises(SurrogateLoadError, match="malformed JSON"):
+        load_models(model_dir)
+
+
+def test_missing_family_tensor(tmp_path):
+    models = _random_models()
+    models.committees["pair_cross"].weights[0] = torch.zeros(3, 2, 8)  # wrong input count
+    save_models(models, tmp_path / "bad")
+    with pytest.raises(SurrogateLoadError, match="pair_cross"):
+        load_models(tmp_path / "bad")
+
+
+# --- shapes, spread, batching, gradients (random weights: structure only) ----------------------
+
+
+def test_shapes_and_spread(model_dir):
+    terms = SurrogateTerms(load_models(model_dir))
+    R, D = np.array([1.0, 3.0, 6.0]), np.array([1.0, 2.0, 4.0])
+    L = np.array([[15.0, 40.0], [30.0, 200.0], [25.0, 80.0]])
+    psi = np.array([[0.0, 1.0], [-2.0, 3.1], [0.5, -0.5]])
+    A1, B1, F1 = terms.single(R, D, OMEGA)
+    assert A1.shape == B1.shape == F1.shape == (3, OMEGA.size) and np.iscomplexobj(F1)
+    pt = terms.pair(R, D, L, psi, OMEGA)
+    for name in ("a_self", "a_cross", "b_self", "b_cross", "f_self"):
+        assert getattr(pt, name).shape == (3, 2, OMEGA.size)
+    sp = terms.spread(R, D, OMEGA, L, psi)
+    for name, v in sp.items():
+        assert np.all(np.isfinite(v)) and np.all(v >= 0), name
+    assert sp["A1"].max() > 0  # distinct members disagree
+    members = terms.members()
+    assert len(members) == 3
+    # the committee mean is the mean of the members (every transform is linear in the outputs)
+    a = np.mean([m.single(R, D, OMEGA)[0] for m in members], axis=0)
+    np.testing.assert_allclose(a, A1, rtol=1e-5)
+    f = np.mean([m.pair(R, D, L, psi, OMEGA).f_self for m in members], axis=0)
+    np.testing.assert_allclose(f, pt.f_self, rtol=1e-4, atol=1e-6 * np.abs(pt.f_self).max())
+    # the spread is the members' standard deviation
+    np.testing.assert_allclose(sp["A1"], np.std([m.single(R, D, OMEGA)[0] for m in members], axis=0, ddof=1),
+                               rtol=1e-4)
+
+
+def test_batched_equals_per_design(model_dir):
+    terms = SurrogateTerms(load_models(model_dir))
+    R, D = np.array([0.7, 2.0, 9.0]), np.array([0.6, 1.0, 5.0])
+    L = np.array([[12.0, 30.0], [30.0, 100.0], [40.0, 350.0]])
+    psi = np.array([[0.0, 1.0], [-2.0, 3.1], [0.5, -0.5]])
+    pt = terms.pair(R, D, L, psi, OMEGA)
+    for p in range(3):
+        one = terms.pair(R[p:p + 1], D[p:p + 1], L[p:p + 1], psi[p:p + 1], OMEGA)
+        np.testing.assert_allclose(one.f_self[0], pt.f_self[p], rtol=1e-5, atol=1e-9 * np.abs(pt.f_self).max())
+        np.testing.assert_allclose(one.a_cross[0], pt.a_cross[p], rtol=1e-5, atol=1e-9 * np.abs(pt.a_cross).max())
+    # mirror symmetry is built in (psi enters through cos psi)
+    mirrored = terms.pair(R, D, L, -psi, OMEGA)
+    np.testing.assert_allclose(mirrored.f_self, pt.f_self)
+
+
+def test_gradients_flow(model_dir):
+    terms = SurrogateTerms(load_models(model_dir))
+    R = torch.tensor([2.0, 4.0], dtype=torch.float64, requires_grad=True)
+    D = torch.tensor([1.0, 2.0], dtype=torch.float64, requires_grad=True)
+    L = torch.tensor([[20.0, 60.0], [30.0, 90.0]], dtype=torch.float64, requires_grad=True)
+    psi = torch.tensor([[0.3, 2.0], [1.0, -1.0]], dtype=torch.float64, requires_grad=True)
+    pt = terms.pair(R, D, L, psi, OMEGA)
+    assert isinstance(pt.f_self, torch.Tensor) and pt.f_self.dtype == torch.complex128
+    (pt.f_self.abs().sum() + pt.a_cross.sum() / 1e3 + pt.b_self.sum() / 1e3).backward()
+    for t in (R, D, L, psi):
+        assert t.grad is not None and torch.all(torch.isfinite(t.grad)) and t.grad.abs().sum() > 0
+    # numpy in -> numpy out, same numbers
+    pn = terms.pair(R.detach().numpy(), D.detach().numpy(), L.detach().numpy(), psi.detach().numpy(), OMEGA)
+    np.testing.assert_allclose(pn.f_self, pt.f_self.detach().numpy())
+
+
+def test_bad_grid_and_environment(model_dir):
+    models = load_models(model_dir)
+    terms = SurrogateTerms(models)
+    with pytest.raises(ValueError, match="omega"):
+        terms.single(np.array([1.0]), np.array([1.0]), np.linspace(0.1, 2.0, 5))
+    with pytest.raises(ValueError, match="depth"):
+        SurrogateTerms(models, Environment(depth=30.0))
+    SurrogateTerms(models, Environment(rho=1000.0))  # rho scales out of the targets
+
+
+# --- transforms + interpolation vs MS on the 200-point grid (no network involved) ---------------
+
+
+def test_target_interpolation_vs_ms_200_points():
+    """The 64-point training grid + phase-factored targets + cubic spline reproduce MS on 200 points."""
+    env = Environment()
+    R, D = 5.0, 2.5
+    task = PlantTask(0, R, D, (2 * R + 30.0, 350.0), ()).to_dict()
+    w2 = default_omega()
+    a, b = solve_task(task, OMEGA_TRAIN), solve_task(task, w2)
+    n, nw = 2, OMEGA_TRAIN.size
+    rep = lambda v: np.repeat(v[None], n, 0)  # noqa: E731
+    t = pair_targets(np.full(n, R), a["distance"], OMEGA_TRAIN, rep(a["A1"]), rep(a["B1"]), rep(a["F1"]),
+                     a["a_self"], a["a_cross"], a["b_self"], a["b_cross"], a["psi"], a["f_self"], env)
+    S = spline_matrix(OMEGA_TRAIN, w2).T
+    k = wavenumber(w2, env.depth, env.g)
+    sa, sf = env.rho * math.pi * R**3, env.rho * env.g * math.pi * R**2
+    L = a["distance"][:, None]
+    dA, dB = radiation_from_targets("pair_self", t["pair_self"][:, :nw] @ S, t["pair_self"][:, nw:] @ S, k, L, w2, sa)
+    assert np.abs(dA - (b["a_self"] - b["A1"])).max() < 1e-4 * b["A1"].max()
+    assert np.abs(dB - (b["b_self"] - b["B1"])).max() < 1e-3 * b["B1"].max()
+    A, B = radiation_from_targets("pair_cross", t["pair_cross"][:, :nw] @ S, t["pair_cross"][:, nw:] @ S, k, L, w2, sa)
+    assert np.abs(A - b["a_cross"]).max() < 1e-3 * b["A1"].max()
+    assert np.abs(B - b["b_cross"]).max() < 3e-3 * b["B1"].max()
+    te = t["pair_exc"]
+    f = b["F1"] + excitation_from_targets(te[..., :nw] @ S, te[..., nw:] @ S, k, L[:, :, None],
+                                          np.cos(a["psi"])[:, :, None], sf)
+    assert np.abs(f - b["f_self"]).max() < 5e-3 * np.abs(b["F1"]).max()
+    st = single_targets(np.array([R]), OMEGA_TRAIN, a["A1"][None], a["B1"][None], a["F1"][None], env)
+    assert np.abs(st["single_a"] @ S * sa - b["A1"]).max() < 1e-5 * b["A1"].max()
