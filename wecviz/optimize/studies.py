@@ -395,3 +395,59 @@ def write_tables(records: Sequence[dict[str, Any]], out_dir: str | Path) -> list
         tmp.replace(md)
         files += [csv, md]
     return files
+
+
+def benchmark(
+    site_id: str = "NAWC24",
+    method: str = "sm-mbe",
+    study: str = "III",
+    pop_size: int = 200,
+    n_gen: int = 100,
+    seed: int = 0,
+    refine_maxiter: int = 30,
+) -> list[dict[str, Any]]:
+    """Timings of the optimiser (``wecviz bench optimize``): rows {name, value, unit, note}.
+
+    * the GA of ``study`` (Study III: 20 variables) with ``pop_size`` x ``n_gen`` at one site;
+    * one generation (mean), and the share of the time spent in the evaluator;
+    * the gradient polish of the GA answer (``refine_maxiter`` SLSQP iterations).
+    """
+    evaluator = make_evaluator(site_id, "hist", method)
+    problem = FarmProblem(evaluator, study_spec(study))
+    spent = [0.0]
+    inner = problem.evaluate_metrics
+
+    def timed_metrics(X, force=False):
+        t = time.perf_counter()
+        try:
+            return inner(X, force=force)
+        finally:
+            spent[0] += time.perf_counter() - t
+
+    problem.evaluate_metrics = timed_metrics  # type: ignore[method-assign]
+    t0 = time.perf_counter()
+    ga = GARunner(problem, pop_size=pop_size, n_gen=n_gen, seed=seed).run()
+    t_ga = time.perf_counter() - t0
+    label = f"Study {study} ({problem.n_var} variables), {site_id} hist, {method}, pop {pop_size} x {n_gen} gens"
+    rows = [
+        {
+            "name": f"GA Study {study}",
+            "value": t_ga,
+            "unit": "s",
+            "note": label + f"; best p_v {ga.best_p_v:.4g} kW/m^3",
+        },
+        {"name": "GA per generation", "value": t_ga / max(ga.n_gen, 1), "unit": "s", "note": label},
+        {"name": "GA time in the evaluator", "value": spent[0], "unit": "s", "note": f"{ga.n_evals} evaluations"},
+    ]
+    problem.evaluate_metrics = inner  # type: ignore[method-assign]
+    res = refine(problem, ga.best_x, maxiter=refine_maxiter)
+    rows.append(
+        {
+            "name": "gradient polish",
+            "value": res.elapsed_s,
+            "unit": "s",
+            "note": f"{res.gradient}, {res.n_iter} SLSQP iterations: p_v {res.p_v_ga:.4g} -> "
+            f"{res.p_v_refined:.4g} kW/m^3 ({method})",
+        }
+    )
+    return rows
