@@ -73,6 +73,7 @@ def factory():
 
 def new_model(factory, **kw) -> FarmModel:
     kw.setdefault("auto_exact", False)
+    kw.setdefault("evaluation", "sync")
     return FarmModel(jobs=SessionJobs(), evaluator_factory=factory, method="ms-mbe", **kw)
 
 
@@ -154,7 +155,7 @@ def test_background_exact_check_supersedes_older_runs(factory):
     def make(site, scenario, method):
         return slow.setdefault(method, CountingEvaluator(method, delay_s=0.3 if method == "ms" else 0.0))
 
-    m = FarmModel(jobs=SessionJobs(), evaluator_factory=make, method="ms-mbe", auto_exact=True)
+    m = FarmModel(jobs=SessionJobs(), evaluator_factory=make, method="ms-mbe", auto_exact=True, evaluation="sync")
     for r in (3.1, 3.2, 3.3):
         m.radius = r
     deadline = time.time() + 10
@@ -165,6 +166,33 @@ def test_background_exact_check_supersedes_older_runs(factory):
     assert m.summary()["p_v_exact"] == pytest.approx(slow["ms"].evaluate(m.design).p_v_kw_per_m3)
     # at most the running one plus the newest: superseded pending checks were cancelled
     assert slow["ms"].calls <= 4
+    m.jobs.shutdown()
+
+
+def test_background_evaluation_for_slow_methods(factory):
+    """ms-mbe / ms evaluate in the session worker; the page keeps the last good metrics meanwhile."""
+    m = new_model(factory, evaluation="auto")  # ms-mbe -> background
+    assert not m.synchronous()
+
+    def settle():
+        deadline = time.time() + 10
+        while (m.evaluating or m.metrics is None) and time.time() < deadline:
+            m.pump()
+            time.sleep(0.02)
+
+    settle()
+    first = m.metrics
+    assert first is not None and not m.evaluating
+    m.radius = 3.4
+    assert m.evaluating and m.metrics is first  # not blocked: old metrics until the worker is done
+    settle()
+    assert m.design.radius == 3.4 and m.metrics is not first
+    xs, ys = list(m.x), list(m.y)
+    m.radius = 3.6
+    xs[2], ys[2] = xs[1], ys[1] + 2.0  # and then an invalid layout before the result arrives
+    m.set_positions(xs, ys)
+    settle()
+    assert m.design.radius == 3.4 and "devices 1 and 2" in m.message  # the stale result was dropped
     m.jobs.shutdown()
 
 
@@ -194,7 +222,7 @@ def test_ga_session_streams_generations_and_stops(factory):
 def test_dashboard_session_builds_without_a_browser(factory):
     from wecviz.dashboard.session import DashboardSession
 
-    s = DashboardSession(evaluator_factory=factory, method="ms-mbe", auto_exact=False)
+    s = DashboardSession(evaluator_factory=factory, method="ms-mbe", auto_exact=False, evaluation="sync")
     page = s.template()
     assert page.title.startswith("wecviz")
     html0 = s.layout.cards.object

@@ -99,7 +99,7 @@ def test_page_loads_without_console_errors(page: Page, app_url: str, tmp_path: P
     for tab in ("Sites", "Optimise", "Site comparison", "Validation", "Layout"):
         page.locator(".bk-tab", has_text=tab).first.click()
         page.wait_for_timeout(1500)
-    expect(page.locator(".wv-card").first).to_be_visible()
+    expect(page.locator(".wv-card").first).to_be_visible(timeout=30_000)
     shot = tmp_path / "layout.png"
     page.screenshot(path=str(shot))
     assert_not_blank(shot)

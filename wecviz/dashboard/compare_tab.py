@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from types import SimpleNamespace
 from typing import Any
 
 import holoviews as hv
@@ -16,10 +17,26 @@ from wecviz.dashboard.model import FarmModel
 from wecviz.dashboard.plots import layout_thumbnail, probability_map
 
 
-def evaluate_at_sites(model_method: str, scenario: str, design: Any, evaluator_factory=None) -> dict[str, Any]:
-    """FarmMetrics of one design at every shipped site (worker thread; read-only evaluators)."""
+def evaluate_at_sites(method: str, scenario: str, design: Any, evaluator_factory=None) -> dict[str, Any]:
+    """Metrics of one design at every shipped site (worker thread; read-only evaluators).
+
+    The hydrodynamic coefficients do not depend on the site, so they are computed once and
+    combined with each site's climate (``FarmEvaluator.metrics_from_coefficients``).
+    """
     factory = evaluator_factory or backend.evaluator
-    return {s: factory(s, scenario, model_method).evaluate(design) for s in backend.SITES}
+    evaluators = {s: factory(s, scenario, method) for s in backend.SITES}
+    first = evaluators[backend.SITES[0]]
+    if not hasattr(first, "metrics_from_coefficients"):
+        return {s: ev.evaluate(design) for s, ev in evaluators.items()}
+    r, d = np.array([design.radius]), np.array([design.draft])
+    b, k = np.array([design.pto_damping]), np.array([design.pto_stiffness])
+    coeffs = first.hydrodynamics(r, d, np.array([design.x]), np.array([design.y]), design.beta)
+    out = {}
+    for s, ev in evaluators.items():
+        pm = ev.metrics_from_coefficients(coeffs, r, d, b, k)
+        out[s] = SimpleNamespace(**{name: float(np.asarray(getattr(pm, name))[0]) for name in (
+            "p_v_kw_per_m3", "farm_power_w", "aep_mwh", "q_factor", "max_significant_heave_over_draft")})
+    return out
 
 
 def metrics_table(results: dict[str, Any]) -> pd.DataFrame:

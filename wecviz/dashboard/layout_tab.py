@@ -79,6 +79,10 @@ def status_html(model: FarmModel) -> str:
         ex = f"exact MS check {st}"
     else:
         ex = "exact MS check off" if not model.auto_exact else ""
+    if model.evaluating:
+        label = backend.METHODS.get(model.method, model.method).split(" (")[0]
+        bits.append(f'<div class="wv-status wv-running">Evaluating the entered design with {label} in the '
+                    "background; the cards show the last evaluated design…</div>")
     bits.append(f'<div class="wv-status">{model.n_wecs} WECs · R = {model.radius:.2f} m · '
                 f'D = {model.draft:.3f} m · evaluation {model.eval_ms:.0f} ms'
                 f'{" · " + ex if ex else ""}</div>')

@@ -87,6 +87,8 @@ class FarmModel(param.Parameterized):
     scenario = param.Selector(default="hist", objects=list(backend.SCENARIOS), doc="climate scenario")
     method = param.Selector(default="ms-mbe", objects=list(backend.METHODS), doc="hydrodynamics method")
     auto_exact = param.Boolean(True, doc="run an exact MS check of each new design in the background")
+    evaluation = param.Selector(default="auto", objects=["auto", "sync", "background"],
+                                doc="evaluate in the callback (sync) or in the session's worker; auto: sync for sm-mbe")
 
     # ---- derived (read by views; set only by the model)
     design = param.Parameter(None, doc="last good FarmDesign")
@@ -96,7 +98,8 @@ class FarmModel(param.Parameterized):
     violations = param.List(default=[], doc="violations of the candidate design")
     violators = param.List(default=[], item_type=int, doc="0-based indices of devices that violate a constraint")
     message = param.String("", doc="why the shown metrics are not those of the entered design, or errors")
-    eval_ms = param.Number(0.0, doc="wall time of the last evaluation callback (ms)")
+    eval_ms = param.Number(0.0, doc="wall time of the last evaluation (ms)")
+    evaluating = param.Boolean(False, doc="a background evaluation of the entered design is running")
     revision = param.Integer(0, doc="incremented after every recompute")
     layout_reset = param.Event(doc="fired when a drag was rejected and the map must show the model's positions")
 
@@ -278,25 +281,42 @@ class FarmModel(param.Parameterized):
             self.param.update(message=f"Invalid input: {exc}. Showing the last valid design.",
                               revision=self.revision + 1)
             return
+        if violations or not self.synchronous():
+            self.jobs.cancel("eval")
+            self._pending = None
         if violations:
             listed = "; ".join(str(getattr(v, "message", v)) for v in violations[:4])
             more = f" (+{len(violations) - 4} more)" if len(violations) > 4 else ""
             self.param.update(
                 violations=violations, violators=_violators(violations, len(cand.x)),
                 message=f"Constraint violated: {listed}{more}. Metrics are those of the last valid design.",
-                eval_ms=(time.perf_counter() - t0) * 1e3, revision=self.revision + 1)
+                evaluating=False, eval_ms=(time.perf_counter() - t0) * 1e3, revision=self.revision + 1)
+            return
+        if not self.synchronous():
+            self._pending = cand
+            self.param.update(violations=[], violators=[], message="", evaluating=True, revision=self.revision + 1)
+            self.jobs.submit("eval", self.evaluator().evaluate, cand, heavy=self.method != "sm-mbe")
             return
         try:
             metrics = self.evaluator().evaluate(cand)
         except Exception as exc:  # shown in the page; the last good state stays
-            self.param.update(violations=[], violators=[],
-                              message=f"Evaluation failed ({type(exc).__name__}: {exc}). "
-                                      "Showing the last valid design.",
-                              revision=self.revision + 1)
+            self._failed(exc)
             return
-        elapsed = (time.perf_counter() - t0) * 1e3
-        self.param.update(design=cand, metrics=metrics, exact=None, violations=[], violators=[],
-                          message="", eval_ms=elapsed, exact_status="", revision=self.revision + 1)
+        self._accept(cand, metrics, (time.perf_counter() - t0) * 1e3)
+
+    def synchronous(self) -> bool:
+        """Whether evaluations run inside the callback (fast sm-mbe) or in the background."""
+        return self.evaluation == "sync" or (self.evaluation == "auto" and self.method == "sm-mbe")
+
+    def _failed(self, exc: BaseException | str) -> None:
+        text = exc if isinstance(exc, str) else f"{type(exc).__name__}: {exc}"
+        self.param.update(violations=[], violators=[], evaluating=False,
+                          message=f"Evaluation failed ({text}). Showing the last valid design.",
+                          revision=self.revision + 1)
+
+    def _accept(self, cand: Any, metrics: Any, elapsed_ms: float) -> None:
+        self.param.update(design=cand, metrics=metrics, exact=None, violations=[], violators=[], evaluating=False,
+                          message="", eval_ms=elapsed_ms, exact_status="", revision=self.revision + 1)
         if self.auto_exact and self.method != backend.EXACT_METHOD:
             self.verify_exact()
 
@@ -318,7 +338,13 @@ class FarmModel(param.Parameterized):
         """Apply finished exact checks (event loop only); returns the results meant for others."""
         others = []
         for res in self.jobs.drain() if results is None else results:
-            if res.key != "exact":
+            if res.key == "eval":
+                if res.error:
+                    self._failed(res.error)
+                elif res.value is not None and getattr(self, "_pending", None) is not None:
+                    cand, self._pending = self._pending, None
+                    self._accept(cand, res.value, res.elapsed_s * 1e3)
+            elif res.key != "exact":
                 others.append(res)
             elif res.error:
                 self.exact_status = f"failed: {res.error}"
