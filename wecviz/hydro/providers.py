@@ -115,7 +115,11 @@ def _population(radius: Array, draft: Array, x: Array, y: Array) -> tuple[np.nda
 
 
 class MSProvider(_SingleLayout):
-    """Full multiple scattering of every layout (exact; slow: seconds per design)."""
+    """Full multiple scattering of every layout (exact; seconds per design).
+
+    The isolated-body terms (for the q-factor) come from a one-body solve with the
+    layout's truncation, so they reuse the layout's single-body operators.
+    """
 
     name = "ms"
 
@@ -124,7 +128,7 @@ class MSProvider(_SingleLayout):
         self.truncation = truncation
         self.cache_size = cache_size
         self._cache: OrderedDict[tuple, tuple[np.ndarray, np.ndarray, np.ndarray]] = OrderedDict()
-        self._single = MSTerms(env, truncation)
+        self._isolated: dict[tuple, tuple[np.ndarray, ...]] = {}
         self.solves = 0
 
     def layout(self, radius: float, draft: float, x: np.ndarray, y: np.ndarray, omega: np.ndarray,
@@ -137,7 +141,7 @@ class MSProvider(_SingleLayout):
         hit = self._cache.get(key)
         if hit is None:
             hc = solve_array(float(radius), float(draft), x, y, omega, beta=float(beta), env=self.env,
-                             truncation=self.truncation)
+                             truncation=self.layout_truncation(radius, draft, x, y, omega))
             self.solves += 1
             hit = (np.asarray(hc.added_mass), np.asarray(hc.radiation_damping), np.asarray(hc.excitation_force))
             self._cache[key] = hit
@@ -147,6 +151,31 @@ class MSProvider(_SingleLayout):
             self._cache.move_to_end(key)
         return hit
 
+    def layout_truncation(self, radius: float, draft: float, x: np.ndarray, y: np.ndarray, omega: np.ndarray) -> Any:
+        """The truncation solve_array would choose for this layout (smallest gap), made explicit."""
+        from wecviz.hydro.cylinder import resolve_truncation
+
+        pos = np.column_stack([np.asarray(x, float), np.asarray(y, float)])
+        n = len(pos)
+        gap = None
+        if n > 1:
+            dist = np.hypot(*(pos[:, None, :] - pos[None, :, :]).transpose(2, 0, 1))
+            gap = float(np.min(dist[np.triu_indices(n, 1)]) - 2 * radius)
+        return resolve_truncation(float(radius), float(draft), omega, self.env, self.truncation, min_gap=gap)
+
+    def isolated(self, radius: float, draft: float, truncation: Any, omega: np.ndarray) -> tuple[np.ndarray, ...]:
+        """(A33, B33, F3) of one body, (nw,) each, from the same single-body operators as the layout."""
+        from wecviz.hydro.interaction import solve_array
+
+        key = (float(radius), float(draft), truncation, np.asarray(omega, float).tobytes())
+        if key not in self._isolated:
+            hc = solve_array(float(radius), float(draft), [0.0], [0.0], omega, env=self.env, truncation=truncation)
+            self._isolated[key] = (np.asarray(hc.added_mass)[:, 0, 0], np.asarray(hc.radiation_damping)[:, 0, 0],
+                                   np.asarray(hc.excitation_force)[:, 0])
+            while len(self._isolated) > self.cache_size:
+                self._isolated.pop(next(iter(self._isolated)))
+        return self._isolated[key]
+
     def batch(self, radius: Array, draft: Array, x: Array, y: Array, omega: Array,
               beta: float | Array = 0.0) -> BatchCoefficients:
         """Solve each layout in turn (beta scalar or (P,))."""
@@ -154,13 +183,15 @@ class MSProvider(_SingleLayout):
         omega = np.asarray(omega, dtype=float)
         betas = np.broadcast_to(np.asarray(beta, dtype=float), radius.shape)
         parts = [self.layout(radius[p], draft[p], x[p], y[p], omega, betas[p]) for p in range(radius.size)]
-        A1, B1, F1 = self._single.single(radius, draft, omega)
-        return BatchCoefficients(omega, np.stack([p[0] for p in parts]), np.stack([p[1] for p in parts]),
-                                 np.stack([p[2] for p in parts]), A1, B1, F1)
+        iso = [self.isolated(radius[p], draft[p], self.layout_truncation(radius[p], draft[p], x[p], y[p], omega),
+                             omega) for p in range(radius.size)]
+        return BatchCoefficients(omega, *(np.stack([p[i] for p in parts]) for i in range(3)),
+                                 *(np.stack([t[i] for t in iso]) for i in range(3)))
 
     def clear(self) -> None:
-        """Drop the cached layouts."""
+        """Drop the cached layouts and isolated terms."""
         self._cache.clear()
+        self._isolated.clear()
 
 
 class MBEProvider(_SingleLayout):
