@@ -96,7 +96,7 @@ def test_cli_optimize_json_and_result_file(tmp_path, monkeypatch, capsys):
 
     made = []
 
-    def fake_make_evaluator(site, scenario="hist", method="sm-mbe", n_omega=None):
+    def fake_make_evaluator(site, scenario="hist", method="sm-mbe", n_omega=None, spread=False):
         made.append((site, scenario, method))
         return FakeEvaluator(scale=1.0 if method == "sm-mbe" else 0.95, method=method)
 
@@ -152,7 +152,7 @@ def test_cli_baselines_from_a_result_file(tmp_path, monkeypatch, capsys):
     monkeypatch.setattr(
         studies,
         "make_evaluator",
-        lambda site, scenario="hist", method="sm-mbe", n_omega=None: FakeEvaluator(method=method),
+        lambda site, scenario="hist", method="sm-mbe", n_omega=None, spread=False: FakeEvaluator(method=method),
     )
     assert (
         main(

@@ -101,17 +101,43 @@ class StudyRequest:
         return asdict(self)
 
 
+class _MeanTerms:
+    """A committee's terms without ``members()``: the evaluator then skips the spread (mean only)."""
+
+    def __init__(self, terms: Any) -> None:
+        self.terms = terms
+        self.name = getattr(terms, "name", "sm-mbe")
+
+    def single(self, radius: Any, draft: Any, omega: Any) -> Any:
+        return self.terms.single(radius, draft, omega)
+
+    def pair(self, radius: Any, draft: Any, distance: Any, psi: Any, omega: Any) -> Any:
+        return self.terms.pair(radius, draft, distance, psi, omega)
+
+
 @functools.lru_cache(maxsize=16)
 def make_evaluator(
-    site: str, scenario: str = "hist", method: str = "sm-mbe", n_omega: int | None = None
+    site: str, scenario: str = "hist", method: str = "sm-mbe", n_omega: int | None = None, spread: bool = False
 ) -> PopulationEvaluator:
-    """``FarmEvaluator(load_site(site, scenario), method, omega)``, cached per process."""
+    """``FarmEvaluator(load_site(site, scenario), method, omega)``, cached per process.
+
+    For ``sm-mbe`` with ``spread=False`` (the optimiser's hot path) the committee members are
+    hidden from the evaluator, so each call evaluates the committee mean only instead of the
+    mean plus every member (the spread is reported for final designs with ``spread=True``).
+    """
     from wecviz.conventions import default_omega
     from wecviz.evaluate import FarmEvaluator
     from wecviz.sites import load_site
 
     omega = None if n_omega is None else default_omega(int(n_omega))
-    return FarmEvaluator(load_site(site, scenario), method=method, omega=omega)
+    climate = load_site(site, scenario)
+    if method == "sm-mbe" and not spread:
+        from wecviz.hydro.providers import MBEProvider, get_provider
+
+        base = get_provider("sm-mbe")
+        if callable(getattr(getattr(base, "terms", None), "members", None)):
+            return FarmEvaluator(climate, omega=omega, provider=MBEProvider(_MeanTerms(base.terms), "sm-mbe"))
+    return FarmEvaluator(climate, method=method, omega=omega)
 
 
 def _metrics_record(evaluator: PopulationEvaluator, design) -> dict[str, Any]:
@@ -140,7 +166,12 @@ def run_study(
     ``evaluator`` / ``check_evaluator`` override the ones built from the request (tests, dashboard).
     """
     t0 = time.perf_counter()
-    evaluator = evaluator or make_evaluator(request.site, request.scenario, request.method, request.n_omega)
+    made = (
+        None
+        if evaluator is not None
+        else make_evaluator(request.site, request.scenario, request.method, request.n_omega)
+    )
+    evaluator = evaluator or made
     if check_evaluator is None and request.check_method:
         check_evaluator = make_evaluator(request.site, request.scenario, request.check_method, request.n_omega)
     method = str(getattr(evaluator, "method", request.method))
@@ -166,8 +197,11 @@ def run_study(
         design = res.refined_design
         t_refine = res.elapsed_s
     t1 = time.perf_counter()
-    metrics = _metrics_record(evaluator, design)
-    ga_metrics = _metrics_record(evaluator, ga.best_design)
+    reporter = evaluator
+    if evaluator is made and request.method == "sm-mbe":  # final designs: mean and committee spread
+        reporter = make_evaluator(request.site, request.scenario, request.method, request.n_omega, spread=True)
+    metrics = _metrics_record(reporter, design)
+    ga_metrics = _metrics_record(reporter, ga.best_design)
     check = None
     if check_evaluator is not None:
         check = {
