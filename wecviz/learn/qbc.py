@@ -205,13 +205,14 @@ def versions() -> dict[str, str]:
 
 def run_pipeline(data_dir: Path, out_dir: Path, cfg: TrainConfig, scheduler: str | None = None, n_workers: int = 2,
                  progress: bool = True, budget_minutes: float | None = None,
-                 log: Callable[[str], None] | None = None) -> dict[str, Any]:
+                 log: Callable[[str], None] | None = None, processes: bool = True) -> dict[str, Any]:
     """The full QBC pipeline (resumable); writes the models and manifest to ``out_dir``.
 
     Args:
         data_dir: sample store directory (reused: completed tasks are not recomputed).
         out_dir: where ``surrogate.safetensors`` and ``manifest.json`` go.
-        cfg: sizes.  scheduler, n_workers: Dask cluster.  progress: tqdm bars.
+        cfg: sizes.  scheduler, n_workers, processes: Dask cluster (LocalCluster of worker
+            processes, or threads with ``processes=False``).  progress: tqdm bars.
         budget_minutes: wall-clock budget for MS generation in this call; the initial
             design gets 70 % of it and each QBC round an equal share of the rest (tasks not
             done by a deadline stay planned).
@@ -226,7 +227,7 @@ def run_pipeline(data_dir: Path, out_dir: Path, cfg: TrainConfig, scheduler: str
     store = SampleStore(data_dir)
     t_start = time.time()
     deadline0 = None if budget_minutes is None else t_start + 60 * budget_minutes * (0.7 if cfg.qbc_rounds else 1.0)
-    client = open_client(scheduler, n_workers)
+    client = open_client(scheduler, n_workers, processes)
     rounds_done = []
     try:
         ensure_plan(store, cfg)
