@@ -73,6 +73,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     base.add_argument("--sens-half-width", default="30", help="half-width of the sensitivity grid (m, default 30)")
     base.add_argument("--sens-grid", default="21", help="points per axis of the sensitivity grid (default 21)")
     base.add_argument("--baseline-method", default="ms", help="method of the baselines (default ms)")
+    base.add_argument("--baseline-n-omega", default=None,
+                      help="frequency count of the baselines' grid (default: the study's, 200)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -221,9 +223,12 @@ def _baselines(args: argparse.Namespace, request, record: dict, out_dir: str) ->
     if args.baseline_method not in METHODS:
         raise UsageError(f"--baseline-method: {args.baseline_method!r} is not one of {', '.join(METHODS)}")
     design = FarmDesign.from_dict(record["design"]) if isinstance(record["design"], dict) else record["design"]
-    evaluator = make_evaluator(request.site, request.scenario, args.baseline_method, request.n_omega)
-    stem = Path(result_path(out_dir, request)).stem
-    out: dict = {"method": args.baseline_method, "n_omega": request.n_omega}
+    n_omega = request.n_omega
+    if args.baseline_n_omega is not None:
+        n_omega = _int(args.baseline_n_omega, "--baseline-n-omega", 2)
+    evaluator = make_evaluator(request.site, request.scenario, args.baseline_method, n_omega)
+    stem = Path(result_path(out_dir, request)).stem + ("" if n_omega is None else f"-bnw{n_omega}")
+    out: dict = {"method": args.baseline_method, "n_omega": n_omega}
     if args.percentile is not None:
         n = _int(args.percentile, "--percentile", 1)
 
