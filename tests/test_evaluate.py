@@ -10,7 +10,7 @@ import torch
 from wecviz.cli import main
 from wecviz.conventions import default_omega
 from wecviz.design import FarmDesign
-from wecviz.dynamics import optimal_control
+from wecviz.dynamics import optimal_control, to_numpy
 from wecviz.evaluate import ClimateGrid, FarmEvaluator
 from wecviz.hydro.cylinder import isolated_coefficients
 from wecviz.hydro.mbe import PairTerms
@@ -26,7 +26,7 @@ class SmoothTerms:
     """Cheap analytic MBE terms with cylinder-like magnitudes (for batching and metric tests only)."""
 
     def single(self, radius, draft, omega):
-        R, D, w = np.asarray(radius)[:, None], np.asarray(draft)[:, None], np.asarray(omega)[None]
+        R, D, w = to_numpy(radius)[:, None], to_numpy(draft)[:, None], np.asarray(omega)[None]
         k = w**2 / 9.81
         A1 = 0.6 * 1025 * np.pi * R**3 * np.ones_like(w)
         F1 = 1025 * 9.81 * np.pi * R**2 * np.exp(-k * D) * np.exp(-0.5j * k * R)
@@ -35,11 +35,11 @@ class SmoothTerms:
 
     def pair(self, radius, draft, distance, psi, omega):
         A1, B1, F1 = self.single(radius, draft, omega)
-        kL = (np.asarray(omega)[None, None] ** 2 / 9.81) * np.asarray(distance)[..., None]
-        s = np.asarray(radius)[:, None, None] / np.asarray(distance)[..., None]
+        kL = (np.asarray(omega)[None, None] ** 2 / 9.81) * to_numpy(distance)[..., None]
+        s = to_numpy(radius)[:, None, None] / to_numpy(distance)[..., None]
         return PairTerms(a_self=A1[:, None] * (1 + 0.1 * s * np.cos(2 * kL)), a_cross=A1[:, None] * 0.3 * s * np.cos(kL),
                          b_self=B1[:, None] * (1 + 0.1 * s * np.sin(2 * kL)), b_cross=B1[:, None] * np.cos(kL) * s,
-                         f_self=F1[:, None] * (1 + 0.5 * s * np.cos(np.asarray(psi)[..., None]) * np.exp(1j * kL)))
+                         f_self=F1[:, None] * (1 + 0.5 * s * np.cos(to_numpy(psi)[..., None]) * np.exp(1j * kL)))
 
 
 class ScaledTerms(SmoothTerms):
@@ -279,3 +279,16 @@ def test_coupled_power_balance_with_ms_coefficients():
     absorbed = absorbed_power(w, bpto[0], xi).sum(-1)
     np.testing.assert_allclose(work, radiated + absorbed, rtol=1e-10)
     assert np.all(radiated > 0) and np.all(absorbed > 0)
+
+
+def test_tensor_path_with_numpy_providers_differentiates_the_control(site):
+    """ms / ms-mbe terms are numpy: plant and layout are constants, the control still has gradients."""
+    ev = FarmEvaluator(site, omega=OMEGA[::4], provider=MBEProvider(SmoothTerms(), "smooth"))
+    d = FarmDesign.from_layout("row", radius=3.0, draft=1.0)
+    t = torch.tensor
+    R = t([3.0], dtype=torch.float64, requires_grad=True)
+    b = t([d.pto_damping], dtype=torch.float64, requires_grad=True)
+    out = ev.evaluate_tensors(R, R / 3.0, t([d.x], dtype=torch.float64), t([d.y], dtype=torch.float64), b,
+                              t([d.pto_stiffness], dtype=torch.float64))
+    out["p_v_kw_per_m3"].sum().backward()
+    assert torch.all(b.grad != 0) and R.grad is not None  # R still enters through M, G and the volume

@@ -58,6 +58,13 @@ def as_array(xp: ModuleType, value: Any, like: Any = None) -> Array:
     return xp.as_tensor(arr, dtype=dtype)
 
 
+def to_numpy(value: Any) -> np.ndarray:
+    """A numpy array of ``value`` (torch tensors are detached: no gradient flows through)."""
+    if type(value).__module__.startswith("torch"):
+        return value.detach().cpu().numpy()
+    return np.asarray(value)
+
+
 def body_mass(radius: Any, draft: Any, env: Environment = Environment()) -> Array:
     """Mass of a freely floating cylinder in equilibrium, M = rho pi R^2 D (kg).
 

@@ -37,6 +37,7 @@ from wecviz.dynamics import (
     hydrostatic_stiffness,
     isolated_motion,
     solve_motion,
+    to_numpy,
 )
 from wecviz.hydro.providers import BatchCoefficients, HydroProvider, get_provider
 from wecviz.metrics import (
@@ -328,10 +329,6 @@ def population_metrics(coeffs: BatchCoefficients, radius: Array, draft: Array, p
     }
 
 
-def _numpy(a: Any) -> np.ndarray:
-    if type(a).__module__.startswith("torch"):
-        return a.detach().cpu().numpy()
-    return np.asarray(a)
 
 
 # ----------------------------------------------------------------------------- the evaluator
@@ -398,24 +395,24 @@ class FarmEvaluator:
                                   self.env, self.power_limit_w)
         pv_std = None
         if coeffs.members:
-            pv = np.stack([_numpy(population_metrics(m, radius, draft, pto_damping, pto_stiffness, c,
+            pv = np.stack([to_numpy(population_metrics(m, radius, draft, pto_damping, pto_stiffness, c,
                                                      self.efficiencies, self.env,
                                                      self.power_limit_w)["p_v_kw_per_m3"])
                            for m in coeffs.members])
             pv_std = pv.std(axis=0)
-        aep_by_year = _numpy(core["aep_mwh_by_year"])
+        aep_by_year = to_numpy(core["aep_mwh_by_year"])
         nan = np.full(aep_by_year.shape[0], np.nan)
         return PopulationMetrics(
-            p_v_kw_per_m3=_numpy(core["p_v_kw_per_m3"]),
-            farm_power_w=_numpy(core["farm_power_w"]),
-            farm_power_delivered_w=_numpy(core["farm_power_delivered_w"]),
-            device_power_w=_numpy(core["device_power_w"]),
-            device_power_delivered_w=self.efficiencies.total * _numpy(core["device_power_w"]),
-            q_factor=_numpy(core["q_factor"]),
-            device_q_factor=_numpy(core["device_q_factor"]),
-            aep_mwh=nan if c.regular else _numpy(core["aep_mwh"]),
+            p_v_kw_per_m3=to_numpy(core["p_v_kw_per_m3"]),
+            farm_power_w=to_numpy(core["farm_power_w"]),
+            farm_power_delivered_w=to_numpy(core["farm_power_delivered_w"]),
+            device_power_w=to_numpy(core["device_power_w"]),
+            device_power_delivered_w=self.efficiencies.total * to_numpy(core["device_power_w"]),
+            q_factor=to_numpy(core["q_factor"]),
+            device_q_factor=to_numpy(core["device_q_factor"]),
+            aep_mwh=nan if c.regular else to_numpy(core["aep_mwh"]),
             aep_mwh_std=nan if c.regular else aep_by_year.std(axis=-1),
-            max_significant_heave_over_draft=_numpy(core["max_significant_heave_over_draft"]),
+            max_significant_heave_over_draft=to_numpy(core["max_significant_heave_over_draft"]),
             p_v_std_kw_per_m3=pv_std,
         )
 
@@ -482,7 +479,7 @@ class FarmEvaluator:
         kpto = np.array([d.pto_stiffness for d in designs])
         beta = np.array([d.beta for d in designs])
         coeffs = self.hydrodynamics(radius, draft, x, y, beta if np.any(beta != beta[0]) else float(beta[0]), omega)
-        core = {k: _numpy(v) for k, v in population_metrics(coeffs, radius, draft, bpto, kpto, climate,
+        core = {k: to_numpy(v) for k, v in population_metrics(coeffs, radius, draft, bpto, kpto, climate,
                                                              self.efficiencies, self.env,
                                                              self.power_limit_w).items()}
         pop = self.metrics_from_coefficients(coeffs, radius, draft, bpto, kpto, climate) if coeffs.members else None

@@ -35,7 +35,7 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 
 from wecviz.conventions import Environment
-from wecviz.dynamics import array_namespace, as_array
+from wecviz.dynamics import array_namespace, as_array, to_numpy
 from wecviz.waves import wavenumber
 
 Array = Any
@@ -217,7 +217,8 @@ class MSTerms:
         from wecviz.hydro.cylinder import isolated_coefficients
 
         omega = np.asarray(omega, dtype=float)
-        radius, draft = np.atleast_1d(np.asarray(radius, dtype=float)), np.atleast_1d(np.asarray(draft, dtype=float))
+        radius = np.atleast_1d(to_numpy(radius).astype(float))
+        draft = np.atleast_1d(to_numpy(draft).astype(float))
         wk = self._omega_key(omega)
         out = []
         for R, D in zip(radius, draft):
@@ -272,8 +273,9 @@ class MSTerms:
     def pair(self, radius: Array, draft: Array, distance: Array, psi: Array, omega: Array) -> PairTerms:
         """Exact pair terms (P, K, nw) from cached two-body MS solves."""
         omega = np.asarray(omega, dtype=float)
-        radius, draft = np.atleast_1d(np.asarray(radius, float)), np.atleast_1d(np.asarray(draft, float))
-        distance, psi = np.atleast_2d(np.asarray(distance, float)), np.atleast_2d(np.asarray(psi, float))
+        radius, draft = np.atleast_1d(to_numpy(radius).astype(float)), np.atleast_1d(to_numpy(draft).astype(float))
+        distance = np.atleast_2d(to_numpy(distance).astype(float))
+        psi = np.atleast_2d(to_numpy(psi).astype(float))
         P, K = distance.shape
         wk = self._omega_key(omega)
         keys = []

@@ -29,6 +29,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from wecviz.conventions import Environment
+from wecviz.dynamics import to_numpy
 from wecviz.hydro.mbe import MBETerms, MSTerms, assemble
 
 Array = Any
@@ -103,10 +104,10 @@ class _SingleLayout:
 
 
 def _population(radius: Array, draft: Array, x: Array, y: Array) -> tuple[np.ndarray, ...]:
-    radius = np.atleast_1d(np.asarray(radius, dtype=float))
-    draft = np.atleast_1d(np.asarray(draft, dtype=float))
-    x = np.atleast_2d(np.asarray(x, dtype=float))
-    y = np.atleast_2d(np.asarray(y, dtype=float))
+    radius = np.atleast_1d(to_numpy(radius).astype(float))
+    draft = np.atleast_1d(to_numpy(draft).astype(float))
+    x = np.atleast_2d(to_numpy(x).astype(float))
+    y = np.atleast_2d(to_numpy(y).astype(float))
     P = x.shape[0]
     if y.shape != x.shape or radius.shape != (P,) or draft.shape != (P,):
         raise ValueError(f"population shapes: radius {radius.shape}, draft {draft.shape} must be (P,) and "
