@@ -25,9 +25,8 @@ def terms():
 
 
 def test_mbe_equals_ms_for_one_and_two_bodies(terms):
-    trunc = terms.pair_truncation(R, D, OMEGA)
     for x, y, beta in (([4.0], [-2.0], 0.7), ([5.0, 30.0], [2.0, 21.0], 0.3), ([0.0, -10.0], [0.0, 25.0], -2.5)):
-        hc = solve_array(R, D, np.array(x), np.array(y), OMEGA, beta=beta, truncation=trunc)
+        hc = solve_array(R, D, np.array(x), np.array(y), OMEGA, beta=beta)  # its own automatic truncation
         A, B, F = assemble(terms, np.array([R]), np.array([D]), np.array([x]), np.array([y]), beta, OMEGA)
         assert rel(A[0], hc.added_mass) < 1e-10
         assert rel(B[0], hc.radiation_damping) < 1e-10
@@ -42,7 +41,7 @@ def test_pair_cache_and_symmetries(terms):
     np.testing.assert_allclose(pt.f_self[0, 0], pt.f_self[0, 1], rtol=1e-12)
     # the third entry came from the partner of the first solve: check it against a direct solve at psi - pi
     hc = solve_array(R, D, np.array([0.0, L]), np.array([0.0, 0.0]), OMEGA, beta=0.4 - math.pi,
-                     truncation=terms.pair_truncation(R, D, OMEGA))
+                     truncation=terms.pair_truncation(R, D, OMEGA, L))
     assert rel(pt.f_self[0, 2], hc.excitation_force[:, 0]) < 1e-10
     np.testing.assert_allclose(pt.a_cross[0, 0], hc.added_mass[:, 0, 1], rtol=1e-10)
     terms.pair([R], [D], [[L]], [[0.4]], OMEGA)
@@ -118,7 +117,7 @@ def test_pair_geometry_angles():
 def test_five_body_mbe_truncation_error_is_within_the_stated_bound(terms):
     # near-symmetrical layout, R = 3 m, D = 1 m (gap >= 24 m); measured on the full grid in docs/dynamics.md
     x, y = (np.array(v) for v in PRESCRIBED_LAYOUTS["near-symmetrical"])
-    hc = solve_array(R, D, x, y, OMEGA, beta=0.0, truncation=terms.pair_truncation(R, D, OMEGA))
+    hc = solve_array(R, D, x, y, OMEGA, beta=0.0)
     A, B, F = assemble(terms, np.array([R]), np.array([D]), x[None], y[None], 0.0, OMEGA)
     A1, B1, F1 = terms.single([R], [D], OMEGA)
     dA = np.abs(A[0] - hc.added_mass).max(axis=(1, 2)) / A1[0]

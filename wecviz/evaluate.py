@@ -610,3 +610,20 @@ def benchmark(site_id: str = "NAWC24", n_omega: int = 200, population: int = 200
                  "value": (m_mbe.p_v_kw_per_m3 - m_ms.p_v_kw_per_m3) / m_ms.p_v_kw_per_m3,
                  "note": f"p_v MS {m_ms.p_v_kw_per_m3:.4g} kW/m^3"})
     return rows
+
+
+def register_benchmark() -> None:
+    """Register :func:`benchmark` as the ``evaluate`` section of ``wecviz bench``."""
+    from wecviz.bench import SECTIONS, register
+
+    if "evaluate" in SECTIONS:
+        return
+
+    @register("evaluate", "Farm evaluator (dynamics and metrics)")
+    def bench_evaluate() -> dict:
+        """MS and MS-MBE single designs (5 WECs, 200 omega, NAWC24) and 200 designs batched."""
+        return {"rows": benchmark(),
+                "text": "Cold = every cache empty (single-body operators, pair solves); warm = the same layout "
+                        "again; batched = `metrics_from_coefficients` on 200 designs sharing precomputed MS "
+                        "coefficients with random controls. Physics and the MBE accuracy: docs/dynamics.md."}
+

@@ -187,7 +187,7 @@ class MSTerms:
 
     name = "ms"
 
-    def __init__(self, env: Environment = Environment(), truncation: Any = None, min_gap: float = 10.0,
+    def __init__(self, env: Environment = Environment(), truncation: Any = None, min_gap: float | None = None,
                  round_m: float = 1e-10, round_rad: float = 1e-12, max_entries: int = 20000):
         self.max_entries = max_entries
         self.env = env
@@ -233,19 +233,20 @@ class MSTerms:
         a = abs(math.remainder(psi, 2 * math.pi))  # in [0, pi]
         return round(a / self.round_rad) * self.round_rad
 
-    def pair_truncation(self, radius: float, draft: float, omega: np.ndarray) -> Any:
-        """The truncation of every pair solve for (R, D, omega grid).
+    def pair_truncation(self, radius: float, draft: float, omega: np.ndarray, distance: float | None = None) -> Any:
+        """The truncation of the pair solve at centre distance ``distance`` (m).
 
-        Unset orders are resolved once with the smallest allowed gap ``min_gap``
-        (m), so all pairs share the same single-body operators (one computation
-        per plant and grid) and are at least as converged as at that gap.
+        With ``min_gap=None`` (default) unset orders follow the solver's own rule for
+        the pair's gap L - 2R (what ``solve_array`` would choose for these two bodies;
+        at most a dozen distinct operator sets per plant and grid). With a number, one
+        truncation resolved for that gap (m) serves every pair.
         """
         from wecviz.hydro.cylinder import resolve_truncation
 
-        key = (radius, draft, self._omega_key(omega))
+        gap = self.min_gap if self.min_gap is not None else (None if distance is None else distance - 2 * radius)
+        key = (radius, draft, self._omega_key(omega), gap)
         if key not in self._resolved:
-            self._resolved[key] = resolve_truncation(radius, draft, omega, self.env, self.truncation,
-                                                     min_gap=self.min_gap)
+            self._resolved[key] = resolve_truncation(radius, draft, omega, self.env, self.truncation, min_gap=gap)
         return self._resolved[key]
 
     def _solve_pair(self, R: float, D: float, L: float, psis: list[float], omega: np.ndarray) -> None:
@@ -254,7 +255,7 @@ class MSTerms:
 
         wk = self._omega_key(omega)
         hc = solve_array(R, D, np.array([0.0, L]), np.array([0.0, 0.0]), omega, beta=np.asarray(psis, float),
-                         env=self.env, truncation=self.pair_truncation(R, D, omega))
+                         env=self.env, truncation=self.pair_truncation(R, D, omega, L))
         self.pair_solves += 1
         A, B = np.asarray(hc.added_mass), np.asarray(hc.radiation_damping)
         self._radiation[(R, D, L, wk)] = (A[:, 0, 0].copy(), A[:, 0, 1].copy(), B[:, 0, 0].copy(), B[:, 0, 1].copy())
