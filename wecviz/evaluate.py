@@ -622,8 +622,13 @@ def register_benchmark() -> None:
     @register("evaluate", "Farm evaluator (dynamics and metrics)")
     def bench_evaluate() -> dict:
         """MS and MS-MBE single designs (5 WECs, 200 omega, NAWC24) and 200 designs batched."""
+        import os
+
+        threads = os.environ.get("OPENBLAS_NUM_THREADS", "unset")
         return {"rows": benchmark(),
                 "text": "Cold = every cache empty (single-body operators, pair solves); warm = the same layout "
                         "again; batched = `metrics_from_coefficients` on 200 designs sharing precomputed MS "
-                        "coefficients with random controls. Physics and the MBE accuracy: docs/dynamics.md."}
+                        f"coefficients with random controls. OPENBLAS_NUM_THREADS={threads} (on this shared "
+                        "2-core machine multi-threaded OpenBLAS was 5-20x slower under load). Physics and the "
+                        "MBE accuracy: docs/dynamics.md."}
 
