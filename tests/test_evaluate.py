@@ -247,6 +247,10 @@ def test_cli_regular_json_lists_and_infeasible(tmp_path, capsys):
     assert main(["evaluate", str(lst), "--regular", "0.8", "--json", "--allow-infeasible", "--method", "ms-mbe"]) == 0
     both = json.loads(capsys.readouterr().out)
     assert isinstance(both, list) and len(both) == 2 and both[1]["violations"] and both[0]["farm_power_w"] > 0
+    assert main(["evaluate", str(path), "--site", "NAWC24", "--n-omega", "8", "--json", "--power-limit", "1e9"]) == 0
+    life = json.loads(capsys.readouterr().out)
+    assert life["mode"] == "lifetime" and len(life["aep_mwh_by_year"]) == 30 and life["aep_mwh"] > 0
+    assert life["power_limit_w"] == 1e9 and life["climate"].startswith("NAWC24 hist")
     assert main(["evaluate", str(path), "--method", "bem", "--regular", "1"]) == 2
     assert main(["evaluate", str(path)]) == 2  # no --site and no --regular
     assert "--site" in capsys.readouterr().err
