@@ -485,3 +485,21 @@ def benchmark(
         }
     )
     return rows
+
+
+def register_benchmark() -> None:
+    """Register :func:`benchmark` as the ``optimize`` section of ``wecviz bench`` (Study III, sm-mbe)."""
+    from wecviz.bench import SECTIONS, register
+
+    if "optimize" in SECTIONS:
+        return
+
+    @register("optimize", "Optimisation (GA and refinement)")
+    def bench_optimize() -> dict:
+        """Study III (20 variables, population 200, 100 generations) at NAWC24 with sm-mbe; target <= 30 s."""
+        return {
+            "rows": benchmark(),
+            "text": "Target: Study III with sm-mbe in <= 30 s (the seed: 2.1 to 4.6 h per generation). "
+            "The evaluator share counts `FarmProblem.evaluate_metrics` (decode, constraints, hydrodynamics, "
+            "dynamics, metrics); the rest is pymoo's GA bookkeeping. API and results: docs/optimization.md.",
+        }
