@@ -329,8 +329,6 @@ def population_metrics(coeffs: BatchCoefficients, radius: Array, draft: Array, p
     }
 
 
-
-
 # ----------------------------------------------------------------------------- the evaluator
 class FarmEvaluator:
     """Evaluate farm designs at a site with one hydrodynamics provider.
