@@ -16,7 +16,7 @@ import importlib
 import sys
 from collections.abc import Sequence
 
-COMMANDS: tuple[str, ...] = ("hydro", "sites", "site", "train", "evaluate", "optimize", "study")
+COMMANDS: tuple[str, ...] = ("hydro", "sites", "site", "train", "validate", "evaluate", "optimize", "study", "bench")
 """Sub-command names; each maps to the module ``wecviz.commands.<name>``."""
 
 

@@ -46,6 +46,9 @@ N_MODES_PER_DEPTH_RATIO = 8.0
 """Single-body exterior modes per unit h/a (N = ceil(8 h/a)); see docs/hydrodynamics.md."""
 N_MODES_MIN = 200
 N_MODES_MAX = 1200
+HIGH_ORDER_MODES = 200
+"""Orders m >= 1 use min(N, max(N/4, 200)) vertical modes (J scaled alike): they enter only
+through the exchange; the change is < 1e-5 relative (docs/hydrodynamics.md)."""
 ANGULAR_TOL = 1e-4
 """M: the smallest order >= 3 with |J_{M+1}'(k0 a) / H_{M+1}'(k0 a)| |H_{M+1}(k0 L_min)| < ANGULAR_TOL."""
 N_ANGULAR_MIN = 3
@@ -275,40 +278,47 @@ def _compute_operators(
     Q[1:] = a * special.ive(1, x_l) / (lam[1:] * special.ive(0, x_l))
     wq = sign_j * Q / (b * eps)  # weights turning (L A + s_pot) into sum_j (-1)^j Q_j C_j
 
-    scattered = np.empty((nw, m_max + 1, n_ev + 1, n_x + 1), dtype=complex)
+    scattered = np.zeros((nw, m_max + 1, n_ev + 1, n_x + 1), dtype=complex)
     force = np.empty((nw, n_x + 1), dtype=complex)
     radiation = np.empty((nw, n_ev + 1), dtype=complex)
     c_rad = np.empty(nw, dtype=complex)
     k0a = k0 * a
-    kna = kn * a
     lrange = np.arange(n_x + 1)
+    # Orders m >= 1 enter only through the exchange between bodies: they are solved with a
+    # fraction of the vertical modes (same J/N ratio), checked by the doubling study.
+    n_ev_hi = max(int(math.ceil(0.25 * n_ev)), HIGH_ORDER_MODES, n_x)
+    n_in_hi = int(math.ceil(n_in * n_ev_hi / n_ev))
+    LT_full = np.ascontiguousarray(L.transpose(0, 2, 1))
     for m in range(m_max + 1):
-        rho_int = np.empty(n_in + 1)
+        ne, ni = (n_ev, n_in) if m == 0 else (min(n_ev_hi, n_ev), min(n_in_hi, n_in))
+        Lm = L[:, : ni + 1, : ne + 1]
+        LT = LT_full[:, : ne + 1, : ni + 1]
+        knm = kn[:, :ne]
+        rho_int = np.empty(ni + 1)
         rho_int[0] = m / a
-        rho_int[1:] = lam[1:] * log_derivative_i(m, x_l)
-        dvec = rho_int / (b * eps)
-        LT = np.ascontiguousarray(L.transpose(0, 2, 1))
-        W = np.matmul(LT * dvec, L)  # L^T D L, (nw, N+1, N+1), real
+        rho_int[1:] = lam[1 : ni + 1] * log_derivative_i(m, x_l[:ni])
+        dvec = rho_int / (b * eps[: ni + 1])
+        W = np.matmul(LT * dvec, Lm)  # L^T D L, (nw, ne+1, ne+1), real
         diag0 = h * k0 * log_derivative_h(m, k0a)  # the only complex entry of the matrix
         mat = -W
-        idx = np.arange(1, n_ev + 1)
-        mat[:, idx, idx] += h * kn * log_derivative_k(m, kna)
+        idx = np.arange(1, ne + 1)
+        mat[:, idx, idx] += h * knm * log_derivative_k(m, knm * a)
         mat[:, 0, 0] += diag0.real
         # Incident partial waves l = 0..N_int: R(a) and R'(a) (real).
         r_a = np.ones((nw, n_x + 1))
         r_da = np.empty((nw, n_x + 1))
         r_a[:, 0] = special.jv(m, k0a)
         r_da[:, 0] = k0 * derivative_j(m, k0a)
-        r_da[:, 1:] = kn[:, :n_x] * log_derivative_i(m, kna[:, :n_x])
+        r_da[:, 1:] = kn[:, :n_x] * log_derivative_i(m, kn[:, :n_x] * a)
         cols = [W[:, :, : n_x + 1] * r_a[:, None, :]]
         if m == 0:
             cols.append((S - np.matmul(LT, (dvec * P)[:, None])[..., 0])[:, :, None])
-        e0 = np.zeros((nw, n_ev + 1, 1))
+        e0 = np.zeros((nw, ne + 1, 1))
         e0[:, 0] = 1.0
         rhs = np.concatenate(cols + [e0], axis=2)
         rhs[:, lrange, lrange] -= h * r_da
         sol = _solve_rank_one(mat, rhs, 1j * diag0.imag)
-        scattered[:, m] = sol[:, :, : n_x + 1]
+        scattered[:, m, : ne + 1] = sol[:, :, : n_x + 1]
         if m == 0:
             # G_l = 2 pi i omega rho sum_j (-1)^j Q_j C_j, C = (L A + R(a) L[:, l]) / (b eps)
             la = np.matmul(L, sol[:, :, : n_x + 1])

@@ -1,0 +1,27 @@
+"""``wecviz bench``: timings of the named benchmark sections (see :mod:`wecviz.bench`)."""
+
+from __future__ import annotations
+
+import argparse
+
+HELP = "Run benchmark sections (e.g. hydro), print a table or JSON, optionally update docs/benchmarks.md."
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Register the sub-command's options."""
+    parser.add_argument("sections", nargs="*", metavar="SECTION", help="section names (default: all)")
+    parser.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    parser.add_argument("--write-docs", action="store_true", help="rewrite the sections in docs/benchmarks.md")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the requested sections."""
+    from wecviz import bench
+    from wecviz.cli import UsageError
+
+    bench._load_sections()
+    unknown = [s for s in args.sections if s not in bench.SECTIONS]
+    if unknown:
+        raise UsageError(f"SECTION: unknown section(s) {', '.join(unknown)}; available: {', '.join(bench.SECTIONS)}")
+    bench.run(args.sections or None, as_json=args.json, docs=args.write_docs)
+    return 0
