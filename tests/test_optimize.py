@@ -303,3 +303,12 @@ def test_autograd_gradients_match_finite_differences_and_drive_the_polish():
     np.testing.assert_allclose(dG, ((fd["G"][:n] - fd["G"][n:]) / (2 * h)[:, None]).T, rtol=1e-5, atol=1e-7)
     ref = refine(problem, x, maxiter=15)
     assert ref.gradient == "autograd" and ref.feasible and ref.p_v_refined > res["p_v"][0]
+
+
+def test_refinement_from_an_infeasible_start_reports_feasibility_honestly():
+    problem = FarmProblem(FakeEvaluator(), "LP")
+    start = FarmDesign.from_layout("near-symmetrical", radius=3.0, draft=0.35)  # draft below its 0.5 m bound
+    assert not start.is_feasible()
+    res = refine(problem, problem.encode(start), maxiter=20, gradient="finite-difference")
+    assert res.feasible == res.refined_design.is_feasible()
+    assert res.feasible and res.improved and res.refined_design.draft >= 0.5 - 1e-9
