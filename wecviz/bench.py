@@ -156,6 +156,9 @@ def _load_sections() -> None:
     from wecviz.evaluate import register_benchmark
 
     register_benchmark()  # evaluate: MS / MS-MBE single design, batched population
+    from wecviz.optimize.studies import register_benchmark as register_optimize
+
+    register_optimize()  # optimize: Study III GA (pop 200 x 100 gens, sm-mbe) and the polish
     return None
 
 
