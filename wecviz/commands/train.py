@@ -58,6 +58,6 @@ def run(args: argparse.Namespace) -> int:
     else:
         errs = manifest["heldout"]["errors"]
         print(f"models written to {out}; {manifest['training_data']['plant_tasks']} plant tasks, "
-              f"{manifest['training_data']['pair_samples']} pair samples; held-out rel RMS: "
-              + ", ".join(f"{k} {v['rel_rms']:.3f}" for k, v in errs.items()))
+              f"{manifest['training_data']['pair_samples']} pair samples; held-out error relative to the "
+              "isolated body: " + ", ".join(f"{k} {v['rel_to_isolated']:.4f}" for k, v in errs.items()))
     return 0

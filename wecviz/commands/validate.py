@@ -29,6 +29,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--workers", type=int, default=2, help="LocalCluster worker processes (default 2)")
     parser.add_argument("--minutes", type=float, default=None,
                         help="stop waiting for MS results after this many minutes (rerun resumes)")
+    parser.add_argument("--summary-only", action="store_true",
+                        help="run no new MS evaluation: summarise the results already in --work")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -50,7 +52,7 @@ def run(args: argparse.Namespace) -> int:
     summary = run_study(args.samples, ms_mbe, ms, site_id=args.site, seed=args.seed, work=Path(args.work),
                         out=Path(args.out) if args.out else None, plots=Path(args.plots) if args.plots else None,
                         scheduler=args.scheduler, n_workers=args.workers, progress=not args.no_progress,
-                        models=args.models, deadline=deadline)
+                        models=args.models, deadline=deadline, summary_only=args.summary_only)
     if args.json:
         print(json.dumps(summary, indent=2))
     else:

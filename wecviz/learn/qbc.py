@@ -49,6 +49,7 @@ class TrainConfig:
     layers: int = 3
     steps: int = 2000
     qbc_steps: int = 400
+    single_step_factor: float = 2.5
     batch_rows: int = 512
     lr: float = 3e-3
     n_omega: int = 64
@@ -119,21 +120,29 @@ def _family_data(store: SampleStore, heldout: bool):
 
 
 def fit(store: SampleStore, cfg: TrainConfig, steps: int, log: Callable[[str], None] | None = None):
-    """Train all committees on every non-held-out sample on disk; returns (models, train arrays)."""
+    """Train all committees on every non-held-out sample on disk; returns (models, train arrays).
+
+    The one-body families get ``single_step_factor`` times more steps (their steps are cheap:
+    one row per plant point).
+    """
+    from wecviz.hydro.surrogate import SINGLE_FAMILIES
     from wecviz.learn.train import train_all
 
     fams, sub = _family_data(store, heldout=False)
+    by_family = {f: int(round(steps * cfg.single_step_factor)) for f in SINGLE_FAMILIES}
     models = train_all(fams, sub["omega"], cfg.members, cfg.hidden, cfg.layers, steps, cfg.batch_rows, cfg.lr,
-                       cfg.seed, log=log)
+                       cfg.seed, log=log, steps_by_family=by_family)
     return models, sub
 
 
 def heldout_errors(models: Any, store: SampleStore) -> dict[str, dict[str, float]]:
     """Per-family errors of the committee means on the held-out samples."""
-    from wecviz.learn.train import committee_errors
+    from wecviz.learn.train import committee_errors, physical_errors
 
-    fams, _ = _family_data(store, heldout=True)
-    return {name: committee_errors(models.committees[name], fams[name]) for name in models.committees}
+    fams, held = _family_data(store, heldout=True)
+    phys = physical_errors(models, held)
+    return {name: {**committee_errors(models.committees[name], fams[name]), "rel_to_isolated": phys[name]}
+            for name in models.committees}
 
 
 def select_qbc(models: Any, cfg: TrainConfig, n_tasks: int, first_id: int, stage: str, seed: int) -> list[PlantTask]:
@@ -240,10 +249,11 @@ def run_pipeline(data_dir: Path, out_dir: Path, cfg: TrainConfig, scheduler: str
             if stage not in planned:
                 models, _ = fit(store, cfg, cfg.qbc_steps, log=None)
                 errs = heldout_errors(models, store)
-                worst = max(e["rel_rms"] for e in errs.values())
-                log(f"round {r}: held-out rel RMS by family "
-                    + ", ".join(f"{k} {v['rel_rms']:.3f}" for k, v in errs.items()))
-                rounds_done.append({"round": r, "heldout_rel_rms": {k: v["rel_rms"] for k, v in errs.items()}})
+                worst = max(e["rel_to_isolated"] for e in errs.values())
+                log(f"round {r}: held-out error relative to the isolated body by family "
+                    + ", ".join(f"{k} {v['rel_to_isolated']:.4f}" for k, v in errs.items()))
+                rounds_done.append({"round": r, "heldout_rel_to_isolated": {k: v["rel_to_isolated"]
+                                                                            for k, v in errs.items()}})
                 if worst <= cfg.target_rel_error:
                     log(f"round {r}: held-out target {cfg.target_rel_error} met; stopping QBC")
                     break

@@ -170,6 +170,48 @@ def committee_errors(c: Committee, fd: FamilyData) -> dict[str, float]:
             "spread": float(y.std(0).mean()), "rows": int(fd.X.shape[0])}
 
 
+def physical_errors(models: SurrogateModels, data: dict[str, NDArray], env: Environment = Environment()
+                    ) -> dict[str, float]:
+    """Held-out errors through the full inference path, relative to the isolated body.
+
+    For each family: RMS over samples, frequencies (and angles) of the error of the
+    non-dimensional physical quantity (A/(rho pi R^3), B/(omega rho pi R^3), F/(rho g pi R^2);
+    for ``pair_self`` the corrections A_pp - A1, B_pp - B1, for ``pair_exc`` f_p - F1), divided
+    by the RMS of the isolated-body value. ``pair_self``/``pair_cross`` report the larger of
+    their A and B parts. This is the scale that matters for the farm power: the error of one
+    pair term compared with the one-body term it corrects.
+    """
+    from wecviz.hydro.surrogate import SurrogateTerms
+
+    terms = SurrogateTerms(models, env)
+    w = data["omega"]
+    R, D = data["radius"], data["draft"]
+    sa = env.rho * math.pi * R[:, None] ** 3
+    sb = sa * w[None, :]
+    sf = env.rho * env.g * math.pi * R[:, None] ** 2
+    A1, B1, F1 = terms.single(R, D, w)
+    tA, tB, tF = data["A1"], data["B1"], data["F1"]
+    rms = lambda v: float(np.sqrt(np.mean(np.abs(v) ** 2)))  # noqa: E731
+    ref_a, ref_b, ref_f = rms(tA / sa), rms(tB / sb), rms(tF / sf)
+    out = {"single_a": rms((A1 - tA) / sa) / ref_a, "single_b": rms((B1 - tB) / sb) / ref_b,
+           "single_f": rms((F1 - tF) / sf) / ref_f}
+    pos = {int(t): i for i, t in enumerate(data["task_id"])}
+    idx = np.array([pos[int(t)] for t in data["pair_task"]], dtype=int)
+    psi = data["psi"]
+    valid = np.isfinite(psi)
+    L = np.repeat(data["distance"][:, None], psi.shape[1], 1)
+    pt = terms.pair(R[idx], D[idx], L, np.where(valid, psi, 0.0), w)
+    sa_p, sb_p, sf_p = sa[idx], sb[idx], sf[idx]
+    dA = (pt.a_self[:, 0] - A1[idx]) - (data["a_self"] - tA[idx])
+    dB = (pt.b_self[:, 0] - B1[idx]) - (data["b_self"] - tB[idx])
+    out["pair_self"] = max(rms(dA / sa_p) / ref_a, rms(dB / sb_p) / ref_b)
+    out["pair_cross"] = max(rms((pt.a_cross[:, 0] - data["a_cross"]) / sa_p) / ref_a,
+                            rms((pt.b_cross[:, 0] - data["b_cross"]) / sb_p) / ref_b)
+    df = (pt.f_self - F1[idx][:, None, :]) - (data["f_self"] - tF[idx][:, None, :])
+    out["pair_exc"] = rms((df / sf_p[:, None, :])[valid]) / ref_f
+    return out
+
+
 def train_all(fams: dict[str, FamilyData], omega: NDArray, members: int, hidden: int, layers: int,
               steps: int, batch_rows: int, lr: float, seed: int, env: Environment = Environment(),
               log: Any = None, steps_by_family: dict[str, int] | None = None) -> SurrogateModels:
@@ -193,4 +235,4 @@ def subset(fd: FamilyData, groups: NDArray) -> FamilyData:
 
 
 __all__ = ["FamilyData", "build_family_data", "train_committee", "train_all", "committee_errors", "input_box",
-           "subset"]
+           "subset", "physical_errors"]

@@ -211,20 +211,20 @@ def run_study(n_samples: int, ms_mbe_samples: int, ms_samples: int, site_id: str
               work: Path = Path("work-cache/validate"), out: Path | None = Path("data/validation"),
               plots: Path | None = None, scheduler: str | None = None, n_workers: int = 2,
               progress: bool = True, models: str | None = None, omega: NDArray = OMEGA_TRAIN,
-              log: Callable[[str], None] = print, deadline: float | None = None) -> dict[str, Any]:
-    """Run (or resume) the study and write the summary; returns the summary dict."""
+              log: Callable[[str], None] = print, deadline: float | None = None,
+              summary_only: bool = False) -> dict[str, Any]:
+    """Run (or resume) the study and write the summary; returns the summary dict.
+
+    ``summary_only``: run no new MS evaluation, summarise the results already on disk.
+    """
     from wecviz.learn.data import open_client
 
     work = Path(work)
     work.mkdir(parents=True, exist_ok=True)
     designs = random_designs(n_samples, seed)
     arrays = _arrays(designs)
-    t0 = time.perf_counter()
-    sm = _evaluator("sm-mbe", site_id, np.asarray(omega, float), models).evaluate_population(*arrays)
-    t_sm = time.perf_counter() - t0
-    p_v = {"sm-mbe": np.asarray(sm.p_v_kw_per_m3, float), "ms-mbe": np.full(n_samples, np.nan),
+    p_v = {"sm-mbe": np.full(n_samples, np.nan), "ms-mbe": np.full(n_samples, np.nan),
            "ms": np.full(n_samples, np.nan)}
-    p_std = None if sm.p_v_std_kw_per_m3 is None else np.asarray(sm.p_v_std_kw_per_m3, float)
     results = work / f"results_{site_id}_seed{seed}.jsonl"
     seconds: dict[str, list[float]] = {"ms-mbe": [], "ms": []}
     if results.exists():
@@ -236,7 +236,7 @@ def run_study(n_samples: int, ms_mbe_samples: int, ms_samples: int, site_id: str
     todo = [(i, m) for m, n in (("ms-mbe", ms_mbe_samples), ("ms", ms_samples)) for i in range(min(n, n_samples))
             if not np.isfinite(p_v[m][i])]
     todo.sort(key=lambda t: (t[0], t[1] != "ms-mbe"))
-    if todo:
+    if todo and not summary_only:
         from distributed import as_completed
         from distributed.utils import TimeoutError as DaskTimeout
 
@@ -271,6 +271,15 @@ def run_study(n_samples: int, ms_mbe_samples: int, ms_samples: int, site_id: str
             client.close()
             if cluster is not None:
                 cluster.close()
+    t_sm, p_std = None, None
+    try:
+        t0 = time.perf_counter()
+        sm = _evaluator("sm-mbe", site_id, np.asarray(omega, float), models).evaluate_population(*arrays)
+        t_sm = time.perf_counter() - t0
+        p_v["sm-mbe"] = np.asarray(sm.p_v_kw_per_m3, float)
+        p_std = None if sm.p_v_std_kw_per_m3 is None else np.asarray(sm.p_v_std_kw_per_m3, float)
+    except Exception as exc:  # noqa: BLE001 - e.g. no trained models yet: the MS results are still kept
+        log(f"validation: sm-mbe not evaluated ({exc})")
     feats = design_features(designs, site_id)
     errors = {f"{a}_vs_{b}": error_stats(p_v[a], p_v[b]) for a, b in COMPARISONS}
     rel_sm = np.abs(p_v["sm-mbe"] - p_v["ms-mbe"]) / np.abs(p_v["ms-mbe"])
@@ -298,6 +307,7 @@ def run_study(n_samples: int, ms_mbe_samples: int, ms_samples: int, site_id: str
                      "ms-mbe_per_design_median": float(np.median(seconds["ms-mbe"])) if seconds["ms-mbe"] else None,
                      "ms_per_design_median": float(np.median(seconds["ms"])) if seconds["ms"] else None},
         "p_v_std_median_rel": (float(np.nanmedian(p_std / np.abs(p_v["sm-mbe"]))) if p_std is not None else None),
+        "spread_vs_error": _spread_vs_error(p_v, p_std),
         "heldout_coefficients": manifest.get("heldout", {}).get("errors"),
         "models": {"date": manifest.get("date"), "training_data": manifest.get("training_data")},
     }
@@ -320,6 +330,18 @@ def run_study(n_samples: int, ms_mbe_samples: int, ms_samples: int, site_id: str
     if plots is not None:
         write_plots(p_v, Path(plots))
     return summary
+
+
+def _spread_vs_error(p_v: dict[str, NDArray], p_std: NDArray | None) -> dict[str, float] | None:
+    """How often the sm-mbe error vs ms-mbe lies within 1 and 2 committee standard deviations."""
+    if p_std is None:
+        return None
+    ok = np.isfinite(p_v["ms-mbe"]) & np.isfinite(p_v["sm-mbe"]) & (p_std > 0)
+    if not ok.any():
+        return None
+    z = np.abs(p_v["sm-mbe"][ok] - p_v["ms-mbe"][ok]) / p_std[ok]
+    return {"n": int(ok.sum()), "within_1_std": float(np.mean(z <= 1)), "within_2_std": float(np.mean(z <= 2)),
+            "median_error_over_std": float(np.median(z))}
 
 
 def _json_default(v: Any) -> Any:
