@@ -318,6 +318,28 @@ def solve_array(
 # --- free-surface elevation ---------------------------------------------------------------
 
 
+def kve_orders(m_max: int, x: NDArray) -> NDArray:
+    """Scaled K_m(x) e^x for m = 0..m_max, shape (m_max+1,) + x.shape (upward recurrence, stable for K)."""
+    out = np.empty((m_max + 1,) + x.shape)
+    out[0] = special.k0e(x)
+    if m_max >= 1:
+        out[1] = special.k1e(x)
+    for m in range(1, m_max):
+        out[m + 1] = out[m - 1] + (2.0 * m / x) * out[m]
+    return out
+
+
+def hankel_orders(m_max: int, x: NDArray) -> NDArray:
+    """H_m^(1)(x) for m = 0..m_max (upward recurrence: H is the dominant solution)."""
+    out = np.empty((m_max + 1,) + x.shape, dtype=complex)
+    out[0] = special.j0(x) + 1j * special.y0(x)
+    if m_max >= 1:
+        out[1] = special.j1(x) + 1j * special.y1(x)
+    for m in range(1, m_max):
+        out[m + 1] = (2.0 * m / x) * out[m] - out[m - 1]
+    return out
+
+
 def wave_field(
     radius: float,
     draft: float,
@@ -400,22 +422,30 @@ def wave_field(
         out = r > radius
         ro, th = r[out], theta[out]
         phi = np.zeros(ro.shape, dtype=complex)
-        for mi, m in enumerate(orders):
-            am = abs(m)
-            hr = special.hankel1e(am, k0 * ro) / special.hankel1e(am, k0 * radius) * np.exp(1j * k0 * (ro - radius))
-            radial = coef[p, mi, 0] * z0_surface * hr
-            for j in range(kn.size):
-                c = coef[p, mi, j + 1]
-                if c == 0:
-                    continue
-                arg = kn[j] * (ro - radius)
-                near = arg < 40.0
-                if not np.any(near):
-                    break
-                kr = np.zeros(ro.shape)
-                kr[near] = special.kve(am, kn[j] * ro[near]) / special.kve(am, kn[j] * radius) * np.exp(-arg[near])
-                radial = radial + c * zn_surface[j] * kr
-            phi += radial * np.exp(1j * m * th)
+        arg = (ro[:, None] - radius) * kn[None, :]  # (npts, N) evanescent decay exponents
+        # keep terms whose size |c_mj Z_j(0)| exp(-arg) can exceed 1e-10 (eta is O(1))
+        weight = np.max(np.abs(coef[p, :, 1:]), axis=0) * np.abs(zn_surface) * abs(factor)
+        with np.errstate(divide="ignore"):
+            limit = np.log(np.maximum(weight, 1e-300) * 1e10)
+        rows, cols = np.nonzero(arg < limit[None, :])
+        decay = np.exp(-arg[rows, cols])
+        kr_near = kn[cols] * ro[rows]
+        h_all = hankel_orders(mmax, k0 * ro)
+        h_a = hankel_orders(mmax, np.array([k0 * radius]))[:, 0]
+        k_all = kve_orders(mmax, kr_near)
+        k_a = kve_orders(mmax, kn * radius)
+        for am in range(mmax + 1):
+            hr = h_all[am] / h_a[am]
+            kval = k_all[am] / k_a[am][cols] * decay
+            for m in {am, -am}:
+                mi = m + mmax
+                c = coef[p, mi]
+                radial = c[0] * z0_surface * hr
+                radial = radial + np.bincount(rows, weights=(kval * (c[1:] * zn_surface)[cols]).real,
+                                              minlength=ro.size)
+                radial = radial + 1j * np.bincount(rows, weights=(kval * (c[1:] * zn_surface)[cols]).imag,
+                                                   minlength=ro.size)
+                phi += radial * np.exp(1j * m * th)
         contrib = np.zeros(gx.shape, dtype=complex)
         contrib[out] = factor * phi
         eta += contrib
