@@ -125,3 +125,16 @@ def test_five_body_mbe_truncation_error_is_within_the_stated_bound(terms):
     dF = np.abs(F[0] - hc.excitation_force).max(axis=1) / np.abs(F1[0])
     assert dA.max() < 0.02 and dB.max() < 0.05 and dF.max() < 0.05
     assert dA.max() > 1e-6  # the expansion is not exact for five bodies
+
+
+def test_providers_single_layout_coefficients_match_the_solver():
+    from wecviz.conventions import Environment
+    from wecviz.hydro.providers import get_provider
+
+    x, y = np.array([0.0, 24.0]), np.array([0.0, 7.0])
+    hc = solve_array(R, D, x, y, OMEGA, beta=0.2)
+    for name in ("ms", "ms-mbe"):
+        c = get_provider(name).coefficients(R, D, x, y, OMEGA, 0.2, env=Environment())
+        assert rel(c.added_mass, hc.added_mass) < 1e-10 and rel(c.excitation_force, hc.excitation_force) < 1e-10
+    with pytest.raises(ValueError, match="env"):
+        get_provider("ms").coefficients(R, D, x, y, OMEGA, 0.2, env=Environment(depth=30.0))

@@ -81,7 +81,7 @@ class HydroProvider(Protocol):
         ...
 
     def coefficients(self, radius: float, draft: float, x: Array, y: Array, omega: Array,
-                     beta: float = 0.0) -> Any:
+                     beta: float = 0.0, env: Environment | None = None) -> Any:
         """One layout as :class:`wecviz.hydro.interaction.HydroCoefficients`."""
         ...
 
@@ -91,9 +91,16 @@ class _SingleLayout:
 
     env: Environment
 
-    def coefficients(self, radius: float, draft: float, x: Array, y: Array, omega: Array, beta: float = 0.0):
-        """One layout as :class:`wecviz.hydro.interaction.HydroCoefficients` (numpy)."""
+    def coefficients(self, radius: float, draft: float, x: Array, y: Array, omega: Array, beta: float = 0.0,
+                     env: Environment | None = None):
+        """One layout as :class:`wecviz.hydro.interaction.HydroCoefficients` (numpy).
+
+        ``env`` (optional, as in the architecture contract) must equal the provider's own.
+        """
         from wecviz.hydro.interaction import HydroCoefficients
+
+        if env is not None and env != self.env:
+            raise ValueError(f"env: this provider was built for {self.env}; use get_provider(name, env)")
 
         bc = self.batch([radius], [draft], np.asarray(x, float)[None], np.asarray(y, float)[None], omega, beta)
         return HydroCoefficients(omega=np.asarray(omega, float), added_mass=np.asarray(bc.added_mass[0]),
