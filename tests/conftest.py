@@ -10,6 +10,11 @@ Playwright drives the system Chromium through ``executable_path``; never run
 from __future__ import annotations
 
 import os
+
+# Small dense solves dominate the test suite: multi-threaded BLAS only adds contention on 2 cores.
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
 import re
 import subprocess
 import sys
@@ -65,6 +70,22 @@ def browser_context_args(browser_context_args):
     return {**browser_context_args, "viewport": {"width": 1366, "height": 768}}
 
 
+def ui_app_path() -> Path:
+    """The app file the browser tests serve (see :func:`app_server`)."""
+    if os.environ.get("WECVIZ_UI_APP"):
+        return Path(os.environ["WECVIZ_UI_APP"])
+    from wecviz.dashboard import backend
+
+    return REPO / "app.py" if backend.surrogate_available() else REPO / "tests" / "ui" / "double_app.py"
+
+
+def pytest_report_header(config: pytest.Config) -> str | None:
+    reason = _ui_skip_reason(config)
+    if reason:
+        return f"browser tests: skipped ({reason})"
+    return f"browser tests: {CHROMIUM}, serving {ui_app_path().relative_to(REPO)}"
+
+
 def serve_app(log_path: Path, app: Path, extra: list[str] | None = None, timeout_s: float = 90.0):
     """Start ``panel serve APP --port 0`` on localhost; returns (process, url, log file handle)."""
     log = open(log_path, "w")  # a file, not a pipe: an undrained pipe eventually blocks the server
@@ -97,10 +118,11 @@ def stop_app(proc: subprocess.Popen, log) -> None:
 def app_server(tmp_path_factory):
     """``panel serve app.py --port 0`` for the whole test session: yields (url, log path).
 
-    ``WECVIZ_UI_APP`` names another app file (e.g. a development variant); default app.py.
+    ``WECVIZ_UI_APP`` names the app file; default: app.py when the sm-mbe models are shipped,
+    else tests/ui/double_app.py (the same dashboard on a fast test double, see that file).
     """
     log_path = tmp_path_factory.mktemp("serve") / "panel.log"
-    proc, url, log = serve_app(log_path, Path(os.environ.get("WECVIZ_UI_APP", REPO / "app.py")))
+    proc, url, log = serve_app(log_path, ui_app_path())
     yield url, log_path
     stop_app(proc, log)
 
