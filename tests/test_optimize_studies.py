@@ -204,3 +204,64 @@ def test_cli_baselines_from_a_result_file(tmp_path, monkeypatch, capsys):
     assert len(list((tmp_path / "b").glob("*sensitivity-wec*.png"))) == 2
     assert read_result(tmp_path / "b" / first.name)["design"] == read_result(first)["design"]
     assert main(["optimize", "--from", str(tmp_path / "missing.json"), "--percentile", "5"]) == 2
+
+
+def test_cli_refines_an_earlier_result_with_another_method(tmp_path, monkeypatch, capsys):
+    import wecviz.optimize.studies as studies
+    from wecviz.cli import main
+
+    monkeypatch.setattr(
+        studies,
+        "make_evaluator",
+        lambda site, scenario="hist", method="sm-mbe", n_omega=None, spread=False: FakeEvaluator(
+            scale=1.0 if method == "sm-mbe" else 0.9, method=method
+        ),
+    )
+    assert (
+        main(
+            [
+                "optimize",
+                "--study",
+                "I",
+                "--pop",
+                "10",
+                "--gens",
+                "2",
+                "--out",
+                str(tmp_path),
+                "--check-method",
+                "none",
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
+    first = read_result(tmp_path / "optimize-I-NAWC24-hist-sm-mbe-seed0.json")
+    capsys.readouterr()
+    assert (
+        main(
+            [
+                "optimize",
+                "--from",
+                str(tmp_path / "optimize-I-NAWC24-hist-sm-mbe-seed0.json"),
+                "--refine",
+                "--method",
+                "ms",
+                "--refine-iter",
+                "15",
+                "--check-method",
+                "none",
+                "--out",
+                str(tmp_path / "r"),
+                "--no-progress",
+                "--json",
+            ]
+        )
+        == 0
+    )
+    rec = json.loads(capsys.readouterr().out)
+    assert rec["method"] == "ms" and rec["refinement"]["method"] == "ms"
+    assert rec["p_v_kw_per_m3"] >= 0.9 * first["p_v_kw_per_m3"] - 1e-12  # never worse by the polishing method
+    assert FarmDesign.from_dict(rec["design"]).is_feasible()
+    assert rec["ga"]["p_v_kw_per_m3"] == first["ga"]["p_v_kw_per_m3"]
+    assert (tmp_path / "r" / "optimize-I-NAWC24-hist-ms-seed0.json").exists()

@@ -27,7 +27,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--site", default="NAWC24", help="site id: NAWC24, NAEC8, PI14, N46229 (default NAWC24)")
     parser.add_argument("--scenario", default="hist", help="climate scenario: hist, rcp45, rcp85 (default hist)")
-    parser.add_argument("--method", default="sm-mbe", help="hydrodynamics optimised with: sm-mbe, ms-mbe, ms")
+    parser.add_argument(
+        "--method",
+        default=None,
+        help="hydrodynamics optimised with: sm-mbe (default), ms-mbe, ms; with --from and --refine, the polish's",
+    )
     parser.add_argument(
         "--check-method", default="ms", help="method that checks the answer (default ms; 'none' to skip)"
     )
@@ -73,8 +77,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     base.add_argument("--sens-half-width", default="30", help="half-width of the sensitivity grid (m, default 30)")
     base.add_argument("--sens-grid", default="21", help="points per axis of the sensitivity grid (default 21)")
     base.add_argument("--baseline-method", default="ms", help="method of the baselines (default ms)")
-    base.add_argument("--baseline-n-omega", default=None,
-                      help="frequency count of the baselines' grid (default: the study's, 200)")
+    base.add_argument(
+        "--baseline-n-omega", default=None, help="frequency count of the baselines' grid (default: the study's, 200)"
+    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -116,8 +121,9 @@ def request_from_args(args: argparse.Namespace):
         raise UsageError(f"--site: {args.site!r} is not one of {', '.join(SITE_IDS)}")
     if args.scenario not in SCENARIOS:
         raise UsageError(f"--scenario: {args.scenario!r} is not one of {', '.join(SCENARIOS)}")
-    if args.method not in METHODS:
-        raise UsageError(f"--method: {args.method!r} is not one of {', '.join(METHODS)}")
+    method = args.method or "sm-mbe"
+    if method not in METHODS:
+        raise UsageError(f"--method: {method!r} is not one of {', '.join(METHODS)}")
     check = None if str(args.check_method).lower() == "none" else args.check_method
     if check is not None and check not in METHODS:
         raise UsageError(f"--check-method: {check!r} is not one of {', '.join(METHODS)} or none")
@@ -134,7 +140,7 @@ def request_from_args(args: argparse.Namespace):
         study=args.study.upper(),
         control=args.control if spec.has_control else None,
         scenario=args.scenario,
-        method=args.method,
+        method=method,
         check_method=check,
         pop_size=_int(args.pop, "--pop", 2),
         n_gen=_int(args.gens, "--gens", 1),
@@ -281,10 +287,12 @@ def run(args: argparse.Namespace) -> int:
                 raise UsageError(f"--from: cannot read {args.from_result!r}: {exc}") from None
             record = jsonable(record)
             s = record["settings"]
-            request = dataclasses.replace(
-                request,
-                **{k: s[k] for k in ("site", "scenario", "study", "control", "method", "seed", "n_omega") if k in s},
-            )
+            keep = ("site", "scenario", "study", "control", "seed", "n_omega") + (() if args.method else ("method",))
+            request = dataclasses.replace(request, **{k: s[k] for k in keep if k in s})
+            if args.refine:
+                from wecviz.optimize.studies import refine_record
+
+                record = refine_record(record, request)
         else:
             record, interrupted = _ga_record(args, request)
         if (args.percentile is not None or args.sensitivity is not None) and not interrupted:

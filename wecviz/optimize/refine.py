@@ -116,6 +116,7 @@ class _Polish:
         self.best_objective = -np.inf
         self._cache_key: bytes | None = None
         self._cache: tuple[float, np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._values: dict[bytes, tuple[float, np.ndarray]] = {}
         g_names = problem.constraint_names
         # constraints in m are scaled by the minimum gap (10 m); the others are dimensionless
         self.g_scale = np.array(
@@ -134,6 +135,24 @@ class _Polish:
                 self.best_objective = float(res["objective"][i])
                 self.best_x = X[i].copy()
 
+    def value(self, u: np.ndarray) -> tuple[float, np.ndarray]:
+        """(objective, G) at u: one design evaluated (line-search points need no gradient)."""
+        key = np.asarray(u, dtype=float).tobytes()
+        if key in self._values:
+            return self._values[key]
+        if key == self._cache_key and self._cache is not None:
+            return self._cache[0], self._cache[1]
+        X = self.x_of(np.asarray(u, dtype=float))[None, :]
+        res = self.problem.evaluate_metrics(X, force=True)
+        self._record(X, res)
+        if not np.isfinite(res["objective"][0]):
+            raise FloatingPointError("the objective is not finite at the current point")
+        out = (float(res["objective"][0]), res["G"][0])
+        if len(self._values) > 64:
+            self._values.clear()
+        self._values[key] = out
+        return out
+
     def evaluate(self, u: np.ndarray) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
         """(objective, G, d objective / du, dG / du) at u, cached."""
         key = np.asarray(u, dtype=float).tobytes()
@@ -143,27 +162,29 @@ class _Polish:
         if self.gradient == "autograd":
             out = self._autograd(u)
         else:
-            out = self._finite_difference(u)
+            out = self._finite_difference(u, self._values.get(key))
         self._cache_key, self._cache = key, out
         return out
 
-    def _finite_difference(self, u: np.ndarray) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
+    def _finite_difference(
+        self, u: np.ndarray, centre: tuple[float, np.ndarray] | None = None
+    ) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
+        """Central differences: the 2 n perturbed designs (and the centre unless known) in one batch."""
         n = len(u)
         h = self.step
         up = np.minimum(u + h, 1.0)
         down = np.maximum(u - h, 0.0)
-        U = np.vstack(
-            [
-                u,
-                np.where(np.eye(n, dtype=bool), up[None, :], u[None, :]),
-                np.where(np.eye(n, dtype=bool), down[None, :], u[None, :]),
-            ]
-        )
+        eye = np.eye(n, dtype=bool)
+        rows = [np.where(eye, up[None, :], u[None, :]), np.where(eye, down[None, :], u[None, :])]
+        U = np.vstack(rows if centre is not None else [u[None, :], *rows])
         X = self.lo + U * self.span
         res = self.problem.evaluate_metrics(X, force=True)
         self._record(X, res)
         f = res["objective"]
         G = res["G"]
+        if centre is not None:
+            f = np.concatenate([[centre[0]], f])
+            G = np.vstack([centre[1][None, :], G])
         if not np.isfinite(f[0]):
             raise FloatingPointError("the objective is not finite at the current point")
         f_up, f_dn = f[1 : n + 1], f[n + 1 :]
@@ -199,13 +220,13 @@ class _Polish:
 
     # scipy callables (minimise -objective; constraints c = -G / scale >= 0)
     def fun(self, u):
-        return -self.evaluate(u)[0] / self.f_scale
+        return -self.value(u)[0] / self.f_scale
 
     def jac(self, u):
         return -self.evaluate(u)[2] / self.f_scale
 
     def cons(self, u):
-        return -self.evaluate(u)[1] / self.g_scale
+        return -self.value(u)[1] / self.g_scale
 
     def cons_jac(self, u):
         return -self.evaluate(u)[3] / self.g_scale[:, None]

@@ -33,6 +33,7 @@ __all__ = [
     "BatchResult",
     "StudyRequest",
     "make_evaluator",
+    "refine_record",
     "run_batch",
     "run_study",
     "study_tables",
@@ -254,6 +255,64 @@ def run_study(
             "stopped": ga.stopped,
         }
     )
+
+
+def refine_record(
+    record: dict[str, Any],
+    request: StudyRequest,
+    evaluator: PopulationEvaluator | None = None,
+    check_evaluator: PopulationEvaluator | None = None,
+) -> dict[str, Any]:
+    """Polish the design of an earlier result with ``request.method`` (e.g. MS steps after an sm-mbe GA).
+
+    Returns a new record: ``design``, ``p_v_kw_per_m3``, ``method``, ``metrics``, ``refinement`` and
+    ``check`` are replaced; the GA answer and history are kept.
+    """
+    from wecviz.design import FarmDesign
+
+    t0 = time.perf_counter()
+    made = (
+        None
+        if evaluator is not None
+        else make_evaluator(request.site, request.scenario, request.method, request.n_omega)
+    )
+    evaluator = evaluator or made
+    if check_evaluator is None and request.check_method:
+        check_evaluator = make_evaluator(request.site, request.scenario, request.check_method, request.n_omega)
+    problem = FarmProblem(
+        evaluator,
+        study_spec(request.study, request.control),
+        objective=request.objective,
+        heave_limit=request.heave_limit,
+        device_power_limit_w=request.device_power_limit_w,
+    )
+    design = record["design"]
+    start = design if isinstance(design, FarmDesign) else FarmDesign.from_dict(design)
+    res = refine(problem, problem.encode(start), check_evaluator=check_evaluator, maxiter=request.refine_maxiter)
+    reporter = evaluator
+    if evaluator is made and request.method == "sm-mbe":
+        reporter = make_evaluator(request.site, request.scenario, request.method, request.n_omega, spread=True)
+    out = dict(record)
+    out["design"] = res.refined_design.to_dict()
+    out["method"] = str(getattr(evaluator, "method", request.method))
+    out["p_v_kw_per_m3"] = res.p_v_refined
+    out["feasible"] = res.feasible
+    out["metrics"] = _metrics_record(reporter, res.refined_design)
+    out["refinement"] = res.to_dict()
+    if check_evaluator is not None:
+        check_metrics = _metrics_record(check_evaluator, res.refined_design)
+        out["check"] = {
+            "method": str(getattr(check_evaluator, "method", request.check_method)),
+            "metrics": check_metrics,
+            "p_v_kw_per_m3": _scalar(check_metrics, "p_v_kw_per_m3"),
+            "ga_metrics": (record.get("check") or {}).get("ga_metrics"),
+        }
+    timings = dict(out.get("timings") or {})
+    timings["refine_s"] = res.elapsed_s
+    timings["total_s"] = float(timings.get("total_s") or 0.0) + (time.perf_counter() - t0)
+    out["timings"] = timings
+    out["settings"] = {**(out.get("settings") or {}), "refined_with": request.to_dict()}
+    return jsonable(out)
 
 
 def _task(request_dict: dict[str, Any]) -> dict[str, Any]:
