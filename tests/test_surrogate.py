@@ -150,6 +150,19 @@ def test_batched_equals_per_design(model_dir):
         one = terms.pair(R[p:p + 1], D[p:p + 1], L[p:p + 1], psi[p:p + 1], OMEGA)
         np.testing.assert_allclose(one.f_self[0], pt.f_self[p], rtol=1e-5, atol=1e-9 * np.abs(pt.f_self).max())
         np.testing.assert_allclose(one.a_cross[0], pt.a_cross[p], rtol=1e-5, atol=1e-9 * np.abs(pt.a_cross).max())
+    # the ordered pairs of a layout (radiation evaluated once per unordered pair) == column by column
+    from wecviz.hydro.mbe import pair_geometry
+
+    x = np.array([[0.0, 30.0, 10.0, 60.0], [0.0, 25.0, 80.0, 40.0], [0.0, 40.0, 100.0, 20.0]])
+    y = np.array([[0.0, 5.0, -40.0, 20.0], [0.0, 30.0, -10.0, -60.0], [0.0, 0.0, 50.0, 90.0]])
+    _, _, Lg, pg = pair_geometry(x, y, 0.3)
+    full = terms.pair(R, D, Lg, pg, OMEGA)
+    for j in range(Lg.shape[1]):
+        col = terms.pair(R, D, Lg[:, j:j + 1], pg[:, j:j + 1], OMEGA)
+        for name in ("a_self", "b_cross", "f_self"):
+            # float32 networks and physics: agreement to float32 round-off of the array's scale
+            np.testing.assert_allclose(getattr(col, name)[:, 0], getattr(full, name)[:, j], rtol=1e-5,
+                                       atol=1e-6 * np.abs(getattr(full, name)).max())
     # mirror symmetry is built in (psi enters through cos psi)
     mirrored = terms.pair(R, D, L, -psi, OMEGA)
     np.testing.assert_allclose(mirrored.f_self, pt.f_self)

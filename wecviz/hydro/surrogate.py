@@ -360,6 +360,28 @@ def spline_matrix(src: NDArray, dst: NDArray) -> NDArray:
     return CubicSpline(src, np.eye(src.size), axis=0)(dst)
 
 
+def _unordered_columns(L: Any) -> tuple[Any, Any]:
+    """(columns of the unordered pairs, index mapping every column to one of them) or (all, None).
+
+    Applies when the K = n (n - 1) columns are the ordered pairs (p, q), p != q, in
+    :func:`wecviz.hydro.mbe.pair_geometry` order and L_pq == L_qp exactly; otherwise every
+    column is evaluated.
+    """
+    K = L.shape[-1]
+    n = int(round((1 + math.sqrt(1 + 4 * K)) / 2))
+    if K < 2 or n * (n - 1) != K:
+        return slice(None), None
+    order = [(p, q) for p in range(n) for q in range(n) if p != q]
+    pos = {pq: i for i, pq in enumerate(order)}
+    first = [pos[(p, q)] for p, q in order if p < q]
+    partner = [pos[(q, p)] for p, q in order if p < q]
+    if not bool((L[:, first] == L[:, partner]).all()):
+        return slice(None), None
+    u = {pq: j for j, pq in enumerate((p, q) for p, q in order if p < q)}
+    back = [u[(min(p, q), max(p, q))] for p, q in order]
+    return first, back
+
+
 class SurrogateTerms:
     """SM-MBE one- and two-body terms from the committees (an :class:`~wecviz.hydro.mbe.MBETerms`).
 
@@ -415,14 +437,14 @@ class SurrogateTerms:
         return hit
 
     def _predict(self, family: str, x: Any, S: Any, per_member: bool = False) -> Any:
-        """Targets on the caller's grid: (N, [2,] nw) float64, mean (or (K, N, ...) per member)."""
+        """Targets on the caller's grid: (N, [2,] nw) float32, mean (or (K, N, ...) per member)."""
         y = self.models.committees[family](x, self.member)  # (K, N, n_out) float32
         if not per_member:
             y = y.mean(0)
         nw_src = S.shape[0]
         if COMPLEX[family]:
             y = y.reshape(*y.shape[:-1], 2, nw_src)
-        return (y @ S).double()
+        return y @ S
 
     @staticmethod
     def _to_torch(*arrays: Any) -> tuple[bool, list[Any]]:
@@ -443,18 +465,19 @@ class SurrogateTerms:
         is_torch, (R, D) = self._to_torch(radius, draft)
         R, D = torch.atleast_1d(R).double(), torch.atleast_1d(D).double()
         S, _ = self._interp(omega)
-        w = torch.as_tensor(np.asarray(omega, float))
+        w = torch.as_tensor(np.asarray(omega, float)).float()
         ctx = torch.enable_grad() if is_torch else torch.no_grad()
         with ctx:
             x = family_inputs("single_a", R, D, xp=torch).float()
-            sa = (self.env.rho * math.pi * R**3)[:, None]
-            sf = (self.env.rho * self.env.g * math.pi * R**2)[:, None]
+            R32 = R.float()
+            sa = (self.env.rho * math.pi * R32**3)[:, None]
+            sf = (self.env.rho * self.env.g * math.pi * R32**2)[:, None]
             ta = self._predict("single_a", x, S, per_member)
             tb = self._predict("single_b", x, S, per_member)
             tf = self._predict("single_f", x, S, per_member)
-            A1 = ta * sa
-            B1 = tb * w * sa
-            F1 = torch.complex(tf[..., 0, :], tf[..., 1, :]) * sf
+            A1 = (ta * sa).double()
+            B1 = (tb * w * sa).double()
+            F1 = (torch.complex(tf[..., 0, :], tf[..., 1, :]) * sf).to(torch.complex128)
         if is_torch:
             return A1, B1, F1
         return A1.numpy(), B1.numpy(), F1.numpy()
@@ -473,32 +496,43 @@ class SurrogateTerms:
         L, ps = torch.atleast_2d(L).double(), torch.atleast_2d(ps).double()
         P, K = L.shape
         S, k_np = self._interp(omega)
-        w = torch.as_tensor(np.asarray(omega, float))
-        k = torch.as_tensor(k_np)
+        # float32 from the networks to the physical terms (phases kL <= 300 rad: 2e-5 rad error), float64 out
+        w = torch.as_tensor(np.asarray(omega, float)).float()
+        k = torch.as_tensor(k_np).float()
         ctx = torch.enable_grad() if is_torch else torch.no_grad()
         with ctx:
             A1, B1, F1 = self._single(R, D, omega, per_member)
             Rb = R[:, None].expand(P, K)
             Db = D[:, None].expand(P, K)
-            x3 = family_inputs("pair_self", Rb.reshape(-1), Db.reshape(-1), L.reshape(-1), xp=torch).float()
+            # radiation terms depend on L only: evaluate each unordered pair once when the K columns
+            # are the n (n - 1) ordered pairs of wecviz.hydro.mbe.pair_geometry (checked exactly)
+            cols, back = _unordered_columns(L)
+            Lu = L[:, cols]
+            Ku = Lu.shape[1]
+            x3 = family_inputs("pair_self", Rb[:, :Ku].reshape(-1), Db[:, :Ku].reshape(-1), Lu.reshape(-1),
+                               xp=torch).float()
             x4 = family_inputs("pair_exc", Rb.reshape(-1), Db.reshape(-1), L.reshape(-1), ps.reshape(-1),
                                xp=torch).float()
             lead = (self.models.members,) if per_member and self.member is None else ((1,) if per_member else ())
             shape = lead + (P, K, -1)
-            sa = (self.env.rho * math.pi * R**3)[:, None, None]
-            sf = (self.env.rho * self.env.g * math.pi * R**2)[:, None, None]
-            Lc = L[..., None]
+            shape_u = lead + (P, Ku, -1)
+            R32, L32 = R.float(), L.float()
+            sa = (self.env.rho * math.pi * R32**3)[:, None, None]
+            sf = (self.env.rho * self.env.g * math.pi * R32**2)[:, None, None]
+            Lu = L32[:, cols]
             out = {}
             for fam in ("pair_self", "pair_cross"):
                 t = self._predict(fam, x3, S, per_member)  # ([K,] N, 2, nw)
-                out[fam] = radiation_from_targets(fam, t[..., 0, :].reshape(shape), t[..., 1, :].reshape(shape),
-                                                  k, Lc, w, sa, torch)
+                a, b = radiation_from_targets(fam, t[..., 0, :].reshape(shape_u), t[..., 1, :].reshape(shape_u),
+                                              k, Lu[..., None], w, sa, torch)
+                out[fam] = (a, b) if back is None else (a[..., back, :], b[..., back, :])
             t = self._predict("pair_exc", x4, S, per_member)
             f = F1[..., None, :] + excitation_from_targets(t[..., 0, :].reshape(shape), t[..., 1, :].reshape(shape),
-                                                           k, Lc, torch.cos(ps)[..., None], sf, torch)
-            a_self = A1[..., None, :] + out["pair_self"][0]
-            b_self = B1[..., None, :] + out["pair_self"][1]
-            a_cross, b_cross = out["pair_cross"]
+                                                           k, L32[..., None], torch.cos(ps).float()[..., None], sf,
+                                                           torch).to(torch.complex128)
+            a_self = A1[..., None, :] + out["pair_self"][0].double()
+            b_self = B1[..., None, :] + out["pair_self"][1].double()
+            a_cross, b_cross = out["pair_cross"][0].double(), out["pair_cross"][1].double()
         vals = (a_self, a_cross, b_self, b_cross, f)
         if not is_torch:
             vals = tuple(v.numpy() for v in vals)
