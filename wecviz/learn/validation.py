@@ -409,3 +409,36 @@ def write_plots(p_v: dict[str, NDArray], directory: Path) -> list[Path]:
 
 __all__ = ["random_designs", "ExactMBETerms", "evaluate_design", "error_stats", "run_study", "write_plots",
            "COMPARISONS"]
+
+
+def markdown_report(summary: dict[str, Any]) -> str:
+    """Markdown tables of a study summary (for docs/validation.md)."""
+    lines = [f"Site {summary['site']}, seed {summary['seed']}, {summary['omega']['points']} frequencies "
+             f"({summary['omega']['note']}); designs evaluated: "
+             + ", ".join(f"{k} {v}" for k, v in summary["n_designs"].items()) + f" (run {summary['date']}).", "",
+             "| comparison | n | median | 95th | 99th | worst |", "|---|---|---|---|---|---|"]
+    for name, e in summary["errors"].items():
+        if e.get("n"):
+            lines.append(f"| {name.replace('_vs_', ' vs ')} | {e['n']} | {100 * e['median']:.3g} % | "
+                         f"{100 * e['p95']:.3g} % | {100 * e['p99']:.3g} % | {100 * e['max']:.3g} % |")
+    for name, maps in summary.get("error_maps", {}).items():
+        for key, rows in maps.items():
+            if not rows:
+                continue
+            lines += ["", f"{name.replace('_vs_', ' vs ')}, |relative error of p_v| by {key}:", "",
+                      "| bin | n | median | 95th | worst |", "|---|---|---|---|---|"]
+            for r in rows:
+                lines.append(f"| [{r['lo']:g}, {r['hi']:g}) | {r['n']} | {100 * r['median']:.3g} % | "
+                             f"{100 * r['p95']:.3g} % | {100 * r['max']:.3g} % |")
+    sv = summary.get("spread_vs_error")
+    if sv:
+        lines += ["", f"Committee spread as an error bar (sm-mbe vs ms-mbe, n = {sv['n']}): the error is within "
+                      f"1 std for {100 * sv['within_1_std']:.0f} % and within 2 std for "
+                      f"{100 * sv['within_2_std']:.0f} % of the designs (median |error|/std "
+                      f"{sv['median_error_over_std']:.2f})."]
+    t = summary.get("timing_s", {})
+    lines += ["", f"Timing here: sm-mbe for all {summary['n_designs']['sm-mbe']} designs "
+                  f"{t.get('sm-mbe_all_designs') or float('nan'):.2f} s; per design (one worker) ms-mbe "
+                  f"{t.get('ms-mbe_per_design_median') or float('nan'):.1f} s, ms "
+                  f"{t.get('ms_per_design_median') or float('nan'):.1f} s (median)."]
+    return "\n".join(lines) + "\n"
