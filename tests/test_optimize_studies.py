@@ -207,8 +207,8 @@ def test_cli_baselines_from_a_result_file(tmp_path, monkeypatch, capsys):
 
 
 def test_cli_refines_an_earlier_result_with_another_method(tmp_path, monkeypatch, capsys):
-    import wecviz.optimize.studies as studies
     from wecviz.cli import main
+    from wecviz.optimize import studies
 
     monkeypatch.setattr(
         studies,
@@ -265,3 +265,41 @@ def test_cli_refines_an_earlier_result_with_another_method(tmp_path, monkeypatch
     assert FarmDesign.from_dict(rec["design"]).is_feasible()
     assert rec["ga"]["p_v_kw_per_m3"] == first["ga"]["p_v_kw_per_m3"]
     assert (tmp_path / "r" / "optimize-I-NAWC24-hist-ms-seed0.json").exists()
+
+
+_INTERRUPTIBLE = """
+import sys, time
+sys.path.insert(0, {tests!r})
+import wecviz.optimize.studies as studies
+from test_optimize_fakes import FakeEvaluator
+
+class Slow(FakeEvaluator):
+    def evaluate_population(self, *a, **k):
+        time.sleep(0.05)
+        return super().evaluate_population(*a, **k)
+
+studies.make_evaluator = lambda *a, **k: Slow(method="sm-mbe")
+from wecviz.cli import main
+print("ready", file=sys.stderr, flush=True)
+sys.exit(main(["optimize", "--study", "II", "--pop", "10", "--gens", "100000", "--out", {out!r},
+               "--check-method", "none", "--no-progress"]))
+"""
+
+
+def test_cli_ctrl_c_stops_between_generations_and_writes_the_result(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+
+    script = _INTERRUPTIBLE.format(tests=str(Path(__file__).parent), out=str(tmp_path))
+    proc = subprocess.Popen([sys.executable, "-c", script], stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    assert proc.stderr.readline().strip() == "ready"
+    time.sleep(1.5)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    rec = read_result(tmp_path / "optimize-II-NAWC24-hist-sm-mbe-seed0.json")
+    assert rec["stopped"] and 1 <= len(rec["history"]) < 100000
+    assert rec["design"].is_feasible() and "stopping after the current generation" in err

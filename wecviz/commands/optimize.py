@@ -191,6 +191,7 @@ def _ga_record(args: argparse.Namespace, request) -> tuple[dict, bool]:
             )
 
     stop = threading.Event()
+    done = threading.Event()
     box: dict = {}
 
     def work() -> None:
@@ -198,13 +199,15 @@ def _ga_record(args: argparse.Namespace, request) -> tuple[dict, bool]:
             box["record"] = run_study(request, on_generation=on_generation, stop_event=stop)
         except BaseException as exc:  # noqa: BLE001 -- re-raised in the main thread
             box["error"] = exc
+        finally:
+            done.set()
 
     thread = threading.Thread(target=work, name="wecviz-optimize", daemon=True)
     thread.start()
     interrupted = False
-    while thread.is_alive():
+    while not done.is_set():  # an Event, not Thread.join: a KeyboardInterrupt inside join can corrupt is_alive
         try:
-            thread.join(0.2)
+            done.wait(0.2)
         except KeyboardInterrupt:
             interrupted = True
             stop.set()
