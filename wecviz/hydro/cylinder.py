@@ -43,7 +43,8 @@ from wecviz.waves import evanescent_wavenumbers, wavenumber
 # --- truncation ---------------------------------------------------------------------------
 
 N_MODES_PER_DEPTH_RATIO = 8.0
-"""Single-body exterior modes per unit h/a (N = ceil(8 h/a)); see docs/hydrodynamics.md."""
+N_MODES_OFFSET = 50
+"""Single-body exterior modes N = ceil(8 h/a) + 50, clipped to [200, 1200]; docs/hydrodynamics.md."""
 N_MODES_MIN = 200
 N_MODES_MAX = 1200
 HIGH_ORDER_MODES = 200
@@ -119,7 +120,7 @@ def resolve_truncation(
 ) -> Truncation:
     """Fill the ``None`` orders of ``truncation`` by the rule documented in docs/hydrodynamics.md.
 
-    * N = clip(ceil(8 h / a), 200, 1200): the corner singularity makes the convergence
+    * N = clip(ceil(8 h / a) + 50, 200, 1200): the corner singularity makes the convergence
       algebraic with a rate set by h/a (brief §1.8);
     * J = max(ceil(N (h - d)/h), 8): matched vertical wavelengths;
     * M from :func:`angular_order` (the smallest order whose next order's estimated exchange
@@ -131,7 +132,8 @@ def resolve_truncation(
     h = env.depth
     n_modes = t.n_modes
     if n_modes is None:
-        n_modes = int(np.clip(math.ceil(N_MODES_PER_DEPTH_RATIO * h / radius), N_MODES_MIN, N_MODES_MAX))
+        n_modes = math.ceil(N_MODES_PER_DEPTH_RATIO * h / radius) + N_MODES_OFFSET
+        n_modes = int(np.clip(n_modes, N_MODES_MIN, N_MODES_MAX))
     n_interior = t.n_interior
     if n_interior is None:
         n_interior = max(int(math.ceil(n_modes * (h - draft) / h)), 8)
@@ -257,12 +259,24 @@ def _compute_operators(
     # sinh(k0 b)/sqrt(N_0) = (exp(k0 (b - h)) - exp(-k0 (b + h))) / (2 sqrt(N_0) exp(-k0 h))
     sinh_b = 0.5 * (np.exp(k0 * (b - h)) - np.exp(-k0 * (b + h))) / sq_scaled  # (nw,)
     sqrt_nn = evanescent_norms(kn, h)  # (nw, N)
-    L = np.empty((nw, n_in + 1, n_ev + 1))
-    L[:, :, 0] = sign_j[None, :] * (k0 * sinh_b)[:, None] / (k0[:, None] ** 2 + lam[None, :] ** 2)
-    kk = kn[:, None, :]
-    ll = lam[None, :, None]
-    # k sin(k b)/(k^2 - lam^2) = k b sinc((k - lam) b)/(k + lam), exact at k = lam (lam b = j pi).
-    L[:, :, 1:] = kk * b * np.sinc((kk - ll) * b / np.pi) / ((kk + ll) * sqrt_nn[:, None, :])
+    # Cauchy structure: L_jn = (-1)^j v_n / (kappa_n - lam_j^2) with kappa_0 = -k0^2, kappa_n = k_n^2,
+    # v_0 = -k0 sinh(k0 b)/sqrt(N_0), v_n = k_n sin(k_n b)/sqrt(N_n); then W = L^T D L follows
+    # from partial fractions in O(N J) work instead of O(N^2 J).
+    kappa = np.concatenate([-(k0**2)[:, None], kn**2], axis=1)  # (nw, N+1)
+    vfac = np.concatenate([(-k0 * sinh_b)[:, None], kn * np.sin(kn * b) / sqrt_nn], axis=1)
+    cauchy = 1.0 / (kappa[:, None, :] - (lam**2)[None, :, None])  # (nw, J+1, N+1)
+    L = cauchy * vfac[:, None, :]
+    L[:, 1::2, :] *= -1.0
+    # k_n = lam_j (measure zero) makes v_n and the denominator vanish together: there use the
+    # exact form k b sinc((k - lam) b)/((k + lam) sqrt(N)) and the direct product for W.
+    jstar = np.clip(np.rint(kn * b / np.pi), 0, n_in).astype(int)
+    near_degenerate = np.any(np.abs(kn - lam[jstar]) * b < 1e-6, axis=1)
+    if np.any(near_degenerate):
+        kk = kn[near_degenerate][:, None, :]
+        ll = lam[None, :, None]
+        L[near_degenerate, :, 1:] = kk * b * np.sinc((kk - ll) * b / np.pi) / (
+            (kk + ll) * sqrt_nn[near_degenerate][:, None, :]
+        )
 
     # Particular solution terms (heave radiation, m = 0).
     P = np.empty(n_in + 1)
@@ -288,17 +302,24 @@ def _compute_operators(
     # fraction of the vertical modes (same J/N ratio), checked by the doubling study.
     n_ev_hi = max(int(math.ceil(0.25 * n_ev)), HIGH_ORDER_MODES, n_x)
     n_in_hi = int(math.ceil(n_in * n_ev_hi / n_ev))
-    LT_full = np.ascontiguousarray(L.transpose(0, 2, 1))
+    cauchy_sq = cauchy * cauchy
+    P_full = _cauchy_factors(kappa, vfac)
     for m in range(m_max + 1):
         ne, ni = (n_ev, n_in) if m == 0 else (min(n_ev_hi, n_ev), min(n_in_hi, n_in))
         Lm = L[:, : ni + 1, : ne + 1]
-        LT = LT_full[:, : ne + 1, : ni + 1]
         knm = kn[:, :ne]
         rho_int = np.empty(ni + 1)
         rho_int[0] = m / a
         rho_int[1:] = lam[1 : ni + 1] * log_derivative_i(m, x_l[:ni])
         dvec = rho_int / (b * eps[: ni + 1])
-        W = np.matmul(LT * dvec, Lm)  # L^T D L, (nw, ne+1, ne+1), real
+        if ne == n_ev and ni == n_in:
+            W = _cauchy_gram(cauchy, cauchy_sq, P_full, vfac, dvec)
+        else:
+            W = _cauchy_gram(cauchy[:, : ni + 1, : ne + 1], cauchy_sq[:, : ni + 1, : ne + 1],
+                             P_full[:, : ne + 1, : ne + 1], vfac[:, : ne + 1], dvec)
+        if np.any(near_degenerate):
+            sel = near_degenerate
+            W[sel] = np.matmul(Lm[sel].transpose(0, 2, 1) * dvec, Lm[sel])  # L^T D L, real
         diag0 = h * k0 * log_derivative_h(m, k0a)  # the only complex entry of the matrix
         mat = -W
         idx = np.arange(1, ne + 1)
@@ -312,7 +333,7 @@ def _compute_operators(
         r_da[:, 1:] = kn[:, :n_x] * log_derivative_i(m, kn[:, :n_x] * a)
         cols = [W[:, :, : n_x + 1] * r_a[:, None, :]]
         if m == 0:
-            cols.append((S - np.matmul(LT, (dvec * P)[:, None])[..., 0])[:, :, None])
+            cols.append((S - np.matmul(dvec * P, Lm))[:, :, None])
         e0 = np.zeros((nw, ne + 1, 1))
         e0[:, 0] = 1.0
         rhs = np.concatenate(cols + [e0], axis=2)
@@ -351,6 +372,55 @@ def _compute_operators(
     )
     _freeze(ops.omega, k0, kn, scattered, radiation, force, added_mass, damping, excitation, alpha0)
     return ops
+
+
+def _cauchy_factors(kappa: NDArray, v: NDArray) -> NDArray:
+    """P[n, l] = v_n v_l / (kappa_l - kappa_n) (zero on the diagonal), m-independent part of W."""
+    dk = kappa[:, None, :] - kappa[:, :, None]
+    n = kappa.shape[1]
+    idx = np.arange(n)
+    dk[:, idx, idx] = np.inf
+    P = v[:, :, None] * v[:, None, :]
+    P /= dk
+    return P
+
+
+def _cauchy_gram(cauchy: NDArray, cauchy_sq: NDArray, P: NDArray, v: NDArray, dvec: NDArray) -> NDArray:
+    """W = L^T diag(dvec) L for L_jn = s_j v_n cauchy_jn, cauchy_jn = 1/(kappa_n - mu_j), s_j = +-1.
+
+    Off-diagonal: v_n v_l (g_n - g_l)/(kappa_l - kappa_n) with g_n = sum_j dvec_j cauchy_jn;
+    diagonal: v_n^2 sum_j dvec_j cauchy_jn^2 (partial fractions: O(N J) work, not O(N^2 J)).
+    """
+    g = np.matmul(dvec, cauchy)  # (nw, N+1)
+    W = g[:, :, None] - g[:, None, :]
+    W *= P
+    n = v.shape[1]
+    idx = np.arange(n)
+    W[:, idx, idx] = np.matmul(dvec, cauchy_sq) * v * v
+    return W
+
+
+_CHUNK_ELEMENTS = 2**21  # frequencies per chunk chosen so that (chunk, N+1, N+1) stays cache-sized
+
+
+def _compute_operators_chunked(
+    radius: float, draft: float, omega: NDArray, env: Environment, trunc: Truncation, orders: int | None
+) -> SingleBodyOperators:
+    """:func:`_compute_operators` over cache-sized blocks of frequencies, merged."""
+    chunk = max(1, _CHUNK_ELEMENTS // (trunc.n_modes + 1) ** 2)
+    if omega.size <= chunk:
+        return _compute_operators(radius, draft, omega, env, trunc, orders)
+    parts = [_compute_operators(radius, draft, omega[s : s + chunk], env, trunc, orders)
+             for s in range(0, omega.size, chunk)]
+    first = parts[0]
+    fields = {}
+    for name in ("omega", "k0", "kn", "scattered", "radiation", "force", "added_mass", "radiation_damping",
+                 "excitation_force", "wave_coefficient"):
+        arr = np.concatenate([getattr(p, name) for p in parts], axis=0)
+        arr.setflags(write=False)
+        fields[name] = arr
+    return SingleBodyOperators(radius=first.radius, draft=first.draft, env=env, truncation=first.truncation,
+                               **fields)
 
 
 def _solve_rank_one(mat: NDArray, rhs: NDArray, delta: NDArray) -> NDArray:
@@ -399,7 +469,7 @@ def single_body_operators(
     if ops is not None:
         _CACHE.move_to_end(key)
         return ops
-    ops = _compute_operators(float(radius), float(draft), w, env, trunc, None)
+    ops = _compute_operators_chunked(float(radius), float(draft), w, env, trunc, None)
     _CACHE[key] = ops
     while len(_CACHE) > _CACHE_SIZE:
         _CACHE.popitem(last=False)
@@ -430,7 +500,7 @@ def isolated_coefficients(
     key = (float(radius), float(draft), env, w.tobytes(), trunc)
     ops = _CACHE.get(key)
     if ops is None:
-        ops = _compute_operators(float(radius), float(draft), w, env, trunc, 0)
+        ops = _compute_operators_chunked(float(radius), float(draft), w, env, trunc, 0)
         _CACHE[key] = ops
         while len(_CACHE) > _CACHE_SIZE:
             _CACHE.popitem(last=False)
