@@ -5,8 +5,8 @@ import pytest
 from scipy import special
 
 from wecviz.conventions import Environment
-from wecviz.hydro.cylinder import Truncation, isolated_coefficients, resolve_truncation, single_body_operators
-from wecviz.hydro.interaction import HydroCoefficients, export_netcdf, solve_array, wave_field
+from wecviz.hydro.cylinder import Truncation, isolated_coefficients, resolve_truncation
+from wecviz.hydro.interaction import export_netcdf, solve_array, wave_field
 from wecviz.waves import group_velocity, wavenumber
 
 ENV1000 = Environment(rho=1000.0)
@@ -243,15 +243,10 @@ def test_diffracted_field_conserves_energy_for_a_fixed_body():
     def flux(part):
         e = [wave_field(a, d, [0.0], [0.0], omega, 0.0, [0.0], rr * np.cos(th), rr * np.sin(th), parts=part)
              for rr in (r - dr, r, r + dr)]
-        if part == "scattered":
-            inc = [wave_field(a, d, [0.0], [0.0], omega, 0.0, [0.0], rr * np.cos(th), rr * np.sin(th),
-                              parts="incident") for rr in (r - dr, r, r + dr)]
-            e = [t - i for t, i in zip(e, inc)]
         deta = (e[2] - e[0]) / (2 * dr)
         return np.sum(np.imag(np.conj(e[1]) * deta)) * r * (th[1] - th[0])
 
     total = flux("diffracted")
-    scattered = flux("scattered") if False else None
     sc = [wave_field(a, d, [0.0], [0.0], omega, 0.0, [0.0], rr * np.cos(th), rr * np.sin(th), parts="diffracted")
           - wave_field(a, d, [0.0], [0.0], omega, 0.0, [0.0], rr * np.cos(th), rr * np.sin(th), parts="incident")
           for rr in (r - dr, r, r + dr)]

@@ -50,7 +50,7 @@ def capytaine_coefficients(body, omega: float, beta: float = 0.0, env: Environme
     if solver is None:  # the solver's tabulation takes seconds to build: keep one per Green function
         solver = cpt.BEMSolver(green_function=green_function) if green_function is not None else cpt.BEMSolver()
         _SOLVERS[key] = solver
-    kw = dict(omega=omega, water_depth=env.depth, rho=env.rho, g=env.g)
+    kw = {"omega": omega, "water_depth": env.depth, "rho": env.rho, "g": env.g}
     dofs = list(body.dofs)
     problems = [cpt.RadiationProblem(body=body, radiating_dof=d, **kw) for d in dofs]
     problems.append(cpt.DiffractionProblem(body=body, wave_direction=beta, **kw))
@@ -58,7 +58,7 @@ def capytaine_coefficients(body, omega: float, beta: float = 0.0, env: Environme
     results = [solver.solve(p, keep_details=False) for p in problems]
     seconds = time.perf_counter() - t0
     ds = cpt.assemble_dataset(results, hydrostatics=False)
-    sel = dict(radiating_dof=dofs, influenced_dof=dofs)
+    sel = {"radiating_dof": dofs, "influenced_dof": dofs}
     A = ds.added_mass.sel(**sel).values.reshape(len(dofs), len(dofs))
     B = ds.radiation_damping.sel(**sel).values.reshape(len(dofs), len(dofs))
     F = (ds.diffraction_force + ds.Froude_Krylov_force).sel(influenced_dof=dofs).values.reshape(-1)

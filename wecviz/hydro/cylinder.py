@@ -38,6 +38,7 @@ from wecviz.hydro._bessel import (
     log_derivative_k,
     propagating_factors,
 )
+from wecviz.hydro._threads import blas_threads
 from wecviz.waves import evanescent_wavenumbers, wavenumber
 
 # --- truncation ---------------------------------------------------------------------------
@@ -70,7 +71,7 @@ def angular_order(radius: float, k0: ArrayLike, min_distance: float | None) -> i
     """
     k = np.atleast_1d(np.asarray(k0, dtype=float))
     if min_distance is None or not np.isfinite(min_distance):
-        return int(math.ceil(float(np.max(k)) * radius)) + ANGULAR_MARGIN
+        return math.ceil(float(np.max(k)) * radius) + ANGULAR_MARGIN
     for m in range(N_ANGULAR_MIN, N_ANGULAR_MAX):
         nxt = m + 1
         est = np.abs(special.jvp(nxt, k * radius) / special.h1vp(nxt, k * radius)) * np.abs(
@@ -103,7 +104,7 @@ class Truncation:
             if value is not None and (not isinstance(value, (int, np.integer)) or value < 0):
                 raise ValueError(f"Truncation.{name} must be a non-negative integer or None, got {value!r}")
 
-    def doubled(self, resolved: "Truncation") -> "Truncation":
+    def doubled(self, resolved: Truncation) -> Truncation:
         """Every order of ``resolved`` (a fully specified truncation) doubled."""
         return Truncation(
             2 * resolved.n_modes, 2 * resolved.n_interior, 2 * resolved.n_angular, 2 * resolved.n_exchange
@@ -136,7 +137,7 @@ def resolve_truncation(
         n_modes = int(np.clip(n_modes, N_MODES_MIN, N_MODES_MAX))
     n_interior = t.n_interior
     if n_interior is None:
-        n_interior = max(int(math.ceil(n_modes * (h - draft) / h)), 8)
+        n_interior = max(math.ceil(n_modes * (h - draft) / h), 8)
     n_angular = t.n_angular
     if n_angular is None:
         k0 = wavenumber(np.asarray(omega, dtype=float), h, env.g)
@@ -146,7 +147,7 @@ def resolve_truncation(
         if min_gap is None or not np.isfinite(min_gap):
             n_exchange = N_EXCHANGE_MIN
         else:
-            n_exchange = int(math.ceil(EXCHANGE_DECAY * h / (np.pi * max(min_gap, 1e-6))))
+            n_exchange = math.ceil(EXCHANGE_DECAY * h / (np.pi * max(min_gap, 1e-6)))
             n_exchange = int(np.clip(n_exchange, N_EXCHANGE_MIN, N_EXCHANGE_MAX))
     n_exchange = min(n_exchange, n_modes)
     return Truncation(n_modes, n_interior, n_angular, n_exchange)
@@ -300,8 +301,8 @@ def _compute_operators(
     lrange = np.arange(n_x + 1)
     # Orders m >= 1 enter only through the exchange between bodies: they are solved with a
     # fraction of the vertical modes (same J/N ratio), checked by the doubling study.
-    n_ev_hi = max(int(math.ceil(0.25 * n_ev)), HIGH_ORDER_MODES, n_x)
-    n_in_hi = int(math.ceil(n_in * n_ev_hi / n_ev))
+    n_ev_hi = max(math.ceil(0.25 * n_ev), HIGH_ORDER_MODES, n_x)
+    n_in_hi = math.ceil(n_in * n_ev_hi / n_ev)
     cauchy_sq = cauchy * cauchy
     P_full = _cauchy_factors(kappa, vfac)
     for m in range(m_max + 1):
@@ -469,7 +470,8 @@ def single_body_operators(
     if ops is not None:
         _CACHE.move_to_end(key)
         return ops
-    ops = _compute_operators_chunked(float(radius), float(draft), w, env, trunc, None)
+    with blas_threads():
+        ops = _compute_operators_chunked(float(radius), float(draft), w, env, trunc, None)
     _CACHE[key] = ops
     while len(_CACHE) > _CACHE_SIZE:
         _CACHE.popitem(last=False)
@@ -500,7 +502,8 @@ def isolated_coefficients(
     key = (float(radius), float(draft), env, w.tobytes(), trunc)
     ops = _CACHE.get(key)
     if ops is None:
-        ops = _compute_operators_chunked(float(radius), float(draft), w, env, trunc, 0)
+        with blas_threads():
+            ops = _compute_operators_chunked(float(radius), float(draft), w, env, trunc, 0)
         _CACHE[key] = ops
         while len(_CACHE) > _CACHE_SIZE:
             _CACHE.popitem(last=False)

@@ -18,6 +18,7 @@ from scipy import special
 
 from wecviz.conventions import Environment
 from wecviz.hydro._bessel import evanescent_norms, propagating_factors
+from wecviz.hydro._threads import blas_threads
 from wecviz.hydro.cylinder import (
     SingleBodyOperators,
     Truncation,
@@ -299,7 +300,8 @@ def solve_array(
     w = _validate_omega(omega)
     xa, ya, dist = _validate_layout(radius, x, y)
     betas, is_array = _validate_beta(beta)
-    sol = _solve(float(radius), float(draft), xa, ya, dist, w, betas, env, truncation)
+    with blas_threads():
+        sol = _solve(float(radius), float(draft), xa, ya, dist, w, betas, env, truncation)
     exc = sol.excitation_force if is_array else sol.excitation_force[:, 0]
     return HydroCoefficients(
         omega=w.copy(),
@@ -375,7 +377,8 @@ def wave_field(
     if parts not in ("total", "incident", "diffracted", "radiated"):
         raise ValueError(f"parts must be total, incident, diffracted or radiated, got {parts!r}")
     gx, gy = np.broadcast_arrays(np.asarray(grid_x, dtype=float), np.asarray(grid_y, dtype=float))
-    sol = _solve(float(radius), float(draft), xa, ya, dist, w, betas, env, truncation, keep_fields=True)
+    with blas_threads():
+        sol = _solve(float(radius), float(draft), xa, ya, dist, w, betas, env, truncation, keep_fields=True)
     ops = sol.ops
     om = float(w[0])
     k0 = float(ops.k0[0])
