@@ -25,6 +25,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--rounds", type=int, default=None, help="QBC rounds (default: the configuration's)")
     parser.add_argument("--budget-minutes", type=float, default=None,
                         help="wall-clock budget for MS generation in this call (tasks left stay planned)")
+    parser.add_argument("--steps", type=int, default=None, help="final optimiser steps per pair family "
+                        "(one-body families get 2.5x; default: the configuration's)")
+    parser.add_argument("--hidden", type=int, default=None, help="MLP width (default 64)")
+    parser.add_argument("--members", type=int, default=None, help="committee size K (default 5)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bars")
     parser.add_argument("--json", action="store_true", help="print the manifest as JSON")
 
@@ -44,6 +48,12 @@ def run(args: argparse.Namespace) -> int:
     cfg = SMOKE if args.smoke else TrainConfig()
     if args.rounds is not None:
         cfg = replace(cfg, qbc_rounds=args.rounds)
+    for name in ("steps", "hidden", "members"):
+        value = getattr(args, name)
+        if value is not None:
+            if value < (2 if name == "members" else 1):
+                raise UsageError(f"--{name}: must be >= {2 if name == 'members' else 1}")
+            cfg = replace(cfg, **{name: value})
     tmp = Path(tempfile.mkdtemp(prefix="wecviz-train-")) if args.smoke else None
     out = Path(args.out) if args.out else (tmp / "models" if args.smoke else DEFAULT_MODEL_DIR)
     if args.smoke and out.resolve() == DEFAULT_MODEL_DIR.resolve():
