@@ -11,8 +11,8 @@ import pytest
 
 cpt = pytest.importorskip("capytaine")
 
-from wecviz.hydro._capytaine_study import capytaine_coefficients, deviations, farm_body  # noqa: E402
-from wecviz.hydro.interaction import solve_array  # noqa: E402
+from wecviz.hydro._capytaine_study import capytaine_coefficients, deviations, farm_body
+from wecviz.hydro.interaction import solve_array
 
 RADIUS, DRAFT = 2.85, 0.5
 # (mesh, max-norm relative deviation of Capytaine from MS measured in the mesh study x 1.5)

@@ -47,10 +47,10 @@ def test_reference_table(a, d, omega, A, B, F):
 
 
 def test_default_truncation_close_to_reference():
-    # The automatic orders (no override) must reach the brief's numbers to 0.3 %.
+    # The automatic orders (no override) reach the brief's converged numbers to 0.15 % (measured 0.09 %).
     for a, d, omega, A, B, F in REFERENCE[:4] + REFERENCE[6:8]:
         a33, b33, f3 = isolated_coefficients(a, d, [omega], ENV1000)
-        assert abs(a33[0] / A - 1) < 3e-3 and abs(b33[0] / B - 1) < 3e-3 and abs(f3[0] / F - 1) < 3e-3
+        assert abs(a33[0] / A - 1) < 1.5e-3 and abs(b33[0] / B - 1) < 1.5e-3 and abs(f3[0] / F - 1) < 1.5e-3
 
 
 def test_haskind_single_body():

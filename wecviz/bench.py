@@ -83,12 +83,22 @@ def machine() -> dict:
 
 def best_of(func: Callable[[], object], repeat: int = 3) -> float:
     """Smallest wall time (s) of ``repeat`` calls of ``func``."""
-    times = []
+    return best_of_wall_cpu(func, repeat)[0]
+
+
+def best_of_wall_cpu(func: Callable[[], object], repeat: int = 3) -> tuple[float, float]:
+    """Smallest wall time and smallest process CPU time (s) of ``repeat`` calls of ``func``.
+
+    On a shared machine the CPU time (all threads of this process) is the better measure of
+    the work done; the wall time includes waiting for other jobs.
+    """
+    walls, cpus = [], []
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         func()
-        times.append(time.perf_counter() - t0)
-    return min(times)
+        walls.append(time.perf_counter() - t0)
+        cpus.append(time.process_time() - c0)
+    return min(walls), min(cpus)
 
 
 def format_table(results: dict[str, dict]) -> str:
@@ -119,7 +129,7 @@ def section_markdown(section: Section, result: dict, info: dict) -> str:
 def write_docs(path: Path, section: Section, body: str) -> None:
     """Replace (or append) the ``## <title>`` section of the Markdown file ``path``."""
     text = path.read_text() if path.exists() else "# Benchmarks\n\nWritten by `wecviz bench --write-docs`.\n"
-    pattern = re.compile(rf"^## {re.escape(section.title)}\n.*?(?=^## |\Z)", re.S | re.M)
+    pattern = re.compile(rf"^## {re.escape(section.title)}\n.*?(?=^## |\Z)", re.DOTALL | re.MULTILINE)
     if pattern.search(text):
         text = pattern.sub(lambda _: body + "\n", text, count=1)
     else:
@@ -159,7 +169,6 @@ def _load_sections() -> None:
     from wecviz.optimize.studies import register_benchmark as register_optimize
 
     register_optimize()  # optimize: Study III GA (pop 200 x 100 gens, sm-mbe) and the polish
-    return None
 
 
 # --- sections ---------------------------------------------------------------------------
@@ -183,27 +192,32 @@ def bench_hydro(capytaine: bool = True) -> dict:
         clear_cache()
         return solve_array(radius, draft, x, y, omega)
 
-    t_cold = best_of(cold, 3)
+    solve_array(radius, draft, x, y, omega[:2])  # imports and first-call set-up
+    t_cold, c_cold = best_of_wall_cpu(cold, 5)
     hc = solve_array(radius, draft, x, y, omega)
-    t_warm = best_of(lambda: solve_array(radius, draft, x, y, omega), 3)
+    t_warm, c_warm = best_of_wall_cpu(lambda: solve_array(radius, draft, x, y, omega), 5)
     betas = np.linspace(0, 2 * np.pi, 36, endpoint=False)
-    t_dirs = best_of(lambda: solve_array(radius, draft, x, y, omega, betas), 2)
+    t_dirs, c_dirs = best_of_wall_cpu(lambda: solve_array(radius, draft, x, y, omega, betas), 3)
     tr = resolve_truncation(radius, draft, omega, min_gap=30.0 - 2 * radius)
+    orders = f"N={tr.n_modes}, J={tr.n_interior}, M={tr.n_angular}, N_int={tr.n_exchange}"
     rows = [
-        {"name": "MS 5 WECs x 200 omega, cold (single-body operators computed)", "value": t_cold, "unit": "s",
-         "note": f"N={tr.n_modes}, J={tr.n_interior}, M={tr.n_angular}, N_int={tr.n_exchange}"},
-        {"name": "MS 5 WECs x 200 omega, warm (operators cached, new layout)", "value": t_warm, "unit": "s",
-         "note": "LRU cache per (R, D, omega grid, truncation)"},
-        {"name": "MS 5 WECs x 200 omega x 36 directions, warm", "value": t_dirs, "unit": "s",
-         "note": "one LU per frequency for all directions"},
+        {"name": "MS 5 WECs x 200 omega, cold: wall", "value": t_cold, "unit": "s",
+         "note": f"single-body operators computed; {orders}"},
+        {"name": "MS 5 WECs x 200 omega, cold: CPU", "value": c_cold, "unit": "s", "note": "process CPU time"},
+        {"name": "MS 5 WECs x 200 omega, warm: wall", "value": t_warm, "unit": "s",
+         "note": "operators cached (LRU per R, D, omega grid, truncation), any layout"},
+        {"name": "MS 5 WECs x 200 omega, warm: CPU", "value": c_warm, "unit": "s", "note": "process CPU time"},
+        {"name": "MS 5 WECs x 200 omega x 36 directions, warm: wall", "value": t_dirs, "unit": "s",
+         "note": f"one LU per frequency for all directions; CPU {c_dirs:.3g} s"},
     ]
     text = ""
     if capytaine:
         cpt = _capytaine_one_frequency(radius, draft, x, y, float(omega[100]), hc, 100)
         rows += cpt["rows"]
-        ratio = cpt["seconds"] / t_cold
-        rows.append({"name": "speed-up: Capytaine 1 omega / MS 200 omega (cold)", "value": ratio, "unit": "x",
-                     "note": ""})
+        rows.append({"name": "ratio: Capytaine 1 omega / MS 200 omega, cold, wall", "value": cpt["seconds"] / t_cold,
+                     "unit": "x", "note": "measured in the same run"})
+        rows.append({"name": "ratio: Capytaine 1 omega / MS 200 omega, cold, CPU", "value": cpt["cpu"] / c_cold,
+                     "unit": "x", "note": "measured in the same run"})
         text = cpt["text"]
     return {"rows": rows, "text": text}
 
@@ -218,11 +232,14 @@ def _capytaine_one_frequency(radius, draft, x, y, omega, hc, k) -> dict:
     from wecviz.hydro._capytaine_study import capytaine_coefficients, deviations, farm_body
 
     body = farm_body(radius, draft, x, y, CAPYTAINE_FARM_MESH)
+    capytaine_coefficients(farm_body(radius, draft, [0.0], [0.0], (4, 20, 2)), omega)  # solver set-up
+    c0 = time.process_time()
     result = capytaine_coefficients(body, omega)
+    cpu = time.process_time() - c0
     dev = deviations(hc, result, k)
     seconds = result[3]
     rows = [{"name": f"Capytaine 3 one frequency (omega = {omega:.3f} rad/s), {body.mesh.nb_faces} panels",
              "value": seconds, "unit": "s",
-             "note": f"max-norm dev. from MS: A {100 * dev['A']:.2f} %, B {100 * dev['B']:.2f} %, "
-                     f"F {100 * dev['F']:.2f} %"}]
-    return {"rows": rows, "seconds": seconds, "text": ""}
+             "note": f"wall; CPU {cpu:.3g} s; max-norm dev. from MS: A {100 * dev['A']:.2f} %, "
+                     f"B {100 * dev['B']:.2f} %, F {100 * dev['F']:.2f} %"}]
+    return {"rows": rows, "seconds": seconds, "cpu": cpu, "text": ""}

@@ -401,7 +401,7 @@ def _cauchy_gram(cauchy: NDArray, cauchy_sq: NDArray, P: NDArray, v: NDArray, dv
     return W
 
 
-_CHUNK_ELEMENTS = 2**21  # frequencies per chunk chosen so that (chunk, N+1, N+1) stays cache-sized
+_CHUNK_ELEMENTS = 2**20  # frequencies per chunk chosen so that (chunk, N+1, N+1) stays cache-sized
 
 
 def _compute_operators_chunked(

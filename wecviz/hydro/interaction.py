@@ -27,7 +27,7 @@ from wecviz.hydro.cylinder import (
     single_body_operators,
 )
 
-_CHUNK_BYTES = 48 * 2**20  # memory budget of one batch of system matrices
+_CHUNK_BYTES = 4 * 2**20  # memory budget of one batch of system matrices (cache-sized)
 
 
 @dataclass(frozen=True, eq=False)
@@ -236,7 +236,7 @@ def _solve(
 
     if n > 1:
         chunk = max(1, int(_CHUNK_BYTES // (16 * (n * kb) ** 2)))
-        eye = np.eye(n * kb)
+        diag_idx = np.arange(n * kb)
         for s in range(0, nw, chunk):
             sl = slice(s, min(s + chunk, nw))
             nwc = sl.stop - sl.start
@@ -246,7 +246,8 @@ def _solve(
                 # (B T_pq)[(m,n),(m',n')] = B[m][n,n'] t_pq[m, m', n']
                 sysm[:, p, :, :, q] = -bd[:, :, :, None, :] * t_pq[sl, k][:, :, None, :, :]
                 sysm[:, q, :, :, p] = -bd[:, :, :, None, :] * t_qp[sl, k][:, :, None, :, :]
-            sysm = sysm.reshape(nwc, n * kb, n * kb) + eye
+            sysm = sysm.reshape(nwc, n * kb, n * kb)
+            sysm[:, diag_idx, diag_idx] += 1.0
             b = rhs[sl].reshape(nwc, nbeta + n, n * kb).transpose(0, 2, 1)
             sol = np.linalg.solve(sysm, b)
             a_scat[sl] = sol.transpose(0, 2, 1).reshape(nwc, nbeta + n, n, nm, nv)
