@@ -301,7 +301,7 @@ def test_autograd_gradients_match_finite_differences_and_drive_the_polish():
     n = problem.n_var
     np.testing.assert_allclose(df, (fd["objective"][:n] - fd["objective"][n:]) / (2 * h), rtol=1e-5, atol=1e-9)
     np.testing.assert_allclose(dG, ((fd["G"][:n] - fd["G"][n:]) / (2 * h)[:, None]).T, rtol=1e-5, atol=1e-7)
-    ref = refine(problem, x, maxiter=15)
+    ref = refine(problem, x, maxiter=5)
     assert ref.gradient == "autograd" and ref.feasible and ref.p_v_refined > res["p_v"][0]
 
 

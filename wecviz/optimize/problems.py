@@ -490,7 +490,7 @@ class FarmProblem(Problem):
 
         xg = torch.tensor(np.asarray(x, dtype=float), dtype=torch.float64)
         g_geo = geo(xg).numpy()
-        j_geo = torch.autograd.functional.jacobian(geo, xg, vectorize=True).numpy()
+        j_geo = torch.autograd.functional.jacobian(geo, xg).numpy()  # small graph: the loop is cheapest
         G = np.concatenate([g_geo, heavy_val[1:]])
         dG = np.vstack([j_geo, heavy_grad[1:]])
         return float(heavy_val[0]), G, heavy_grad[0], dG
