@@ -35,7 +35,6 @@ from wecviz.hydro._bessel import (
     evanescent_norms,
     log_derivative_h,
     log_derivative_i,
-    log_derivative_k,
     propagating_factors,
 )
 from wecviz.hydro._threads import blas_threads
@@ -305,6 +304,7 @@ def _compute_operators(
     n_in_hi = math.ceil(n_in * n_ev_hi / n_ev)
     cauchy_sq = cauchy * cauchy
     P_full = _cauchy_factors(kappa, vfac)
+    k_ratio = special.k1e(kn * a) / special.k0e(kn * a)  # K_{m+1}/K_m at m = 0, (nw, N)
     for m in range(m_max + 1):
         ne, ni = (n_ev, n_in) if m == 0 else (min(n_ev_hi, n_ev), min(n_in_hi, n_in))
         Lm = L[:, : ni + 1, : ne + 1]
@@ -314,17 +314,18 @@ def _compute_operators(
         rho_int[1:] = lam[1 : ni + 1] * log_derivative_i(m, x_l[:ni])
         dvec = rho_int / (b * eps[: ni + 1])
         if ne == n_ev and ni == n_in:
-            W = _cauchy_gram(cauchy, cauchy_sq, P_full, vfac, dvec)
+            mat = _cauchy_gram(cauchy, cauchy_sq, P_full, vfac, dvec)
         else:
-            W = _cauchy_gram(cauchy[:, : ni + 1, : ne + 1], cauchy_sq[:, : ni + 1, : ne + 1],
+            mat = _cauchy_gram(cauchy[:, : ni + 1, : ne + 1], cauchy_sq[:, : ni + 1, : ne + 1],
                              P_full[:, : ne + 1, : ne + 1], vfac[:, : ne + 1], dvec)
         if np.any(near_degenerate):
             sel = near_degenerate
-            W[sel] = np.matmul(Lm[sel].transpose(0, 2, 1) * dvec, Lm[sel])  # L^T D L, real
+            mat[sel] = -np.matmul(Lm[sel].transpose(0, 2, 1) * dvec, Lm[sel])  # -L^T D L, real
         diag0 = h * k0 * log_derivative_h(m, k0a)  # the only complex entry of the matrix
-        mat = -W
+        w_cols = -mat[:, :, : n_x + 1]  # W[:, :, l] for the incident right-hand sides
         idx = np.arange(1, ne + 1)
-        mat[:, idx, idx] += h * knm * log_derivative_k(m, knm * a)
+        mat[:, idx, idx] += h * knm * (m / (knm * a) - k_ratio[:, :ne])  # k K_m'/K_m
+        k_ratio = 1.0 / k_ratio + 2.0 * (m + 1) / (kn * a)  # K_{m+2}/K_{m+1} (upward, stable)
         mat[:, 0, 0] += diag0.real
         # Incident partial waves l = 0..N_int: R(a) and R'(a) (real).
         r_a = np.ones((nw, n_x + 1))
@@ -332,7 +333,7 @@ def _compute_operators(
         r_a[:, 0] = special.jv(m, k0a)
         r_da[:, 0] = k0 * derivative_j(m, k0a)
         r_da[:, 1:] = kn[:, :n_x] * log_derivative_i(m, kn[:, :n_x] * a)
-        cols = [W[:, :, : n_x + 1] * r_a[:, None, :]]
+        cols = [w_cols * r_a[:, None, :]]
         if m == 0:
             cols.append((S - np.matmul(dvec * P, Lm))[:, :, None])
         e0 = np.zeros((nw, ne + 1, 1))
@@ -387,18 +388,20 @@ def _cauchy_factors(kappa: NDArray, v: NDArray) -> NDArray:
 
 
 def _cauchy_gram(cauchy: NDArray, cauchy_sq: NDArray, P: NDArray, v: NDArray, dvec: NDArray) -> NDArray:
-    """W = L^T diag(dvec) L for L_jn = s_j v_n cauchy_jn, cauchy_jn = 1/(kappa_n - mu_j), s_j = +-1.
+    """-W (negated: ready for the system matrix), W = L^T diag(dvec) L.
+
+    L_jn = s_j v_n cauchy_jn with cauchy_jn = 1/(kappa_n - mu_j) and s_j = +-1.
 
     Off-diagonal: v_n v_l (g_n - g_l)/(kappa_l - kappa_n) with g_n = sum_j dvec_j cauchy_jn;
     diagonal: v_n^2 sum_j dvec_j cauchy_jn^2 (partial fractions: O(N J) work, not O(N^2 J)).
     """
     g = np.matmul(dvec, cauchy)  # (nw, N+1)
-    W = g[:, :, None] - g[:, None, :]
-    W *= P
+    neg = g[:, None, :] - g[:, :, None]  # -(g_n - g_l) at [n, l]
+    neg *= P
     n = v.shape[1]
     idx = np.arange(n)
-    W[:, idx, idx] = np.matmul(dvec, cauchy_sq) * v * v
-    return W
+    neg[:, idx, idx] = -np.matmul(dvec, cauchy_sq) * v * v
+    return neg
 
 
 _CHUNK_ELEMENTS = 2**20  # frequencies per chunk chosen so that (chunk, N+1, N+1) stays cache-sized
