@@ -1,15 +1,22 @@
-"""BLAS thread control for the batched small dense solves of the MS solver.
+"""Thread control for the MS solver: single-threaded BLAS, frequency chunks in parallel.
 
 The solver's LAPACK calls act on stacks of small matrices (a few hundred rows), where
 OpenBLAS threading brings no speed-up and, on a shared machine, thrashes badly (measured 5x
 slower on 2 loaded cores). The heavy sections therefore run with one BLAS thread;
-``WECVIZ_BLAS_THREADS=N`` overrides (0 = leave the library's setting alone).
+``WECVIZ_BLAS_THREADS=N`` overrides (0 = leave the library's setting alone). Independent
+frequency chunks run on ``WECVIZ_THREADS`` worker threads (default: the number of CPUs, at
+most 4; numpy releases the GIL in LAPACK and in the large element-wise operations).
 """
 
 from __future__ import annotations
 
 import os
+from collections.abc import Callable, Iterable
+from concurrent.futures import ThreadPoolExecutor
 from contextlib import AbstractContextManager, nullcontext
+from typing import TypeVar
+
+T = TypeVar("T")
 
 _CONTROLLER = None
 
@@ -30,3 +37,24 @@ def blas_threads() -> AbstractContextManager:
     if _CONTROLLER is None:
         _CONTROLLER = ThreadpoolController()
     return _CONTROLLER.limit(limits=n, user_api="blas")
+
+
+def worker_threads() -> int:
+    """Number of worker threads for independent frequency chunks (``WECVIZ_THREADS``)."""
+    try:
+        n = int(os.environ.get("WECVIZ_THREADS", "0"))
+    except ValueError:
+        n = 0
+    if n <= 0:
+        n = min(len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1), 4)
+    return max(n, 1)
+
+
+def parallel_map(func: Callable[[int], T], items: Iterable[int]) -> list[T]:
+    """``[func(i) for i in items]`` on worker threads (in order); serial for one item or thread."""
+    items = list(items)
+    n = min(worker_threads(), len(items))
+    if n <= 1:
+        return [func(i) for i in items]
+    with ThreadPoolExecutor(max_workers=n) as pool:
+        return list(pool.map(func, items))

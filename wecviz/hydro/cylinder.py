@@ -37,7 +37,7 @@ from wecviz.hydro._bessel import (
     log_derivative_i,
     propagating_factors,
 )
-from wecviz.hydro._threads import blas_threads
+from wecviz.hydro._threads import blas_threads, parallel_map
 from wecviz.waves import evanescent_wavenumbers, wavenumber
 
 # --- truncation ---------------------------------------------------------------------------
@@ -414,8 +414,8 @@ def _compute_operators_chunked(
     chunk = max(1, _CHUNK_ELEMENTS // (trunc.n_modes + 1) ** 2)
     if omega.size <= chunk:
         return _compute_operators(radius, draft, omega, env, trunc, orders)
-    parts = [_compute_operators(radius, draft, omega[s : s + chunk], env, trunc, orders)
-             for s in range(0, omega.size, chunk)]
+    parts = parallel_map(lambda s: _compute_operators(radius, draft, omega[s : s + chunk], env, trunc, orders),
+                         range(0, omega.size, chunk))
     first = parts[0]
     fields = {}
     for name in ("omega", "k0", "kn", "scattered", "radiation", "force", "added_mass", "radiation_damping",

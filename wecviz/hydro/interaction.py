@@ -18,7 +18,7 @@ from scipy import special
 
 from wecviz.conventions import Environment
 from wecviz.hydro._bessel import evanescent_norms, propagating_factors
-from wecviz.hydro._threads import blas_threads
+from wecviz.hydro._threads import blas_threads, parallel_map
 from wecviz.hydro.cylinder import (
     SingleBodyOperators,
     Truncation,
@@ -237,7 +237,7 @@ def _solve(
     if n > 1:
         chunk = max(1, int(_CHUNK_BYTES // (16 * (n * kb) ** 2)))
         diag_idx = np.arange(n * kb)
-        for s in range(0, nw, chunk):
+        def solve_chunk(s: int) -> None:
             sl = slice(s, min(s + chunk, nw))
             nwc = sl.stop - sl.start
             sysm = np.zeros((nwc, n, nm, nv, n, nm, nv), dtype=complex)
@@ -251,6 +251,8 @@ def _solve(
             b = rhs[sl].reshape(nwc, nbeta + n, n * kb).transpose(0, 2, 1)
             sol = np.linalg.solve(sysm, b)
             a_scat[sl] = sol.transpose(0, 2, 1).reshape(nwc, nbeta + n, n, nm, nv)
+
+        parallel_map(solve_chunk, range(0, nw, chunk))
         # incident from the other bodies: (T a_S)_p[(l, n)] = sum_q sum_m t_pq[l, m, n] a_S,q[(m, n)]
         for k, (p, q) in enumerate(zip(p_idx, q_idx)):
             a_inc[:, :, p] += np.einsum("wlmn,wrmn->wrln", t_pq[:, k], a_scat[:, :, q])
