@@ -210,7 +210,17 @@ def bench_hydro(capytaine: bool = True) -> dict:
         {"name": "MS 5 WECs x 200 omega x 36 directions, warm: wall", "value": t_dirs, "unit": "s",
          "note": f"one LU per frequency for all directions; CPU {c_dirs:.3g} s"},
     ]
-    text = ""
+    text = (
+        "Farm: the reference toolbox's near-symmetrical layout, 5 cylinders R = 2.85 m, D = 0.5 m, "
+        "depth 50 m, 200 frequencies 0.3-2.0 rad/s, beta = 0; full A, B (5 x 5) and F. *Cold* empties "
+        "the single-body operator cache first (eigenfunction matching for every frequency and angular "
+        "order, then the array system); *warm* reuses the cached operators, as any new layout of the "
+        "same bodies does. Best of 5. BLAS single-threaded inside the solver, frequency chunks on "
+        "`WECVIZ_THREADS` worker threads (default: the CPUs). CPU = process CPU time, the better "
+        "measure on this shared machine; wall includes waiting for other jobs. Capytaine: default "
+        "Green function, mesh (10, 50, 4) per cylinder (600 panels), chosen from the mesh study in "
+        "docs/hydrodynamics.md as the coarsest that agrees with MS to 2 %, timed in the same run."
+    )
     if capytaine:
         cpt = _capytaine_one_frequency(radius, draft, x, y, float(omega[100]), hc, 100)
         rows += cpt["rows"]
