@@ -228,7 +228,7 @@ def bench_hydro(capytaine: bool = True) -> dict:
                      "unit": "x", "note": "measured in the same run"})
         rows.append({"name": "ratio: Capytaine 1 omega / MS 200 omega, cold, CPU", "value": cpt["cpu"] / c_cold,
                      "unit": "x", "note": "measured in the same run"})
-        text = cpt["text"]
+        text = (text + " " + cpt["text"]).strip()
     return {"rows": rows, "text": text}
 
 
