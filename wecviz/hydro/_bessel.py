@@ -16,11 +16,6 @@ def log_derivative_i(m: NDArray, x: NDArray) -> NDArray:
     return special.ive(m + 1, x) / special.ive(m, x) + m / x
 
 
-def log_derivative_k(m: NDArray, x: NDArray) -> NDArray:
-    """K_m'(x) / K_m(x) = -K_{m+1}(x)/K_m(x) + m/x, with scaled Bessels (no overflow)."""
-    return -special.kve(m + 1, x) / special.kve(m, x) + m / x
-
-
 def log_derivative_h(m: NDArray, x: NDArray) -> NDArray:
     """H_m'(x) / H_m(x) for the Hankel function of the first kind (complex)."""
     return m / x - special.hankel1e(m + 1, x) / special.hankel1e(m, x)

@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import math
 from collections import OrderedDict
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -200,7 +200,6 @@ class SingleBodyOperators:
     radiation_damping: NDArray
     excitation_force: NDArray
     wave_coefficient: NDArray
-    _extra: dict = field(default_factory=dict, repr=False)
 
     @property
     def diffraction(self) -> NDArray:
