@@ -25,6 +25,7 @@ class CountingEvaluator:
 
     def __init__(self, method: str, delay_s: float = 0.0) -> None:
         self.method, self.calls, self.delay_s = method, 0, delay_s
+        self.site_factor = 1.0
         self.lock = threading.Lock()
 
     def evaluate(self, d):
@@ -37,7 +38,7 @@ class CountingEvaluator:
         inter = np.cos(0.1 * dist[np.triu_indices(len(x), 1)]).sum() if len(x) > 1 else 0.0
         q_dev = 1.0 + 0.01 * np.cos(0.05 * x + 0.03 * y)
         base = 1e3 * d.radius**2 * (d.pto_damping[0] / 5e5 + 1e-6 * d.pto_stiffness[0] + 1.0)
-        dev_p = base * q_dev * (1.0 + (0.01 if self.method == "ms" else 0.0))
+        dev_p = self.site_factor * base * q_dev * (1.0 + (0.01 if self.method == "ms" else 0.0))
         omega = np.linspace(0.3, 2.0, 20)
         vol = len(x) * math.pi * d.radius**2 * d.draft
         return SimpleNamespace(
@@ -236,5 +237,8 @@ def test_dashboard_session_builds_without_a_browser(factory):
     s.compare.run_current()
     s.jobs.wait("compare", 30)
     s.pump()
-    assert len(s.compare.current.value) == 4 and "evaluated at 4 sites" in s.compare.msg.object
+    assert len(s.compare.current.value) == 4
+    assert "evaluated at 4 sites" not in s.compare.msg.object  # hidden tab: deferred until shown
+    s.tabs.active = 3
+    assert "evaluated at 4 sites" in s.compare.msg.object
     s.close()

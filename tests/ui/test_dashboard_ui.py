@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import re
 import time
 from pathlib import Path
@@ -51,16 +52,34 @@ N_POINTS = """
 """
 
 
+@pytest.fixture(scope="module")
+def dash(browser, app_url: str):
+    """One page for the module's scenario (a page load costs 10-20 s on a loaded 2-core machine)."""
+    context = browser.new_context(viewport={"width": 1366, "height": 768})
+    page = context.new_page()
+    page.set_default_timeout(30_000)
+    problems: list[str] = []
+    page.on("console", lambda m: problems.append(f"console.{m.type}: {m.text}") if m.type == "error" else None)
+    page.on("pageerror", lambda e: problems.append(f"pageerror: {e}"))
+    page.on("requestfailed", lambda r: problems.append(
+        f"request failed: {r.url} (during {os.environ.get('PYTEST_CURRENT_TEST', '?').split(' ')[0]})"))
+    page.problems = problems
+    wait_loaded(page, app_url)
+    yield page
+    context.close()
+
+
 def wait_loaded(page: Page, url: str) -> None:
     page.goto(url)
-    expect(page.locator('.wv-card[data-key="p_v"] .wv-value')).to_contain_text(re.compile(r"\d"),
+    expect(page.locator('.wv-card[data-key="p_v"] .wv-fast')).to_contain_text(re.compile(r"\d"),
                                                                              timeout=LOAD_TIMEOUT_MS)
     page.wait_for_function(f"() => window.Bokeh && ({PLOT_JS.strip()})(['Farm layout']) !== null",
                            timeout=LOAD_TIMEOUT_MS)
 
 
 def card(page: Page, key: str) -> str:
-    return page.locator(f'.wv-card[data-key="{key}"] .wv-value').first.inner_text()
+    """The fast-method number of a metric card (the exact MS number may replace the headline later)."""
+    return page.locator(f'.wv-card[data-key="{key}"] .wv-fast').first.inner_text().strip()
 
 
 def wait_card_change(page: Page, key: str, old: str, timeout_s: float = 60.0) -> str:
@@ -91,25 +110,27 @@ def drag(page: Page, title: str, src: tuple[float, float], dst: tuple[float, flo
     page.mouse.up()
 
 
-def test_page_loads_without_console_errors(page: Page, app_url: str, tmp_path: Path) -> None:
-    problems: list[str] = []
-    page.on("console", lambda m: problems.append(f"console.{m.type}: {m.text}") if m.type == "error" else None)
-    page.on("pageerror", lambda e: problems.append(f"pageerror: {e}"))
-    wait_loaded(page, app_url)
+def show_tab(page: Page, name: str) -> None:
+    page.locator(".bk-tab", has_text=name).first.click()
+
+
+def test_page_loads_without_console_errors(dash: Page, tmp_path: Path) -> None:
+    page = dash
     for tab in ("Sites", "Optimise", "Site comparison", "Validation", "Layout"):
-        page.locator(".bk-tab", has_text=tab).first.click()
-        page.wait_for_timeout(1500)
-    expect(page.locator(".wv-card").first).to_be_visible(timeout=30_000)
+        show_tab(page, tab)
+        page.wait_for_timeout(1000)
+    expect(page.locator('.wv-card[data-key="p_v"] .wv-fast')).to_contain_text(re.compile(r"\d"), timeout=60_000)
+    page.wait_for_function(f"() => ({PLOT_JS.strip()})(['Farm layout']) !== null", timeout=60_000)
     shot = tmp_path / "layout.png"
     page.screenshot(path=str(shot))
     assert_not_blank(shot)
-    assert problems == []
+    assert page.problems == []
 
 
-def test_drag_changes_pv_and_q(page: Page, app_url: str, tmp_path: Path) -> None:
-    wait_loaded(page, app_url)
+def test_drag_changes_pv_and_q(dash: Page, tmp_path: Path) -> None:
+    page = dash
     pv0, q0 = card(page, "p_v"), card(page, "q")
-    # near-symmetrical layout: WEC 4 sits at (56.38, -20.52) m; move it far down-stream
+    # near-symmetrical layout: WEC 4 sits at (56.38, -20.52) m; move it down-stream and aside
     drag(page, "Farm layout", (56.38, -20.52), (110.0, -95.0))
     pv1 = wait_card_change(page, "p_v", pv0)
     q1 = card(page, "q")
@@ -120,28 +141,30 @@ def test_drag_changes_pv_and_q(page: Page, app_url: str, tmp_path: Path) -> None
     assert_not_blank(shot)
 
 
-def test_invalid_drag_shows_message(page: Page, app_url: str) -> None:
-    wait_loaded(page, app_url)
+def test_invalid_drag_shows_message_then_recovers(dash: Page) -> None:
+    page = dash
     pv0 = card(page, "p_v")
-    drag(page, "Farm layout", (56.38, -20.52), (27.0, -15.0))  # onto WEC 2
+    drag(page, "Farm layout", (56.38, 20.52), (38.0, 15.0))  # WEC 3 12 m from WEC 1 (< 2R + 10 m)
     expect(page.locator(".wv-alert")).to_contain_text("apart", timeout=30_000)
     assert card(page, "p_v") == pv0  # last good metrics kept
+    drag(page, "Farm layout", (38.0, 15.0), (100.0, 60.0))
+    wait_card_change(page, "p_v", pv0)
+    expect(page.locator(".wv-alert")).to_have_count(0, timeout=30_000)
 
 
-def test_switching_site_changes_metrics(page: Page, app_url: str) -> None:
-    wait_loaded(page, app_url)
+def test_switching_site_changes_metrics(dash: Page) -> None:
+    page = dash
     pv0 = card(page, "p_v")
     page.locator("select").first.select_option(label="NAEC8 (north-east coast)")
     pv1 = wait_card_change(page, "p_v", pv0, timeout_s=90)
     assert pv1 != pv0
 
 
-def test_short_ga_streams_and_stops(page: Page, app_url: str, tmp_path: Path) -> None:
-    wait_loaded(page, app_url)
-    page.locator(".bk-tab", has_text="Optimise").first.click()
-    pop = page.locator(".wv-ga-settings input").nth(0)
-    expect(pop).to_be_visible(timeout=20_000)
+def test_short_ga_streams_and_stops(dash: Page, tmp_path: Path) -> None:
+    page = dash
+    show_tab(page, "Optimise")
     inputs = page.locator(".wv-ga-settings input")
+    expect(inputs.nth(0)).to_be_visible(timeout=30_000)
     inputs.nth(0).fill("8")
     inputs.nth(0).press("Enter")
     inputs.nth(1).fill("200")
@@ -159,15 +182,18 @@ def test_short_ga_streams_and_stops(page: Page, app_url: str, tmp_path: Path) ->
     assert_not_blank(shot)
 
 
-def test_site_comparison_renders_four_sites(page: Page, app_url: str, tmp_path: Path) -> None:
-    wait_loaded(page, app_url)
-    page.locator(".bk-tab", has_text="Site comparison").first.click()
+def test_site_comparison_renders_four_sites(dash: Page, tmp_path: Path) -> None:
+    page = dash
+    show_tab(page, "Site comparison")
     for site in ("NAWC24", "NAEC8", "PI14", "N46229"):
-        expect(page.locator(".wv-site-name", has_text=site).first).to_be_visible(timeout=30_000)
+        expect(page.locator(".wv-site-name", has_text=site).first).to_be_visible(timeout=60_000)
     page.locator(".wv-compare-run button").click()
     expect(page.locator(".wv-compare-msg")).to_contain_text("evaluated at 4 sites", timeout=180_000)
-    for site in ("NAWC24", "NAEC8", "PI14", "N46229"):
-        expect(page.locator(".wv-site-name", has_text=site).first).to_contain_text("kW/m³")
+    minis = page.locator(".wv-site-name .wv-mini")
+    expect(minis).to_have_count(4)
+    for k in range(4):
+        expect(minis.nth(k)).to_contain_text("kW/m³", timeout=30_000)
     shot = tmp_path / "compare.png"
-    page.screenshot(path=str(shot))
+    page.screenshot(path=str(shot), full_page=True)
     assert_not_blank(shot)
+    assert page.problems == []

@@ -67,9 +67,18 @@ def prescribed_layouts() -> list[str]:
     return list(PRESCRIBED_LAYOUTS)
 
 
+@functools.lru_cache(maxsize=1)
 def surrogate_available() -> bool:
-    """True once the sm-mbe models are shipped in data/models/."""
-    return MODELS_DIR.is_dir() and any(MODELS_DIR.iterdir())
+    """True when the shipped sm-mbe models load (checked once per process)."""
+    if not (MODELS_DIR.is_dir() and any(MODELS_DIR.iterdir())):
+        return False
+    try:
+        from wecviz.hydro.providers import get_provider
+
+        get_provider("sm-mbe")
+    except Exception:  # missing or unreadable models: fall back to ms-mbe
+        return False
+    return True
 
 
 def available_methods() -> list[str]:

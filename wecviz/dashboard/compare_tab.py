@@ -12,6 +12,10 @@ import panel as pn
 
 from wecviz.dashboard import backend
 from wecviz.dashboard.style import html
+from wecviz.dashboard.tabs import TabDeferrer
+
+TAB = 3
+"""Index of this tab in the page's Tabs."""
 from wecviz.dashboard.ga import STUDY_LABELS, GASession
 from wecviz.dashboard.model import FarmModel
 from wecviz.dashboard.plots import layout_thumbnail, probability_map
@@ -73,8 +77,9 @@ def optimum_table(ga: GASession, study: str, scenario: str) -> pd.DataFrame:
 class CompareTab:
     """Four sites side by side for one session."""
 
-    def __init__(self, model: FarmModel, ga: GASession) -> None:
+    def __init__(self, model: FarmModel, ga: GASession, defer: TabDeferrer | None = None) -> None:
         self.model, self.ga = model, ga
+        self.defer = defer or TabDeferrer()
         self.study = pn.widgets.Select(label="Study", options={v: k for k, v in STUDY_LABELS.items()}, value="I",
                                        width=320)
         self.evaluate = pn.widgets.Button(label="Evaluate current design at all 4 sites", color="primary",
@@ -97,9 +102,9 @@ class CompareTab:
         """Evaluate the current good design at the four sites in the background."""
         d = self.model.design
         if d is None:
-            self.msg.object = '<div class="wv-alert">No valid design to evaluate.</div>'
+            self.defer.set(self.msg, '<div class="wv-alert">No valid design to evaluate.</div>', TAB)
             return
-        self.msg.object = f'<div class="wv-help">Evaluating the current design at 4 sites ({self.model.method})…</div>'
+        self.defer.set(self.msg, f'<div class="wv-help">Evaluating the current design at 4 sites ({self.model.method})…</div>', TAB)
         self.model.jobs.submit("compare", evaluate_at_sites, self.model.method, self.model.scenario, d,
                                self.model._evaluator_factory, heavy=self.model.method == "ms")
 
@@ -108,14 +113,14 @@ class CompareTab:
         self.results = results
         df = metrics_table(results)
         self.current.value = df
-        self.bars.object = (
+        self.defer.set(self.bars, (
             hv.Bars(df, "Site", "p_v (kW/m³)").opts(title="Current design: p_v at each site (kW/m³)",
                                                     color="#1565c0", responsive=True, height=250, tools=["hover"])
             + hv.Bars(df, "Site", "AEP (MWh/yr)").opts(title="Current design: AEP at each site (MWh/yr)",
                                                        color="#00897b", responsive=True, height=250, tools=["hover"])
-        ).opts(shared_axes=False)
-        self.msg.object = f'<div class="wv-ok">Current design evaluated at 4 sites in {elapsed_s:.2f} s.</div>'
-        self._build_grid()
+        ).opts(shared_axes=False), TAB)
+        self.defer.set(self.msg, f'<div class="wv-ok">Current design evaluated at 4 sites in {elapsed_s:.2f} s.</div>', TAB)
+        self._update_cells(names=True, thumbs=True)
 
     def _on_batch(self, _: Any = None) -> None:
         self.ga.study = self.study.value
@@ -125,31 +130,54 @@ class CompareTab:
 
     def _refresh_optima(self, *_: Any) -> None:
         self.optima.value = optimum_table(self.ga, self.study.value, self.model.scenario)
-        self._build_grid()
+        self._update_cells(thumbs=True)
 
     def _build_grid(self) -> None:
+        """Create the four site cells once; later updates change only their objects."""
+        self._names, self._heats, self._thumbs = {}, {}, {}
         cells = []
         for s in backend.SITES:
-            r = self.ga.results.get((self.study.value, s, self.model.scenario))
-            design = r.best_design if r is not None and r.best_design is not None else self.model.design
-            which = f"optimised ({self.study.value})" if r is not None else "current design"
-            try:
-                heat = probability_map(backend.site(s, self.model.scenario), title=f"{s}: P(Tp, Hs) (%)",
-                                       height=210, colorbar=False)
-            except Exception as exc:
-                heat = hv.Text(0, 0, f"site data unavailable: {exc}")
-            m = self.results.get(s)
-            card = ("" if m is None else
-                    f'<div class="wv-mini">p<sub>v</sub> {m.p_v_kw_per_m3:.4g} kW/m³ · '
-                    f'{m.farm_power_w / 1e3:.1f} kW · q {m.q_factor:.3f}</div>')
-            items = [html(f'<div class="wv-section">{backend.SITE_LABELS[s]}</div>{card}',
-                                  css_classes=["wv-site-name"])]
-            items.append(pn.pane.HoloViews(heat, height=220, sizing_mode="stretch_width"))
-            if design is not None:
-                items.append(pn.pane.HoloViews(layout_thumbnail(design, f"Layout: {which} (m)", height=220),
-                                               height=230, sizing_mode="stretch_width"))
-            cells.append(pn.Column(*items, sizing_mode="stretch_width", css_classes=["wv-site-cell"]))
+            self._names[s] = html(self._name_html(s), css_classes=["wv-site-name"])
+            self._heats[s] = pn.pane.HoloViews(self._heat(s), height=220, sizing_mode="stretch_width")
+            self._thumbs[s] = pn.pane.HoloViews(self._thumb(s), height=230, sizing_mode="stretch_width")
+            cells.append(pn.Column(self._names[s], self._heats[s], self._thumbs[s], sizing_mode="stretch_width",
+                                   css_classes=["wv-site-cell"]))
+        self._scenario = self.model.scenario
         self.grid.objects = cells
+
+    def _name_html(self, s: str) -> str:
+        m = self.results.get(s)
+        card = ('<div class="wv-mini">current design: not evaluated yet</div>' if m is None else
+                f'<div class="wv-mini">current design: p<sub>v</sub> {m.p_v_kw_per_m3:.4g} kW/m³ · '
+                f'{m.farm_power_w / 1e3:.1f} kW · q {m.q_factor:.3f}</div>')
+        return f'<div class="wv-section">{backend.SITE_LABELS[s]}</div>{card}'
+
+    def _heat(self, s: str) -> hv.Element:
+        try:
+            return probability_map(backend.site(s, self.model.scenario), title=f"{s}: P(Tp, Hs) (%)",
+                                   height=210, colorbar=False)
+        except Exception as exc:  # shown in place of the map
+            return hv.Text(0, 0, f"site data unavailable: {exc}")
+
+    def _thumb(self, s: str) -> hv.Element:
+        r = self.ga.results.get((self.study.value, s, self.model.scenario))
+        design = r.best_design if r is not None and r.best_design is not None else self.model.design
+        if design is None:
+            return hv.Text(0, 0, "no valid design yet")
+        which = f"optimised ({self.study.value})" if r is not None else "current design"
+        return layout_thumbnail(design, f"Layout: {which} (m)", height=220)
+
+    def _update_cells(self, names: bool = False, thumbs: bool = False) -> None:
+        with pn.io.hold():
+            if self.model.scenario != self._scenario:
+                self._scenario = self.model.scenario
+                for s in backend.SITES:
+                    self.defer.set(self._heats[s], self._heat(s), TAB)
+            for s in backend.SITES:
+                if names:
+                    self.defer.set(self._names[s], self._name_html(s), TAB)
+                if thumbs:
+                    self.defer.set(self._thumbs[s], self._thumb(s), TAB)
 
     def panel(self) -> pn.viewable.Viewable:
         """The tab's layout."""

@@ -11,18 +11,24 @@ import panel as pn
 
 from wecviz.dashboard import backend
 from wecviz.dashboard.style import html
+from wecviz.dashboard.tabs import TabDeferrer
 from wecviz.dashboard.model import FarmModel
 from wecviz.dashboard.plots import STATUS_COLORS, layout_decor, map_extent
 
 
-def _fmt(v: float | None, digits: int = 3) -> str:
+def _fmt(v: float | None, key: str = "") -> str:
+    """Display format of a card value: q-factor with 4 decimals, others with 4 significant digits."""
     if v is None or not np.isfinite(v):
         return "–"
+    if key == "q":
+        return f"{v:.4f}"
     if abs(v) >= 1e4:
         return f"{v:,.0f}"
-    return f"{v:.{digits}g}" if abs(v) < 1000 else f"{v:,.1f}"
+    return f"{v:.4g}"
 
 
+TAB = 0
+"""Index of this tab in the page's Tabs."""
 MAP_WIDTH, MAP_HEIGHT = 380, 560
 PLOT_HEIGHT = 240
 
@@ -46,17 +52,18 @@ def cards_html(model: FarmModel) -> str:
     parts = ['<div class="wv-cards metrics">']
     for key, title, unit in CARD_SPECS:
         value = s.get(key)
-        sub = f'<div class="wv-sub">{method}</div>'
+        fast = f'{method}: <span class="wv-fast">{_fmt(value, key)}</span>'
+        spread = ""
         if key == "p_v" and s.get("p_v_std") is not None:
-            sub = f'<div class="wv-sub">{method} ± {_fmt(s["p_v_std"])} (committee spread)</div>'
+            spread = f" ± {_fmt(s['p_v_std'])} (committee spread)"
         if exact and f"{key}_exact" in s:
             ev = s[f"{key}_exact"]
             diff = 100.0 * (value - ev) / ev if ev not in (0, None) and np.isfinite(ev) else float("nan")
-            sub = (f'<div class="wv-sub">{method}: {_fmt(value)} · '
-                   f'Δ {diff:+.2f}%</div>')
-            value_html = f'{_fmt(ev)}<span class="wv-badge">exact MS</span>'
+            sub = f'<div class="wv-sub">{fast}{spread} · Δ {diff:+.2f}% vs exact</div>'
+            value_html = f'{_fmt(ev, key)}<span class="wv-badge">exact MS</span>'
         else:
-            value_html = _fmt(value)
+            sub = f'<div class="wv-sub">{fast}{spread}</div>'
+            value_html = _fmt(value, key)
         parts.append(f'<div class="wv-card" data-key="{key}"><div class="wv-title">{title}</div>'
                      f'<div class="wv-value">{value_html}</div><div class="wv-unit">{unit}</div>{sub}</div>')
     parts.append("</div>")
@@ -92,8 +99,9 @@ def status_html(model: FarmModel) -> str:
 class LayoutTab:
     """The layout map with PointDraw, cards, table and plots for one session's FarmModel."""
 
-    def __init__(self, model: FarmModel) -> None:
+    def __init__(self, model: FarmModel, defer: TabDeferrer | None = None) -> None:
         self.model = model
+        self.defer = defer or TabDeferrer()
         self.pipe = hv.streams.Pipe(data=self._frame())
         self.points = hv.DynamicMap(self._points, streams=[self.pipe])
         self.draw = hv.streams.PointDraw(source=self.points, data=self._frame_lists(), add=False,
@@ -183,11 +191,11 @@ class LayoutTab:
                 self.decor_pipe.send(self._decor_args())
                 if m.n_wecs != self._map_n:
                     self._map_n = m.n_wecs
-                    self.map.object = self._map_object()
+                    self.defer.set(self.map, self._map_object(), TAB)
                 self.table.value = self._table_frame()
                 self._update_plots()
-            self.cards.object = cards_html(m)
-            self.status.object = status_html(m)
+            self.defer.set(self.cards, cards_html(m), TAB)
+            self.defer.set(self.status, status_html(m), TAB)
 
     # ------------------------------------------------------------ plots
     def _map_object(self) -> hv.Overlay:
@@ -207,21 +215,24 @@ class LayoutTab:
         q = np.asarray(m.device_q_factor, float)
         wec = [str(i) for i in range(len(p))]
         common = dict(responsive=True, height=PLOT_HEIGHT, tools=["hover"], fontsize={"title": "10pt"})
-        self.power_bars.object = hv.Bars((wec, p), "WEC", "mean power (kW)").opts(
-            title="Per-device mean power (kW)", color="#1565c0", **common)
-        self.q_bars.object = hv.Bars((wec, q), "WEC", "q-factor (-)").opts(
+        self._set(self.power_bars, hv.Bars((wec, p), "WEC", "mean power (kW)").opts(
+            title="Per-device mean power (kW)", color="#1565c0", **common))
+        self._set(self.q_bars, hv.Bars((wec, q), "WEC", "q-factor (-)").opts(
             title="Per-device q-factor (-)", color="#00897b",
-            ylim=(min(0.0, float(q.min()) - 0.05), max(1.1, float(q.max()) + 0.05)), **common)
+            ylim=(min(0.0, float(q.min()) - 0.05), max(1.1, float(q.max()) + 0.05)), **common))
         omega = np.asarray(m.omega, float)
         spec = np.asarray(m.power_spectrum_w, float).sum(axis=1) / 1e3
-        self.spectrum.object = hv.Curve((omega, spec), "ω (rad/s)", "farm power per bin (kW)").opts(
-            color="#1565c0", line_width=2, title="Farm power vs frequency (kW per ω bin)", **common)
+        self._set(self.spectrum, hv.Curve((omega, spec), "ω (rad/s)", "farm power per bin (kW)").opts(
+            color="#1565c0", line_width=2, title="Farm power vs frequency (kW per ω bin)", **common))
         try:
             weights = np.asarray(self.model.site_climate().lifetime_weights(omega), float)
         except Exception:  # the site failed to load: the message is in the Sites tab
             weights = np.full_like(omega, np.nan)
-        self.weights.object = hv.Area((omega, weights), "ω (rad/s)", "W(ω) (m²)").opts(
-            color="#ef6c00", alpha=0.35, line_color="#ef6c00", title="Site lifetime weights W(ω) (m²)", **common)
+        self._set(self.weights, hv.Area((omega, weights), "ω (rad/s)", "W(ω) (m²)").opts(
+            color="#ef6c00", alpha=0.35, line_color="#ef6c00", title="Site lifetime weights W(ω) (m²)", **common))
+
+    def _set(self, pane: pn.pane.HoloViews, obj: Any) -> None:
+        self.defer.set(pane, obj, TAB)
 
     def panel(self) -> pn.viewable.Viewable:
         """The tab's layout."""

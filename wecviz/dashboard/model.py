@@ -372,11 +372,11 @@ class FarmModel(param.Parameterized):
         return out
 
     def positions_frame(self) -> dict[str, np.ndarray]:
-        """Columns for the layout map: x, y (m), WEC number, and a status colour."""
+        """Columns for the layout map: x, y (m), WEC number (0-based, as in the messages), and a status."""
         n = len(self.x)
         bad = set(self.violators)
         status = ["fixed" if i == 0 else ("violates" if i in bad else "ok") for i in range(n)]
         if 0 in bad:
             status[0] = "violates"
         return {"x": np.asarray(self.x, float), "y": np.asarray(self.y, float),
-                "wec": np.arange(1, n + 1), "status": np.asarray(status)}
+                "wec": np.arange(n), "status": np.asarray(status)}

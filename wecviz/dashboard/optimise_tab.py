@@ -11,6 +11,10 @@ import panel as pn
 
 from wecviz.dashboard import backend
 from wecviz.dashboard.style import html
+from wecviz.dashboard.tabs import TabDeferrer
+
+TAB = 2
+"""Index of this tab in the page's Tabs."""
 from wecviz.dashboard.ga import STUDY_LABELS, GASession
 from wecviz.dashboard.model import FarmModel
 from wecviz.dashboard.plots import layout_thumbnail
@@ -42,8 +46,9 @@ def convergence(data: pd.DataFrame) -> hv.Overlay:
 class OptimiseTab:
     """Views of one session's GASession, with 'apply to layout' into its FarmModel."""
 
-    def __init__(self, ga: GASession, model: FarmModel) -> None:
+    def __init__(self, ga: GASession, model: FarmModel, defer: TabDeferrer | None = None) -> None:
         self.ga, self.model = ga, model
+        self.defer = defer or TabDeferrer()
         self.settings = pn.Param(
             ga, parameters=["study", "site", "scenario", "method", "pop_size", "n_gen", "seed", "heave_limit"],
             show_name=False, sizing_mode="stretch_width", css_classes=["wv-ga-settings"],
@@ -116,9 +121,9 @@ class OptimiseTab:
             if "history" in names:
                 self.pipe.send(history_frame(self.ga))
             if "best_design" in names:
-                self.best.object = self._best_plot()
-                self.best_md.object = self._best_html()
-            self.status.object = self._status_html()
+                self.defer.set(self.best, self._best_plot(), TAB)
+                self.defer.set(self.best_md, self._best_html(), TAB)
+            self.defer.set(self.status, self._status_html(), TAB)
 
     def panel(self) -> pn.viewable.Viewable:
         """The tab's layout."""

@@ -12,7 +12,7 @@ from typing import Any
 import holoviews as hv
 import panel as pn
 
-from wecviz.dashboard import backend
+from wecviz.dashboard import backend, compare_tab, site_tab
 from wecviz.dashboard.compare_tab import CompareTab
 from wecviz.dashboard.controls import Controls
 from wecviz.dashboard.ga import GASession
@@ -21,6 +21,7 @@ from wecviz.dashboard.layout_tab import LayoutTab
 from wecviz.dashboard.model import FarmModel
 from wecviz.dashboard.optimise_tab import OptimiseTab
 from wecviz.dashboard.site_tab import SiteTab
+from wecviz.dashboard.tabs import TabDeferrer
 from wecviz.dashboard.validation_tab import validation_view
 
 ASSETS = backend.REPO_ROOT / "assets"
@@ -49,11 +50,12 @@ class DashboardSession:
         self.ga = GASession(evaluator_factory=factory, baseline_factory=lambda: self.model.design,
                             site=self.model.site if self.model.site in backend.SITES else backend.SITES[0],
                             method=self.model.method)
+        self.defer = TabDeferrer()
         self.controls = Controls(self.model)
-        self.layout = LayoutTab(self.model)
-        self.site = SiteTab(self.model, on_upload=self.controls.refresh_sites)
-        self.optimise = OptimiseTab(self.ga, self.model)
-        self.compare = CompareTab(self.model, self.ga)
+        self.layout = LayoutTab(self.model, self.defer)
+        self.site = SiteTab(self.model, on_upload=self.controls.refresh_sites, defer=self.defer)
+        self.optimise = OptimiseTab(self.ga, self.model, self.defer)
+        self.compare = CompareTab(self.model, self.ga, self.defer)
         self._pcb = None
 
     def pump(self) -> None:
@@ -62,9 +64,11 @@ class DashboardSession:
             for res in self.model.pump():
                 if res.error:
                     if res.key == "compare":
-                        self.compare.msg.object = f'<div class="wv-alert">Site comparison failed: {res.error}</div>'
+                        self.defer.set(self.compare.msg, f'<div class="wv-alert">Site comparison failed: {res.error}</div>',
+                                       compare_tab.TAB)
                     elif res.key == "site":
-                        self.site.cards.object = f'<div class="wv-alert">Site statistics failed: {res.error}</div>'
+                        self.defer.set(self.site.cards, f'<div class="wv-alert">Site statistics failed: {res.error}</div>',
+                                       site_tab.TAB)
                     continue
                 if res.key == "site":
                     self.site.apply(res.value)
@@ -94,6 +98,8 @@ class DashboardSession:
             ("Site comparison", self.compare.panel()),
             ("Validation", validation_view()),
             dynamic=True, sizing_mode="stretch_width", css_classes=["wv-tabs"])
+        self.defer.attach(tabs)
+        self.tabs = tabs
         css = (ASSETS / "wecviz.css").read_text() if (ASSETS / "wecviz.css").exists() else ""
         logo = ASSETS / "logo.svg"
         return pn.template.FastListTemplate(

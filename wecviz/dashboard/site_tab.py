@@ -12,6 +12,10 @@ import panel as pn
 
 from wecviz.dashboard import backend
 from wecviz.dashboard.style import html
+from wecviz.dashboard.tabs import TabDeferrer
+
+TAB = 1
+"""Index of this tab in the page's Tabs."""
 from wecviz.dashboard.model import FarmModel
 from wecviz.dashboard.plots import probability_map
 
@@ -43,8 +47,9 @@ def flux_bars(summary: dict[str, Any]) -> hv.Bars:
 class SiteTab:
     """Views of the model's current site."""
 
-    def __init__(self, model: FarmModel, on_upload=None) -> None:
+    def __init__(self, model: FarmModel, on_upload=None, defer: TabDeferrer | None = None) -> None:
         self.model = model
+        self.defer = defer or TabDeferrer()
         self._on_upload_cb = on_upload
         self.heatmap = pn.pane.HoloViews(sizing_mode="stretch_width", height=340)
         self.flux = pn.pane.HoloViews(sizing_mode="stretch_width", height=340)
@@ -60,16 +65,16 @@ class SiteTab:
         m = self.model
         label = backend.SITE_LABELS.get(m.site, m.site)
         scen = backend.SCENARIOS.get(m.scenario, m.scenario) if m.site not in m.custom_sites else "uploaded CSV"
-        self.title.object = f'<div class="wv-section big">{label} · {scen}</div>'
+        self.defer.set(self.title, f'<div class="wv-section big">{label} · {scen}</div>', TAB)
         try:
             climate = m.site_climate()
-            self.heatmap.object = probability_map(
-                climate, title="Mean annual probability of (Tp, Hs), percent per node", height=330)
+            self.defer.set(self.heatmap, probability_map(
+                climate, title="Mean annual probability of (Tp, Hs), percent per node", height=330), TAB)
         except Exception as exc:
-            self.heatmap.object = None
-            self.cards.object = f'<div class="wv-alert">Site data unavailable: {exc}</div>'
+            self.defer.set(self.heatmap, None, TAB)
+            self.defer.set(self.cards, f'<div class="wv-alert">Site data unavailable: {exc}</div>', TAB)
             return
-        self.cards.object = '<div class="wv-help">Computing site statistics…</div>'
+        self.defer.set(self.cards, '<div class="wv-help">Computing site statistics…</div>', TAB)
         if m.site in m.custom_sites:
             m.jobs.submit("site", climate.summary, heavy=False)
         else:
@@ -77,8 +82,8 @@ class SiteTab:
 
     def apply(self, summary: dict[str, Any]) -> None:
         """Show a finished summary (called from the session pump)."""
-        self.cards.object = summary_html(summary)
-        self.flux.object = flux_bars(summary)
+        self.defer.set(self.cards, summary_html(summary), TAB)
+        self.defer.set(self.flux, flux_bars(summary), TAB)
 
     def _on_upload(self, event: Any) -> None:
         from wecviz.sites import SiteDataError, load_csv_site
@@ -92,7 +97,7 @@ class SiteTab:
             climate = load_csv_site(io.StringIO(text), name=name)
             _ = climate.sea_states
         except (SiteDataError, UnicodeDecodeError, ValueError) as exc:
-            self.upload_msg.object = f'<div class="wv-alert">{self.upload.filename}: {exc}</div>'
+            self.defer.set(self.upload_msg, f'<div class="wv-alert">{self.upload.filename}: {exc}</div>', TAB)
             return
         key = self.model.add_custom_site(name, climate)
         self.upload_msg.object = (f'<div class="wv-ok">Loaded {self.upload.filename}: {climate.years} year(s), '
