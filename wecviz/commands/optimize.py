@@ -293,9 +293,10 @@ def run(args: argparse.Namespace) -> int:
             keep = ("site", "scenario", "study", "control", "seed", "n_omega") + (() if args.method else ("method",))
             request = dataclasses.replace(request, **{k: s[k] for k in keep if k in s})
             if args.refine:
-                from wecviz.optimize.studies import refine_record
+                from wecviz.optimize.studies import refine_record, single_threaded_torch
 
-                record = refine_record(record, request)
+                with single_threaded_torch():
+                    record = refine_record(record, request)
         else:
             record, interrupted = _ga_record(args, request)
         if (args.percentile is not None or args.sensitivity is not None) and not interrupted:

@@ -13,6 +13,7 @@ optimising and check methods side by side, plus a layout plot per site and study
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import threading
 import time
@@ -141,6 +142,26 @@ def make_evaluator(
     return FarmEvaluator(climate, method=method, omega=omega)
 
 
+@contextlib.contextmanager
+def single_threaded_torch() -> Any:
+    """Run torch ops on one intra-op thread inside the block (restored after).
+
+    The optimiser's tensors are small (a population of designs x frequencies); on a shared
+    2-core machine two intra-op threads made one sm-mbe generation of 200 designs 2-7x slower.
+    """
+    import sys
+
+    torch = sys.modules.get("torch")
+    if torch is None:
+        import torch
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
+
+
 def _metrics_record(evaluator: PopulationEvaluator, design) -> dict[str, Any]:
     metrics = evaluator.evaluate(design)
     return {
@@ -155,7 +176,7 @@ def _scalar(record: dict[str, Any], name: str) -> float:
     return float(np.ravel(value)[0])
 
 
-def run_study(
+def _run_study(
     request: StudyRequest,
     on_generation: Callable[[GenerationEvent], None] | None = None,
     stop_event: threading.Event | None = None,
@@ -255,6 +276,22 @@ def run_study(
             "stopped": ga.stopped,
         }
     )
+
+
+def run_study(
+    request: StudyRequest,
+    on_generation: Callable[[GenerationEvent], None] | None = None,
+    stop_event: threading.Event | None = None,
+    evaluator: PopulationEvaluator | None = None,
+    check_evaluator: PopulationEvaluator | None = None,
+) -> dict[str, Any]:
+    """GA (+ optional polish) + check for one request; returns the result record (JSON-ready).
+
+    ``evaluator`` / ``check_evaluator`` override the ones built from the request (tests, dashboard).
+    Runs with one torch intra-op thread (:func:`single_threaded_torch`).
+    """
+    with single_threaded_torch():
+        return _run_study(request, on_generation, stop_event, evaluator, check_evaluator)
 
 
 def refine_record(
@@ -505,6 +542,13 @@ def benchmark(
     * one generation (mean), and the share of the time spent in the evaluator;
     * the gradient polish of the GA answer (``refine_maxiter`` SLSQP iterations).
     """
+    with single_threaded_torch():
+        return _benchmark(site_id, method, study, pop_size, n_gen, seed, refine_maxiter)
+
+
+def _benchmark(
+    site_id: str, method: str, study: str, pop_size: int, n_gen: int, seed: int, refine_maxiter: int
+) -> list[dict[str, Any]]:
     evaluator = make_evaluator(site_id, "hist", method)
     problem = FarmProblem(evaluator, study_spec(study))
     spent = [0.0]
