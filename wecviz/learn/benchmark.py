@@ -67,12 +67,16 @@ def bench_surrogate(repeat: int = 7, ms_repeat: int = 1) -> dict:
         terms.single(R, D, omega)
         terms.pair(R, D, L, psi, omega)
 
+    # one torch thread: on this shared 2-core machine two threads were 5-20x slower under load
+    previous_threads = torch.get_num_threads()
+    torch.set_num_threads(1)
     for f in (terms_only, lambda: ev_mean.evaluate_population(R, D, x, y, B, K)):
         f()  # warm-up (interpolation matrix, torch kernels)
     threads = torch.get_num_threads()
     t_terms = _median_time(terms_only, repeat)
     t_mean = _median_time(lambda: ev_mean.evaluate_population(R, D, x, y, B, K), repeat)
     t_full = _median_time(lambda: ev.evaluate_population(R, D, x, y, B, K), repeat)
+    torch.set_num_threads(previous_threads)
     ev_ms = FarmEvaluator(site, method="ms", omega=omega)
     one = [a[:1] for a in (R, D, x, y, B, K)]
     ev_ms.provider.clear() if hasattr(ev_ms.provider, "clear") else None
@@ -90,5 +94,13 @@ def bench_surrogate(repeat: int = 7, ms_repeat: int = 1) -> dict:
          "note": f"one design by ms, 200 omega, cold caches (median of {ms_repeat})"},
         {"name": "speedup_per_design", "value": speedup, "unit": "x", "note": "ms_design_s / (sm_mbe_population_200_s / 200)"},
     ]
-    return {"rows": rows, "sm_mbe_population_200_s": t_mean, "ms_design_s": t_ms,
+    text = ("200 random feasible designs (`learn.validation.random_designs`, seed 11): every design has its own "
+            "R, D, layout and per-device control, so nothing is shared between designs; models loaded and the "
+            "cubic-spline matrix to the 200-point grid built before timing. The committee-mean time is what the GA "
+            "pays; `with_spread` adds p_v of each of the 5 members (`p_v_std_kw_per_m3`), which the `sm-mbe` "
+            "provider computes by default because the terms expose `members()`. One torch thread (two were "
+            "5-20x slower on this shared machine). The 20 ms target for 200 designs is not met here: the "
+            "dynamics and metrics of 200 designs alone take about 0.2 s on this machine (evaluator section), "
+            "and every timing is inflated by the load of the other jobs.")
+    return {"rows": rows, "text": text, "sm_mbe_population_200_s": t_mean, "ms_design_s": t_ms,
             "sm_mbe_population_200_with_spread_s": t_full, "speedup_per_design": speedup}
