@@ -296,7 +296,7 @@ def test_cli_ctrl_c_stops_between_generations_and_writes_the_result(tmp_path):
     script = _INTERRUPTIBLE.format(tests=str(Path(__file__).parent), out=str(tmp_path))
     proc = subprocess.Popen([sys.executable, "-c", script], stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
     assert proc.stderr.readline().strip() == "ready"
-    time.sleep(1.5)
+    time.sleep(4.0)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err

@@ -208,7 +208,10 @@ class GARunner:
         on_generation: Callable[[GenerationEvent], None] | None = None,
         stop_event: threading.Event | None = None,
     ) -> GAResult:
-        """Run up to ``n_gen`` generations; ``stop_event.set()`` stops before the next one."""
+        """Run up to ``n_gen`` generations; ``stop_event.set()`` stops before the next one.
+
+        The first generation (the initial population) always runs, so a result always exists.
+        """
         algorithm = self._algorithm()
         algorithm.setup(
             self.problem, termination=("n_gen", self.settings.n_gen), seed=self.settings.seed, verbose=False
@@ -219,7 +222,7 @@ class GARunner:
         stopped = False
         generation = 0
         while algorithm.has_next():
-            if stop_event is not None and stop_event.is_set():
+            if stop_event is not None and stop_event.is_set() and generation >= 1:
                 stopped = True
                 break
             infills = algorithm.ask()
