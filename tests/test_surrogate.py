@@ -224,3 +224,37 @@ def test_target_interpolation_vs_ms_200_points():
     assert np.abs(f - b["f_self"]).max() < 5e-3 * np.abs(b["F1"]).max()
     st = single_targets(np.array([R]), OMEGA_TRAIN, a["A1"][None], a["B1"][None], a["F1"][None], env)
     assert np.abs(st["single_a"] @ S * sa - b["A1"]).max() < 1e-5 * b["A1"].max()
+
+
+# --- the shipped models against MS (points never trained on) ------------------------------------
+
+
+@pytest.mark.parametrize("R, D, distances, psi", [(5.3, 2.1, (24.0, 140.0), (0.0, 2.4)),
+                                                  (1.7, 3.3, (18.0, 77.0), (1.1, 3.0))])
+def test_shipped_models_vs_ms(R, D, distances, psi):
+    """Shipped committees vs MS at new points, on a 12-point grid (so the spline interpolation is in).
+
+    Documented held-out RMS errors (docs/surrogates.md) are 0.1-0.8 % of the isolated-body
+    values; the bounds here are on the worst frequency of each term at these points.
+    """
+    assert (DEFAULT_MODEL_DIR / "manifest.json").exists(), "the trained models must ship in data/models"
+    terms = load_default_terms()
+    w = np.linspace(0.3, 2.0, 12)
+    rec = solve_task(PlantTask(0, R, D, distances, psi).to_dict(), w)
+    A1, B1, F1 = terms.single(np.array([R]), np.array([D]), w)
+    a_ref, b_ref, f_ref = np.abs(rec["A1"]).max(), np.abs(rec["B1"]).max(), np.abs(rec["F1"]).max()
+    assert np.abs(A1[0] - rec["A1"]).max() < 0.01 * a_ref
+    assert np.abs(B1[0] - rec["B1"]).max() < 0.02 * b_ref
+    assert np.abs(F1[0] - rec["F1"]).max() < 0.01 * f_ref
+    L = np.array([list(distances)])
+    j = [int(np.argmin(np.abs(rec["psi"][0] - p))) for p in psi]  # the stored angles equal to psi
+    pt = terms.pair(np.array([R]), np.array([D]), L, np.array([list(psi)]), w)
+    for i in range(2):
+        assert np.abs((pt.a_self[0, i] - A1[0]) - (rec["a_self"][i] - rec["A1"])).max() < 0.01 * a_ref
+        assert np.abs((pt.b_self[0, i] - B1[0]) - (rec["b_self"][i] - rec["B1"])).max() < 0.02 * b_ref
+        assert np.abs(pt.a_cross[0, i] - rec["a_cross"][i]).max() < 0.02 * a_ref
+        assert np.abs(pt.b_cross[0, i] - rec["b_cross"][i]).max() < 0.03 * b_ref
+        assert np.abs((pt.f_self[0, i] - F1[0]) - (rec["f_self"][i, j[i]] - rec["F1"])).max() < 0.03 * f_ref
+    # the committee spread is a usable error bar: non-zero and of the order of the error
+    sd = terms.spread(np.array([R]), np.array([D]), w, L, np.array([list(psi)]))
+    assert 0 < sd["A1"].max() < 0.01 * a_ref
