@@ -258,3 +258,20 @@ def test_shipped_models_vs_ms(R, D, distances, psi):
     # the committee spread is a usable error bar: non-zero and of the order of the error
     sd = terms.spread(np.array([R]), np.array([D]), w, L, np.array([list(psi)]))
     assert 0 < sd["A1"].max() < 0.01 * a_ref
+
+
+def test_gradients_flow_through_the_sm_mbe_provider():
+    from wecviz.hydro.providers import get_provider
+
+    provider = get_provider("sm-mbe")
+    R = torch.tensor([3.0, 2.0], dtype=torch.float64, requires_grad=True)
+    D = torch.tensor([1.0, 1.5], dtype=torch.float64, requires_grad=True)
+    x = torch.tensor([[0.0, 20.0, 40.0], [0.0, 30.0, 15.0]], dtype=torch.float64, requires_grad=True)
+    y = torch.tensor([[0.0, 5.0, -12.0], [0.0, 0.0, 40.0]], dtype=torch.float64, requires_grad=True)
+    c = provider.batch(R, D, x, y, OMEGA, 0.2)
+    assert c.members is not None and len(c.members) == 5  # committee members for the p_v spread
+    loss = c.radiation_damping.sum() / 1e4 + c.excitation_force.abs().sum() / 1e5 + c.added_mass.sum() / 1e5
+    loss.backward()
+    for t in (R, D, x, y):
+        assert t.grad is not None and torch.all(torch.isfinite(t.grad))
+    assert R.grad.abs().min() > 0 and x.grad[:, 1:].abs().max() > 0
