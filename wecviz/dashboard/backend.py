@@ -120,3 +120,16 @@ def custom_evaluator(site_climate: Any, method: str) -> Any:
 def site_summary(site_id: str, scenario: str = "hist") -> dict[str, Any]:
     """SiteClimate.summary() of a shipped site (a few seconds the first time; cached per process)."""
     return site(site_id, scenario).summary()
+
+
+def single_threaded_torch() -> None:
+    """One torch intra-op thread for this process (the dashboard server).
+
+    Sessions already run in parallel; on a loaded 2-core machine two intra-op threads made one
+    sm-mbe evaluation ~25x slower (1.46 s vs 58 ms median, measured 2026-12-13).
+    """
+    try:
+        import torch
+    except ImportError:
+        return
+    torch.set_num_threads(1)
