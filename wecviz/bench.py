@@ -169,6 +169,9 @@ def _load_sections() -> None:
     from wecviz.optimize.studies import register_benchmark as register_optimize
 
     register_optimize()  # optimize: Study III GA (pop 200 x 100 gens, sm-mbe) and the polish
+    from wecviz.dashboard.benchmark import register_benchmark as register_dashboard
+
+    register_dashboard()  # dashboard: server-side drag callback (sm-mbe, 5 WECs)
 
 
 # --- sections ---------------------------------------------------------------------------
