@@ -327,6 +327,14 @@ def run_study(n_samples: int, ms_mbe_samples: int, ms_samples: int, site_id: str
             for r in rows:
                 wr.writerow({k: ("" if v is None or (isinstance(v, float) and not np.isfinite(v)) else
                                  (f"{v:.6g}" if isinstance(v, float) else v)) for k, v in r.items()})
+        full = [i for i in range(n_samples) if all(np.isfinite(p_v[m][i]) for m in p_v)]
+        record = {"site": site_id, "seed": seed, "date": summary["date"], "units": "p_v in kW/m^3",
+                  "note": "designs evaluated by all three methods (dashboard Validation tab)",
+                  "designs": [{"index": i, "radius_m": designs[i].radius, "draft_m": designs[i].draft,
+                               "min_spacing_m": float(feats["min_spacing"][i]), "k0R": float(feats["k0R"][i]),
+                               "sm-mbe": float(p_v["sm-mbe"][i]), "ms-mbe": float(p_v["ms-mbe"][i]),
+                               "ms": float(p_v["ms"][i])} for i in full]}
+        (out / "pv_by_design.json").write_text(json.dumps(record, indent=1) + "\n")
     if plots is not None:
         write_plots(p_v, Path(plots))
     return summary
