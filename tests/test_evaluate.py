@@ -120,6 +120,21 @@ def test_power_matches_site_lifetime_weights_and_efficiencies(smooth, site):
     assert other.evaluate(d).farm_power_delivered_w == pytest.approx(0.5 * m.farm_power_w, rel=1e-14)
 
 
+@pytest.mark.parametrize("limit", [None, 2.0e4])
+def test_fast_population_path_equals_the_per_sea_state_path(smooth, limit):
+    """detail=False reassociates the lifetime sums and skips the per-sea-state arrays: same numbers."""
+    from wecviz.evaluate import population_metrics
+
+    radius, draft, x, y, bpto, kpto = random_population(P=4, seed=3)
+    coeffs = smooth.hydrodynamics(radius, draft, x, y)
+    args = (coeffs, radius, draft, bpto, kpto, smooth.climate, smooth.efficiencies, smooth.env, limit)
+    full, fast = population_metrics(*args, detail=True), population_metrics(*args, detail=False)
+    assert "sea_state_power_w" in full and "sea_state_power_w" not in fast
+    for key in ("p_v_kw_per_m3", "device_power_w", "device_power_by_year_w", "aep_mwh_by_year", "q_factor",
+                "device_q_factor", "device_max_significant_heave_m", "max_significant_heave_over_draft"):
+        np.testing.assert_allclose(fast[key], full[key], rtol=1e-11, err_msg=key)
+
+
 def test_power_limit_clips_each_sea_state(smooth, site):
     d = FarmDesign.from_layout("row", radius=3.0, draft=1.0)
     free = smooth.evaluate(d)

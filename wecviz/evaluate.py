@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -103,6 +104,16 @@ class ClimateGrid:
     def lifetime_weights(self) -> np.ndarray:
         """(nw,) m^2: lifetime mean power = sum_j p(omega_j) W(omega_j) (without a power limit)."""
         return self.lifetime_probability @ self.spectral_weights
+
+    @cached_property
+    def yearly_weights(self) -> np.ndarray:
+        """(n_years, nw) m^2: year y's mean power = sum_j p(omega_j) W_y(omega_j) (without a power limit)."""
+        return self.probability @ self.spectral_weights
+
+    @cached_property
+    def heave_weights(self) -> np.ndarray:
+        """(n_active, nw) m^2: the spectral weights of the sea states counted in the worst-heave metric."""
+        return self.spectral_weights[self.heave_mask > 0]
 
     @classmethod
     def regular_wave(cls, omega: float) -> ClimateGrid:
@@ -256,7 +267,8 @@ def _json_safe(value: Any) -> Any:
 # ----------------------------------------------------------------------------- the core
 def population_metrics(coeffs: BatchCoefficients, radius: Array, draft: Array, pto_damping: Array,
                        pto_stiffness: Array, climate: ClimateGrid, efficiencies: Efficiencies = Efficiencies(),
-                       env: Environment = Environment(), power_limit_w: float | None = None) -> dict[str, Array]:
+                       env: Environment = Environment(), power_limit_w: float | None = None,
+                       detail: bool = True) -> dict[str, Array]:
     """Every metric of P designs from their coefficients (numpy or torch, same namespace out).
 
     Args:
@@ -265,6 +277,10 @@ def population_metrics(coeffs: BatchCoefficients, radius: Array, draft: Array, p
         climate: the discretised climate (or the regular-wave pseudo-climate).
         efficiencies: power-chain efficiencies.  env: fluid (mass and hydrostatics).
         power_limit_w: optional per-device limit on each sea state's mean absorbed power (W).
+        detail: also return the per-sea-state arrays ``sea_state_power_w`` and
+            ``significant_heave_m``. Without them (the GA's hot path) the yearly means
+            use the yearly weights directly when there is no power limit (the same sums,
+            reassociated) and the worst heave is taken over the counted sea states only.
 
     Returns:
         dict of arrays: ``xi`` (P, nw, n), ``power_unit`` (P, nw, n) W/m^2, ``device_power_w`` (P, n),
@@ -291,10 +307,14 @@ def population_metrics(coeffs: BatchCoefficients, radius: Array, draft: Array, p
 
     W = climate.spectral_weights
     prob = climate.probability
+    per_sea_state = detail or power_limit_w is not None
 
-    def device_means(power_unit: Array) -> tuple[Array, Array, Array]:
-        per_state = limit_power(sea_state_power(power_unit, W), power_limit_w)  # (P, ns, n)
-        by_year = yearly_mean_power(per_state, prob)  # (P, ny, n)
+    def device_means(power_unit: Array) -> tuple[Array, Array, Array | None]:
+        if per_sea_state:
+            per_state = limit_power(sea_state_power(power_unit, W), power_limit_w)  # (P, ns, n)
+            by_year = yearly_mean_power(per_state, prob)  # (P, ny, n)
+        else:  # linear: sum_s p_ys sum_j p_j W_sj = sum_j p_j W_yj
+            per_state, by_year = None, sea_state_power(power_unit, climate.yearly_weights)
         return xp.mean(by_year, -2), by_year, per_state
 
     device, device_by_year, per_state = device_means(p_unit)
@@ -302,12 +322,14 @@ def population_metrics(coeffs: BatchCoefficients, radius: Array, draft: Array, p
     farm = xp.sum(device, -1)
     eta = efficiencies.total
     q, q_dev = q_factor(device, device_iso)
-    heave = significant_heave(xi, W)  # (P, ns, n)
-    active = as_array(xp, climate.heave_mask)
-    heave_active = heave * active[:, None]
-    device_heave = xp.amax(heave_active, -2)
+    if detail:
+        heave = significant_heave(xi, W)  # (P, ns, n)
+        device_heave = xp.amax(heave * as_array(xp, climate.heave_mask)[:, None], -2)
+    else:
+        device_heave = xp.amax(significant_heave(xi, climate.heave_weights), -2)
     farm_by_year = xp.sum(device_by_year, -1)
-    return {
+    details = {"sea_state_power_w": per_state, "significant_heave_m": heave} if detail else {}
+    return details | {
         "xi": xi,
         "power_unit": p_unit,
         "device_power_w": device,
@@ -321,8 +343,6 @@ def population_metrics(coeffs: BatchCoefficients, radius: Array, draft: Array, p
         "device_q_factor": q_dev,
         "aep_mwh": annual_energy_mwh(eta * farm),
         "aep_mwh_by_year": annual_energy_mwh(eta * farm_by_year),
-        "sea_state_power_w": per_state,
-        "significant_heave_m": heave,
         "device_max_significant_heave_m": device_heave,
         "max_significant_heave_over_draft": xp.amax(device_heave, -1) / draft,
         "power_spectrum_w": p_unit * as_array(xp, climate.lifetime_weights)[:, None],
@@ -390,12 +410,12 @@ class FarmEvaluator:
         """PopulationMetrics from precomputed coefficients (e.g. to vary the control only)."""
         c = self._climate(climate)
         core = population_metrics(coeffs, radius, draft, pto_damping, pto_stiffness, c, self.efficiencies,
-                                  self.env, self.power_limit_w)
+                                  self.env, self.power_limit_w, detail=False)
         pv_std = None
         if coeffs.members:
             pv = np.stack([to_numpy(population_metrics(m, radius, draft, pto_damping, pto_stiffness, c,
                                                      self.efficiencies, self.env,
-                                                     self.power_limit_w)["p_v_kw_per_m3"])
+                                                     self.power_limit_w, detail=False)["p_v_kw_per_m3"])
                            for m in coeffs.members])
             pv_std = pv.std(axis=0)
         aep_by_year = to_numpy(core["aep_mwh_by_year"])
@@ -458,7 +478,7 @@ class FarmEvaluator:
         """
         coeffs = self.hydrodynamics(radius, draft, x, y, beta)
         return population_metrics(coeffs, radius, draft, pto_damping, pto_stiffness, self._climate(None),
-                                  self.efficiencies, self.env, self.power_limit_w)
+                                  self.efficiencies, self.env, self.power_limit_w, detail=False)
 
     # ------------------------------------------------------------------ single designs
     def _check_design(self, design: FarmDesign) -> None:
