@@ -1,0 +1,224 @@
+"""Bounded load test: N concurrent browser sessions on ``panel serve app.py`` (localhost).
+
+``python -m wecviz.dashboard.loadtest --sessions 10 --rounds 2`` starts the server on a free
+port, opens N Chromium pages at once (Playwright on the system Chromium) and in each: waits for
+the metrics, drags WEC 4 to a session-specific spot, checks that its own table (and no other
+session's) shows that spot, runs a short GA to the end, and checks the layout again. The
+server's resident memory is sampled throughout; rounds repeat the whole thing with fresh
+sessions so that leaks show as growth between rounds. Prints a JSON report.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import os
+import re
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[2]
+APP_RE = re.compile(r"Bokeh app running at: http://[^:/]+:(\d+)/(\w+)")
+TO_PX = """
+([title, x, y]) => {
+  const views = [...Bokeh.index.query(v => v.frame != null && v.canvas_view != null)];
+  const pv = views.find(v => v.model.title && v.model.title.text && v.model.title.text.startsWith(title)
+                        && v.canvas_view.el.getBoundingClientRect().width > 0);
+  const r = pv.canvas_view.el.getBoundingClientRect();
+  return [r.left + pv.frame.x_scale.compute(x), r.top + pv.frame.y_scale.compute(y)];
+}
+"""
+
+
+HAS_MAP = """() => window.Bokeh && [...Bokeh.index.query(v => v.frame != null && v.canvas_view != null)].some(
+  v => v.model.title && v.model.title.text && v.model.title.text.startsWith("Farm layout")
+       && v.canvas_view.el.getBoundingClientRect().width > 0)"""
+
+
+def rss_mib(pid: int) -> float:
+    """Resident memory of a process (MiB), from /proc."""
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1]) / 1024.0
+    return float("nan")
+
+
+def spot(index: int) -> tuple[float, float]:
+    """Where session ``index`` drops WEC 4 (m): distinct per session, feasible."""
+    return 60.0 + 8.0 * index, -40.0 - 9.0 * index
+
+
+def shows(table_text: str, xy: tuple[float, float], tol: float = 3.0) -> bool:
+    """Whether consecutive numbers (x, y) of the layout table lie within ``tol`` m of ``xy``."""
+    nums = [float(v) for v in re.findall(r"-?\d+(?:\.\d+)?", table_text)]
+    return any(abs(a - xy[0]) < tol and abs(b - xy[1]) < tol for a, b in zip(nums, nums[1:]))
+
+
+async def fast_value(page, key: str) -> str:
+    return (await page.locator(f'.wv-card[data-key="{key}"] .wv-fast').first.inner_text()).strip()
+
+
+async def one_session(browser, url: str, index: int, gens: int, report: dict) -> None:
+    ctx = await browser.new_context(viewport={"width": 1366, "height": 768})
+    page = await ctx.new_page()
+    page.set_default_timeout(240_000)
+    errors: list[str] = []
+    page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+    page.on("pageerror", lambda e: errors.append(str(e)))
+    rec: dict = {"session": index, "errors": errors}
+    t0 = time.perf_counter()
+
+    def step(what: str) -> None:
+        print(f"[{time.perf_counter() - t0:7.1f} s] session {index}: {what}", file=sys.stderr, flush=True)
+
+    try:
+        await page.goto(url)
+        await page.locator('.wv-card[data-key="p_v"] .wv-fast').first.wait_for()
+        await page.wait_for_function(HAS_MAP)
+        await page.wait_for_timeout(1000)
+        rec["load_s"] = time.perf_counter() - t0
+        step("loaded")
+        pv0 = await fast_value(page, "p_v")
+        target = spot(index)
+        for attempt in range(3):  # a drop before the map is interactive can be lost: retry
+            sx, sy = await page.evaluate(TO_PX, ["Farm layout", 56.38, -20.52])
+            tx, ty = await page.evaluate(TO_PX, ["Farm layout", *target])
+            await page.mouse.move(sx, sy)
+            await page.mouse.down()
+            await page.mouse.move(tx, ty, steps=10)
+            t_up = time.perf_counter()
+            await page.mouse.up()
+            while (await fast_value(page, "p_v")) == pv0 and time.perf_counter() - t_up < 30:
+                await asyncio.sleep(0.02)
+            if (await fast_value(page, "p_v")) != pv0:
+                break
+            step(f"drag {attempt + 1} not registered, retrying")
+        else:
+            raise TimeoutError("p_v did not change after three drags")
+        rec["drag_attempts"] = attempt + 1
+        rec["drag_round_trip_s"] = time.perf_counter() - t_up
+        step(f"drag round trip {rec['drag_round_trip_s']:.3f} s")
+        text = await page.locator(".wv-table").inner_text()
+        rec["own_layout_shown"] = shows(text, target)
+        # short GA
+        await page.locator(".bk-tab", has_text="Optimise").first.click()
+        inputs = page.locator(".wv-ga-settings input")
+        await inputs.nth(0).fill("8")
+        await inputs.nth(0).press("Enter")
+        await inputs.nth(1).fill(str(gens))
+        await inputs.nth(1).press("Enter")
+        await page.wait_for_timeout(300)
+        t_ga = time.perf_counter()
+        await page.locator(".wv-start button").click()
+        step("GA started")
+        await page.locator(".wv-ga-status", has_text="Finished after").first.wait_for()
+        rec["ga_s"] = time.perf_counter() - t_ga
+        step(f"GA finished in {rec['ga_s']:.1f} s")
+        await page.locator(".bk-tab", has_text="Layout").first.click()
+        await page.locator('.wv-card[data-key="p_v"] .wv-fast').first.wait_for()
+        text = await page.locator(".wv-table").inner_text()
+        rec["own_layout_still_shown"] = shows(text, target)
+        rec["cross_talk"] = any(shows(text, spot(j)) for j in range(report["sessions"]) if j != index)
+        rec["ok"] = (rec["own_layout_shown"] and rec["own_layout_still_shown"] and not rec["cross_talk"]
+                     and not errors)
+    except Exception as exc:  # reported, not raised: the other sessions go on
+        rec["ok"] = False
+        rec["exception"] = f"{type(exc).__name__}: {exc}"
+        step(rec["exception"][:300])
+    finally:
+        await ctx.close()
+    report["results"].append(rec)
+
+
+async def run_round(url: str, sessions: int, gens: int, chromium: str) -> dict:
+    from playwright.async_api import async_playwright
+
+    report = {"sessions": sessions, "results": []}
+    async with async_playwright() as p:
+        browser = await p.chromium.launch(executable_path=chromium, args=[
+            "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage", "--disable-background-networking",
+            "--disable-component-update", "--host-resolver-rules=MAP localhost 127.0.0.1"])
+        tasks = []
+        for i in range(sessions):
+            tasks.append(asyncio.create_task(one_session(browser, url, i, gens, report)))
+            await asyncio.sleep(0.5)  # staggered arrivals
+        await asyncio.gather(*tasks)
+        await browser.close()
+    return report
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sessions", type=int, default=10)
+    ap.add_argument("--rounds", type=int, default=2)
+    ap.add_argument("--gens", type=int, default=5, help="GA generations per session (population 8)")
+    ap.add_argument("--app", default=str(REPO / "app.py"))
+    ap.add_argument("--chromium", default=os.environ.get("CHROMIUM_PATH", "/usr/bin/chromium"))
+    args = ap.parse_args(argv)
+    log_path = Path(tempfile.mkdtemp(prefix="wecviz-load-")) / "panel.log"
+    log = open(log_path, "w")
+    proc = subprocess.Popen([sys.executable, "-m", "panel", "serve", args.app, "--port", "0", "--address",
+                             "127.0.0.1", "--unused-session-lifetime", "2000", "--check-unused-sessions", "1000"],
+                            cwd=str(REPO), stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+    try:
+        deadline = time.time() + 90
+        while not (m := APP_RE.search(log_path.read_text())):
+            if proc.poll() is not None or time.time() > deadline:
+                print(log_path.read_text()[-2000:], file=sys.stderr)
+                return 1
+            time.sleep(0.1)
+        url = f"http://localhost:{m.group(1)}/{m.group(2)}"
+        out = {"url": url, "rss_mib_start": rss_mib(proc.pid), "rounds": []}
+        for r in range(args.rounds):
+            samples: list[float] = []
+
+            async def sample(stop: asyncio.Event) -> None:
+                while not stop.is_set():
+                    samples.append(rss_mib(proc.pid))
+                    await asyncio.sleep(1.0)
+
+            async def go() -> dict:
+                stop = asyncio.Event()
+                sampler = asyncio.create_task(sample(stop))
+                rep = await run_round(url, args.sessions, args.gens, args.chromium)
+                stop.set()
+                await sampler
+                return rep
+
+            t0 = time.perf_counter()
+            rep = asyncio.run(go())
+            wall = time.perf_counter() - t0
+            time.sleep(6.0)  # sessions are destroyed ~2-3 s after their websockets close
+            res = rep["results"]
+            rt = sorted(x["drag_round_trip_s"] for x in res if "drag_round_trip_s" in x)
+            out["rounds"].append({
+                "round": r + 1, "wall_s": wall, "sessions_ok": sum(bool(x.get("ok")) for x in res),
+                "sessions": len(res), "console_errors": sum(len(x["errors"]) for x in res),
+                "cross_talk": sum(bool(x.get("cross_talk")) for x in res),
+                "exceptions": [x["exception"] for x in res if "exception" in x],
+                "console_error_samples": sorted({e[:160] for x in res for e in x["errors"]})[:5],
+                "load_s_median": sorted(x["load_s"] for x in res if "load_s" in x)[len(res) // 2] if res else None,
+                "drag_round_trip_s": {"median": rt[len(rt) // 2] if rt else None, "max": rt[-1] if rt else None},
+                "ga_s_max": max((x["ga_s"] for x in res if "ga_s" in x), default=None),
+                "rss_mib_peak": max(samples) if samples else None, "rss_mib_after": rss_mib(proc.pid),
+            })
+        errors_in_log = [ln for ln in log_path.read_text().splitlines() if "Traceback" in ln or " ERROR" in ln]
+        out["server_log_errors"] = len(errors_in_log)
+        print(json.dumps(out, indent=1))
+        ok = all(r["sessions_ok"] == r["sessions"] for r in out["rounds"]) and not errors_in_log
+        return 0 if ok else 1
+    finally:
+        proc.terminate()
+        try:
+            proc.wait(10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+        log.close()
+
+
+if __name__ == "__main__":
+    sys.exit(main())
