@@ -427,6 +427,9 @@ def run_batch(
         for fut in as_completed(futures):
             rec = fut.result()
             records.append(rec)
+            if out_dir is not None:  # each run is kept as soon as it completes
+                st = rec["settings"]
+                write_json_atomic(rec, Path(out_dir) / "runs" / f"study-{st['study']}-{st['site']}.json")
             if on_done is not None:
                 on_done(rec)
     finally:
