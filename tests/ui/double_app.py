@@ -11,9 +11,9 @@ from pathlib import Path
 import panel as pn
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from test_dashboard_model import CountingEvaluator  # noqa: E402
+from test_dashboard_model import CountingEvaluator
 
-from wecviz.dashboard import create_app  # noqa: E402
+from wecviz.dashboard import create_app
 
 pn.extension("tabulator", sizing_mode="stretch_width", notifications=False)
 

@@ -9,7 +9,9 @@ per-session state lives in :mod:`wecviz.dashboard.model` objects created by
 from __future__ import annotations
 
 import functools
+import multiprocessing
 import threading
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -133,3 +135,33 @@ def single_threaded_torch() -> None:
     except ImportError:
         return
     torch.set_num_threads(1)
+
+
+_pool: ProcessPoolExecutor | None = None
+
+
+def _worker_init() -> None:
+    single_threaded_torch()
+
+
+def exact_pool() -> ProcessPoolExecutor:
+    """One worker process shared by all sessions for slow (ms, ms-mbe) evaluations.
+
+    Running them in threads of the server process would hold the GIL for long stretches and
+    starve the event loop that serves every session; a process does not.
+    """
+    global _pool
+    with _lock:
+        if _pool is None:
+            _pool = ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"),
+                                        initializer=_worker_init)
+    return _pool
+
+
+def _evaluate_in_worker(site_id: str, scenario: str, method: str, design: Any) -> Any:
+    return evaluator(site_id, scenario, method).evaluate(design)
+
+
+def evaluate_out_of_process(site_id: str, scenario: str, method: str, design: Any) -> Any:
+    """``evaluator(site_id, scenario, method).evaluate(design)`` in the shared worker process (blocks)."""
+    return exact_pool().submit(_evaluate_in_worker, site_id, scenario, method, design).result()

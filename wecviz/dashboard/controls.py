@@ -7,8 +7,8 @@ from typing import Any
 import panel as pn
 
 from wecviz.dashboard import backend
-from wecviz.dashboard.style import html
 from wecviz.dashboard.model import FarmModel
+from wecviz.dashboard.style import html
 
 
 def _site_options(model: FarmModel) -> dict[str, str]:
@@ -72,7 +72,7 @@ class Controls:
 
     def panel(self) -> pn.viewable.Viewable:
         """The sidebar column."""
-        h = lambda text: html(f'<div class="wv-section">{text}</div>', margin=(8, 10, 0, 10))  # noqa: E731
+        h = lambda text: html(f'<div class="wv-section">{text}</div>', margin=(8, 10, 0, 10))
         return pn.Column(
             h("Site and method"), self.site, self.scenario, self.method, self.auto_exact,
             h("Plant"), self.plant, self.draft,

@@ -10,10 +10,10 @@ import pandas as pd
 import panel as pn
 
 from wecviz.dashboard import backend
-from wecviz.dashboard.style import html
-from wecviz.dashboard.tabs import TabDeferrer
 from wecviz.dashboard.model import FarmModel
 from wecviz.dashboard.plots import STATUS_COLORS, layout_decor, map_extent
+from wecviz.dashboard.style import html
+from wecviz.dashboard.tabs import TabDeferrer
 
 
 def _fmt(v: float | None, key: str = "") -> str:
@@ -40,6 +40,31 @@ CARD_SPECS = (
     ("q", "q-factor", "–"),
     ("heave", "Max heave / draft", "H<sub>s</sub>-amplitude / D"),
 )
+
+
+_COMMON = dict(responsive=True, height=PLOT_HEIGHT, tools=["hover"], fontsize={"title": "10pt"}, framewise=True)
+
+
+def _power_bars(data: dict) -> hv.Bars:
+    return hv.Bars((data["wec"], data["p"]), "WEC", "mean power (kW)").opts(
+        title="Per-device mean power (kW)", color="#1565c0", **_COMMON)
+
+
+def _q_bars(data: dict) -> hv.Bars:
+    q = data["q"]
+    lo, hi = (min(0.0, float(q.min()) - 0.05), max(1.1, float(q.max()) + 0.05)) if q.size else (0.0, 1.1)
+    return hv.Bars((data["wec"], q), "WEC", "q-factor (-)").opts(
+        title="Per-device q-factor (-)", color="#00897b", ylim=(lo, hi), **_COMMON)
+
+
+def _spectrum(data: dict) -> hv.Curve:
+    return hv.Curve((data["omega"], data["spec"]), "ω (rad/s)", "farm power per bin (kW)").opts(
+        color="#1565c0", line_width=2, title="Farm power vs frequency (kW per ω bin)", **_COMMON)
+
+
+def _weights(data: dict) -> hv.Area:
+    return hv.Area((data["omega"], data["weights"]), "ω (rad/s)", "W(ω) (m²)").opts(
+        color="#ef6c00", alpha=0.35, line_color="#ef6c00", title="Site lifetime weights W(ω) (m²)", **_COMMON)
 
 
 def cards_html(model: FarmModel) -> str:
@@ -80,9 +105,7 @@ def status_html(model: FarmModel) -> str:
         ex = "metrics are exact (MS)"
     elif st == "running":
         ex = "exact MS check running in the background…"
-    elif st.startswith("done"):
-        ex = f"exact MS check {st}"
-    elif st.startswith("failed"):
+    elif st.startswith("done") or st.startswith("failed"):
         ex = f"exact MS check {st}"
     else:
         ex = "exact MS check off" if not model.auto_exact else ""
@@ -119,11 +142,16 @@ class LayoutTab:
             self._table_frame(), show_index=False, height=230, sizing_mode="stretch_width",
             editors={"WEC": None}, formatters={}, layout="fit_columns", css_classes=["wv-table"])
         self.table.on_edit(self._on_table_edit)
-        self.power_bars = pn.pane.HoloViews(sizing_mode="stretch_width", height=PLOT_HEIGHT)
-        self.q_bars = pn.pane.HoloViews(sizing_mode="stretch_width", height=PLOT_HEIGHT)
-        self.spectrum = pn.pane.HoloViews(sizing_mode="stretch_width", height=PLOT_HEIGHT)
-        self.weights = pn.pane.HoloViews(sizing_mode="stretch_width", height=PLOT_HEIGHT)
-        self._update_plots()
+        # plots fed through one Pipe: a drag updates their data sources, not whole figures
+        self.plot_pipe = hv.streams.Pipe(data=self._plot_data())
+        self.power_bars = pn.pane.HoloViews(hv.DynamicMap(_power_bars, streams=[self.plot_pipe]),
+                                            sizing_mode="stretch_width", height=PLOT_HEIGHT)
+        self.q_bars = pn.pane.HoloViews(hv.DynamicMap(_q_bars, streams=[self.plot_pipe]),
+                                        sizing_mode="stretch_width", height=PLOT_HEIGHT)
+        self.spectrum = pn.pane.HoloViews(hv.DynamicMap(_spectrum, streams=[self.plot_pipe]),
+                                          sizing_mode="stretch_width", height=PLOT_HEIGHT)
+        self.weights = pn.pane.HoloViews(hv.DynamicMap(_weights, streams=[self.plot_pipe]),
+                                         sizing_mode="stretch_width", height=PLOT_HEIGHT)
         self.verify = pn.widgets.Button(label="Verify with MS", color="primary", on_click=self._on_verify,
                                         description="Run the exact multiple-scattering solver for this design",
                                         width=160, sizing_mode="fixed")
@@ -207,32 +235,24 @@ class LayoutTab:
                             xlabel="x (m)", ylabel="y (m)", title="Farm layout (true scale, m)",
                             show_legend=False, active_tools=["point_draw"], toolbar="below"))
 
-    def _update_plots(self) -> None:
+    def _plot_data(self) -> dict[str, np.ndarray]:
         m = self.model.metrics
         if m is None:
-            return
-        p = np.asarray(m.device_power_w, float) / 1e3
-        q = np.asarray(m.device_q_factor, float)
-        wec = [str(i) for i in range(len(p))]
-        common = dict(responsive=True, height=PLOT_HEIGHT, tools=["hover"], fontsize={"title": "10pt"})
-        self._set(self.power_bars, hv.Bars((wec, p), "WEC", "mean power (kW)").opts(
-            title="Per-device mean power (kW)", color="#1565c0", **common))
-        self._set(self.q_bars, hv.Bars((wec, q), "WEC", "q-factor (-)").opts(
-            title="Per-device q-factor (-)", color="#00897b",
-            ylim=(min(0.0, float(q.min()) - 0.05), max(1.1, float(q.max()) + 0.05)), **common))
+            z = np.zeros(0)
+            return {"wec": np.zeros(0, str), "p": z, "q": z, "omega": z, "spec": z, "weights": z}
         omega = np.asarray(m.omega, float)
-        spec = np.asarray(m.power_spectrum_w, float).sum(axis=1) / 1e3
-        self._set(self.spectrum, hv.Curve((omega, spec), "ω (rad/s)", "farm power per bin (kW)").opts(
-            color="#1565c0", line_width=2, title="Farm power vs frequency (kW per ω bin)", **common))
         try:
             weights = np.asarray(self.model.site_climate().lifetime_weights(omega), float)
         except Exception:  # the site failed to load: the message is in the Sites tab
             weights = np.full_like(omega, np.nan)
-        self._set(self.weights, hv.Area((omega, weights), "ω (rad/s)", "W(ω) (m²)").opts(
-            color="#ef6c00", alpha=0.35, line_color="#ef6c00", title="Site lifetime weights W(ω) (m²)", **common))
+        p = np.asarray(m.device_power_w, float) / 1e3
+        return {"wec": np.array([str(i) for i in range(len(p))]), "p": p,
+                "q": np.asarray(m.device_q_factor, float), "omega": omega,
+                "spec": np.asarray(m.power_spectrum_w, float).sum(axis=1) / 1e3, "weights": weights}
 
-    def _set(self, pane: pn.pane.HoloViews, obj: Any) -> None:
-        self.defer.set(pane, obj, TAB)
+    def _update_plots(self) -> None:
+        if self.model.metrics is not None:
+            self.plot_pipe.send(self._plot_data())
 
     def panel(self) -> pn.viewable.Viewable:
         """The tab's layout."""

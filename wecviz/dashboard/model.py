@@ -207,7 +207,7 @@ class FarmModel(param.Parameterized):
         )
 
     def _on_n(self, event: param.parameterized.Event) -> None:
-        n_old, n_new = event.old, event.new
+        n_new = event.new
         xs, ys = list(self.x), list(self.y)
         if n_new < len(xs):
             xs, ys = xs[:n_new], ys[:n_new]
@@ -295,7 +295,7 @@ class FarmModel(param.Parameterized):
         if not self.synchronous():
             self._pending = cand
             self.param.update(violations=[], violators=[], message="", evaluating=True, revision=self.revision + 1)
-            self.jobs.submit("eval", self.evaluator().evaluate, cand, heavy=self.method != "sm-mbe")
+            self._submit("eval", self.method, cand)
             return
         try:
             metrics = self.evaluator().evaluate(cand)
@@ -328,11 +328,18 @@ class FarmModel(param.Parameterized):
         if self.method == backend.EXACT_METHOD:
             self.param.update(exact=self.metrics, exact_status="done")
             return
-        ev = self.evaluator(backend.EXACT_METHOD)
         design = self.design
         self._exact_for = (design, self.site, self.scenario)
         self.exact_status = "running"
-        self.jobs.submit("exact", ev.evaluate, design)
+        self._submit("exact", backend.EXACT_METHOD, design)
+
+    def _submit(self, key: str, method: str, design: Any) -> None:
+        """Evaluate in the background: the shared worker process for shipped sites, else a thread."""
+        if self._evaluator_factory is None and self.site not in self.custom_sites:
+            self.jobs.submit(key, backend.evaluate_out_of_process, self.site, self.scenario, method, design,
+                             heavy=False)
+        else:
+            self.jobs.submit(key, self.evaluator(method).evaluate, design, heavy=method != "sm-mbe")
 
     def pump(self, results: list | None = None) -> list:
         """Apply finished exact checks (event loop only); returns the results meant for others."""
