@@ -149,11 +149,8 @@ def single_threaded_torch() -> Any:
     The optimiser's tensors are small (a population of designs x frequencies); on a shared
     2-core machine two intra-op threads made one sm-mbe generation of 200 designs 2-7x slower.
     """
-    import sys
+    import torch  # a plain import waits for another thread's import to finish (sys.modules may be partial)
 
-    torch = sys.modules.get("torch")
-    if torch is None:
-        import torch
     before = torch.get_num_threads()
     torch.set_num_threads(1)
     try:
