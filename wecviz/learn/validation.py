@@ -446,7 +446,7 @@ def markdown_report(summary: dict[str, Any]) -> str:
                       f"{sv['median_error_over_std']:.2f})."]
     t = summary.get("timing_s", {})
     lines += ["", f"Timing here: sm-mbe for all {summary['n_designs']['sm-mbe']} designs "
-                  f"{t.get('sm-mbe_all_designs') or float('nan'):.2f} s; per design (one worker) ms-mbe "
+                  f"{t.get('sm-mbe_all_designs') or float('nan'):.2f} s (one batch, including p_v of each of the 5 committee members for the spread, on the loaded machine); per design (one worker) ms-mbe "
                   f"{t.get('ms-mbe_per_design_median') or float('nan'):.1f} s, ms "
                   f"{t.get('ms_per_design_median') or float('nan'):.1f} s (median)."]
     return "\n".join(lines) + "\n"
