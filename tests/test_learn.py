@@ -9,14 +9,13 @@ import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from wecviz.cli import main as cli_main
 from wecviz.hydro.surrogate import SurrogateTerms, load_models
-from wecviz.learn.data import PlantTask, SampleStore, StoreError, open_client, plan_tasks, run_tasks, solve_task
+from wecviz.learn.data import PlantTask, SampleStore, StoreError, open_client, plan_tasks, run_tasks
 from wecviz.learn.qbc import SMOKE, run_pipeline
 from wecviz.learn.space import DOMAIN, sobol
 from wecviz.learn.validation import ExactMBETerms, error_stats, random_designs
@@ -131,10 +130,8 @@ def test_smoke_pipeline_end_to_end_and_resume(tmp_path):
 
 
 def test_exact_mbe_terms_match_the_pair_solver():
-    from wecviz.hydro.cylinder import clear_cache
+    from wecviz.hydro.cylinder import Truncation, clear_cache
     from wecviz.hydro.interaction import solve_array
-
-    from wecviz.hydro.cylinder import Truncation
 
     R, D, L, psi = 5.0, 2.5, 33.0, 2.2
     pt = ExactMBETerms(truncation={"n_modes": 40}).pair(np.array([R]), np.array([D]), np.array([[L, 90.0]]), np.array([[-psi, 0.1]]), OMEGA)

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import math
-import shutil
 
 import numpy as np
 import pytest
@@ -205,7 +204,7 @@ def test_target_interpolation_vs_ms_200_points():
     w2 = default_omega()
     a, b = solve_task(task, OMEGA_TRAIN), solve_task(task, w2)
     n, nw = 2, OMEGA_TRAIN.size
-    rep = lambda v: np.repeat(v[None], n, 0)  # noqa: E731
+    rep = lambda v: np.repeat(v[None], n, 0)
     t = pair_targets(np.full(n, R), a["distance"], OMEGA_TRAIN, rep(a["A1"]), rep(a["B1"]), rep(a["F1"]),
                      a["a_self"], a["a_cross"], a["b_self"], a["b_cross"], a["psi"], a["f_self"], env)
     S = spline_matrix(OMEGA_TRAIN, w2).T

@@ -566,6 +566,20 @@ def load_default_terms(env: Environment = Environment(), directory: str | Path |
     return SurrogateTerms(load_models(directory), env)
 
 
-__all__ = ["FORMAT", "FAMILIES", "SurrogateLoadError", "Committee", "SurrogateModels", "SurrogateTerms",
-           "load_models", "save_models", "load_default_terms", "single_targets", "pair_targets", "family_inputs",
-           "radiation_from_targets", "excitation_from_targets", "spline_matrix"]
+__all__ = [
+    "FAMILIES",
+    "FORMAT",
+    "Committee",
+    "SurrogateLoadError",
+    "SurrogateModels",
+    "SurrogateTerms",
+    "excitation_from_targets",
+    "family_inputs",
+    "load_default_terms",
+    "load_models",
+    "pair_targets",
+    "radiation_from_targets",
+    "save_models",
+    "single_targets",
+    "spline_matrix",
+]

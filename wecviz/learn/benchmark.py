@@ -12,8 +12,6 @@ from __future__ import annotations
 import statistics
 import time
 
-import numpy as np
-
 from wecviz.bench import register
 
 SITE = "N46229"

@@ -338,7 +338,7 @@ class SampleStore:
             if not np.array_equal(p["omega"].values, omega):
                 raise StoreError("batches with different frequency grids in one store")
         npsi = max(p.sizes.get("angle", 0) for p in parts)
-        cat = lambda name: np.concatenate([p[name].values for p in parts])  # noqa: E731
+        cat = lambda name: np.concatenate([p[name].values for p in parts])
 
         def cat_angle(name: str, extra: tuple[int, ...] = ()) -> NDArray:
             out = []
@@ -528,5 +528,14 @@ def run_tasks(store: SampleStore, tasks: Sequence[PlantTask], omega: NDArray = O
     return n_done
 
 
-__all__ = ["OMEGA_TRAIN", "PSI_GRID", "PlantTask", "solve_task", "SampleStore", "StoreError", "plan_tasks",
-           "open_client", "run_tasks"]
+__all__ = [
+    "OMEGA_TRAIN",
+    "PSI_GRID",
+    "PlantTask",
+    "SampleStore",
+    "StoreError",
+    "open_client",
+    "plan_tasks",
+    "run_tasks",
+    "solve_task",
+]

@@ -191,7 +191,7 @@ def physical_errors(models: SurrogateModels, data: dict[str, NDArray], env: Envi
     sf = env.rho * env.g * math.pi * R[:, None] ** 2
     A1, B1, F1 = terms.single(R, D, w)
     tA, tB, tF = data["A1"], data["B1"], data["F1"]
-    rms = lambda v: float(np.sqrt(np.mean(np.abs(v) ** 2)))  # noqa: E731
+    rms = lambda v: float(np.sqrt(np.mean(np.abs(v) ** 2)))
     ref_a, ref_b, ref_f = rms(tA / sa), rms(tB / sb), rms(tF / sf)
     out = {"single_a": rms((A1 - tA) / sa) / ref_a, "single_b": rms((B1 - tB) / sb) / ref_b,
            "single_f": rms((F1 - tF) / sf) / ref_f}
@@ -234,5 +234,13 @@ def subset(fd: FamilyData, groups: NDArray) -> FamilyData:
     return FamilyData(fd.X[m], fd.Y[m], fd.groups[m])
 
 
-__all__ = ["FamilyData", "build_family_data", "train_committee", "train_all", "committee_errors", "input_box",
-           "subset", "physical_errors"]
+__all__ = [
+    "FamilyData",
+    "build_family_data",
+    "committee_errors",
+    "input_box",
+    "physical_errors",
+    "subset",
+    "train_all",
+    "train_committee",
+]

@@ -298,7 +298,7 @@ def run_study(n_samples: int, ms_mbe_samples: int, ms_samples: int, site_id: str
         log(f"validation: could not read the surrogate manifest ({exc})")
     summary = {
         "date": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-        "site": site_id, "seed": seed, "omega": {"points": int(len(omega)), "min": float(omega[0]),
+        "site": site_id, "seed": seed, "omega": {"points": len(omega), "min": float(omega[0]),
                                                  "max": float(omega[-1]), "note": "surrogate training grid"},
         "n_designs": {m: int(np.isfinite(v).sum()) for m, v in p_v.items()},
         "errors": errors,
@@ -415,8 +415,15 @@ def write_plots(p_v: dict[str, NDArray], directory: Path) -> list[Path]:
     return written
 
 
-__all__ = ["random_designs", "ExactMBETerms", "evaluate_design", "error_stats", "run_study", "write_plots",
-           "COMPARISONS"]
+__all__ = [
+    "COMPARISONS",
+    "ExactMBETerms",
+    "error_stats",
+    "evaluate_design",
+    "random_designs",
+    "run_study",
+    "write_plots",
+]
 
 
 def markdown_report(summary: dict[str, Any]) -> str:
@@ -446,7 +453,8 @@ def markdown_report(summary: dict[str, Any]) -> str:
                       f"{sv['median_error_over_std']:.2f})."]
     t = summary.get("timing_s", {})
     lines += ["", f"Timing here: sm-mbe for all {summary['n_designs']['sm-mbe']} designs "
-                  f"{t.get('sm-mbe_all_designs') or float('nan'):.2f} s (one batch, including p_v of each of the 5 committee members for the spread, on the loaded machine); per design (one worker) ms-mbe "
+                  f"{t.get('sm-mbe_all_designs') or float('nan'):.2f} s (one batch, including p_v of each of the 5 "
+                  "committee members for the spread, on the loaded machine); per design (one worker) ms-mbe "
                   f"{t.get('ms-mbe_per_design_median') or float('nan'):.1f} s, ms "
                   f"{t.get('ms_per_design_median') or float('nan'):.1f} s (median)."]
     return "\n".join(lines) + "\n"
