@@ -54,3 +54,21 @@ def test_sessions_are_isolated_and_sites_differ():
     a.site = "NAEC8"
     assert b.site == "NAWC24" and a.metrics.p_v_kw_per_m3 != b.metrics.p_v_kw_per_m3
     assert b.design == FarmModel.candidate(b)
+
+
+def test_validation_tab_reads_the_shipped_record(tmp_path):
+    import holoviews as hv
+    import panel as pn
+
+    from wecviz.dashboard.validation_tab import find_record, validation_view
+
+    hv.extension("bokeh", logo=False)
+
+    path, pv = find_record()
+    if path is None:
+        pytest.skip("no data/validation record with per-design p_v")
+    assert {"sm-mbe", "ms-mbe"} <= set(pv) and len(pv["sm-mbe"]) == len(pv["ms-mbe"]) > 10
+    view = validation_view()
+    assert isinstance(view, pn.Column) and "99th" in view[0].object
+    missing = validation_view(tmp_path)  # an empty folder: a clear message, no plots
+    assert "not available yet" in missing.object

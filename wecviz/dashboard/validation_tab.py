@@ -95,10 +95,10 @@ def validation_view(directory: Path = backend.VALIDATION_DIR) -> pn.viewable.Vie
                     f"<td>{np.median(abs_err):.3f}</td><td>{np.percentile(abs_err, 95):.3f}</td>"
                     f"<td>{np.percentile(abs_err, 99):.3f}</td><td>{abs_err.max():.3f}</td></tr>")
         freq, edges = np.histogram(err, bins=40)
-        plots.append(hv.Histogram((edges, freq), f"relative error of p_v, {a} vs {b} (%)", "designs (-)").opts(
+        plots.append(hv.Histogram((edges, freq), kdims=[f"relative error of p_v, {a} vs {b} (%)"], vdims=["designs (-)"]).opts(
             title=f"{label}: {a} vs {b} (%)", color="#1565c0", responsive=True, height=260))
         lim = (float(min(ref.min(), est.min())), float(max(ref.max(), est.max())))
-        plots.append((hv.Scatter((ref, est), f"p_v by {b} (kW/m³)", f"p_v by {a} (kW/m³)").opts(
+        plots.append((hv.Scatter((ref, est), kdims=[f"p_v by {b} (kW/m³)"], vdims=[f"p_v by {a} (kW/m³)"]).opts(
             size=3, alpha=0.5, color="#00897b", tools=["hover"])
             * hv.Curve([lim, lim]).opts(color="grey", line_dash="dashed")).opts(
             title=f"Parity: {a} vs {b} (kW/m³)", responsive=True, height=260))
