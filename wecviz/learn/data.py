@@ -439,7 +439,7 @@ def open_client(scheduler: str | None = None, n_workers: int = 2, processes: boo
         return Client(scheduler)
     _limit_threads()
     cluster = LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=processes,
-                           dashboard_address=None, silence_logs=40)
+                           dashboard_address=":0", silence_logs=40)
     return Client(cluster)
 
 

@@ -145,7 +145,7 @@ def train_committee(fd: FamilyData, family: str, members: int, hidden: int, laye
         opt.step()
         sched.step()
         if log and (step + 1) % max(1, steps // 4) == 0:
-            log(f"  {family}: step {step + 1}/{steps} loss {float(loss):.3e} ({time.perf_counter() - t0:.0f} s)")
+            log(f"  {family}: step {step + 1}/{steps} loss {loss.item():.3e} ({time.perf_counter() - t0:.0f} s)")
     return Committee([W.detach().clone() for W in Ws], [b.detach().clone() for b in bs], x_lo, x_hi,
                      y_mean, y_scale, activation)
 
