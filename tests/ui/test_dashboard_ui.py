@@ -13,11 +13,13 @@ import pytest
 pytest.importorskip("playwright")
 from playwright.sync_api import Page, expect
 
+from wecviz.dashboard.loadtest import TO_PX  # data -> viewport pixels via BokehJS' own scales
+
 pytestmark = [pytest.mark.ui, pytest.mark.timeout(240)]
 
 LOAD_TIMEOUT_MS = 90_000
 
-# Data -> viewport pixels through BokehJS' own scales, for the plot whose title starts with `title`.
+# The rendered plot view whose title starts with `title` (null until it is laid out).
 PLOT_JS = """
 ([title]) => {
   const views = [...Bokeh.index.query(v => v.frame != null && v.canvas_view != null)];
@@ -26,15 +28,7 @@ PLOT_JS = """
   return pv ? pv : null;
 }
 """
-TO_PX = """
-([title, x, y]) => {
-  const views = [...Bokeh.index.query(v => v.frame != null && v.canvas_view != null)];
-  const pv = views.find(v => v.model.title && v.model.title.text && v.model.title.text.startsWith(title)
-                        && v.canvas_view.el.getBoundingClientRect().width > 0);
-  const r = pv.canvas_view.el.getBoundingClientRect();
-  return [r.left + pv.frame.x_scale.compute(x), r.top + pv.frame.y_scale.compute(y)];
-}
-"""
+
 N_POINTS = """
 ([title]) => {
   const views = [...Bokeh.index.query(v => v.frame != null && v.canvas_view != null)];
