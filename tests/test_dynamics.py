@@ -124,3 +124,22 @@ def test_batched_equals_single_and_torch_equals_numpy():
     power = absorbed_power(t(omega), t(bp), xit).sum()
     power.backward()
     assert Rt.grad is not None and torch.all(torch.isfinite(Rt.grad)) and torch.any(Rt.grad != 0)
+
+
+def test_elimination_matches_lapack_and_falls_back_on_a_vanishing_pivot():
+    omega, A, B, F, bp, kp = random_array(P=3)
+    M, G = body_mass(2.0, 1.0), hydrostatic_stiffness(2.0)
+    bp[:] = 0.0  # no PTO damping: only the radiation damping keeps the pivots away from zero
+    Z = impedance_matrix(omega, M, G, A, B, bp, kp)
+    np.testing.assert_allclose(solve_motion(omega, M, G, A, B, F, bp, kp),
+                               np.linalg.solve(Z, F[..., None])[..., 0], rtol=1e-10)
+    # a non-physical system with Z_00 = 0 exactly at omega = 0.5: elimination breaks down, LAPACK pivots
+    assert omega[0] == 0.5
+    M0, G0 = 1000.0, 2000.0
+    A0, B0, kp0 = A.copy(), B.copy(), kp.copy()
+    A0[0, 0, 0, 0], B0[0, 0, 0, 0], kp0[0, 0] = 7000.0, 0.0, 0.0  # -0.25 (1000 + 7000) + 2000 = 0
+    Z0 = impedance_matrix(omega, M0, G0, A0, B0, bp, kp0)
+    assert Z0[0, 0, 0, 0] == 0
+    xi = solve_motion(omega, M0, G0, A0, B0, F, bp, kp0)
+    assert np.isfinite(xi).all()
+    np.testing.assert_allclose(xi, np.linalg.solve(Z0, F[..., None])[..., 0], rtol=1e-10)

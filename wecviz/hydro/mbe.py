@@ -137,38 +137,54 @@ def assemble(terms: MBETerms, radius: Array, draft: Array, x: Array, y: Array, b
     sb = xp.sin(beta_arr)
     if beta_arr.ndim:
         cb, sb = cb[:, None], sb[:, None]
-    # phase of the incident wave at each body: (P, nw, n)
-    phase = xp.exp(1j * k[None, :, None] * (x * cb + y * sb)[:, None, :])
+    # incident-wave phase at each body, stored device-first (n, P, nw) like every output below
+    phase = xp.exp(1j * k * xp.swapaxes(x * cb + y * sb, 0, 1)[:, :, None])
 
-    eye = xp.eye(n, dtype=xp.float64)
-    A = A1[:, :, None, None] * eye
-    B = B1[:, :, None, None] * eye
-    Fc = F1[:, :, None] * xp.ones(n, dtype=xp.float64)  # force at each body, phased at itself
-    if n > 1:
-        p_idx, q_idx, distance, psi = pair_geometry(x, y, beta)
-        pt = terms.pair(radius, draft, distance, psi, omega_np)
-        a_self, a_cross = as_array(xp, pt.a_self), as_array(xp, pt.a_cross)
-        b_self, b_cross = as_array(xp, pt.b_self), as_array(xp, pt.b_cross)
-        f_self = as_array(xp, pt.f_self)
-        K = p_idx.size
-        # scatter the K ordered pairs into (n, n) with a constant 0/1 selection tensor (autograd-friendly)
-        sel_p = np.zeros((K, n))
-        sel_p[np.arange(K), p_idx] = 1.0
-        pair_mat = np.zeros((K, n, n))
-        pair_mat[np.arange(K), p_idx, q_idx] = 1.0
-        sel_p_x = as_array(xp, sel_p)
-        pair_mat_x = as_array(xp, pair_mat)
-        einsum = xp.einsum
-        # diagonal corrections: sum over q != p of (pair self term - isolated term)
-        dA = einsum("pkw,kn->pwn", a_self - A1[:, None, :], sel_p_x)
-        dB = einsum("pkw,kn->pwn", b_self - B1[:, None, :], sel_p_x)
-        A = A + dA[..., None] * eye + einsum("pkw,kij->pwij", a_cross, pair_mat_x)
-        B = B + dB[..., None] * eye + einsum("pkw,kij->pwij", b_cross, pair_mat_x)
-        dF = einsum("pkw,kn->pwn", f_self - F1[:, None, :], sel_p_x.to(f_self.dtype) if xp is not np else sel_p_x)
-        Fc = Fc + dF
-    F = Fc * phase
+    if n == 1:
+        A, B = A1[:, :, None, None], B1[:, :, None, None]
+        F = F1[:, :, None] * xp.moveaxis(phase, 0, -1)
+        return A, B, F
+    _, _, distance, psi = pair_geometry(x, y, beta)
+    pt = terms.pair(radius, draft, distance, psi, omega_np)
+    a_self, a_cross = as_array(xp, pt.a_self), as_array(xp, pt.a_cross)
+    b_self, b_cross = as_array(xp, pt.b_self), as_array(xp, pt.b_cross)
+    f_self = as_array(xp, pt.f_self)
+    A = _matrices(xp, A1 + _partner_sum(a_self, A1, n), a_cross, n)
+    B = _matrices(xp, B1 + _partner_sum(b_self, B1, n), b_cross, n)
+    F = xp.moveaxis((F1 + _partner_sum(f_self, F1, n)) * phase, 0, -1)  # (P, nw, n)
     assert A.shape == (P, nw, n, n)
     return A, B, F
+
+
+def _partner_sum(pair_term: Array, single_term: Array, n: int) -> Array:
+    """sum over q != p of (pair_term[p, q] - single_term), device-first (n, P, nw).
+
+    pair_geometry lists the ordered pairs grouped by p (its n - 1 partners in a row), so the
+    sum over partners is a reshape and a sum over (P, K, nw) pair terms.
+    """
+    P, K, nw = pair_term.shape
+    return pair_term.reshape(P, n, n - 1, nw).sum(2).swapaxes(0, 1) - (n - 1) * single_term
+
+
+def _matrices(xp: Any, diagonal: Array, cross: Array, n: int) -> Array:
+    """(P, nw, n, n) matrices from the diagonal (n, P, nw) and the ordered-pair entries (P, K, nw).
+
+    The result is a view of a device-first (n, n, P, nw) array, the layout in which
+    :func:`wecviz.dynamics.solve_motion` eliminates (numpy: filled in place; torch: one
+    differentiable gather). Off-diagonal entries are in pair_geometry's row-major order.
+    """
+    _, P, nw = diagonal.shape
+    off = ~np.eye(n, dtype=bool).reshape(-1)
+    if xp is np:
+        out = np.empty((n * n, P, nw), dtype=np.result_type(diagonal, cross))
+        out[~off] = diagonal
+        out[off] = cross.swapaxes(0, 1)
+    else:
+        order = np.empty(n * n, dtype=np.int64)
+        order[~off] = np.arange(n)
+        order[off] = n + np.arange(n * (n - 1))
+        out = xp.concatenate([diagonal, cross.swapaxes(0, 1)], 0)[xp.as_tensor(order)]
+    return xp.moveaxis(out.reshape(n, n, P, nw), (0, 1), (2, 3))
 
 
 class MSTerms:

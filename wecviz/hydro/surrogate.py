@@ -385,8 +385,10 @@ def _unordered_columns(L: Any) -> tuple[Any, Any]:
 class SurrogateTerms:
     """SM-MBE one- and two-body terms from the committees (an :class:`~wecviz.hydro.mbe.MBETerms`).
 
-    ``single`` / ``pair`` return the committee mean, as numpy arrays for numpy inputs or as
-    differentiable torch tensors (float64/complex128) for torch inputs. ``members()`` returns one
+    ``single`` / ``pair`` return the committee mean, as numpy arrays for numpy inputs (float32 /
+    complex64: the networks' precision, far below their error; the last ``single`` result is
+    reused for the same plants) or as differentiable torch tensors (float64/complex128) for
+    torch inputs. ``members()`` returns one
     terms object per committee member (for uncertainty propagation); ``spread(...)`` gives the
     committee standard deviation of every term.
 
@@ -406,6 +408,7 @@ class SurrogateTerms:
         self.env = env
         self.member = member
         self._grid: dict[bytes, tuple[Any, NDArray]] = {}
+        self._last_single: tuple[tuple, tuple[NDArray, NDArray, NDArray]] | None = None
 
     # helpers
     def members(self) -> list[SurrogateTerms]:
@@ -464,6 +467,11 @@ class SurrogateTerms:
 
         is_torch, (R, D) = self._to_torch(radius, draft)
         R, D = torch.atleast_1d(R).double(), torch.atleast_1d(D).double()
+        key = None
+        if not is_torch:  # assemble, the provider and pair() all ask for the same plants: compute once
+            key = (R.numpy().tobytes(), D.numpy().tobytes(), np.asarray(omega, float).tobytes(), per_member)
+            if self._last_single is not None and self._last_single[0] == key:
+                return self._last_single[1]
         S, _ = self._interp(omega)
         w = torch.as_tensor(np.asarray(omega, float)).float()
         ctx = torch.enable_grad() if is_torch else torch.no_grad()
@@ -475,12 +483,12 @@ class SurrogateTerms:
             ta = self._predict("single_a", x, S, per_member)
             tb = self._predict("single_b", x, S, per_member)
             tf = self._predict("single_f", x, S, per_member)
-            A1 = (ta * sa).double()
-            B1 = (tb * w * sa).double()
-            F1 = (torch.complex(tf[..., 0, :], tf[..., 1, :]) * sf).to(torch.complex128)
+            A1, B1, F1 = ta * sa, tb * w * sa, torch.complex(tf[..., 0, :], tf[..., 1, :]) * sf
         if is_torch:
-            return A1, B1, F1
-        return A1.numpy(), B1.numpy(), F1.numpy()
+            return A1.double(), B1.double(), F1.to(torch.complex128)
+        out = (A1.numpy(), B1.numpy(), F1.numpy())
+        self._last_single = (key, out)
+        return out
 
     def pair(self, radius: Any, draft: Any, distance: Any, psi: Any, omega: Any) -> Any:
         """Pair terms (P, K, nw): totals A_pp^(pq), A_pq^(pq), B.., f_p^(pq) (phased at p)."""
@@ -501,7 +509,9 @@ class SurrogateTerms:
         k = torch.as_tensor(k_np).float()
         ctx = torch.enable_grad() if is_torch else torch.no_grad()
         with ctx:
-            A1, B1, F1 = self._single(R, D, omega, per_member)
+            A1, B1, F1 = self._single(R if is_torch else R.numpy(), D if is_torch else D.numpy(), omega,
+                                      per_member)
+            A1, B1, F1 = (torch.as_tensor(v) for v in (A1, B1, F1))
             Rb = R[:, None].expand(P, K)
             Db = D[:, None].expand(P, K)
             # radiation terms depend on L only: evaluate each unordered pair once when the K columns
@@ -529,12 +539,14 @@ class SurrogateTerms:
             t = self._predict("pair_exc", x4, S, per_member)
             f = F1[..., None, :] + excitation_from_targets(t[..., 0, :].reshape(shape), t[..., 1, :].reshape(shape),
                                                            k, L32[..., None], torch.cos(ps).float()[..., None], sf,
-                                                           torch).to(torch.complex128)
-            a_self = A1[..., None, :] + out["pair_self"][0].double()
-            b_self = B1[..., None, :] + out["pair_self"][1].double()
-            a_cross, b_cross = out["pair_cross"][0].double(), out["pair_cross"][1].double()
+                                                           torch)
+            a_self = A1[..., None, :] + out["pair_self"][0]
+            b_self = B1[..., None, :] + out["pair_self"][1]
+            a_cross, b_cross = out["pair_cross"]
         vals = (a_self, a_cross, b_self, b_cross, f)
-        if not is_torch:
+        if is_torch:
+            vals = tuple(v.to(torch.complex128) if v.is_complex() else v.double() for v in vals)
+        else:
             vals = tuple(v.numpy() for v in vals)
         return PairTerms(*vals)
 
