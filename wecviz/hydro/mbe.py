@@ -162,7 +162,7 @@ def _partner_sum(pair_term: Array, single_term: Array, n: int) -> Array:
     pair_geometry lists the ordered pairs grouped by p (its n - 1 partners in a row), so the
     sum over partners is a reshape and a sum over (P, K, nw) pair terms.
     """
-    P, K, nw = pair_term.shape
+    P, _, nw = pair_term.shape
     return pair_term.reshape(P, n, n - 1, nw).sum(2).swapaxes(0, 1) - (n - 1) * single_term
 
 
