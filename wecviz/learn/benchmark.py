@@ -12,6 +12,8 @@ from __future__ import annotations
 import statistics
 import time
 
+import numpy as np
+
 from wecviz.bench import register
 
 SITE = "N46229"
@@ -48,7 +50,7 @@ def bench_surrogate(repeat: int = 7, ms_repeat: int = 1) -> dict:
     from wecviz.evaluate import FarmEvaluator
     from wecviz.hydro.mbe import pair_geometry
     from wecviz.hydro.providers import MBEProvider
-    from wecviz.hydro.surrogate import load_default_terms
+    from wecviz.hydro.surrogate import family_inputs, load_default_terms
     from wecviz.learn.validation import _arrays, random_designs
     from wecviz.sites import load_site
 
@@ -62,16 +64,37 @@ def bench_surrogate(repeat: int = 7, ms_repeat: int = 1) -> dict:
     _, _, L, psi = pair_geometry(x, y, 0.0)
 
     def terms_only():
+        terms._last_single = None  # no reuse between repeats: every call computes its plants
         terms.single(R, D, omega)
         terms.pair(R, D, L, psi, omega)
+
+    # the committee forward passes alone (the floor of the sm-mbe path): the rows the population needs,
+    # radiation once per unordered pair, excitation once per ordered pair
+    committees = terms.models.committees
+    n = x.shape[1]
+    upper = [j for j, (p, q) in enumerate((p, q) for p in range(n) for q in range(n) if p != q) if p < q]
+    Rb, Db = np.repeat(R, L.shape[1]), np.repeat(D, L.shape[1])
+    Ru, Du = np.repeat(R, len(upper)), np.repeat(D, len(upper))
+    rows = {"single_a": family_inputs("single_a", R, D), "single_b": family_inputs("single_b", R, D),
+            "single_f": family_inputs("single_f", R, D),
+            "pair_self": family_inputs("pair_self", Ru, Du, L[:, upper].reshape(-1)),
+            "pair_cross": family_inputs("pair_cross", Ru, Du, L[:, upper].reshape(-1)),
+            "pair_exc": family_inputs("pair_exc", Rb, Db, L.reshape(-1), psi.reshape(-1))}
+    rows = {f: torch.as_tensor(v, dtype=torch.float32) for f, v in rows.items()}
+
+    def networks_only():
+        with torch.no_grad():
+            for family, inputs in rows.items():
+                committees[family](inputs)
 
     # one torch thread: on this shared 2-core machine two threads were 5-20x slower under load
     previous_threads = torch.get_num_threads()
     torch.set_num_threads(1)
-    for f in (terms_only, lambda: ev_mean.evaluate_population(R, D, x, y, B, K)):
+    for f in (terms_only, networks_only, lambda: ev_mean.evaluate_population(R, D, x, y, B, K)):
         f()  # warm-up (interpolation matrix, torch kernels)
     threads = torch.get_num_threads()
     t_terms = _median_time(terms_only, repeat)
+    t_networks = _median_time(networks_only, repeat)
     t_mean = _median_time(lambda: ev_mean.evaluate_population(R, D, x, y, B, K), repeat)
     t_full = _median_time(lambda: ev.evaluate_population(R, D, x, y, B, K), repeat)
     torch.set_num_threads(previous_threads)
@@ -81,13 +104,16 @@ def bench_surrogate(repeat: int = 7, ms_repeat: int = 1) -> dict:
     t_ms = _median_time(lambda: (ev_ms.provider.clear() if hasattr(ev_ms.provider, "clear") else None,
                                  ev_ms.evaluate_population(*one)), ms_repeat)
     speedup = t_ms / (t_mean / 200.0)
-    rows = [
+    table = [
         {"name": "sm_mbe_population_200_s", "value": t_mean, "unit": "s",
          "note": f"p_v of 200 designs, 200 omega, site {SITE}, committee mean (median of {repeat})"},
         {"name": "sm_mbe_population_200_with_spread_s", "value": t_full, "unit": "s",
          "note": "same, plus p_v of each of the K committee members for p_v_std"},
         {"name": "sm_mbe_terms_200_s", "value": t_terms, "unit": "s",
          "note": f"surrogate one- and two-body terms only (torch, {threads} threads)"},
+        {"name": "sm_mbe_networks_200_s", "value": t_networks, "unit": "s",
+         "note": f"the committee forward passes alone ({sum(len(v) for v in rows.values())} input rows x "
+                 f"{terms.models.members} members; the floor of the path)"},
         {"name": "ms_design_s", "value": t_ms, "unit": "s",
          "note": f"one design by ms, 200 omega, cold caches (median of {ms_repeat})"},
         {"name": "speedup_per_design", "value": speedup, "unit": "x", "note": "ms_design_s / (sm_mbe_population_200_s / 200)"},
@@ -97,8 +123,10 @@ def bench_surrogate(repeat: int = 7, ms_repeat: int = 1) -> dict:
             "cubic-spline matrix to the 200-point grid built before timing. The committee-mean time is what the GA "
             "pays; `with_spread` adds p_v of each of the 5 members (`p_v_std_kw_per_m3`), which the `sm-mbe` "
             "provider computes by default because the terms expose `members()`. One torch thread (two were "
-            "5-20x slower on this shared machine). The 20 ms target for 200 designs is not met here: the "
-            "dynamics and metrics of 200 designs alone take about 0.2 s on this machine (evaluator section), "
-            "and every timing is inflated by the load of the other jobs.")
-    return {"rows": rows, "text": text, "sm_mbe_population_200_s": t_mean, "ms_design_s": t_ms,
+            "5-20x slower on this shared machine). The 20 ms target for 200 designs is not met: the committee "
+            "forward passes alone (`sm_mbe_networks_200_s`: 5 members x 3 layers of 64 SiLU units over "
+            "~8,600 input rows, ~1 GFLOP in float32) already take longer on one core of this machine; the "
+            "rest is the spline to 200 frequencies, the phase/decay transforms, the MBE assembly and "
+            "40,000 5x5 complex solves (see docs/surrogates.md, Speed).")
+    return {"rows": table, "text": text, "sm_mbe_population_200_s": t_mean, "ms_design_s": t_ms,
             "sm_mbe_population_200_with_spread_s": t_full, "speedup_per_design": speedup}
