@@ -14,6 +14,7 @@ from wecviz.dashboard.model import FarmModel
 from wecviz.dashboard.plots import STATUS_COLORS, layout_decor, map_extent
 from wecviz.dashboard.style import html
 from wecviz.dashboard.tabs import TabDeferrer
+from wecviz.dashboard.wavefield import WaveFieldView
 
 
 def _fmt(v: float | None, key: str = "") -> str:
@@ -155,6 +156,7 @@ class LayoutTab:
         self.verify = pn.widgets.Button(label="Verify with MS", color="primary", on_click=self._on_verify,
                                         description="Run the exact multiple-scattering solver for this design",
                                         width=160, sizing_mode="fixed")
+        self.wavefield = WaveFieldView(model, self.defer, TAB)
         model.param.watch(self._refresh, ["revision", "layout_reset", "exact", "exact_status"])
 
     # ------------------------------------------------------------ data
@@ -266,6 +268,8 @@ class LayoutTab:
                           self.table, sizing_mode="stretch_width")
         return pn.Column(
             pn.Row(left, right, sizing_mode="stretch_width"),
+            html('<div class="wv-section">Wave field (one regular wave, exact MS)</div>'),
+            self.wavefield.panel(),
             pn.Row(self.power_bars, self.q_bars, sizing_mode="stretch_width"),
             pn.Row(self.spectrum, self.weights, sizing_mode="stretch_width"),
             sizing_mode="stretch_width")

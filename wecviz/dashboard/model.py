@@ -16,13 +16,14 @@ from __future__ import annotations
 import math
 import re
 import time
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 import param
 
 from wecviz.dashboard import backend
-from wecviz.dashboard.jobs import SessionJobs
+from wecviz.dashboard.jobs import JobResult, SessionJobs
 
 # Seed paper Table 1 bounds (used for the widgets; FarmDesign.violations() is the authority).
 RADIUS_BOUNDS = (0.5, 10.0)  # m
@@ -110,6 +111,9 @@ class FarmModel(param.Parameterized):
         self.jobs = jobs if jobs is not None else SessionJobs()
         self._evaluator_factory = evaluator_factory
         self.custom_sites: dict[str, Any] = {}
+        self.result_handlers: dict[str, Callable[[JobResult], None]] = {}
+        """Job key -> handler (event loop) for background results of views that share ``jobs``."""
+        self._verify_next = False
         if not self.x:
             self.apply_layout("near-symmetrical", recompute=False)
         self._sync_device_lists()
@@ -192,8 +196,17 @@ class FarmModel(param.Parameterized):
             with param.discard_events(self):
                 self.param.update(**upd)
 
-    def apply_design(self, design: Any) -> None:
-        """Copy a FarmDesign (e.g. the GA's best) into the inputs; one recompute."""
+    def apply_design(self, design: Any, verify: bool = False, **context: str) -> None:
+        """Copy a FarmDesign (e.g. the GA's best) and optional ``site``/``scenario`` into the inputs; one recompute.
+
+        ``verify``: also run the exact MS check of that design once it is accepted (sm-mbe: now;
+        ms-mbe / ms: when the background evaluation is done), even with ``auto_exact`` off.
+        """
+        unknown = set(context) - {"site", "scenario"}
+        if unknown:
+            raise TypeError(f"apply_design: unexpected context {sorted(unknown)}; allowed: site, scenario")
+        self._verify_next = verify
+        revision = self.revision
         n = len(design.x)
         with param.discard_events(self):
             self.n_wecs = n
@@ -203,8 +216,12 @@ class FarmModel(param.Parameterized):
             radius=float(design.radius), aspect_ratio=float(design.radius / design.draft),
             x=[float(v) for v in design.x], y=[float(v) for v in design.y],
             control="farm" if uniform else "device", pto_damping=b[0], pto_stiffness=k[0],
-            device_damping=b, device_stiffness=k, beta_deg=math.degrees(float(design.beta)),
+            device_damping=b, device_stiffness=k, beta_deg=math.degrees(float(design.beta)), **context,
         )
+        if self._verify_next and self.revision == revision:
+            self._verify_next = False  # nothing changed: check the shown design unless under way or done
+            if not (self.exact_status == "running" or self.exact_status.startswith("done")):
+                self.verify_exact()
 
     def _on_n(self, event: param.parameterized.Event) -> None:
         n_new = event.new
@@ -249,18 +266,19 @@ class FarmModel(param.Parameterized):
             return self.custom_sites[site_id]
         return backend.site(site_id, scenario or self.scenario)
 
-    def evaluator(self, method: str | None = None, site_id: str | None = None) -> Any:
-        """The evaluator for the current context (process-cached for shipped sites)."""
+    def evaluator(self, method: str | None = None, site_id: str | None = None, scenario: str | None = None) -> Any:
+        """The evaluator for the current (or a given) context (process-cached for shipped sites)."""
         method = method or self.method
         site_id = site_id or self.site
+        scenario = scenario or self.scenario
         if self._evaluator_factory is not None:
-            return self._evaluator_factory(site_id, self.scenario, method)
+            return self._evaluator_factory(site_id, scenario, method)
         if site_id in self.custom_sites:
             key = f"_eval::{site_id}::{method}"
             if key not in self.custom_sites:
                 self.custom_sites[key] = backend.custom_evaluator(self.custom_sites[site_id], method)
             return self.custom_sites[key]
-        return backend.evaluator(site_id, self.scenario, method)
+        return backend.evaluator(site_id, scenario, method)
 
     def _on_change(self, *events: param.parameterized.Event) -> None:
         names = {e.name for e in events}
@@ -285,6 +303,7 @@ class FarmModel(param.Parameterized):
             self.jobs.cancel("eval")
             self._pending = None
         if violations:
+            self._verify_next = False
             listed = "; ".join(str(getattr(v, "message", v)) for v in violations[:4])
             more = f" (+{len(violations) - 4} more)" if len(violations) > 4 else ""
             self.param.update(
@@ -310,6 +329,7 @@ class FarmModel(param.Parameterized):
 
     def _failed(self, exc: BaseException | str) -> None:
         text = exc if isinstance(exc, str) else f"{type(exc).__name__}: {exc}"
+        self._verify_next = False
         self.param.update(violations=[], violators=[], evaluating=False,
                           message=f"Evaluation failed ({text}). Showing the last valid design.",
                           revision=self.revision + 1)
@@ -317,7 +337,8 @@ class FarmModel(param.Parameterized):
     def _accept(self, cand: Any, metrics: Any, elapsed_ms: float) -> None:
         self.param.update(design=cand, metrics=metrics, exact=None, violations=[], violators=[], evaluating=False,
                           message="", eval_ms=elapsed_ms, exact_status="", revision=self.revision + 1)
-        if self.auto_exact and self.method != backend.EXACT_METHOD:
+        verify, self._verify_next = self.auto_exact or self._verify_next, False
+        if verify and self.method != backend.EXACT_METHOD:
             self.verify_exact()
 
     # ------------------------------------------------------------------ exact check
@@ -342,7 +363,8 @@ class FarmModel(param.Parameterized):
             self.jobs.submit(key, self.evaluator(method).evaluate, design, heavy=method != "sm-mbe")
 
     def pump(self, results: list | None = None) -> list:
-        """Apply finished exact checks (event loop only); returns the results meant for others."""
+        """Apply finished evaluations and exact checks, pass registered keys to their handlers
+        (event loop only); returns the other results (for the session)."""
         others = []
         for res in self.jobs.drain() if results is None else results:
             if res.key == "eval":
@@ -351,6 +373,8 @@ class FarmModel(param.Parameterized):
                 elif res.value is not None and getattr(self, "_pending", None) is not None:
                     cand, self._pending = self._pending, None
                     self._accept(cand, res.value, res.elapsed_s * 1e3)
+            elif res.key in self.result_handlers:
+                self.result_handlers[res.key](res)
             elif res.key != "exact":
                 others.append(res)
             elif res.error:

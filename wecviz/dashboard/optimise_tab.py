@@ -1,4 +1,9 @@
-"""Optimise tab: GA settings, Start/Stop, live convergence, best layout, apply to layout."""
+"""Optimise tab: GA settings, Start/Stop, live convergence, best layout, gradient refinement, apply to layout.
+
+"Refine" polishes the GA's best design with :func:`wecviz.optimize.refine.refine` (SLSQP on autograd
+gradients through sm-mbe) in the session's worker; the result is never worse nor less feasible than
+the GA's. "Apply" and "Apply + MS check" then use the refined design.
+"""
 
 from __future__ import annotations
 
@@ -10,14 +15,28 @@ import pandas as pd
 import panel as pn
 
 from wecviz.dashboard import backend
+from wecviz.dashboard.ga import STUDY_LABELS, GASession
+from wecviz.dashboard.jobs import JobResult
+from wecviz.dashboard.model import FarmModel
+from wecviz.dashboard.plots import layout_thumbnail
 from wecviz.dashboard.style import html
 from wecviz.dashboard.tabs import TabDeferrer
 
 TAB = 2
 """Index of this tab in the page's Tabs."""
-from wecviz.dashboard.ga import STUDY_LABELS, GASession
-from wecviz.dashboard.model import FarmModel
-from wecviz.dashboard.plots import layout_thumbnail
+REFINE_KEY = "refine"
+REFINE_MAXITER = 50
+"""SLSQP iterations of a refinement (about 4 s for Study I, 5 WECs, sm-mbe, on the idle 2-core machine)."""
+RUN_SETTINGS = ("study", "site", "scenario", "method", "heave_limit")
+"""GASession settings that define the problem a run solved (recorded when the run starts)."""
+
+
+def same_design(a: Any, b: Any) -> bool:
+    """Whether two FarmDesigns agree to rounding (the layout recomputes D = R / AR)."""
+    fields = ("radius", "draft", "x", "y", "pto_damping", "pto_stiffness", "beta", "depth")
+    return len(a.x) == len(b.x) and all(
+        np.allclose(np.asarray(getattr(a, f), float), np.asarray(getattr(b, f), float), rtol=1e-9, atol=1e-9)
+        for f in fields)
 
 
 def history_frame(ga: GASession) -> pd.DataFrame:
@@ -64,34 +83,150 @@ class OptimiseTab:
                 "seed": {"type": pn.widgets.IntInput, "label": "Seed"},
                 "heave_limit": {"type": pn.widgets.FloatInput, "label": "Heave limit Hs-amp./D (-), blank = off"},
             })
-        self.start = pn.widgets.Button(label="Start", color="primary", on_click=self._on_start,
-                                       disabled=ga.param.running, css_classes=["wv-start"])
-        self.stop = pn.widgets.Button(label="Stop", color="danger", on_click=ga.stop,
-                                      disabled=ga.param.running.rx.not_(), css_classes=["wv-stop"])
-        self.apply = pn.widgets.Button(label="Apply best to layout", on_click=self._on_apply,
-                                       disabled=ga.param.best_design.rx.is_(None))
-        self.check = pn.widgets.Button(label="Apply + MS check", on_click=self._on_check,
-                                       disabled=ga.param.best_design.rx.is_(None))
+        self.run_settings = {k: getattr(ga, k) for k in RUN_SETTINGS}
+        self.refined: Any = None  # RefineResult of the current best design, if refined
+        self.refining = False
+        self.refine_error = ""
+        self._refining_from: Any = None  # the GA best design being refined
+        self._checking: Any = None  # the design applied with "Apply + MS check"
+        self.start = pn.widgets.Button(label="Start", color="primary", on_click=self._on_start, css_classes=["wv-start"])
+        self.stop = pn.widgets.Button(label="Stop", color="danger", on_click=ga.stop, css_classes=["wv-stop"])
+        self.refine = pn.widgets.Button(label="Refine (gradient)", on_click=self._on_refine, css_classes=["wv-refine"],
+                                        description="SLSQP polish of the best design on sm-mbe autograd gradients")
+        self.apply = pn.widgets.Button(label="Apply best to layout", on_click=self._on_apply, css_classes=["wv-apply"])
+        self.check = pn.widgets.Button(label="Apply + MS check", on_click=self._on_check, css_classes=["wv-check"])
+        self._sync_buttons()
         self.status = html(self._status_html(), css_classes=["wv-ga-status"], sizing_mode="stretch_width")
+        self.refine_md = html(self._refine_html(), css_classes=["wv-refine-status"], sizing_mode="stretch_width")
+        self.check_md = html("", css_classes=["wv-check-status"], sizing_mode="stretch_width")
         self.pipe = hv.streams.Pipe(data=history_frame(ga))
         self.plot = pn.pane.HoloViews(hv.DynamicMap(convergence, streams=[self.pipe]), sizing_mode="stretch_width",
                                       height=330, css_classes=["wv-convergence"])
         self.best = pn.pane.HoloViews(self._best_plot(), sizing_mode="stretch_width", height=300)
         self.best_md = html(self._best_html(), sizing_mode="stretch_width")
         ga.param.watch(self._on_ga, ["history", "status", "best_design", "running"])
+        model.result_handlers[REFINE_KEY] = self._on_refined
+        model.param.watch(self._on_model, ["design", "exact", "exact_status", "message", "evaluating"])
 
+    # ------------------------------------------------------------ state
+    def chosen_design(self) -> Any:
+        """The refined design when the current best was refined, else the GA's best (or None)."""
+        r = self.refined
+        return r.refined_design if r is not None else self.ga.best_design
+
+    def _sync_buttons(self) -> None:
+        """Enable only what can run now: one GA or one refinement at a time, per session."""
+        busy = self.ga.running or self.refining
+        none = self.ga.best_design is None
+        self.start.disabled = busy
+        self.stop.disabled = not self.ga.running
+        self.refine.disabled = busy or none
+        self.apply.disabled = self.check.disabled = none or self.refining
+
+    # ------------------------------------------------------------ actions
     def _on_start(self, _: Any = None) -> None:
         self.ga.start()
 
+    def _apply(self, verify: bool) -> None:
+        d = self.chosen_design()
+        if d is None:
+            return
+        self._checking = d if verify else None
+        self.model.apply_design(d, verify=verify, site=self.run_settings["site"],
+                                scenario=self.run_settings["scenario"])
+        self._show_check()
+
     def _on_apply(self, _: Any = None) -> None:
-        d = self.ga.best_design
-        if d is not None:
-            self.model.param.update(site=self.ga.site, scenario=self.ga.scenario)
-            self.model.apply_design(d)
+        self._apply(verify=False)
 
     def _on_check(self, _: Any = None) -> None:
-        self._on_apply()
-        self.model.verify_exact()
+        self._apply(verify=True)
+
+    def _on_refine(self, _: Any = None) -> None:
+        """Start the gradient refinement of the best design in the session's worker."""
+        from wecviz.optimize.problems import make_problem
+        from wecviz.optimize.refine import refine
+
+        d = self.ga.best_design
+        if d is None or self.ga.running or self.refining:
+            return
+        s = self.run_settings
+        try:
+            evaluator = self.model.evaluator(s["method"], s["site"], s["scenario"])
+            problem = make_problem(evaluator, s["study"], heave_limit=s["heave_limit"], baseline=d)
+            if not problem.supports_autograd():
+                raise ValueError(f"method: refinement needs sm-mbe autograd gradients, this GA ran with {s['method']}; "
+                                 "run the GA with SM-MBE to refine")
+        except Exception as exc:  # shown in the page
+            self.refine_error = f"Cannot refine: {exc}"
+            self._show_refine()
+            return
+        self.refining, self.refine_error, self.refined = True, "", None
+        self._refining_from = d
+        self.model.jobs.submit(REFINE_KEY, refine, problem, d, None, REFINE_MAXITER, "autograd", heavy=False)
+        self._sync_buttons()
+        self._show_refine()
+
+    def _on_refined(self, res: JobResult) -> None:
+        """A finished refinement (event loop, via FarmModel.pump)."""
+        self.refining = False
+        if res.error:
+            self.refine_error = f"Refinement failed: {res.error}"
+        elif self._refining_from == self.ga.best_design:
+            self.refined = res.value
+        else:
+            self.refine_error = "The best design changed during the refinement; result dropped."
+        self._sync_buttons()
+        self._show_refine()
+
+    # ------------------------------------------------------------ views
+    def _refine_html(self) -> str:
+        if self.refine_error:
+            return f'<div class="wv-alert">{self.refine_error}</div>'
+        if self.refining:
+            return (f'<div class="wv-status wv-running">Refining the best design (SLSQP, autograd through sm-mbe, '
+                    f"up to {REFINE_MAXITER} iterations)…</div>")
+        r = self.refined
+        if r is None:
+            return ""
+        gain = 100.0 * (r.p_v_refined - r.p_v_ga) / r.p_v_ga if r.p_v_ga else float("nan")
+        verdict = (f"improved by {gain:+.2f}%" if r.improved else "no better feasible design found: the GA's design is kept")
+        return (f'<div class="wv-best wv-refined">Refined ({r.method}): p<sub>v</sub> before '
+                f'<b class="before">{r.p_v_ga:.4g}</b> → after <b class="after">{r.p_v_refined:.4g}</b> kW/m³, '
+                f'{verdict} · {"feasible" if r.feasible else "infeasible"} · {r.n_iter} SLSQP iterations, '
+                f"{r.n_evaluations} evaluations, {r.elapsed_s:.1f} s. Apply uses the refined design.</div>")
+
+    def _show_refine(self) -> None:
+        self.defer.set(self.refine_md, self._refine_html(), TAB)
+
+    def _check_html(self) -> str:
+        """State of the exact check of the design applied with "Apply + MS check" (empty once the layout moved on)."""
+        m, d = self.model, self._checking
+        if d is None:
+            return ""
+        if m.evaluating:
+            return f'<div class="wv-status wv-running">Evaluating the applied design with {m.method}…</div>'
+        if m.design is None or not same_design(m.design, d):
+            return f'<div class="wv-alert">Not applied: {m.message}</div>' if m.message else ""
+        st = m.exact_status
+        if m.method == backend.EXACT_METHOD:
+            return '<div class="wv-status">The layout evaluates with exact MS already.</div>'
+        if st == "running":
+            return '<div class="wv-status wv-running">Exact MS check of the applied design running…</div>'
+        s = m.summary()
+        if st.startswith("done") and "p_v_exact" in s:
+            diff = 100.0 * (s["p_v"] - s["p_v_exact"]) / s["p_v_exact"] if s["p_v_exact"] else float("nan")
+            return (f'<div class="wv-best wv-checked">Exact MS check ({st}): p<sub>v</sub> = '
+                    f'<b class="exact">{s["p_v_exact"]:.4g}</b> kW/m³; {m.method}: {s["p_v"]:.4g} kW/m³ '
+                    f"(Δ {diff:+.2f}%).</div>")
+        return f'<div class="wv-alert">Exact MS check {st}</div>' if st else ""
+
+    def _show_check(self) -> None:
+        self.defer.set(self.check_md, self._check_html(), TAB)
+
+    def _on_model(self, *_: Any) -> None:
+        if self._checking:
+            self._show_check()
 
     def _status_html(self) -> str:
         cls = "wv-running" if self.ga.running else "wv-idle"
@@ -117,6 +252,12 @@ class OptimiseTab:
 
     def _on_ga(self, *events: Any) -> None:
         names = {e.name for e in events}
+        if "running" in names and self.ga.running:
+            self.run_settings = {k: getattr(self.ga, k) for k in RUN_SETTINGS}
+        if "best_design" in names and self.refined is not None and self._refining_from != self.ga.best_design:
+            self.refined = None
+            self._show_refine()
+        self._sync_buttons()
         with pn.io.hold():
             if "history" in names:
                 self.pipe.send(history_frame(self.ga))
@@ -127,8 +268,9 @@ class OptimiseTab:
 
     def panel(self) -> pn.viewable.Viewable:
         """The tab's layout."""
-        buttons = pn.Row(self.start, self.stop, self.apply, self.check, sizing_mode="stretch_width")
+        buttons = pn.Row(self.start, self.stop, self.refine, self.apply, self.check, sizing_mode="stretch_width")
         left = pn.Column(html('<div class="wv-section">GA settings</div>'), self.settings,
                          width=320, sizing_mode="fixed")
-        right = pn.Column(buttons, self.status, self.plot, self.best_md, self.best, sizing_mode="stretch_width")
+        right = pn.Column(buttons, self.status, self.refine_md, self.check_md, self.plot, self.best_md, self.best,
+                          sizing_mode="stretch_width")
         return pn.Row(left, right, sizing_mode="stretch_width")

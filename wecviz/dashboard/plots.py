@@ -81,3 +81,39 @@ def probability_map(site_climate: Any, title: str = "", height: int = 300, color
         cmap="Blues", colorbar=colorbar, clabel="probability (%)", xlabel="peak period Tp (s)",
         ylabel="significant wave height Hs (m)", title=title, height=height, responsive=True,
         tools=["hover"], fontsize={"title": "10pt"}, line_width=0)
+
+
+FIELD_MAP_MAX_PX = (620, 420)
+"""Largest frame (width, height) in px of the wave-field map; both axes keep the same px per metre."""
+
+
+def wave_field_map(x: np.ndarray, y: np.ndarray, values: np.ndarray, quantity: str, design: Any,
+                   omega: float) -> hv.Overlay:
+    """True-scale map (m) of |eta|/A or Re(eta)/A, with the bodies' circles (radius R) on top.
+
+    Args:
+        x: (nx,) m, y: (ny,) m, evenly spaced.  values: (ny, nx), NaN inside the bodies.
+        quantity: ``"abs"`` or ``"real"``.  design: the FarmDesign shown.  omega: rad/s.
+    """
+    label = "|η|/A" if quantity == "abs" else "Re(η)/A"
+    step = float(x[1] - x[0]) if len(x) > 1 else 1.0
+    bounds = (x[0] - step / 2, y[0] - step / 2, x[-1] + step / 2, y[-1] + step / 2)
+    finite = values[np.isfinite(values)]
+    if quantity == "abs":
+        clim, cmap = (float(finite.min()), float(finite.max())) if finite.size else (0.0, 1.0), "viridis"
+    else:
+        top = float(np.abs(finite).max()) if finite.size else 1.0
+        clim, cmap = (-top, top), "RdBu_r"
+    width_m, height_m = bounds[2] - bounds[0], bounds[3] - bounds[1]
+    scale = min(FIELD_MAP_MAX_PX[0] / width_m, FIELD_MAP_MAX_PX[1] / height_m)  # px per m, both axes
+    image = hv.Image((x, y, values), kdims=["x (m)", "y (m)"], vdims=[(quantity, f"{label} (m/m)")]).opts(
+        cmap=cmap, clim=clim, colorbar=True, clabel=f"{label} (m per m of incident amplitude)",
+        clipping_colors={"NaN": "white"}, tools=["hover"])
+    bodies = hv.Path([circle(xi, yi, design.radius) for xi, yi in zip(design.x, design.y)],
+                     ["x (m)", "y (m)"]).opts(color="black", line_width=1.5)
+    period = 2 * math.pi / omega
+    return (image * bodies).opts(
+        hv.opts.Overlay(frame_width=round(width_m * scale), frame_height=round(height_m * scale),
+                        xlim=(bounds[0], bounds[2]), ylim=(bounds[1], bounds[3]), xlabel="x (m)", ylabel="y (m)",
+                        title=f"Wave field {label}: T = {period:.1f} s, waves towards {math.degrees(design.beta):.0f}°",
+                        toolbar="right", show_legend=False, fontsize={"title": "10pt"}))

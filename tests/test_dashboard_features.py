@@ -1,0 +1,353 @@
+"""Dashboard features without a browser: the Layout tab's wave-field map and the Optimise tab's
+refinement and "Apply + MS check" (small grids and populations)."""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from types import SimpleNamespace
+
+import numpy as np
+import param
+import pytest
+
+from wecviz.dashboard import backend, wavefield
+from wecviz.dashboard.jobs import SessionJobs
+from wecviz.dashboard.model import FarmModel
+from wecviz.dashboard.wavefield import PERIOD_RANGE, WaveFieldView, compute_field, energy_period, field_grid
+from wecviz.design import FarmDesign
+
+SMALL_GRID = 21
+
+
+class FakeEvaluator:
+    """Layout-sensitive metrics (not physics) for the model logic; ``ms`` differs by 1 %."""
+
+    def __init__(self, method: str, delay_s: float = 0.0) -> None:
+        self.method, self.delay_s, self.calls = method, delay_s, 0
+
+    def evaluate(self, d):
+        self.calls += 1
+        if self.delay_s:
+            time.sleep(self.delay_s)
+        x, y = np.asarray(d.x), np.asarray(d.y)
+        q_dev = 1.0 + 0.01 * np.cos(0.05 * x + 0.03 * y)
+        dev_p = 1e3 * d.radius**2 * (d.pto_damping[0] / 5e5 + 1.0) * q_dev * (1.01 if self.method == "ms" else 1.0)
+        omega = np.linspace(0.3, 2.0, 10)
+        vol = len(x) * math.pi * d.radius**2 * d.draft
+        return SimpleNamespace(
+            p_v_kw_per_m3=dev_p.sum() / 1e3 / vol, farm_power_w=dev_p.sum(), aep_mwh=dev_p.sum() * 8.76e-3,
+            q_factor=float(q_dev.mean()), device_power_w=dev_p, device_q_factor=q_dev,
+            max_significant_heave_over_draft=0.3 / d.draft, omega=omega,
+            power_spectrum_w=np.outer(np.exp(-(omega - 1.0) ** 2), dev_p), p_v_std_kw_per_m3=None, method=self.method)
+
+    def evaluate_population(self, radius, draft, x, y, pto_damping, pto_stiffness):
+        rows = [self.evaluate(FarmDesign(radius=r, draft=d, x=xi, y=yi, pto_damping=b, pto_stiffness=k))
+                for r, d, xi, yi, b, k in zip(radius, draft, x, y, pto_damping, pto_stiffness)]
+        return SimpleNamespace(**{name: np.array([getattr(r, name) for r in rows]) for name in (
+            "p_v_kw_per_m3", "farm_power_w", "q_factor", "max_significant_heave_over_draft")},
+            farm_power_delivered_w=np.array([r.farm_power_w * 0.745 for r in rows]))
+
+
+@pytest.fixture(autouse=True, scope="module")
+def bokeh():
+    import holoviews as hv
+
+    if "bokeh" not in hv.Store.renderers:
+        hv.extension("bokeh", logo=False)
+
+
+@pytest.fixture
+def factory():
+    evaluators: dict = {}
+
+    def make(site, scenario, method):
+        return evaluators.setdefault((site, scenario, method), FakeEvaluator(method))
+
+    return make
+
+
+def fake_model(factory, **kw) -> FarmModel:
+    kw.setdefault("evaluation", "sync")
+    return FarmModel(jobs=SessionJobs(), evaluator_factory=factory, method=kw.pop("method", "ms-mbe"),
+                     auto_exact=kw.pop("auto_exact", False), **kw)
+
+
+def settle(model: FarmModel, done, timeout: float = 30.0) -> None:
+    """Pump the model's background results until ``done()`` (as the session's periodic callback does)."""
+    deadline = time.time() + timeout
+    while not done() and time.time() < deadline:
+        model.pump()
+        time.sleep(0.02)
+    assert done(), "background job did not finish in time"
+
+
+def moved(model: FarmModel, dx: float) -> None:
+    xs, ys = list(model.x), list(model.y)
+    xs[4] += dx
+    assert model.set_positions(xs, ys) and model.message == ""
+
+
+# ------------------------------------------------------------------ the field itself (exact MS)
+
+
+def test_field_of_a_small_body_is_the_incident_wave_far_away_and_masked_inside():
+    d = FarmDesign(radius=1.0, draft=0.5, x=(0.0,), y=(0.0,), pto_damping=(5e5,), pto_stiffness=(-5e3,))
+    f = compute_field(d, 1.0, 41)
+    assert f.eta.shape == (f.y.size, f.x.size) == (41, 41)
+    gx, gy = np.meshgrid(f.x, f.y)
+    r = np.hypot(gx, gy)
+    inside = r <= d.radius
+    assert inside.any() and np.all(np.isnan(f.eta[inside])) and np.all(np.isfinite(f.eta[~inside]))
+    deviation = np.abs(np.abs(f.eta) - 1.0)  # |eta|/A - 1
+    upstream = deviation[:, 0]  # the column half a wavelength upstream of the body (waves towards +x)
+    assert np.max(upstream) < 0.01  # a body with k R ~ 0.1 perturbs the wave by ~1 % there
+    near = deviation[(r > d.radius) & (r <= 3 * d.radius)]
+    assert np.max(near) > 3 * np.max(upstream)  # ... and clearly more next to it
+
+
+def test_field_motions_carry_the_ms_regular_wave_power_with_the_designs_pto():
+    from wecviz.dynamics import absorbed_power
+    from wecviz.evaluate import FarmEvaluator
+
+    d = FarmDesign.from_layout("near-symmetrical", radius=3.0, draft=0.5, pto_damping=3e5, pto_stiffness=-5e3)
+    d = d.replace(pto_damping=(3e5, 1e5, 2e5, 4e5, 5e4))
+    omega = 0.9
+    f = compute_field(d, omega, SMALL_GRID)
+    power = absorbed_power(np.array([omega]), np.asarray(d.pto_damping), f.motions[None, :])[0]
+    exact = FarmEvaluator(None, method="ms").evaluate_regular(d, omega)
+    np.testing.assert_allclose(power, exact.device_power_w, rtol=1e-9)
+    # the grid: true scale (equal spacing in x and y), the bodies inside with half a wavelength around them
+    x, y = field_grid(d, omega, SMALL_GRID)
+    assert max(x.size, y.size) == SMALL_GRID and np.allclose(np.diff(x), x[1] - x[0])
+    assert np.allclose(np.diff(y), x[1] - x[0])
+    assert x[0] < min(d.x) - 30 and x[-1] > max(d.x) + 30 and y[0] < min(d.y) - 30 and y[-1] > max(d.y) + 30
+    for xi, yi in zip(d.x, d.y):  # no grid point inside a body is finite
+        dist = np.hypot(*np.meshgrid(x - xi, y - yi))
+        assert np.all(np.isnan(f.eta[dist <= d.radius]))
+    assert np.isfinite(f.values("abs")).sum() == np.isfinite(f.eta).sum() > 0.9 * f.eta.size
+
+
+def test_energy_period_and_period_range():
+    assert energy_period(np.array([0.5, 1.0]), np.array([0.0, 2.0])) == pytest.approx(2 * math.pi)
+    with pytest.raises(ValueError, match="weights"):
+        energy_period(np.array([0.5, 1.0]), np.array([0.0, 0.0]))
+    d = FarmDesign(radius=1.0, draft=0.5, x=(0.0,), y=(0.0,), pto_damping=(5e5,), pto_stiffness=(-5e3,))
+    with pytest.raises(ValueError, match=r"wave period: T = 40 s is outside \[3\.2, 20\.9\] s"):
+        compute_field(d, 2 * math.pi / 40.0)
+    assert PERIOD_RANGE == (3.2, 20.9)
+
+
+# ------------------------------------------------------------------ the view
+
+
+@pytest.fixture
+def counted(monkeypatch):
+    """compute_field wrapped: counts calls; ``gate`` (when set) blocks each call until released."""
+    state = SimpleNamespace(calls=0, started=threading.Event(), gate=None)
+
+    def fn(design, omega, n_points):
+        state.calls += 1
+        state.started.set()
+        if state.gate is not None:
+            assert state.gate.wait(30)
+        return compute_field(design, omega, n_points)
+
+    monkeypatch.setattr(wavefield, "compute_field", fn)
+    return state
+
+
+def test_hidden_field_computes_nothing_shown_field_follows_the_design(factory, counted):
+    m = fake_model(factory)
+    view = WaveFieldView(m, n_points=SMALL_GRID)
+    lo, hi = PERIOD_RANGE
+    assert lo <= view.period.value <= hi and "energy period Te" in view.status.object
+    for k in range(3):  # drags while hidden: nothing computed
+        moved(m, 1.0 + k)
+    assert counted.calls == 0 and view.field is None and not view.map.visible
+    view.show.value = True
+    assert view.map.visible and view.computing and "Computing the wave field" in view.status.object
+    settle(m, lambda: view.field is not None)
+    assert counted.calls == 1 and view.field.design == m.design and not view.stale
+    assert view.map.object is not None and "computed in" in view.status.object
+    first = view.field
+    moved(m, 5.0)  # shown: the field is stale and recomputed
+    assert view.stale and view.field is first and "recomputing" in view.status.object
+    settle(m, lambda: view.field is not first)
+    assert counted.calls == 2 and view.field.design == m.design
+    shown = view.map.object
+    view.quantity.value = "real"  # another quantity of the same field: no new computation
+    assert counted.calls == 2 and view.map.object is not shown
+    with param.edit_constant(view.period):  # a released slider, as the browser sends it
+        view.period.param.update(value=12.0, value_throttled=12.0)
+    settle(m, lambda: view.field.omega == pytest.approx(2 * math.pi / 12.0))
+    assert counted.calls == 3
+    xs, ys = list(m.x), list(m.y)
+    xs[2], ys[2] = xs[1], ys[1] + 2.0  # an invalid drop keeps the design: the field is still current
+    m.set_positions(xs, ys)
+    assert m.violators and not view.stale and not view.computing
+    m.jobs.shutdown()
+
+
+def test_toggling_off_cancels_and_drops_the_running_field(factory, counted):
+    m = fake_model(factory)
+    view = WaveFieldView(m, n_points=SMALL_GRID)
+    counted.gate = threading.Event()
+    view.show.value = True
+    assert counted.started.wait(30)  # the first request is running (blocked)
+    moved(m, 3.0)  # a newer request supersedes it; the session's second worker thread takes it
+    deadline = time.time() + 30
+    while counted.calls < 2 and time.time() < deadline:
+        time.sleep(0.01)
+    assert counted.calls == 2
+    moved(m, 3.0)  # both workers busy: this request is pending
+    view.show.value = False
+    assert not view.computing and "Wave field off" in view.status.object
+    counted.gate.set()
+    m.jobs.wait(wavefield.JOB_KEY, 30)
+    time.sleep(0.2)
+    m.pump()
+    assert counted.calls == 2  # the pending request was cancelled, never ran
+    assert view.field is None and view.map.object is None  # the running ones' results were dropped
+    moved(m, 2.0)  # hidden again: no new computation
+    assert counted.calls == 2 and "Wave field off" in view.status.object
+    m.jobs.shutdown()
+
+
+def test_field_error_is_shown_and_the_last_field_kept(factory, monkeypatch):
+    m = fake_model(factory)
+    view = WaveFieldView(m, n_points=SMALL_GRID)
+    view.show.value = True
+    settle(m, lambda: view.field is not None)
+    good = view.field
+
+    def broken(design, omega, n_points):
+        raise ValueError("wave period: T = 99 s is outside [3.2, 20.9] s")
+
+    monkeypatch.setattr(wavefield, "compute_field", broken)
+    moved(m, 4.0)
+    settle(m, lambda: not view.computing)
+    assert view.field is good and "Wave field failed: ValueError: wave period" in view.status.object
+    m.jobs.shutdown()
+
+
+def test_session_pump_delivers_the_field_to_the_layout_tab(factory):
+    from wecviz.dashboard.session import DashboardSession
+
+    s = DashboardSession(evaluator_factory=factory, method="ms-mbe", auto_exact=False, evaluation="sync")
+    s.template()
+    wf = s.layout.wavefield
+    wf.show.value = True
+    deadline = time.time() + 30
+    while wf.field is None and time.time() < deadline:
+        s.pump()
+        time.sleep(0.02)
+    assert wf.field is not None and wf.field.design == s.model.design and wf.map.object is not None
+    s.close()
+
+
+# ------------------------------------------------------------------ Optimise tab
+
+
+def run_ga(ga, timeout: float = 120.0) -> None:
+    assert ga.start()
+    deadline = time.time() + timeout
+    while ga.running and time.time() < deadline:
+        ga.drain()
+        time.sleep(0.02)
+    assert not ga.running and ga.best_design is not None
+
+
+def buttons(tab) -> dict[str, bool]:
+    return {name: getattr(tab, name).disabled for name in ("start", "stop", "refine", "apply", "check")}
+
+
+@pytest.mark.skipif(not backend.surrogate_available(), reason="refinement needs the sm-mbe models (data/models/)")
+def test_refine_keeps_or_improves_pv_and_feasibility_and_apply_uses_it():
+    from wecviz.dashboard.ga import GASession
+    from wecviz.dashboard.optimise_tab import OptimiseTab, same_design
+
+    model = FarmModel(jobs=SessionJobs(), auto_exact=False, method="sm-mbe")
+    ga = GASession(method="sm-mbe", study="I", pop_size=8, n_gen=2, seed=2)
+    tab = OptimiseTab(ga, model)
+    assert buttons(tab) == {"start": False, "stop": True, "refine": True, "apply": True, "check": True}
+    run_ga(ga)
+    assert buttons(tab) == {"start": False, "stop": True, "refine": False, "apply": False, "check": False}
+    tab.refine.clicks += 1
+    assert tab.refining and "Refining" in tab.refine_md.object
+    assert buttons(tab) == {"start": True, "stop": True, "refine": True, "apply": True, "check": True}
+    settle(model, lambda: not tab.refining, timeout=120)
+    r = tab.refined
+    assert r is not None and tab.refine_error == ""
+    assert r.p_v_refined >= r.p_v_ga and r.feasible and r.refined_design.violations() == []
+    assert r.p_v_ga == pytest.approx(ga.best_p_v, rel=1e-6)  # it started from the GA's best
+    assert f"{r.p_v_ga:.4g}" in tab.refine_md.object and f"{r.p_v_refined:.4g}" in tab.refine_md.object
+    assert buttons(tab)["refine"] is False and buttons(tab)["start"] is False
+    tab.apply.clicks += 1
+    assert same_design(model.design, r.refined_design)
+    assert model.metrics.p_v_kw_per_m3 == pytest.approx(r.p_v_refined, rel=1e-9)
+    model.jobs.shutdown()
+
+
+def test_refine_needs_sm_mbe_and_says_so(factory):
+    from wecviz.dashboard.ga import GASession
+    from wecviz.dashboard.optimise_tab import OptimiseTab
+
+    model = fake_model(factory)
+    ga = GASession(evaluator_factory=factory, method="ms-mbe", pop_size=6, n_gen=2, seed=1)
+    tab = OptimiseTab(ga, model)
+    run_ga(ga)
+    tab.refine.clicks += 1
+    assert not tab.refining and tab.refined is None
+    assert "Cannot refine: method: refinement needs sm-mbe autograd gradients" in tab.refine_md.object
+    assert buttons(tab)["refine"] is False  # nothing started: still available
+    model.jobs.shutdown()
+
+
+def test_buttons_while_the_ga_runs(factory):
+    from wecviz.dashboard.ga import GASession
+    from wecviz.dashboard.optimise_tab import OptimiseTab
+
+    model = fake_model(factory)
+    ga = GASession(evaluator_factory=factory, method="ms-mbe", pop_size=6, n_gen=1000, seed=1)
+    tab = OptimiseTab(ga, model)
+    tab.start.clicks += 1
+    assert ga.running and buttons(tab)["start"] and not buttons(tab)["stop"] and buttons(tab)["refine"]
+    deadline = time.time() + 30
+    while ga.best_design is None and time.time() < deadline:
+        ga.drain()
+        time.sleep(0.02)
+    assert buttons(tab)["refine"] and not buttons(tab)["apply"]  # best so far can be applied, not refined
+    tab.stop.clicks += 1
+    ga.join(30)
+    ga.drain()
+    assert not ga.running and buttons(tab) == {"start": False, "stop": True, "refine": False, "apply": False,
+                                               "check": False}
+    model.jobs.shutdown()
+
+
+@pytest.mark.parametrize("evaluation", ["sync", "background"])
+def test_apply_and_ms_check_checks_the_applied_design(evaluation):
+    from wecviz.dashboard.ga import GASession
+    from wecviz.dashboard.optimise_tab import OptimiseTab, same_design
+
+    evaluators: dict = {}
+
+    def make(site, scenario, method):  # a slow "exact" check, as in the page
+        return evaluators.setdefault((site, scenario, method), FakeEvaluator(method, 0.2 if method == "ms" else 0.0))
+
+    model = fake_model(make, evaluation=evaluation)
+    settle(model, lambda: model.design is not None)
+    ga = GASession(evaluator_factory=make, method="ms-mbe", site="NAEC8", pop_size=6, n_gen=2, seed=4)
+    tab = OptimiseTab(ga, model)
+    run_ga(ga)
+    tab.check.clicks += 1
+    assert model.site == "NAEC8"  # the GA's site comes with its design
+    assert "running" in tab.check_md.object or "Evaluating" in tab.check_md.object
+    settle(model, lambda: model.exact is not None)
+    assert same_design(model.design, ga.best_design)
+    exact_pv = make("NAEC8", "hist", "ms").evaluate(model.design).p_v_kw_per_m3
+    assert model.summary()["p_v_exact"] == pytest.approx(exact_pv, rel=1e-12)
+    assert "Exact MS check (done" in tab.check_md.object and f"{exact_pv:.4g}" in tab.check_md.object
+    model.jobs.shutdown()
