@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 import panel as pn
 
-from wecviz.conventions import OMEGA_MAX, OMEGA_MIN, Environment
+from wecviz.conventions import OMEGA_MAX, OMEGA_MIN, Environment, default_omega
 from wecviz.dashboard.jobs import JobResult
 from wecviz.dashboard.model import FarmModel
 from wecviz.dashboard.plots import wave_field_map
@@ -180,8 +180,8 @@ class WaveFieldView:
     def _default_period(self) -> float:
         """The site's energy period (s), clipped to :data:`PERIOD_RANGE`; 10 s if the site fails to load."""
         try:
-            ev_omega = np.linspace(OMEGA_MIN, OMEGA_MAX, 200)
-            te = energy_period(ev_omega, self.model.site_climate().lifetime_weights(ev_omega))
+            omega = default_omega()
+            te = energy_period(omega, self.model.site_climate().lifetime_weights(omega))
         except Exception:  # the site failed to load: the Sites tab says why
             te = 10.0
         return round(min(max(te, PERIOD_RANGE[0]), PERIOD_RANGE[1]), 1)
