@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import json
+import math
+from dataclasses import dataclass
+from pathlib import PurePath
 from types import SimpleNamespace
 from typing import Any
 
@@ -43,6 +47,115 @@ def evaluate_at_sites(method: str, scenario: str, design: Any, evaluator_factory
     return out
 
 
+MAX_RESULT_BYTES = 20_000_000
+"""Largest result file accepted (bytes); the GA history makes real ones 0.1-2 MB."""
+
+THUMB_PX = 220
+"""Height of one layout thumbnail (px)."""
+
+SESSION_SOURCE = "this session"
+"""Source label of the optima found by this session's GA runs."""
+
+
+class ResultFileError(ValueError):
+    """A result file that cannot be shown; the message names the file and the field."""
+
+
+@dataclass(frozen=True)
+class LoadedOptimum:
+    """The optimum of one result file written by ``wecviz optimize`` / ``wecviz study``.
+
+    Attributes:
+        source: file name (the table's "Source" label).
+        study, site, scenario, method: from the file's ``settings`` (and ``method``).
+        design: the optimised FarmDesign (SI units), inside the paper's bounds.
+        p_v: p_v of the design by ``method`` (kW/m^3).
+        n_gen: GA generations run; per_gen_s: GA wall time per generation (s), ``nan`` if absent.
+    """
+
+    source: str
+    study: str
+    site: str
+    scenario: str
+    method: str
+    design: Any
+    p_v: float
+    n_gen: int | None
+    per_gen_s: float
+
+
+def _field(data: dict[str, Any], path: str) -> Any:
+    """``data["a"]["b"]`` for ``path = "a.b"``; raises ResultFileError naming the missing field."""
+    value: Any = data
+    for i, name in enumerate(path.split(".")):
+        if not isinstance(value, dict) or name not in value:
+            where = ".".join(path.split(".")[:i]) or "the file"
+            raise ResultFileError(f"missing field '{path}' (not in {where})")
+        value = value[name]
+    return value
+
+
+def _choice(data: dict[str, Any], path: str, allowed: list[str]) -> str:
+    value = _field(data, path)
+    if value not in allowed:
+        raise ResultFileError(f"field '{path}' = {value!r} is not one of {', '.join(allowed)}")
+    return value
+
+
+def parse_result_file(name: str, content: bytes) -> LoadedOptimum:
+    """Validate a result file (JSON only, never pickle) and return its optimum.
+
+    Checks, in order: size, UTF-8 JSON, the result schema (``wecviz.optimize-result/1``),
+    ``settings.site`` (one of the shipped sites), ``settings.scenario``, ``settings.study``,
+    the ``design`` structure and its bounds (``FarmDesign.violations``, the paper's Table 1)
+    and ``p_v_kw_per_m3``. Raises ResultFileError with "NAME: message naming the field".
+    """
+    from wecviz.design import DesignError, FarmDesign
+    from wecviz.optimize.results import RESULT_SCHEMA
+
+    try:
+        if len(content) > MAX_RESULT_BYTES:
+            raise ResultFileError(f"file is {len(content) / 1e6:.1f} MB, more than the "
+                                  f"{MAX_RESULT_BYTES / 1e6:.0f} MB allowed")
+        try:
+            data = json.loads(content.decode("utf-8"))
+        except UnicodeDecodeError as exc:
+            raise ResultFileError(f"not UTF-8 text (byte {exc.start}); expected a JSON result file") from None
+        except json.JSONDecodeError as exc:
+            raise ResultFileError(f"malformed JSON at line {exc.lineno}, column {exc.colno}: {exc.msg}") from None
+        if not isinstance(data, dict):
+            raise ResultFileError(f"expected a JSON object, got a {type(data).__name__}")
+        if data.get("schema") != RESULT_SCHEMA:
+            raise ResultFileError(f"field 'schema' = {data.get('schema')!r}: not a wecviz optimisation result "
+                                  f"(expected {RESULT_SCHEMA!r}, written by 'wecviz optimize' or 'wecviz study')")
+        site = _choice(data, "settings.site", list(backend.SITES))
+        scenario = _choice(data, "settings.scenario", list(backend.SCENARIOS))
+        study = _choice(data, "settings.study", list(STUDY_LABELS))
+        try:
+            design = FarmDesign.from_dict(_field(data, "design"))
+        except (DesignError, TypeError, ValueError) as exc:
+            fields = ", ".join(f"'design.{v.field}'" if v.field != "design" else "'design'"
+                               for v in getattr(exc, "violations", [])) or "'design'"
+            raise ResultFileError(f"field {fields}: {exc}") from None
+        bad = design.violations()
+        if bad:
+            listed = "; ".join(f"'design.{v.field}': {v.message}" for v in bad[:3])
+            more = f" (+{len(bad) - 3} more)" if len(bad) > 3 else ""
+            raise ResultFileError(f"design out of bounds: {listed}{more}")
+        p_v = data.get("p_v_kw_per_m3")
+        if isinstance(p_v, bool) or not isinstance(p_v, (int, float)) or not math.isfinite(p_v):
+            raise ResultFileError(f"field 'p_v_kw_per_m3' = {p_v!r} must be a finite number (kW/m³)")
+        ga = data.get("ga") if isinstance(data.get("ga"), dict) else {}
+        per_gen = (data.get("timings") or {}).get("per_generation_s") if isinstance(data.get("timings"), dict) else None
+        return LoadedOptimum(
+            source=PurePath(name).name or "uploaded.json", study=study, site=site, scenario=scenario,
+            method=str(data.get("method", "?")), design=design, p_v=float(p_v),
+            n_gen=int(ga["n_gen"]) if isinstance(ga.get("n_gen"), int) else None,
+            per_gen_s=float(per_gen) if isinstance(per_gen, (int, float)) else float("nan"))
+    except ResultFileError as exc:
+        raise ResultFileError(f"{name}: {exc}") from None
+
+
 def metrics_table(results: dict[str, Any]) -> pd.DataFrame:
     """Display table (kW/m^3, kW, MWh/yr, -) of per-site metrics."""
     rows = []
@@ -54,23 +167,35 @@ def metrics_table(results: dict[str, Any]) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def optimum_table(ga: GASession, study: str, scenario: str) -> pd.DataFrame:
-    """Seed Tables 2-4 style: the optimised design per site for one study (runs of this session)."""
+def _optimum_row(site: str, source: str, method: str, design: Any, p_v: float, n_gen: int | None,
+                 per_gen_s: float) -> dict[str, Any]:
+    b, k = np.asarray(design.pto_damping) / 1e3, np.asarray(design.pto_stiffness) / 1e3
+    uniform = np.ptp(b) == 0 and np.ptp(k) == 0
+    return {"Site": site, "Source": source, "Method": method, "R (m)": round(design.radius, 2),
+            "AR (-)": round(design.aspect_ratio, 2), "B (kN s/m)": f"{b[0]:.2f}" if uniform else "per device",
+            "K (kN/m)": f"{k[0]:.2f}" if uniform else "per device", "p_v (kW/m³)": round(p_v, 4),
+            "generations": n_gen, "time/gen (s)": None if math.isnan(per_gen_s) else round(per_gen_s, 2)}
+
+
+def optimum_table(ga: GASession, study: str, scenario: str, loaded: list[LoadedOptimum] | None = None) -> pd.DataFrame:
+    """Seed Tables 2-4 style: the optimised design per site for one study.
+
+    One row per source: this session's GA run and each loaded result file of that study and
+    scenario; a site without any gets one empty row.
+    """
     rows = []
     for s in backend.SITES:
+        start = len(rows)
         r = ga.results.get((study, s, scenario))
-        if r is None or r.best_design is None:
-            rows.append({"Site": s, "R (m)": None, "AR (-)": None, "B (kN s/m)": "", "K (kN/m)": "",
-                         "p_v (kW/m³)": None, "generations": None, "time/gen (s)": None})
-            continue
-        d = r.best_design
-        b, k = np.asarray(d.pto_damping) / 1e3, np.asarray(d.pto_stiffness) / 1e3
-        uniform = np.ptp(b) == 0 and np.ptp(k) == 0
-        rows.append({"Site": s, "R (m)": round(d.radius, 2), "AR (-)": round(d.aspect_ratio, 2),
-                     "B (kN s/m)": f"{b[0]:.2f}" if uniform else "per device",
-                     "K (kN/m)": f"{k[0]:.2f}" if uniform else "per device",
-                     "p_v (kW/m³)": round(r.best_p_v, 4), "generations": r.n_gen,
-                     "time/gen (s)": round(r.elapsed_s / max(r.n_gen, 1), 2)})
+        if r is not None and r.best_design is not None:
+            rows.append(_optimum_row(s, SESSION_SOURCE, ga.result_method(study, s, scenario), r.best_design,
+                                     r.best_p_v, r.n_gen, r.elapsed_s / max(r.n_gen, 1)))
+        for opt in loaded or []:
+            if (opt.study, opt.site, opt.scenario) == (study, s, scenario):
+                rows.append(_optimum_row(s, opt.source, opt.method, opt.design, opt.p_v, opt.n_gen, opt.per_gen_s))
+        if len(rows) == start:
+            rows.append({"Site": s, "Source": "", "Method": "", "R (m)": None, "AR (-)": None, "B (kN s/m)": "",
+                         "K (kN/m)": "", "p_v (kW/m³)": None, "generations": None, "time/gen (s)": None})
     return pd.DataFrame(rows)
 
 
@@ -89,8 +214,15 @@ class CompareTab:
         self.msg = html("", sizing_mode="stretch_width", css_classes=["wv-compare-msg"])
         self.current = pn.widgets.Tabulator(pd.DataFrame(), show_index=False, disabled=True, height=170,
                                             sizing_mode="stretch_width", layout="fit_columns")
+        self.loaded: list[LoadedOptimum] = []
+        self.files = pn.widgets.FileInput(accept=".json", multiple=True, css_classes=["wv-result-files"])
+        self.files.param.watch(self._on_files, "value")
+        self.load_msg = html('<div class="wv-help">Load result files (JSON) written by <code>wecviz optimize</code> or '
+                             '<code>wecviz study</code> to compare their optima with this session\'s runs.</div>',
+                             sizing_mode="stretch_width", css_classes=["wv-load-msg"])
         self.optima = pn.widgets.Tabulator(optimum_table(ga, "I", model.scenario), show_index=False, disabled=True,
-                                           height=170, sizing_mode="stretch_width", layout="fit_columns")
+                                           height=200, sizing_mode="stretch_width", layout="fit_columns",
+                                           css_classes=["wv-optima"])
         self.bars = pn.pane.HoloViews(sizing_mode="stretch_width", height=260)
         self.grid = pn.GridBox(ncols=4, sizing_mode="stretch_width", css_classes=["wv-site-grid"])
         self.results: dict[str, Any] = {}
@@ -128,8 +260,38 @@ class CompareTab:
             self.msg.object = (f'<div class="wv-help">Batch GA started ({STUDY_LABELS[self.study.value]}); '
                                "follow it in the Optimise tab.</div>")
 
+    def _on_files(self, _: Any = None) -> None:
+        """Validate uploaded result files; good ones join the table, each bad one is named with its field."""
+        values = self.files.value or []
+        names = self.files.filename or []
+        if isinstance(values, bytes):  # a single file
+            values, names = [values], [names]
+        self.load_files(list(zip(names, values)))
+
+    def load_files(self, files: list[tuple[str, bytes]]) -> None:
+        """Add the optima of ``(file name, content)`` result files; the table is unchanged by bad files."""
+        good, errors = [], []
+        for name, content in files:
+            try:
+                good.append(parse_result_file(name, content))
+            except ResultFileError as exc:
+                errors.append(str(exc))
+        if good:
+            names = {g.source for g in good}
+            self.loaded = [o for o in self.loaded if o.source not in names] + good
+            self._refresh_optima()
+        lines = [f'<div class="wv-alert">Not loaded: {e}</div>' for e in errors]
+        for g in good:
+            shown = (g.study, g.scenario) == (self.study.value, self.model.scenario)
+            where = "" if shown else (f" (select {STUDY_LABELS[g.study]}"
+                                      f"{'' if g.scenario == self.model.scenario else f', scenario {g.scenario}'}"
+                                      " to see it)")
+            lines.append(f'<div class="wv-ok">Loaded {g.source}: Study {g.study} at {g.site} ({g.scenario}, {g.method}), '
+                         f'p<sub>v</sub> = {g.p_v:.4g} kW/m³{where}.</div>')
+        self.defer.set(self.load_msg, "".join(lines), TAB)
+
     def _refresh_optima(self, *_: Any) -> None:
-        self.optima.value = optimum_table(self.ga, self.study.value, self.model.scenario)
+        self.optima.value = optimum_table(self.ga, self.study.value, self.model.scenario, self.loaded)
         self._update_cells(thumbs=True)
 
     def _build_grid(self) -> None:
@@ -138,8 +300,9 @@ class CompareTab:
         cells = []
         for s in backend.SITES:
             self._names[s] = html(self._name_html(s), css_classes=["wv-site-name"])
-            self._heats[s] = pn.pane.HoloViews(self._heat(s), height=220, sizing_mode="stretch_width")
-            self._thumbs[s] = pn.pane.HoloViews(self._thumb(s), height=230, sizing_mode="stretch_width")
+            self._heats[s] = pn.pane.HoloViews(self._heat(s), height=220, sizing_mode="stretch_width", linked_axes=False)
+            self._thumbs[s] = pn.pane.HoloViews(height=THUMB_PX + 10, sizing_mode="stretch_width", linked_axes=False)
+            self._thumbs[s].object = self._thumb(s)
             cells.append(pn.Column(self._names[s], self._heats[s], self._thumbs[s], sizing_mode="stretch_width",
                                    css_classes=["wv-site-cell"]))
         self._scenario = self.model.scenario
@@ -160,12 +323,19 @@ class CompareTab:
             return hv.Text(0, 0, f"site data unavailable: {exc}")
 
     def _thumb(self, s: str) -> hv.Element:
-        r = self.ga.results.get((self.study.value, s, self.model.scenario))
+        """This session's optimum (or the current design) at site ``s``, then each loaded file's optimum."""
+        key = (self.study.value, s, self.model.scenario)
+        r = self.ga.results.get(key)
         design = r.best_design if r is not None and r.best_design is not None else self.model.design
-        if design is None:
+        loaded = [o for o in self.loaded if (o.study, o.site, o.scenario) == key]
+        maps = [] if design is None else [layout_thumbnail(
+            design, f"Layout: {'optimised (' + self.study.value + '), ' + SESSION_SOURCE if r is not None else 'current design'} (m)",
+            height=THUMB_PX)]
+        maps += [layout_thumbnail(o.design, f"Layout: {o.source} ({o.method}) (m)", height=THUMB_PX) for o in loaded]
+        self._thumbs[s].height = (THUMB_PX + 10) * max(len(maps), 1)
+        if not maps:
             return hv.Text(0, 0, "no valid design yet")
-        which = f"optimised ({self.study.value})" if r is not None else "current design"
-        return layout_thumbnail(design, f"Layout: {which} (m)", height=220)
+        return maps[0] if len(maps) == 1 else hv.Layout(maps).cols(1)
 
     def _update_cells(self, names: bool = False, thumbs: bool = False) -> None:
         with pn.io.hold():
@@ -185,6 +355,7 @@ class CompareTab:
             pn.Row(self.evaluate, self.study, self.batch, sizing_mode="stretch_width"), self.msg,
             pn.Row(pn.Column(html('<div class="wv-section">Current design at each site</div>'),
                              self.current, sizing_mode="stretch_width"),
-                   pn.Column(html('<div class="wv-section">Optimised design per site (this session)</div>'),
-                             self.optima, sizing_mode="stretch_width"), sizing_mode="stretch_width"),
+                   pn.Column(html('<div class="wv-section">Optimised design per site (this session and loaded files)</div>'),
+                             self.optima, pn.Row(self.files, self.load_msg, sizing_mode="stretch_width"),
+                             sizing_mode="stretch_width"), sizing_mode="stretch_width"),
             self.bars, self.grid, sizing_mode="stretch_width")

@@ -10,6 +10,7 @@ of GA runs that execute at once (the rest wait in their own thread).
 
 from __future__ import annotations
 
+import logging
 import queue
 import threading
 import time
@@ -19,8 +20,14 @@ import param
 
 from wecviz.dashboard import backend
 
-GA_SLOTS = threading.BoundedSemaphore(2)
+GA_SLOTS_TOTAL = 2
+GA_SLOTS = threading.BoundedSemaphore(GA_SLOTS_TOTAL)
 """Process-wide cap on concurrently running GAs (deliberately shared by all sessions)."""
+
+SLOT_POLL_S = 0.2
+"""How often (s) a queued run checks its stop event while it waits for a slot."""
+
+log = logging.getLogger(__name__)
 
 STUDY_LABELS: dict[str, str] = {
     "I": "Study I: plant + layout, fixed control",
@@ -64,6 +71,9 @@ class GASession(param.Parameterized):
         self._thread: threading.Thread | None = None
         self._run_id = 0
         self._batch: list[str] = []
+        self._batch_due = False
+        self._run_method = self.method
+        self._result_methods: dict[tuple, str] = {}
 
     def start(self, _: Any = None) -> bool:
         """Start a run with the current settings (no-op while one is running)."""
@@ -86,11 +96,14 @@ class GASession(param.Parameterized):
         self._stop = threading.Event()
         self._queue = queue.SimpleQueue()
         self._run_id += 1
+        self._run_method = self.method
         key = (self.study, self.site, self.scenario)
         self.param.update(running=True, generation=0, history=[], best_design=None, best_p_v=None,
-                          result=None, status=f"Waiting for a GA slot… ({STUDY_LABELS[self.study]}, {self.site})")
-        self._thread = threading.Thread(target=self._work, args=(runner, self._queue, self._stop, key),
-                                        name=f"wecviz-ga-{self._run_id}", daemon=True)
+                          result=None, status=f"Starting {STUDY_LABELS[self.study]} at {self.site}…")
+        name = f"wecviz-ga-{id(self):x}-{self._run_id}"
+        log.info("%s: start %s %s pop %d x %d gen", name, self.study, self.site, self.pop_size, self.n_gen)
+        self._thread = threading.Thread(target=self._work, args=(runner, self._queue, self._stop, key, name),
+                                        name=name, daemon=True)
         self._thread.start()
         return True
 
@@ -112,28 +125,58 @@ class GASession(param.Parameterized):
 
     def stop(self, _: Any = None) -> None:
         """Ask the running GA to stop after the current generation (and drop any queued batch)."""
-        self._batch = []
+        self._batch, self._batch_due = [], False
         if self.running:
             self._stop.set()
             self.status = "Stopping after the current generation…"
 
     @staticmethod
-    def _work(runner: Any, q: queue.SimpleQueue, stop: threading.Event, key: tuple) -> None:
-        """Worker thread: never touches Panel or HoloViews objects."""
-        with GA_SLOTS:
+    def _work(runner: Any, q: queue.SimpleQueue, stop: threading.Event, key: tuple, name: str) -> None:
+        """Worker thread: wait for a slot (leaving at once on stop), run, always release the slot.
+
+        Never touches Panel or HoloViews objects; everything goes through ``q``.
+        """
+        t0 = time.perf_counter()
+        if not GA_SLOTS.acquire(blocking=False):
+            q.put(("queued",))
+            log.info("%s: queued (all GA slots busy)", name)
+            while not GA_SLOTS.acquire(timeout=SLOT_POLL_S):
+                if stop.is_set():
+                    log.info("%s: stopped while queued after %.1f s", name, time.perf_counter() - t0)
+                    q.put((_DONE, None, "Stopped while queued (never started).", key))
+                    return
+        try:
+            waited = time.perf_counter() - t0
+            log.info("%s: slot acquired after %.1f s", name, waited)
             if stop.is_set():
                 q.put((_DONE, None, "Stopped before starting.", key))
                 return
-            q.put(("started", time.perf_counter()))
-            try:
-                result = runner.run(on_generation=q.put, stop_event=stop)
-                q.put((_DONE, result, None, key))
-            except Exception as exc:
-                q.put((_DONE, None, f"GA failed: {type(exc).__name__}: {exc}", key))
+            q.put(("started", waited))
+            result = runner.run(on_generation=q.put, stop_event=stop)
+            log.info("%s: %s after %d generations, %.1f s", name, "stopped" if result.stopped else "finished",
+                     result.n_gen, result.elapsed_s)
+            q.put((_DONE, result, None, key))
+        except Exception as exc:  # reported in the page
+            log.exception("%s: GA failed", name)
+            q.put((_DONE, None, f"GA failed: {type(exc).__name__}: {exc}", key))
+        finally:
+            GA_SLOTS.release()
 
     def drain(self) -> int:
-        """Move queued generations into the parameters (event loop only). Returns how many arrived."""
-        events, done = [], None
+        """Move queued worker records into the parameters (event loop only). Returns how many generations arrived.
+
+        Everything that arrived is applied in **one** ``param.update``, so each view rebuilds at most
+        once per call. Two rebuilds of one pane inside one held document batch (e.g. a generation
+        and the final result in the same 200 ms tick) made Panel send an event for a figure the
+        browser never received; BokehJS then rejected the whole patch ("reference pNNNN isn't
+        known") and the final status was lost: the load test's "GA never seen to finish".
+        """
+        if self._batch_due and not self.running:  # a batch's next site starts one tick after the last result
+            self._batch_due = False
+            self.site = self._batch.pop(0)
+            self.start()
+            return 0
+        events, done, changes = [], None, {}
         while True:
             try:
                 item = self._queue.get_nowait()
@@ -141,33 +184,47 @@ class GASession(param.Parameterized):
                 break
             if isinstance(item, tuple) and item and item[0] is _DONE:
                 done = item
+            elif isinstance(item, tuple) and item and item[0] == "queued":
+                changes["status"] = (f"Queued: all {GA_SLOTS_TOTAL} GA slots of the server are busy; "
+                                     f"{STUDY_LABELS[self.study]} at {self.site} starts when one frees up…")
             elif isinstance(item, tuple) and item and item[0] == "started":
-                self.status = f"Running {STUDY_LABELS[self.study]} at {self.site}…"
+                waited = f" (queued {item[1]:.1f} s)" if item[1] >= 0.5 else ""
+                changes["status"] = f"Running {STUDY_LABELS[self.study]} at {self.site}{waited}…"
             else:
                 events.append(item)
         if events:
             last = events[-1]
-            self.param.update(
+            changes.update(
                 history=self.history + events, generation=int(last.generation), best_design=last.best_design,
                 best_p_v=float(last.best_p_v),
                 status=(f"Generation {last.generation}/{self.n_gen}: best p_v = {last.best_p_v:.4g} kW/m³, "
                         f"{100 * last.feasible_fraction:.0f}% feasible, {last.elapsed_s:.1f} s"))
         if done is not None:
-            _, result, error, key = done
-            if error:
-                self.param.update(running=False, status=error)
-            else:
-                self.results = {**self.results, key: result}
-                what = "Stopped" if result.stopped else "Finished"
-                self.param.update(
-                    running=False, result=result, best_design=result.best_design, best_p_v=result.best_p_v,
-                    status=(f"{what} after {result.n_gen} generations ({result.n_evals} evaluations, "
-                            f"{result.elapsed_s:.1f} s): best p_v = {result.best_p_v:.4g} kW/m³"
-                            f"{'' if result.feasible else ' (infeasible)'}"))
-                if self._batch and not result.stopped:
-                    self.site = self._batch.pop(0)
-                    self.start()
+            changes.update(self._finished(*done[1:]))
+        if changes:
+            self.param.update(**changes)
         return len(events)
+
+    def _finished(self, result: Any, error: str | None, key: tuple) -> dict[str, Any]:
+        """Parameter changes for a finished run; marks the batch's next site as due."""
+        log.info("session %x: run over, final status delivered (%s)", id(self), error or "ok")
+        if error:
+            self._batch = []
+            return {"running": False, "status": error}
+        self._batch_due = bool(self._batch) and not result.stopped
+        if not self._batch_due:
+            self._batch = []
+        self._result_methods[key] = self._run_method
+        what = "Stopped" if result.stopped else "Finished"
+        return {"running": False, "result": result, "best_design": result.best_design, "best_p_v": result.best_p_v,
+                "results": {**self.results, key: result},
+                "status": (f"{what} after {result.n_gen} generations ({result.n_evals} evaluations, "
+                           f"{result.elapsed_s:.1f} s): best p_v = {result.best_p_v:.4g} kW/m³"
+                           f"{'' if result.feasible else ' (infeasible)'}")}
+
+    def result_method(self, study: str, site: str, scenario: str) -> str:
+        """The hydrodynamics method of this session's run for ``results[(study, site, scenario)]``."""
+        return self._result_methods.get((study, site, scenario), "?")
 
     def join(self, timeout: float = 120.0) -> None:
         """Wait for the worker thread (tests and scripts)."""
@@ -175,5 +232,6 @@ class GASession(param.Parameterized):
             self._thread.join(timeout)
 
     def shutdown(self) -> None:
-        """Stop the run (session closed)."""
+        """Stop the run and drop the batch (session closed); a queued run leaves without taking a slot."""
+        self._batch, self._batch_due = [], False
         self._stop.set()

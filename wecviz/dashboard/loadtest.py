@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import json
+import math
 import os
 import re
 import subprocess
@@ -20,6 +21,8 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+from wecviz.dashboard.ga import GA_SLOTS_TOTAL
 
 REPO = Path(__file__).resolve().parents[2]
 APP_RE = re.compile(r"Bokeh app running at: http://[^:/]+:(\d+)/(\w+)")
@@ -34,9 +37,33 @@ TO_PX = """
 """
 
 
+IDLE = "() => window.Bokeh && Bokeh.documents.length > 0 && Bokeh.documents.every(d => d.is_idle)"
+"""True once BokehJS has rendered every view of the page (a drop before that can be lost)."""
+
 HAS_MAP = """() => window.Bokeh && [...Bokeh.index.query(v => v.frame != null && v.canvas_view != null)].some(
   v => v.model.title && v.model.title.text && v.model.title.text.startsWith("Farm layout")
        && v.canvas_view.el.getBoundingClientRect().width > 0)"""
+
+
+GEN_BUDGET_S = 10.0
+"""Allowance per GA generation (s, population 8, sm-mbe) on a saturated machine, for the timeouts."""
+
+
+def timeouts(sessions: int, gens: int, slots: int) -> dict[str, float]:
+    """Timeouts (s) that scale with the queueing the load implies.
+
+    Page load: 60 s + 20 s per concurrent session (10 Chromium pages on 2 cores took 100-145 s).
+    GA: ``slots`` runs execute at once, so the last of ``sessions`` runs waits for
+    ceil(sessions / slots) - 1 runs ahead of it: 60 s + ceil(sessions / slots) * gens * GEN_BUDGET_S.
+    """
+    return {"load_s": 60.0 + 20.0 * sessions,
+            "ga_s": 60.0 + math.ceil(sessions / slots) * gens * GEN_BUDGET_S}
+
+
+async def ga_status(page) -> str:
+    """The Optimise tab's status line ('' before it is rendered)."""
+    loc = page.locator(".wv-ga-status .wv-status")
+    return (await loc.first.inner_text()).strip() if await loc.count() else ""
 
 
 def rss_mib(pid: int) -> float:
@@ -65,10 +92,12 @@ async def fast_value(page, key: str) -> str:
 async def one_session(browser, url: str, index: int, gens: int, report: dict) -> None:
     ctx = await browser.new_context(viewport={"width": 1366, "height": 768})
     page = await ctx.new_page()
-    page.set_default_timeout(240_000)
+    limits = timeouts(report["sessions"], gens, GA_SLOTS_TOTAL)
+    page.set_default_timeout(limits["load_s"] * 1e3)
     errors: list[str] = []
     page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
     page.on("pageerror", lambda e: errors.append(str(e)))
+    page.on("requestfailed", lambda r: errors.append(f"request failed: {r.url}"))
     rec: dict = {"session": index, "errors": errors}
     t0 = time.perf_counter()
 
@@ -79,6 +108,7 @@ async def one_session(browser, url: str, index: int, gens: int, report: dict) ->
         await page.goto(url)
         await page.locator('.wv-card[data-key="p_v"] .wv-fast').first.wait_for()
         await page.wait_for_function(HAS_MAP)
+        await page.wait_for_function(IDLE)
         await page.wait_for_timeout(1000)
         rec["load_s"] = time.perf_counter() - t0
         step("loaded")
@@ -115,8 +145,15 @@ async def one_session(browser, url: str, index: int, gens: int, report: dict) ->
         t_ga = time.perf_counter()
         await page.locator(".wv-start button").click()
         step("GA started")
-        await page.locator(".wv-ga-status", has_text="Finished after").first.wait_for()
+        seen: list[str] = []
+        while not (status := await ga_status(page)).startswith("Finished after"):
+            if status and (not seen or status.split(":")[0] != seen[-1]):
+                seen.append(status.split(":")[0])
+            if time.perf_counter() - t_ga > limits["ga_s"]:
+                raise TimeoutError(f"GA not finished after {limits['ga_s']:.0f} s (status: {status!r})")
+            await asyncio.sleep(0.25)
         rec["ga_s"] = time.perf_counter() - t_ga
+        rec["ga_queued_seen"] = any(x.startswith("Queued") for x in seen)
         step(f"GA finished in {rec['ga_s']:.1f} s")
         await page.locator(".bk-tab", has_text="Layout").first.click()
         await page.locator('.wv-card[data-key="p_v"] .wv-fast').first.wait_for()
@@ -128,6 +165,7 @@ async def one_session(browser, url: str, index: int, gens: int, report: dict) ->
     except Exception as exc:  # reported, not raised: the other sessions go on
         rec["ok"] = False
         rec["exception"] = f"{type(exc).__name__}: {exc}"
+        rec["ga_status"] = await ga_status(page)
         step(rec["exception"][:300])
     finally:
         await ctx.close()
@@ -157,12 +195,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--rounds", type=int, default=2)
     ap.add_argument("--gens", type=int, default=5, help="GA generations per session (population 8)")
     ap.add_argument("--app", default=str(REPO / "app.py"))
+    ap.add_argument("--unused-session-lifetime-ms", type=int, default=2000,
+                    help="panel serve --unused-session-lifetime (ms); sessions are destroyed this long after closing")
     ap.add_argument("--chromium", default=os.environ.get("CHROMIUM_PATH", "/usr/bin/chromium"))
     args = ap.parse_args(argv)
     log_path = Path(tempfile.mkdtemp(prefix="wecviz-load-")) / "panel.log"
     log = open(log_path, "w")
     proc = subprocess.Popen([sys.executable, "-m", "panel", "serve", args.app, "--port", "0", "--address",
-                             "127.0.0.1", "--unused-session-lifetime", "2000", "--check-unused-sessions", "1000"],
+                             "127.0.0.1", "--unused-session-lifetime",
+                             str(args.unused_session_lifetime_ms), "--check-unused-sessions", "1000"],
                             cwd=str(REPO), stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
     try:
         deadline = time.time() + 90
@@ -172,7 +213,9 @@ def main(argv: list[str] | None = None) -> int:
                 return 1
             time.sleep(0.1)
         url = f"http://localhost:{m.group(1)}/{m.group(2)}"
-        out = {"url": url, "rss_mib_start": rss_mib(proc.pid), "rounds": []}
+        out = {"url": url, "rss_mib_start": rss_mib(proc.pid), "timeouts_s": timeouts(args.sessions, args.gens,
+                                                                                      GA_SLOTS_TOTAL),
+               "load_average_start": os.getloadavg(), "rounds": []}
         for r in range(args.rounds):
             samples: list[float] = []
 
@@ -201,10 +244,13 @@ def main(argv: list[str] | None = None) -> int:
                 "cross_talk": sum(bool(x.get("cross_talk")) for x in res),
                 "exceptions": [x["exception"] for x in res if "exception" in x],
                 "console_error_samples": sorted({e[:160] for x in res for e in x["errors"]})[:5],
+                "per_session": [{k: x.get(k) for k in ("session", "ok", "load_s", "drag_round_trip_s", "ga_s",
+                                                       "ga_status", "ga_queued_seen")} | {"errors": len(x["errors"])} for x in res],
                 "load_s_median": sorted(x["load_s"] for x in res if "load_s" in x)[len(res) // 2] if res else None,
                 "drag_round_trip_s": {"median": rt[len(rt) // 2] if rt else None, "max": rt[-1] if rt else None},
                 "ga_s_max": max((x["ga_s"] for x in res if "ga_s" in x), default=None),
                 "rss_mib_peak": max(samples) if samples else None, "rss_mib_after": rss_mib(proc.pid),
+                "load_average_after": os.getloadavg(),
             })
         errors_in_log = [ln for ln in log_path.read_text().splitlines() if "Traceback" in ln or " ERROR" in ln]
         out["server_log_errors"] = len(errors_in_log)

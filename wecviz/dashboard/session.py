@@ -6,6 +6,7 @@ shared between sessions (site data and evaluators are read-only process caches).
 
 from __future__ import annotations
 
+import logging
 from pathlib import Path
 from typing import Any
 
@@ -27,6 +28,9 @@ from wecviz.dashboard.validation_tab import validation_view
 ASSETS = backend.REPO_ROOT / "assets"
 TITLE = "wecviz · WEC farm designer"
 PUMP_PERIOD_MS = 200
+
+if logging.getLogger("wecviz.dashboard").level == logging.NOTSET:  # GA queue/slot timings in the server log
+    logging.getLogger("wecviz.dashboard").setLevel(logging.INFO)
 
 
 class Fast(pn.theme.Fast):

@@ -1,0 +1,184 @@
+"""Site comparison tab: loading result files (no browser), against a small evaluator double."""
+
+from __future__ import annotations
+
+import copy
+import json
+import math
+import pickle
+from pathlib import Path
+from types import SimpleNamespace
+
+import holoviews as hv
+import numpy as np
+import pytest
+
+from wecviz.dashboard.compare_tab import SESSION_SOURCE, CompareTab, ResultFileError, parse_result_file
+from wecviz.dashboard.ga import GASession
+from wecviz.dashboard.jobs import SessionJobs
+from wecviz.dashboard.model import FarmModel
+
+GOOD = Path(__file__).resolve().parents[1] / "docs" / "optimization" / "study-I-NAWC24-ms.json"
+
+
+class StubEvaluator:
+    """Metrics that depend on the design (logic only, not physics)."""
+
+    def __init__(self, method: str) -> None:
+        self.method = method
+
+    def evaluate(self, d):
+        n = len(d.x)
+        dev_p = 1e3 * d.radius**2 * (1.0 + 0.01 * np.cos(0.05 * np.asarray(d.x)))
+        omega = np.linspace(0.3, 2.0, 20)
+        return SimpleNamespace(
+            p_v_kw_per_m3=dev_p.sum() / 1e3 / (n * math.pi * d.radius**2 * d.draft), farm_power_w=dev_p.sum(),
+            aep_mwh=dev_p.sum() * 8.76e-3, q_factor=1.0, device_power_w=dev_p, device_q_factor=np.ones(n),
+            max_significant_heave_over_draft=0.3 / d.draft, omega=omega,
+            power_spectrum_w=np.outer(np.exp(-(omega - 1.0) ** 2), dev_p), p_v_std_kw_per_m3=None, method=self.method)
+
+
+@pytest.fixture
+def tab() -> CompareTab:
+    if "bokeh" not in hv.Store.renderers:
+        hv.extension("bokeh", logo=False)
+    def factory(site, scenario, method):
+        return StubEvaluator(method)
+
+    model = FarmModel(jobs=SessionJobs(), evaluator_factory=factory, method="ms-mbe", auto_exact=False,
+                      evaluation="sync")
+    ga = GASession(evaluator_factory=factory, method="ms-mbe")
+    return CompareTab(model, ga)
+
+
+def good_record() -> dict:
+    return json.loads(GOOD.read_text())
+
+
+def encode(record: dict) -> bytes:
+    return json.dumps(record).encode()
+
+
+def rows(tab: CompareTab, site: str):
+    df = tab.optima.value
+    return df[df["Site"] == site]
+
+
+def test_good_file_appears_in_the_table_and_maps(tab):
+    record = good_record()
+    tab.load_files([(GOOD.name, GOOD.read_bytes())])
+    row = rows(tab, "NAWC24")
+    assert list(row["Source"]) == [GOOD.name] and list(row["Method"]) == ["ms"]
+    assert row["p_v (kW/m³)"].iloc[0] == round(record["p_v_kw_per_m3"], 4)
+    assert row["R (m)"].iloc[0] == round(record["design"]["radius"], 2)
+    assert row["generations"].iloc[0] == record["ga"]["n_gen"]
+    assert list(rows(tab, "PI14")["Source"]) == [""]  # other sites: still empty
+    assert f"Loaded {GOOD.name}" in tab.load_msg.object and "wv-alert" not in tab.load_msg.object
+    thumbs = tab._thumbs["NAWC24"].object  # current design + the loaded optimum
+    assert isinstance(thumbs, hv.Layout) and len(thumbs) == 2
+    assert not isinstance(tab._thumbs["PI14"].object, hv.Layout)
+
+
+def test_loaded_optimum_sits_beside_this_sessions_run(tab):
+    record = good_record()
+    run = SimpleNamespace(best_design=parse_result_file("x.json", GOOD.read_bytes()).design.replace(radius=2.0),
+                          best_p_v=1.234, n_gen=3, elapsed_s=6.0)
+    tab.ga.results = {("I", "NAWC24", "hist"): run}
+    tab.load_files([(GOOD.name, encode(record))])
+    row = rows(tab, "NAWC24")
+    assert list(row["Source"]) == [SESSION_SOURCE, GOOD.name]
+    assert list(row["p_v (kW/m³)"]) == [1.234, round(record["p_v_kw_per_m3"], 4)]
+    assert len(tab._thumbs["NAWC24"].object) == 2
+
+
+def test_file_of_another_study_is_loaded_but_says_where_it_is(tab):
+    record = good_record()
+    record["settings"]["study"] = "II"
+    tab.load_files([("study-II.json", encode(record))])
+    assert list(rows(tab, "NAWC24")["Source"]) == [""]
+    assert "select Study II" in tab.load_msg.object
+    tab.study.value = "II"
+    assert list(rows(tab, "NAWC24")["Source"]) == ["study-II.json"]
+
+
+def _set(path: str, value):
+    def change(rec: dict) -> dict:
+        node = rec
+        *parents, last = path.split(".")
+        for p in parents:
+            node = node[p]
+        if value is _DELETE:
+            del node[last]
+        else:
+            node[last] = value
+        return rec
+    return change
+
+
+_DELETE = object()
+
+
+def _radius(value: float):
+    def change(rec: dict) -> dict:
+        rec["design"]["radius"] = value
+        del rec["design"]["aspect_ratio"]  # else R/D would disagree with the stored AR
+        return rec
+    return change
+
+
+def _x1(value: float):
+    def change(rec: dict) -> dict:
+        rec["design"]["x"][1] = value
+        return rec
+    return change
+
+
+BAD = {
+    "malformed JSON": (lambda rec: b'{"schema": "wecviz.optimize-result/1", ', "malformed JSON at line 1"),
+    "not UTF-8": (lambda rec: b"\xff\xfe\x00garbage", "not UTF-8"),
+    "pickle, never unpickled": (lambda rec: pickle.dumps(rec), "not UTF-8"),
+    "JSON list": (lambda rec: b"[1, 2, 3]", "expected a JSON object, got a list"),
+    "wrong format": (_set("schema", "wecviz.farm-design/1"), "field 'schema' = 'wecviz.farm-design/1'"),
+    "unknown site": (_set("settings.site", "ATLANTIS"), "field 'settings.site' = 'ATLANTIS' is not one of NAWC24"),
+    "wrong site type": (_set("settings.site", 24), "field 'settings.site' = 24 is not one of"),
+    "missing site": (_set("settings.site", _DELETE), "missing field 'settings.site'"),
+    "unknown scenario": (_set("settings.scenario", "rcp99"), "field 'settings.scenario' = 'rcp99'"),
+    "unknown study": (_set("settings.study", "IV"), "field 'settings.study' = 'IV'"),
+    "radius out of bounds": (_radius(12.0), "'design.radius': radius = 12 m is outside [0.5, 10] m"),
+    "device outside the box": (_x1(-30.0), "'design.x[1]': x[1] = -30 m is outside [0, 158.114] m"),
+    "missing design field": (_set("design.x", _DELETE), "field 'design.x'"),
+    "design not an object": (_set("design", [1, 2]), "field 'design'"),
+    "p_v not a number": (_set("p_v_kw_per_m3", "high"), "field 'p_v_kw_per_m3' = 'high' must be a finite number"),
+}
+
+
+@pytest.mark.parametrize("case", list(BAD))
+def test_each_malformed_file_gives_its_message_and_keeps_the_table(tab, case):
+    tab.load_files([(GOOD.name, GOOD.read_bytes())])
+    before = tab.optima.value.copy()
+    make, expected = BAD[case]
+    content = make(copy.deepcopy(good_record()))
+    content = content if isinstance(content, bytes) else encode(content)
+    with pytest.raises(ResultFileError) as err:
+        parse_result_file("bad.json", content)
+    assert str(err.value).startswith("bad.json: ") and expected in str(err.value)
+    tab.load_files([("bad.json", content)])
+    assert "wv-alert" in tab.load_msg.object and expected in tab.load_msg.object.replace("&#x27;", "'")
+    assert tab.optima.value.equals(before)
+    assert [o.source for o in tab.loaded] == [GOOD.name]
+
+
+def test_file_input_with_a_good_and_a_bad_file(tab):
+    bad = encode(_set("settings.site", "ATLANTIS")(good_record()))
+    tab.files.param.update(filename=["bad.json", GOOD.name], value=[bad, GOOD.read_bytes()])
+    assert list(rows(tab, "NAWC24")["Source"]) == [GOOD.name]
+    msg = tab.load_msg.object
+    assert "Not loaded: bad.json: field 'settings.site'" in msg and f"Loaded {GOOD.name}" in msg
+
+
+def test_reloading_a_file_replaces_its_row(tab):
+    record = good_record()
+    tab.load_files([(GOOD.name, encode(record))])
+    record["p_v_kw_per_m3"] = 9.5
+    tab.load_files([(GOOD.name, encode(record))])
+    assert list(rows(tab, "NAWC24")["p_v (kW/m³)"]) == [9.5]
