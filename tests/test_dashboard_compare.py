@@ -6,6 +6,7 @@ import copy
 import json
 import math
 import pickle
+import time
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -182,3 +183,96 @@ def test_reloading_a_file_replaces_its_row(tab):
     record["p_v_kw_per_m3"] = 9.5
     tab.load_files([(GOOD.name, encode(record))])
     assert list(rows(tab, "NAWC24")["p_v (kW/m³)"]) == [9.5]
+
+
+# --------------------------------------------------------------------------- the shared GA slots
+# (they decide what the comparison's batch and the load test see; ga.py's worker, without a browser)
+
+class FakeRunner:
+    """Stands in for GARunner: optional failure, one generation, a result."""
+
+    def __init__(self, fail: bool = False) -> None:
+        self.fail = fail
+
+    def run(self, on_generation, stop_event):
+        if self.fail:
+            raise RuntimeError("boom")
+        design = parse_result_file("x.json", GOOD.read_bytes()).design
+        on_generation(SimpleNamespace(generation=1, best_p_v=1.0, feasible_fraction=1.0, elapsed_s=0.1,
+                                      best_design=design))
+        return SimpleNamespace(best_design=design, best_p_v=1.0, stopped=stop_event.is_set(), n_gen=1, n_evals=8,
+                               elapsed_s=0.1, feasible=True)
+
+
+def free_slots() -> int:
+    from wecviz.dashboard import ga as ga_mod
+
+    n = 0
+    while ga_mod.GA_SLOTS.acquire(blocking=False):
+        n += 1
+    for _ in range(n):
+        ga_mod.GA_SLOTS.release()
+    return n
+
+
+def run_worker(ga: GASession, runner, stop=None):
+    import threading
+
+    stop = stop or threading.Event()
+    t = threading.Thread(target=GASession._work, args=(runner, ga._queue, stop, ("I", "NAWC24", "hist"), "test"))
+    t.start()
+    return t, stop
+
+
+def test_queued_run_shows_queued_and_leaves_on_stop_without_a_slot():
+    from wecviz.dashboard import ga as ga_mod
+
+    ga = GASession(method="ms-mbe")
+    assert free_slots() == ga_mod.GA_SLOTS_TOTAL
+    for _ in range(ga_mod.GA_SLOTS_TOTAL):  # every slot busy
+        ga_mod.GA_SLOTS.acquire()
+    try:
+        ga.running = True
+        t, stop = run_worker(ga, FakeRunner())
+        deadline = time.time() + 10
+        while not ga.status.startswith("Queued") and time.time() < deadline:
+            ga.drain()
+        assert ga.status.startswith("Queued: all 2 GA slots")
+        stop.set()
+        t.join(5)
+        assert not t.is_alive()
+        ga.drain()
+        assert not ga.running and ga.status.startswith("Stopped while queued")
+    finally:
+        for _ in range(ga_mod.GA_SLOTS_TOTAL):
+            ga_mod.GA_SLOTS.release()
+    assert free_slots() == ga_mod.GA_SLOTS_TOTAL
+
+
+@pytest.mark.parametrize("fail", [False, True])
+def test_slot_released_after_finish_and_error_with_one_view_update(fail):
+    from wecviz.dashboard import ga as ga_mod
+
+    ga = GASession(method="ms-mbe")
+    ga.running = True
+    calls = []
+    ga.param.watch(lambda *e: calls.append([x.name for x in e]), ["best_design", "status", "running"])
+    t, _ = run_worker(ga, FakeRunner(fail=fail))
+    t.join(10)
+    assert free_slots() == ga_mod.GA_SLOTS_TOTAL
+    ga.drain()  # started + generation + result arrive together: one update, each view rebuilds once
+    assert len(calls) == 1 and not ga.running
+    assert ga.status.startswith("GA failed: RuntimeError: boom" if fail else "Finished after 1 generations")
+
+
+def test_optima_table_of_a_hidden_tab_waits_until_shown():
+    from wecviz.dashboard.session import DashboardSession
+
+    s = DashboardSession(evaluator_factory=lambda site, scenario, method: StubEvaluator(method), method="ms-mbe",
+                         auto_exact=False, evaluation="sync")
+    s.template()
+    s.compare.load_files([(GOOD.name, GOOD.read_bytes())])
+    assert GOOD.name not in list(s.compare.optima.value["Source"])  # Layout tab shown: deferred
+    s.tabs.active = 3
+    assert GOOD.name in list(s.compare.optima.value["Source"])
+    s.close()

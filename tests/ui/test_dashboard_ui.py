@@ -191,3 +191,17 @@ def test_site_comparison_renders_four_sites(dash: Page, tmp_path: Path) -> None:
     page.screenshot(path=str(shot), full_page=True)
     assert_not_blank(shot)
     assert page.problems == []
+
+
+def test_site_comparison_loads_a_result_file(dash: Page, tmp_path: Path) -> None:
+    page = dash
+    show_tab(page, "Site comparison")
+    good = Path(__file__).resolve().parents[2] / "docs" / "optimization" / "study-I-NAWC24-ms.json"
+    bad = tmp_path / "broken.json"
+    bad.write_text('{"schema": "wecviz.optimize-result/1", ')
+    page.locator(".wv-result-files input[type=file]").set_input_files([str(good), str(bad)])
+    expect(page.locator(".wv-load-msg")).to_contain_text(f"Loaded {good.name}", timeout=60_000)
+    expect(page.locator(".wv-load-msg")).to_contain_text("Not loaded: broken.json: malformed JSON")
+    expect(page.locator(".wv-optima")).to_contain_text(good.name, timeout=30_000)
+    expect(page.get_by_text(f"Layout: {good.name}").first).to_be_attached(timeout=30_000)
+    assert page.problems == []

@@ -226,6 +226,8 @@ class CompareTab:
         self.bars = pn.pane.HoloViews(sizing_mode="stretch_width", height=260)
         self.grid = pn.GridBox(ncols=4, sizing_mode="stretch_width", css_classes=["wv-site-grid"])
         self.results: dict[str, Any] = {}
+        self._tables_due: dict[int, tuple[pn.widgets.Tabulator, pd.DataFrame]] = {}
+        self._watching_tabs = False
         self.study.param.watch(self._refresh_optima, "value")
         ga.param.watch(self._refresh_optima, ["results"])
         self._build_grid()
@@ -244,7 +246,7 @@ class CompareTab:
         """Show finished results (session pump)."""
         self.results = results
         df = metrics_table(results)
-        self.current.value = df
+        self.current.value = df  # asked for from this tab, so normally shown (the GA's optima are deferred)
         self.defer.set(self.bars, (
             hv.Bars(df, "Site", "p_v (kW/m³)").opts(title="Current design: p_v at each site (kW/m³)",
                                                     color="#1565c0", responsive=True, height=250, tools=["hover"])
@@ -290,8 +292,30 @@ class CompareTab:
                          f'p<sub>v</sub> = {g.p_v:.4g} kW/m³{where}.</div>')
         self.defer.set(self.load_msg, "".join(lines), TAB)
 
+    def _set_table(self, table: pn.widgets.Tabulator, df: pd.DataFrame) -> None:
+        """``table.value = df`` now if this tab is shown, else when it is next shown.
+
+        A Tabulator updated inside a hidden dynamic tab makes Panel emit CDN stylesheet URLs
+        (``cdn.holoviz.org/.../tabulator_fast.min.css``), which fail offline (see ``tabs.py``).
+        """
+        tabs = self.defer.tabs
+        if tabs is None or tabs.active == TAB:
+            self._tables_due.pop(id(table), None)
+            table.value = df
+            return
+        self._tables_due[id(table)] = (table, df)
+        if not self._watching_tabs:
+            tabs.param.watch(self._on_tab, "active")
+            self._watching_tabs = True
+
+    def _on_tab(self, event: Any) -> None:
+        if event.new == TAB:
+            for table, df in self._tables_due.values():
+                table.value = df
+            self._tables_due.clear()
+
     def _refresh_optima(self, *_: Any) -> None:
-        self.optima.value = optimum_table(self.ga, self.study.value, self.model.scenario, self.loaded)
+        self._set_table(self.optima, optimum_table(self.ga, self.study.value, self.model.scenario, self.loaded))
         self._update_cells(thumbs=True)
 
     def _build_grid(self) -> None:
