@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import html
 import json
 import math
 import pickle
@@ -60,6 +61,11 @@ def encode(record: dict) -> bytes:
     return json.dumps(record).encode()
 
 
+def message(tab: CompareTab) -> str:
+    """The load message as text (it is HTML-escaped in the page)."""
+    return html.unescape(tab.load_msg.object)
+
+
 def rows(tab: CompareTab, site: str):
     df = tab.optima.value
     return df[df["Site"] == site]
@@ -74,7 +80,7 @@ def test_good_file_appears_in_the_table_and_maps(tab):
     assert row["R (m)"].iloc[0] == round(record["design"]["radius"], 2)
     assert row["generations"].iloc[0] == record["ga"]["n_gen"]
     assert list(rows(tab, "PI14")["Source"]) == [""]  # other sites: still empty
-    assert f"Loaded {GOOD.name}" in tab.load_msg.object and "wv-alert" not in tab.load_msg.object
+    assert f"Loaded {GOOD.name}" in message(tab) and "wv-alert" not in tab.load_msg.object
     thumbs = tab._thumbs["NAWC24"].object  # current design + the loaded optimum
     assert isinstance(thumbs, hv.Layout) and len(thumbs) == 2
     assert not isinstance(tab._thumbs["PI14"].object, hv.Layout)
@@ -97,7 +103,7 @@ def test_file_of_another_study_is_loaded_but_says_where_it_is(tab):
     record["settings"]["study"] = "II"
     tab.load_files([("study-II.json", encode(record))])
     assert list(rows(tab, "NAWC24")["Source"]) == [""]
-    assert "select Study II" in tab.load_msg.object
+    assert "select Study II" in message(tab)
     tab.study.value = "II"
     assert list(rows(tab, "NAWC24")["Source"]) == ["study-II.json"]
 
@@ -149,6 +155,7 @@ BAD = {
     "device outside the box": (_x1(-30.0), "'design.x[1]': x[1] = -30 m is outside [0, 158.114] m"),
     "missing design field": (_set("design.x", _DELETE), "field 'design.x'"),
     "design not an object": (_set("design", [1, 2]), "field 'design'"),
+    "markup in a field is escaped": (_set("settings.site", "<b>x</b>"), "field 'settings.site' = '<b>x</b>'"),
     "p_v not a number": (_set("p_v_kw_per_m3", "high"), "field 'p_v_kw_per_m3' = 'high' must be a finite number"),
 }
 
@@ -164,7 +171,8 @@ def test_each_malformed_file_gives_its_message_and_keeps_the_table(tab, case):
         parse_result_file("bad.json", content)
     assert str(err.value).startswith("bad.json: ") and expected in str(err.value)
     tab.load_files([("bad.json", content)])
-    assert "wv-alert" in tab.load_msg.object and expected in tab.load_msg.object.replace("&#x27;", "'")
+    assert "wv-alert" in tab.load_msg.object and expected in message(tab)
+    assert "<b>" not in tab.load_msg.object  # file content never becomes markup
     assert tab.optima.value.equals(before)
     assert [o.source for o in tab.loaded] == [GOOD.name]
 
@@ -173,7 +181,7 @@ def test_file_input_with_a_good_and_a_bad_file(tab):
     bad = encode(_set("settings.site", "ATLANTIS")(good_record()))
     tab.files.param.update(filename=["bad.json", GOOD.name], value=[bad, GOOD.read_bytes()])
     assert list(rows(tab, "NAWC24")["Source"]) == [GOOD.name]
-    msg = tab.load_msg.object
+    msg = message(tab)
     assert "Not loaded: bad.json: field 'settings.site'" in msg and f"Loaded {GOOD.name}" in msg
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 from dataclasses import dataclass
+from html import escape
 from pathlib import PurePath
 from types import SimpleNamespace
 from typing import Any
@@ -282,13 +283,14 @@ class CompareTab:
             names = {g.source for g in good}
             self.loaded = [o for o in self.loaded if o.source not in names] + good
             self._refresh_optima()
-        lines = [f'<div class="wv-alert">Not loaded: {e}</div>' for e in errors]
+        lines = [f'<div class="wv-alert">Not loaded: {escape(e)}</div>' for e in errors]
         for g in good:
             shown = (g.study, g.scenario) == (self.study.value, self.model.scenario)
             where = "" if shown else (f" (select {STUDY_LABELS[g.study]}"
                                       f"{'' if g.scenario == self.model.scenario else f', scenario {g.scenario}'}"
                                       " to see it)")
-            lines.append(f'<div class="wv-ok">Loaded {g.source}: Study {g.study} at {g.site} ({g.scenario}, {g.method}), '
+            lines.append(f'<div class="wv-ok">Loaded {escape(g.source)}: Study {g.study} at {g.site} ({g.scenario}, '
+                         f'{escape(g.method)}), '
                          f'p<sub>v</sub> = {g.p_v:.4g} kW/m³{where}.</div>')
         self.defer.set(self.load_msg, "".join(lines), TAB)
 

@@ -5,7 +5,10 @@ The worker thread runs :class:`wecviz.optimize.runner.GARunner` and only puts
 event loop by the session's periodic callback (or by hand in tests), moves them
 into the parameters the views watch. ``Stop`` sets a ``threading.Event`` that
 the runner checks between generations. A process-wide semaphore caps the number
-of GA runs that execute at once (the rest wait in their own thread).
+of GA runs that execute at once; the rest wait in their own thread, shown as
+"Queued", and leave without a slot when stopped or when their session closes. A
+slot is released on finish, stop and error (``try/finally``). Queue waits and run
+times go to the ``wecviz.dashboard.ga`` log (INFO, in the ``panel serve`` output).
 """
 
 from __future__ import annotations
@@ -21,6 +24,7 @@ import param
 from wecviz.dashboard import backend
 
 GA_SLOTS_TOTAL = 2
+"""How many GA runs execute at once in the server process."""
 GA_SLOTS = threading.BoundedSemaphore(GA_SLOTS_TOTAL)
 """Process-wide cap on concurrently running GAs (deliberately shared by all sessions)."""
 

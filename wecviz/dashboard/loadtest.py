@@ -53,10 +53,11 @@ def timeouts(sessions: int, gens: int, slots: int) -> dict[str, float]:
     """Timeouts (s) that scale with the queueing the load implies.
 
     Page load: 60 s + 20 s per concurrent session (10 Chromium pages on 2 cores took 100-145 s).
+    Drop -> p_v card, per attempt: 10 s + 5 s per session (the browsers share the CPU; no server queue).
     GA: ``slots`` runs execute at once, so the last of ``sessions`` runs waits for
     ceil(sessions / slots) - 1 runs ahead of it: 60 s + ceil(sessions / slots) * gens * GEN_BUDGET_S.
     """
-    return {"load_s": 60.0 + 20.0 * sessions,
+    return {"load_s": 60.0 + 20.0 * sessions, "drag_s": 10.0 + 5.0 * sessions,
             "ga_s": 60.0 + math.ceil(sessions / slots) * gens * GEN_BUDGET_S}
 
 
@@ -114,6 +115,7 @@ async def one_session(browser, url: str, index: int, gens: int, report: dict) ->
         step("loaded")
         pv0 = await fast_value(page, "p_v")
         target = spot(index)
+        registered = False
         for attempt in range(3):  # a drop before the map is interactive can be lost: retry
             sx, sy = await page.evaluate(TO_PX, ["Farm layout", 56.38, -20.52])
             tx, ty = await page.evaluate(TO_PX, ["Farm layout", *target])
@@ -122,18 +124,19 @@ async def one_session(browser, url: str, index: int, gens: int, report: dict) ->
             await page.mouse.move(tx, ty, steps=10)
             t_up = time.perf_counter()
             await page.mouse.up()
-            while (await fast_value(page, "p_v")) == pv0 and time.perf_counter() - t_up < 30:
+            while (await fast_value(page, "p_v")) == pv0 and time.perf_counter() - t_up < limits["drag_s"]:
                 await asyncio.sleep(0.02)
             if (await fast_value(page, "p_v")) != pv0:
+                registered = True
                 break
-            step(f"drag {attempt + 1} not registered, retrying")
-        else:
-            raise TimeoutError("p_v did not change after three drags")
+            step(f"drag {attempt + 1} not registered in {limits['drag_s']:.0f} s, retrying")
         rec["drag_attempts"] = attempt + 1
-        rec["drag_round_trip_s"] = time.perf_counter() - t_up
-        step(f"drag round trip {rec['drag_round_trip_s']:.3f} s")
+        rec["drag_registered"] = registered
+        if registered:
+            rec["drag_round_trip_s"] = time.perf_counter() - t_up
+            step(f"drag round trip {rec['drag_round_trip_s']:.3f} s")
         text = await page.locator(".wv-table").inner_text()
-        rec["own_layout_shown"] = shows(text, target)
+        rec["own_layout_shown"] = registered and shows(text, target)
         # short GA
         await page.locator(".bk-tab", has_text="Optimise").first.click()
         inputs = page.locator(".wv-ga-settings input")
@@ -240,12 +243,13 @@ def main(argv: list[str] | None = None) -> int:
             rt = sorted(x["drag_round_trip_s"] for x in res if "drag_round_trip_s" in x)
             out["rounds"].append({
                 "round": r + 1, "wall_s": wall, "sessions_ok": sum(bool(x.get("ok")) for x in res),
-                "sessions": len(res), "console_errors": sum(len(x["errors"]) for x in res),
+                "sessions": len(res), "drags_registered": sum(bool(x.get("drag_registered")) for x in res),
+                "ga_finished": sum("ga_s" in x for x in res), "console_errors": sum(len(x["errors"]) for x in res),
                 "cross_talk": sum(bool(x.get("cross_talk")) for x in res),
                 "exceptions": [x["exception"] for x in res if "exception" in x],
                 "console_error_samples": sorted({e[:160] for x in res for e in x["errors"]})[:5],
                 "per_session": [{k: x.get(k) for k in ("session", "ok", "load_s", "drag_round_trip_s", "ga_s",
-                                                       "ga_status", "ga_queued_seen")} | {"errors": len(x["errors"])} for x in res],
+                                                       "ga_status", "ga_queued_seen", "drag_attempts")} | {"errors": len(x["errors"])} for x in res],
                 "load_s_median": sorted(x["load_s"] for x in res if "load_s" in x)[len(res) // 2] if res else None,
                 "drag_round_trip_s": {"median": rt[len(rt) // 2] if rt else None, "max": rt[-1] if rt else None},
                 "ga_s_max": max((x["ga_s"] for x in res if "ga_s" in x), default=None),
