@@ -278,6 +278,9 @@ def test_committee_members_give_the_p_v_spread(site):
                for s in (0.9, 1.0, 1.2)]
     assert m.p_v_std_kw_per_m3 == pytest.approx(np.std(members), rel=1e-12) and m.p_v_std_kw_per_m3 > 0
     assert m.p_v_kw_per_m3 == pytest.approx(members[1], rel=1e-12)  # the committee mean terms here = member 2
+    # the optimiser's hot path: the same mean, no members assembled, no spread
+    fast = FarmEvaluator(site, omega=OMEGA, provider=MBEProvider(Committee(), "sm-mbe", spread=False)).evaluate(d)
+    assert fast.p_v_std_kw_per_m3 is None and fast.p_v_kw_per_m3 == pytest.approx(m.p_v_kw_per_m3, rel=1e-12)
 
 
 def test_coupled_power_balance_with_ms_coefficients():

@@ -203,12 +203,22 @@ class MSProvider(_SingleLayout):
 
 
 class MBEProvider(_SingleLayout):
-    """Second-order many-body expansion over any :class:`~wecviz.hydro.mbe.MBETerms`."""
+    """Second-order many-body expansion over any :class:`~wecviz.hydro.mbe.MBETerms`.
 
-    def __init__(self, terms: MBETerms, name: str, env: Environment = Environment()):
+    Args:
+        terms: the one- and two-body terms.
+        name: the method name reported by evaluators ("ms-mbe", "sm-mbe").
+        env: fluid and depth.
+        spread: for committee terms (with ``members()``), also assemble every member's
+            coefficients so that evaluators report the spread of the metrics; ``False`` is the
+            optimiser's hot path (committee mean only).
+    """
+
+    def __init__(self, terms: MBETerms, name: str, env: Environment = Environment(), spread: bool = True):
         self.terms = terms
         self.name = name
         self.env = env
+        self.spread = spread
 
     def _one(self, terms: MBETerms, radius: Array, draft: Array, x: Array, y: Array, omega: np.ndarray,
              beta: float | Array) -> BatchCoefficients:
@@ -224,7 +234,7 @@ class MBEProvider(_SingleLayout):
             radius, draft, x, y = _population(radius, draft, x, y)
         main = self._one(self.terms, radius, draft, x, y, omega, beta)
         members_fn = getattr(self.terms, "members", None)
-        if callable(members_fn):
+        if self.spread and callable(members_fn):
             members = tuple(self._one(m, radius, draft, x, y, omega, beta) for m in members_fn())
             main = BatchCoefficients(main.omega, main.added_mass, main.radiation_damping, main.excitation_force,
                                      main.isolated_added_mass, main.isolated_damping, main.isolated_force,

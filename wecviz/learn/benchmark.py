@@ -28,20 +28,6 @@ def _median_time(func, repeat: int) -> float:
     return statistics.median(times)
 
 
-class _MeanOnly:
-    """The committee-mean terms without ``members()`` (p_v without its spread)."""
-
-    def __init__(self, terms):
-        self._t = terms
-        self.name = "sm-mbe"
-
-    def single(self, *a):
-        return self._t.single(*a)
-
-    def pair(self, *a):
-        return self._t.pair(*a)
-
-
 @register("surrogate", "Surrogates (SM-MBE) vs MS")
 def bench_surrogate(repeat: int = 7, ms_repeat: int = 1) -> dict:
     import torch
@@ -60,7 +46,7 @@ def bench_surrogate(repeat: int = 7, ms_repeat: int = 1) -> dict:
     R, D, x, y, B, K = _arrays(designs)
     terms = load_default_terms()
     ev = FarmEvaluator(site, provider=MBEProvider(terms, "sm-mbe"), omega=omega)
-    ev_mean = FarmEvaluator(site, provider=MBEProvider(_MeanOnly(terms), "sm-mbe"), omega=omega)
+    ev_mean = FarmEvaluator(site, provider=MBEProvider(terms, "sm-mbe", spread=False), omega=omega)
     _, _, L, psi = pair_geometry(x, y, 0.0)
 
     def terms_only():

@@ -103,29 +103,16 @@ class StudyRequest:
         return asdict(self)
 
 
-class _MeanTerms:
-    """A committee's terms without ``members()``: the evaluator then skips the spread (mean only)."""
-
-    def __init__(self, terms: Any) -> None:
-        self.terms = terms
-        self.name = getattr(terms, "name", "sm-mbe")
-
-    def single(self, radius: Any, draft: Any, omega: Any) -> Any:
-        return self.terms.single(radius, draft, omega)
-
-    def pair(self, radius: Any, draft: Any, distance: Any, psi: Any, omega: Any) -> Any:
-        return self.terms.pair(radius, draft, distance, psi, omega)
-
-
 @functools.lru_cache(maxsize=16)
 def make_evaluator(
     site: str, scenario: str = "hist", method: str = "sm-mbe", n_omega: int | None = None, spread: bool = False
 ) -> PopulationEvaluator:
     """``FarmEvaluator(load_site(site, scenario), method, omega)``, cached per process.
 
-    For ``sm-mbe`` with ``spread=False`` (the optimiser's hot path) the committee members are
-    hidden from the evaluator, so each call evaluates the committee mean only instead of the
-    mean plus every member (the spread is reported for final designs with ``spread=True``).
+    For ``sm-mbe`` with ``spread=False`` (the optimiser's hot path) the provider skips the
+    committee members (``MBEProvider(spread=False)``), so each call evaluates the committee mean
+    only instead of the mean plus every member (the spread is reported for final designs with
+    ``spread=True``).
     """
     from wecviz.conventions import default_omega
     from wecviz.evaluate import FarmEvaluator
@@ -138,7 +125,7 @@ def make_evaluator(
 
         base = get_provider("sm-mbe")
         if callable(getattr(getattr(base, "terms", None), "members", None)):
-            return FarmEvaluator(climate, omega=omega, provider=MBEProvider(_MeanTerms(base.terms), "sm-mbe"))
+            return FarmEvaluator(climate, omega=omega, provider=MBEProvider(base.terms, "sm-mbe", spread=False))
     return FarmEvaluator(climate, method=method, omega=omega)
 
 
