@@ -12,6 +12,9 @@ from typing import Any
 
 import holoviews as hv
 import panel as pn
+from bokeh.document import Document
+from bokeh.settings import settings as bokeh_settings
+from panel.io.resources import CDN_DIST, LOCAL_DIST
 
 from wecviz.dashboard import backend, compare_tab, site_tab
 from wecviz.dashboard.compare_tab import CompareTab
@@ -113,8 +116,27 @@ class DashboardSession:
             font="system-ui, 'Liberation Sans', sans-serif")
 
 
+def ensure_dist_url(doc: Document) -> None:
+    """Give ``doc`` the URL of this server's Panel static files if its HTML page was never rendered.
+
+    Panel records ``dist_url`` in a document's template variables when it renders the
+    session's page, and styles models built or updated later (tab switches, hidden-tab
+    updates) with it, falling back to cdn.holoviz.org (broken offline) when it is missing.
+    It is missing when the server creates the session as the websocket connects: the
+    session of the page request was discarded as unused (``--unused-session-lifetime``)
+    before a slow browser connected. Same rule as ``panel.io.server.server_html_page_for_session``.
+    """
+    if bokeh_settings.resources(default="server") == "server":
+        dist_url = f"{pn.state.rel_path}/{LOCAL_DIST}" if pn.state.rel_path else LOCAL_DIST
+    else:
+        dist_url = CDN_DIST
+    doc.template_variables.setdefault("dist_url", dist_url)
+
+
 def create_app(**kwargs: Any) -> pn.template.FastListTemplate:
     """Build the dashboard for the current session (call once per session, e.g. from app.py)."""
+    if pn.state.curdoc is not None:
+        ensure_dist_url(pn.state.curdoc)
     session = DashboardSession(**kwargs)
     session.start()
     page = session.template()
