@@ -624,10 +624,45 @@ def benchmark(site_id: str = "NAWC24", n_omega: int = 200, population: int = 200
           lambda: ms.metrics_from_coefficients(tile, r, d, b, k),
           f"{population} x {n_omega} coupled {design.n}x{design.n} solves + {climate.spectral_weights.shape[0]} "
           f"sea states x {climate.probability.shape[0]} years")
+    solve_rows(rows, tile, r, d, b, k)
     rows.append({"name": "MS-MBE vs MS: relative p_v difference", "unit": "-",
                  "value": (m_mbe.p_v_kw_per_m3 - m_ms.p_v_kw_per_m3) / m_ms.p_v_kw_per_m3,
                  "note": f"p_v MS {m_ms.p_v_kw_per_m3:.4g} kW/m^3"})
     return rows
+
+
+def solve_rows(rows: list[dict[str, Any]], coeffs: BatchCoefficients, radius: np.ndarray, draft: np.ndarray,
+               pto_damping: np.ndarray, pto_stiffness: np.ndarray, env: Environment = Environment()) -> None:
+    """Append side-by-side timings (best of 5) of the batch's coupled solve: ours vs LAPACK."""
+    import time
+
+    from wecviz.dynamics import impedance_matrix
+
+    omega = coeffs.omega
+    M, G = body_mass(radius, draft, env), hydrostatic_stiffness(radius, env)
+    args = (omega, M, G, coeffs.added_mass, coeffs.radiation_damping)
+
+    def ours() -> np.ndarray:
+        return solve_motion(*args, coeffs.excitation_force, pto_damping, pto_stiffness)
+
+    def lapack() -> np.ndarray:
+        Z = impedance_matrix(*args, pto_damping, pto_stiffness)
+        return np.linalg.solve(Z, coeffs.excitation_force[..., None])[..., 0]
+
+    best = {}
+    for name, fn in (("ours", ours), ("lapack", lapack)):
+        times = []
+        for _ in range(5):
+            t0 = time.perf_counter()
+            fn()
+            times.append(time.perf_counter() - t0)
+        best[name] = min(times)
+    dev = float(np.max(np.abs(ours() - lapack())) / np.max(np.abs(lapack())))
+    n_sys = int(np.prod(coeffs.excitation_force.shape[:-1]))
+    rows.append({"name": "coupled solve of the batch: vectorised elimination", "value": best["ours"], "unit": "s",
+                 "note": f"{n_sys} systems, building Z included (`dynamics.solve_motion`, best of 5)"})
+    rows.append({"name": "coupled solve of the batch: numpy.linalg.solve (LAPACK)", "value": best["lapack"],
+                 "unit": "s", "note": f"same systems, same run; max relative difference {dev:.1e}"})
 
 
 def register_benchmark() -> None:
