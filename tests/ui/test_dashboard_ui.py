@@ -6,6 +6,7 @@ import os
 import re
 import time
 from pathlib import Path
+from urllib.parse import urlparse
 
 import numpy as np
 import pytest
@@ -13,7 +14,7 @@ import pytest
 pytest.importorskip("playwright")
 from playwright.sync_api import Page, expect
 
-from wecviz.dashboard.loadtest import TO_PX  # data -> viewport pixels via BokehJS' own scales
+from wecviz.dashboard.loadtest import IDLE, TO_PX  # data -> viewport pixels via BokehJS' own scales
 
 pytestmark = [pytest.mark.ui, pytest.mark.timeout(240)]
 
@@ -205,3 +206,77 @@ def test_site_comparison_loads_a_result_file(dash: Page, tmp_path: Path) -> None
     expect(page.locator(".wv-optima")).to_contain_text(good.name, timeout=30_000)
     page.wait_for_function(f"() => ({PLOT_JS.strip()})(['Layout: {good.name}']) !== null", timeout=60_000)
     assert page.problems == []
+
+
+def wec_position(page: Page, wec: int) -> tuple[float, float]:
+    """(x, y) of a WEC (m) as the layout table shows it."""
+    row = page.locator(".wv-table .tabulator-row").nth(wec)
+    return tuple(float(row.locator(f'.tabulator-cell[tabulator-field="{c} (m)"]').inner_text()) for c in "xy")
+
+
+def external_requests(page: Page) -> list[str]:
+    """Collect the URLs of requests the page makes to any host but this machine."""
+    seen: list[str] = []
+
+    def on_request(req) -> None:
+        parts = urlparse(req.url)
+        if parts.scheme in ("http", "https", "ws", "wss") and parts.hostname not in ("localhost", "127.0.0.1"):
+            seen.append(req.url)
+
+    page.on("request", on_request)
+    return seen
+
+
+def test_no_external_requests_when_the_session_is_recreated(browser, app_url: str) -> None:
+    """Full flow on a page whose first server session expired before its websocket connected.
+
+    BokehJS is held back longer than the server's unused-session lifetime (2 s, checked every
+    1 s, see conftest.serve_app), so the server discards the page's session and builds a new
+    one when the websocket connects, as it does for slow page loads under load. Panel then had
+    no local ``dist_url`` for that document and pointed stylesheets at cdn.holoviz.org.
+    """
+    context = browser.new_context(viewport={"width": 1366, "height": 768})
+    page = context.new_page()
+    page.set_default_timeout(60_000)
+    external = external_requests(page)
+
+    def hold_back(route) -> None:
+        time.sleep(4.0)
+        route.continue_()
+
+    page.route(re.compile(r".*/static/js/bokeh\.min\.js.*"), hold_back)
+    try:
+        wait_loaded(page, app_url)
+        for tab in ("Sites", "Optimise", "Site comparison", "Validation", "Layout"):
+            show_tab(page, tab)
+            page.wait_for_timeout(1000)
+        pv0 = card(page, "p_v")
+        drag(page, "Farm layout", (56.38, -20.52), (110.0, -95.0))
+        pv1 = wait_card_change(page, "p_v", pv0)
+        show_tab(page, "Optimise")
+        inputs = page.locator(".wv-ga-settings input")
+        inputs.nth(0).fill("8")
+        inputs.nth(0).press("Enter")
+        inputs.nth(1).fill("3")
+        inputs.nth(1).press("Enter")
+        page.wait_for_timeout(500)
+        page.locator(".wv-start button").click()
+        expect(page.locator(".wv-ga-status")).to_contain_text("Finished after", timeout=180_000)
+        page.locator(".wv-apply button").click()
+        page.wait_for_timeout(1000)
+        show_tab(page, "Layout")
+        pv2 = wait_card_change(page, "p_v", pv1)
+        x1, y1 = wec_position(page, 1)  # WEC 0 is fixed
+        page.wait_for_function(IDLE)
+        page.wait_for_timeout(1000)  # the re-shown map's final layout
+        drag(page, "Farm layout", (x1, y1), (x1 + 20.0, y1 - 20.0))
+        deadline = time.time() + 60.0  # accepted (the table moves) or rejected by a constraint (a message)
+        while abs(wec_position(page, 1)[0] - x1) < 1.0 and page.locator(".wv-alert").count() == 0:
+            assert time.time() < deadline, "the drag after returning to Layout got no answer"
+            page.wait_for_timeout(200)
+        if page.locator(".wv-alert").count() == 0:
+            wait_card_change(page, "p_v", pv2)
+        page.wait_for_timeout(1000)
+    finally:
+        context.close()
+    assert external == []
