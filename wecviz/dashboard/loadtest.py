@@ -86,6 +86,11 @@ def shows(table_text: str, xy: tuple[float, float], tol: float = 3.0) -> bool:
     return any(abs(a - xy[0]) < tol and abs(b - xy[1]) < tol for a, b in zip(nums, nums[1:]))
 
 
+async def table_text(page) -> str:
+    """Text of the layout table's rows (the Tabulator renders them inside its shadow root)."""
+    return await page.locator(".wv-table .tabulator-table").first.inner_text()
+
+
 async def fast_value(page, key: str) -> str:
     return (await page.locator(f'.wv-card[data-key="{key}"] .wv-fast').first.inner_text()).strip()
 
@@ -135,7 +140,7 @@ async def one_session(browser, url: str, index: int, gens: int, report: dict) ->
         if registered:
             rec["drag_round_trip_s"] = time.perf_counter() - t_up
             step(f"drag round trip {rec['drag_round_trip_s']:.3f} s")
-        text = await page.locator(".wv-table").inner_text()
+        text = await table_text(page)
         rec["own_layout_shown"] = registered and shows(text, target)
         # short GA
         await page.locator(".bk-tab", has_text="Optimise").first.click()
@@ -160,7 +165,7 @@ async def one_session(browser, url: str, index: int, gens: int, report: dict) ->
         step(f"GA finished in {rec['ga_s']:.1f} s")
         await page.locator(".bk-tab", has_text="Layout").first.click()
         await page.locator('.wv-card[data-key="p_v"] .wv-fast').first.wait_for()
-        text = await page.locator(".wv-table").inner_text()
+        text = await table_text(page)
         rec["own_layout_still_shown"] = shows(text, target)
         rec["cross_talk"] = any(shows(text, spot(j)) for j in range(report["sessions"]) if j != index)
         rec["ok"] = (rec["own_layout_shown"] and rec["own_layout_still_shown"] and not rec["cross_talk"]
@@ -249,8 +254,11 @@ def main(argv: list[str] | None = None) -> int:
                 "exceptions": [x["exception"] for x in res if "exception" in x],
                 "console_error_samples": sorted({e[:160] for x in res for e in x["errors"]})[:5],
                 "per_session": [{k: x.get(k) for k in ("session", "ok", "load_s", "drag_round_trip_s", "ga_s",
-                                                       "ga_status", "ga_queued_seen", "drag_attempts")} | {"errors": len(x["errors"])} for x in res],
-                "load_s_median": sorted(x["load_s"] for x in res if "load_s" in x)[len(res) // 2] if res else None,
+                                                       "ga_status", "ga_queued_seen", "drag_attempts", "drag_registered",
+                                                       "own_layout_shown", "own_layout_still_shown")}
+                                | {"errors": len(x["errors"])} for x in res],
+                "load_s_median": loads[len(loads) // 2] if (loads := sorted(x["load_s"] for x in res if "load_s" in x))
+                else None,
                 "drag_round_trip_s": {"median": rt[len(rt) // 2] if rt else None, "max": rt[-1] if rt else None},
                 "ga_s_max": max((x["ga_s"] for x in res if "ga_s" in x), default=None),
                 "rss_mib_peak": max(samples) if samples else None, "rss_mib_after": rss_mib(proc.pid),
