@@ -2,8 +2,10 @@
 
 ``python -m wecviz.dashboard.loadtest --sessions 10 --rounds 2`` starts the server on a free
 port, opens N Chromium pages at once (Playwright on the system Chromium) and in each: waits for
-the metrics, drags WEC 4 to a session-specific spot, checks that its own table (and no other
-session's) shows that spot, runs a short GA to the end, and checks the layout again. The
+the metrics, drags WEC 4 from its current browser position to a session-specific spot (up to 3
+attempts, each classified: registered, registered late, applied in the browser but not registered
+by the server, or lost in the browser), checks that its own table (and no other session's) shows
+that spot, runs a short GA to the end, and checks the layout again. The
 server's resident memory is sampled throughout; rounds repeat the whole thing with fresh
 sessions so that leaks show as growth between rounds. Prints a JSON report.
 """
@@ -20,6 +22,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 from wecviz.dashboard.ga import GA_SLOTS_TOTAL
@@ -35,6 +38,19 @@ TO_PX = """
   return [r.left + pv.frame.x_scale.compute(x), r.top + pv.frame.y_scale.compute(y)];
 }
 """
+
+SOURCE_XY = """
+([title, wec]) => {
+  const views = [...Bokeh.index.query(v => v.frame != null && v.canvas_view != null)];
+  const pv = views.find(v => v.model.title && v.model.title.text && v.model.title.text.startsWith(title)
+                        && v.canvas_view.el.getBoundingClientRect().width > 0);
+  const tool = pv.model.toolbar.tools.find(t => t.renderers != null && "num_objects" in t.properties);
+  const d = tool.renderers[0].data_source.data;
+  const i = d.wec != null ? [...d.wec].map(Number).indexOf(wec) : wec;
+  return [Number(d.x[i]), Number(d.y[i])];
+}
+"""
+"""(x, y) (m) of WEC ``wec`` in the browser's PointDraw data source of the plot titled ``title``."""
 
 
 IDLE = "() => window.Bokeh && Bokeh.documents.length > 0 && Bokeh.documents.every(d => d.is_idle)"
@@ -95,6 +111,64 @@ async def fast_value(page, key: str) -> str:
     return (await page.locator(f'.wv-card[data-key="{key}"] .wv-fast').first.inner_text()).strip()
 
 
+EVENT_RE = re.compile(r'"kind":\s*"(\w+)"(?:,\s*"model":\s*\{[^}]*\})?(?:,\s*"attr":\s*"(\w+)")?')
+"""One document event of a PATCH-DOC message the page sends: kind and (ModelChanged) attribute."""
+DATA_EVENT_RE = re.compile(r"ModelChanged:data|Column(DataChanged|sPatched|sStreamed)")
+"""Events that carry a data-source change (a drop), as formatted in an attempt's ``ws_events``."""
+
+
+async def drag_wec4(page, target: tuple[float, float], wait_s: float, ws_sent: list[tuple[float, str]],
+                    step: Callable[[str], None], tries: int = 3, tol: float = 3.0) -> tuple[list[dict], bool]:
+    """Drag WEC 4 from its current browser position to ``target`` (m) until the table shows it.
+
+    Each attempt reads WEC 4 from the browser's PointDraw source, drags from there, then polls for
+    ``wait_s`` s. Per attempt: where it started, whether the browser's source moved to ``target``
+    (else the drop was lost in the browser), how many data-change websocket messages the page sent
+    after the mouse went down, and when (s after mouse-up) the server's table showed the spot.
+    An attempt that times out is checked once more right before the next one (``late_s``).
+    """
+    log: list[dict] = []
+    for attempt in range(tries):
+        if log and shows(await table_text(page), target):
+            log[-1]["late_s"] = time.perf_counter() - log[-1]["_t_up"]
+            break
+        sx0, sy0 = await page.evaluate(SOURCE_XY, ["Farm layout", 4])
+        sx, sy = await page.evaluate(TO_PX, ["Farm layout", sx0, sy0])
+        tx, ty = await page.evaluate(TO_PX, ["Farm layout", *target])
+        t_down = time.perf_counter()
+        await page.mouse.move(sx, sy)
+        await page.mouse.down()
+        await page.mouse.move(tx, ty, steps=10)
+        t_up = time.perf_counter()
+        await page.mouse.up()
+        rec = {"attempt": attempt + 1, "from_m": [round(sx0, 2), round(sy0, 2)], "_t_up": t_up}
+        log.append(rec)
+        while time.perf_counter() - t_up < wait_s:
+            if shows(await table_text(page), target):
+                rec["registered_s"] = time.perf_counter() - t_up
+                break
+            await asyncio.sleep(0.05)
+        bx, by = await page.evaluate(SOURCE_XY, ["Farm layout", 4])
+        rec["browser_at_m"] = [round(bx, 2), round(by, 2)]
+        rec["browser_moved"] = abs(bx - target[0]) < tol and abs(by - target[1]) < tol
+        rec["ws_events"] = [",".join(":".join(filter(None, m.groups())) for m in EVENT_RE.finditer(f))
+                            for t, f in ws_sent if t >= t_down and EVENT_RE.search(f)]
+        rec["ws_data_msgs"] = sum(bool(DATA_EVENT_RE.search(e)) for e in rec["ws_events"])
+        if "registered_s" in rec:
+            break
+        step(f"drag {attempt + 1} not in table after {wait_s:.0f} s (browser moved: {rec['browser_moved']}, "
+             f"data messages sent: {rec['ws_data_msgs']}), retrying")
+    else:
+        await asyncio.sleep(wait_s)  # last chance for a late registration of the final attempt
+        if shows(await table_text(page), target):
+            log[-1]["late_s"] = time.perf_counter() - log[-1]["_t_up"]
+    for rec in log:
+        del rec["_t_up"]
+        rec["outcome"] = ("registered" if "registered_s" in rec else "registered late" if "late_s" in rec
+                          else "not registered by server" if rec["browser_moved"] else "lost in browser")
+    return log, any(r["outcome"].startswith("registered") for r in log)
+
+
 async def one_session(browser, url: str, index: int, gens: int, report: dict) -> None:
     ctx = await browser.new_context(viewport={"width": 1366, "height": 768})
     page = await ctx.new_page()
@@ -104,6 +178,9 @@ async def one_session(browser, url: str, index: int, gens: int, report: dict) ->
     page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
     page.on("pageerror", lambda e: errors.append(str(e)))
     page.on("requestfailed", lambda r: errors.append(f"request failed: {r.url}"))
+    ws_sent: list[tuple[float, str]] = []
+    page.on("websocket", lambda ws: ws.on(
+        "framesent", lambda f: ws_sent.append((time.perf_counter(), f if isinstance(f, str) else ""))))
     rec: dict = {"session": index, "errors": errors}
     t0 = time.perf_counter()
 
@@ -118,27 +195,13 @@ async def one_session(browser, url: str, index: int, gens: int, report: dict) ->
         await page.wait_for_timeout(1000)
         rec["load_s"] = time.perf_counter() - t0
         step("loaded")
-        pv0 = await fast_value(page, "p_v")
         target = spot(index)
-        registered = False
-        for attempt in range(3):  # a drop before the map is interactive can be lost: retry
-            sx, sy = await page.evaluate(TO_PX, ["Farm layout", 56.38, -20.52])
-            tx, ty = await page.evaluate(TO_PX, ["Farm layout", *target])
-            await page.mouse.move(sx, sy)
-            await page.mouse.down()
-            await page.mouse.move(tx, ty, steps=10)
-            t_up = time.perf_counter()
-            await page.mouse.up()
-            while (await fast_value(page, "p_v")) == pv0 and time.perf_counter() - t_up < limits["drag_s"]:
-                await asyncio.sleep(0.02)
-            if (await fast_value(page, "p_v")) != pv0:
-                registered = True
-                break
-            step(f"drag {attempt + 1} not registered in {limits['drag_s']:.0f} s, retrying")
-        rec["drag_attempts"] = attempt + 1
+        attempts, registered = await drag_wec4(page, target, limits["drag_s"], ws_sent, step)
+        rec["drag_attempts"] = len(attempts)
+        rec["drag_attempt_log"] = attempts
         rec["drag_registered"] = registered
-        if registered:
-            rec["drag_round_trip_s"] = time.perf_counter() - t_up
+        if "registered_s" in attempts[-1]:
+            rec["drag_round_trip_s"] = attempts[-1]["registered_s"]
             step(f"drag round trip {rec['drag_round_trip_s']:.3f} s")
         text = await table_text(page)
         rec["own_layout_shown"] = registered and shows(text, target)
@@ -249,12 +312,17 @@ def main(argv: list[str] | None = None) -> int:
             out["rounds"].append({
                 "round": r + 1, "wall_s": wall, "sessions_ok": sum(bool(x.get("ok")) for x in res),
                 "sessions": len(res), "drags_registered": sum(bool(x.get("drag_registered")) for x in res),
+                "drag_attempts": sum(x.get("drag_attempts", 0) for x in res),
+                "drag_outcomes": {o: sum(a["outcome"] == o for x in res for a in x.get("drag_attempt_log", []))
+                                  for o in ("registered", "registered late", "not registered by server",
+                                            "lost in browser")},
+                "drag_ws_data_msgs": [a["ws_data_msgs"] for x in res for a in x.get("drag_attempt_log", [])],
                 "ga_finished": sum("ga_s" in x for x in res), "console_errors": sum(len(x["errors"]) for x in res),
                 "cross_talk": sum(bool(x.get("cross_talk")) for x in res),
                 "exceptions": [x["exception"] for x in res if "exception" in x],
                 "console_error_samples": sorted({e[:160] for x in res for e in x["errors"]})[:5],
                 "per_session": [{k: x.get(k) for k in ("session", "ok", "load_s", "drag_round_trip_s", "ga_s",
-                                                       "ga_status", "ga_queued_seen", "drag_attempts", "drag_registered",
+                                                       "ga_status", "ga_queued_seen", "drag_attempts", "drag_registered", "drag_attempt_log",
                                                        "own_layout_shown", "own_layout_still_shown")}
                                 | {"errors": len(x["errors"])} for x in res],
                 "load_s_median": loads[len(loads) // 2] if (loads := sorted(x["load_s"] for x in res if "load_s" in x))
