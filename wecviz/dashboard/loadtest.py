@@ -52,6 +52,21 @@ SOURCE_XY = """
 """
 """(x, y) (m) of WEC ``wec`` in the browser's PointDraw data source of the plot titled ``title``."""
 
+HIT = """([x, y]) => { let e = document.elementFromPoint(x, y);
+  while (e && e.shadowRoot && e.shadowRoot.elementFromPoint(x, y) && e.shadowRoot.elementFromPoint(x, y) !== e)
+    e = e.shadowRoot.elementFromPoint(x, y);
+  return e ? `${e.tagName.toLowerCase()}.${[...e.classList].join(".")}` : null; }"""
+"""Innermost element (through shadow roots) at viewport pixel (x, y): what a press there hits."""
+
+WATCH_PRESS = """() => { window.__wv_ptr = {down: null, move: null};
+  addEventListener("pointerdown", () => { window.__wv_ptr.down = performance.now(); }, {capture: true, once: true});
+  addEventListener("pointermove", () => { if (window.__wv_ptr.down != null && window.__wv_ptr.move == null)
+    window.__wv_ptr.move = performance.now(); }, {capture: true}); }"""
+PRESS_GAP_MS = "() => window.__wv_ptr.move != null ? window.__wv_ptr.move - window.__wv_ptr.down : null"
+"""Page-side time (ms) from handling the press to handling the first move after it. BokehJS turns a
+press not followed by a move within ``UIGestures.press_threshold`` (300 ms) into a long press and then
+ignores the moves: no pan, so PointDraw neither selects nor drags the point."""
+
 
 IDLE = "() => window.Bokeh && Bokeh.documents.length > 0 && Bokeh.documents.every(d => d.is_idle)"
 """True once BokehJS has rendered every view of the page (a drop before that can be lost)."""
@@ -122,7 +137,9 @@ async def drag_wec4(page, target: tuple[float, float], wait_s: float, ws_sent: l
     """Drag WEC 4 from its current browser position to ``target`` (m) until the table shows it.
 
     Each attempt reads WEC 4 from the browser's PointDraw source, drags from there, then polls for
-    ``wait_s`` s. Per attempt: where it started, whether the browser's source moved to ``target``
+    ``wait_s`` s. Per attempt: where it started (m, and the pixel pressed, the element there, and
+    that point's pixel after the attempt, which differs if the layout shifted; the page-side delay
+    from press to first move, see ``PRESS_GAP_MS``), whether the browser's source moved to ``target``
     (else the drop was lost in the browser), how many data-change websocket messages the page sent
     after the mouse went down, and when (s after mouse-up) the server's table showed the spot.
     An attempt that times out is checked once more right before the next one (``late_s``).
@@ -135,13 +152,18 @@ async def drag_wec4(page, target: tuple[float, float], wait_s: float, ws_sent: l
         sx0, sy0 = await page.evaluate(SOURCE_XY, ["Farm layout", 4])
         sx, sy = await page.evaluate(TO_PX, ["Farm layout", sx0, sy0])
         tx, ty = await page.evaluate(TO_PX, ["Farm layout", *target])
+        hit = await page.evaluate(HIT, [sx, sy])
+        await page.evaluate(WATCH_PRESS)
         t_down = time.perf_counter()
         await page.mouse.move(sx, sy)
         await page.mouse.down()
         await page.mouse.move(tx, ty, steps=10)
         t_up = time.perf_counter()
         await page.mouse.up()
-        rec = {"attempt": attempt + 1, "from_m": [round(sx0, 2), round(sy0, 2)], "_t_up": t_up}
+        gap = await page.evaluate(PRESS_GAP_MS)
+        rec = {"attempt": attempt + 1, "from_m": [round(sx0, 2), round(sy0, 2)], "_t_up": t_up,
+               "press_to_move_ms": None if gap is None else round(gap, 1),
+               "pressed_px": [round(sx, 1), round(sy, 1)], "hit": hit}
         log.append(rec)
         while time.perf_counter() - t_up < wait_s:
             if shows(await table_text(page), target):
@@ -150,6 +172,7 @@ async def drag_wec4(page, target: tuple[float, float], wait_s: float, ws_sent: l
             await asyncio.sleep(0.05)
         bx, by = await page.evaluate(SOURCE_XY, ["Farm layout", 4])
         rec["browser_at_m"] = [round(bx, 2), round(by, 2)]
+        rec["from_px_now"] = [round(v, 1) for v in await page.evaluate(TO_PX, ["Farm layout", sx0, sy0])]
         rec["browser_moved"] = abs(bx - target[0]) < tol and abs(by - target[1]) < tol
         rec["ws_events"] = [",".join(":".join(filter(None, m.groups())) for m in EVENT_RE.finditer(f))
                             for t, f in ws_sent if t >= t_down and EVENT_RE.search(f)]
