@@ -79,7 +79,8 @@ def hydrostatic_stiffness(radius: Any, env: Environment = Environment()) -> Arra
 
 
 def impedance_matrix(omega: Array, mass: Array, hydrostatic: Array, added_mass: Array,
-                     radiation_damping: Array, pto_damping: Array, pto_stiffness: Array) -> Array:
+                     radiation_damping: Array, pto_damping: Array, pto_stiffness: Array,
+                     out: np.ndarray | None = None) -> Array:
     """The system matrix Z = -omega^2 (M + A) - i omega (B + B_pto) + (G + K_pto).
 
     Args:
@@ -88,9 +89,10 @@ def impedance_matrix(omega: Array, mass: Array, hydrostatic: Array, added_mass: 
             a trailing device axis is optional (identical bodies).
         added_mass, radiation_damping: (..., nw, n, n) kg and N s/m.
         pto_damping, pto_stiffness: (..., n) N s/m and N/m.
+        out: numpy only: a complex array (or view) of the broadcast shape to fill.
 
     Returns:
-        (..., nw, n, n) complex, N/m.
+        (..., nw, n, n) complex, N/m (``out`` when given).
     """
     xp = array_namespace(omega, mass, hydrostatic, added_mass, radiation_damping, pto_damping, pto_stiffness)
     omega = as_array(xp, omega)
@@ -109,7 +111,8 @@ def impedance_matrix(omega: Array, mass: Array, hydrostatic: Array, added_mass: 
     diag = -(w**2) * mass[..., None, :] - 1j * w * bpto[..., None, :] + (hydro + kpto)[..., None, :]
     w3 = omega[:, None, None]
     if xp is np:  # fill real and imaginary parts in place: the hot path of the batched evaluator
-        Z = np.empty(np.broadcast_shapes(A.shape, B.shape, diag.shape + (n,)), dtype=complex)
+        shape = np.broadcast_shapes(A.shape, B.shape, diag.shape + (n,))
+        Z = np.empty(shape, dtype=complex) if out is None else out
         Z.real = -(w3**2) * A
         Z.imag = -(w3 * B)
         idx = np.arange(n)
@@ -141,31 +144,21 @@ def _solve_motion_numpy(omega: Array, mass: Array, hydrostatic: Array, added_mas
     """:func:`solve_motion` for numpy inputs: Gaussian elimination vectorised over the batch.
 
     The system is stored batch-last, (n, n, ...), so every elimination step is one
-    contiguous vector operation over all designs and frequencies (about 3x faster than
-    ``numpy.linalg.solve`` on many small systems). No pivoting is needed: the imaginary
-    part -omega (B + B_pto) of Z is negative definite for a physical array (B positive
-    semi-definite, B_pto >= 0, B_ii > 0), so every leading block is non-singular and the
-    Schur complements keep that property. If a pivot still vanishes (non-physical input),
+    contiguous vector operation over all designs and frequencies (faster than
+    ``numpy.linalg.solve`` on many small systems: ``wecviz bench evaluate``). No pivoting is
+    needed: the imaginary part -omega (B + B_pto) of Z is negative definite for a physical
+    array (B positive semi-definite, B_pto >= 0, B_ii > 0), so every leading block is
+    non-singular and the Schur complements keep that property. If a pivot still vanishes (non-physical input),
     the batch falls back to ``numpy.linalg.solve``.
     """
     omega = np.asarray(omega, dtype=float)
-    A, B = np.asarray(added_mass, dtype=float), np.asarray(radiation_damping, dtype=float)
-    F = np.asarray(excitation_force)
-    bpto, kpto = np.asarray(pto_damping, dtype=float), np.asarray(pto_stiffness, dtype=float)
-    mass, hydro = np.asarray(mass, dtype=float), np.asarray(hydrostatic, dtype=float)
-    mass = mass if mass.ndim == bpto.ndim else mass[..., None]
-    hydro = hydro if hydro.ndim == bpto.ndim else hydro[..., None]
+    A, B, F = np.asarray(added_mass), np.asarray(radiation_damping), np.asarray(excitation_force)
+    bpto = np.asarray(pto_damping, dtype=float)
     n = A.shape[-1]
     lead = np.broadcast_shapes(A.shape[:-2], B.shape[:-2], F.shape[:-1], bpto.shape[:-1] + omega.shape)
-    w = omega[:, None]
-    diag = np.broadcast_to(-(w**2) * mass[..., None, :] - 1j * w * bpto[..., None, :]
-                           + (hydro + kpto)[..., None, :], lead + (n,))
-    # Z and F batch-last: (n, n, *lead) and (n, *lead)
+    # Z and F batch-last: (n, n, *lead) and (n, *lead); Z is filled through a (*lead, n, n) view
     Z = np.empty((n, n) + lead, dtype=complex)
-    Z.real = np.moveaxis(np.broadcast_to(-(omega[:, None, None] ** 2) * A, lead + (n, n)), (-2, -1), (0, 1))
-    Z.imag = np.moveaxis(np.broadcast_to(-(omega[:, None, None] * B), lead + (n, n)), (-2, -1), (0, 1))
-    idx = np.arange(n)
-    Z[idx, idx] += np.moveaxis(diag, -1, 0)
+    impedance_matrix(omega, mass, hydrostatic, A, B, bpto, pto_stiffness, out=np.moveaxis(Z, (0, 1), (-2, -1)))
     rhs = np.array(np.moveaxis(np.broadcast_to(F, lead + (n,)), -1, 0), dtype=complex)
     product = np.empty(lead, dtype=complex)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
@@ -182,7 +175,7 @@ def _solve_motion_numpy(omega: Array, mass: Array, hydrostatic: Array, added_mas
                 xi[k] -= np.multiply(Z[k, j], xi[j], out=product)
             xi[k] /= Z[k, k]
     if not np.isfinite(xi).all():
-        Zf = impedance_matrix(omega, mass, hydro, A, B, bpto, kpto)
+        Zf = impedance_matrix(omega, mass, hydrostatic, A, B, bpto, pto_stiffness)
         Zf, Ff = _broadcast_system(np, Zf, F)
         return np.linalg.solve(Zf, Ff[..., None])[..., 0]
     return np.moveaxis(xi, 0, -1)

@@ -155,17 +155,21 @@ def test_switching_site_changes_metrics(dash: Page) -> None:
     assert pv1 != pv0
 
 
-def test_short_ga_streams_and_stops(dash: Page, tmp_path: Path) -> None:
-    page = dash
+def start_ga(page: Page, population: int, generations: int) -> None:
+    """In the Optimise tab: set the GA's population and generations, then press Start."""
     show_tab(page, "Optimise")
     inputs = page.locator(".wv-ga-settings input")
     expect(inputs.nth(0)).to_be_visible(timeout=30_000)
-    inputs.nth(0).fill("8")
-    inputs.nth(0).press("Enter")
-    inputs.nth(1).fill("200")
-    inputs.nth(1).press("Enter")
+    for i, value in enumerate((population, generations)):
+        inputs.nth(i).fill(str(value))
+        inputs.nth(i).press("Enter")
     page.wait_for_timeout(500)
     page.locator(".wv-start button").click()
+
+
+def test_short_ga_streams_and_stops(dash: Page, tmp_path: Path) -> None:
+    page = dash
+    start_ga(page, population=8, generations=200)
     page.wait_for_function(f"() => ({N_POINTS.strip()})(['GA convergence']) >= 3", timeout=120_000)
     page.locator(".wv-stop button").click()
     expect(page.locator(".wv-ga-status")).to_contain_text(re.compile("Stopped after"), timeout=60_000)
@@ -253,14 +257,7 @@ def test_no_external_requests_when_the_session_is_recreated(browser, app_url: st
         pv0 = card(page, "p_v")
         drag(page, "Farm layout", (56.38, -20.52), (110.0, -95.0))
         pv1 = wait_card_change(page, "p_v", pv0)
-        show_tab(page, "Optimise")
-        inputs = page.locator(".wv-ga-settings input")
-        inputs.nth(0).fill("8")
-        inputs.nth(0).press("Enter")
-        inputs.nth(1).fill("3")
-        inputs.nth(1).press("Enter")
-        page.wait_for_timeout(500)
-        page.locator(".wv-start button").click()
+        start_ga(page, population=8, generations=3)
         expect(page.locator(".wv-ga-status")).to_contain_text("Finished after", timeout=180_000)
         page.locator(".wv-apply button").click()
         page.wait_for_timeout(1000)

@@ -38,6 +38,7 @@ def bench_surrogate(repeat: int = 7, ms_repeat: int = 1) -> dict:
     from wecviz.hydro.providers import MBEProvider
     from wecviz.hydro.surrogate import family_inputs, load_default_terms
     from wecviz.learn.validation import _arrays, random_designs
+    from wecviz.optimize.studies import single_threaded_torch
     from wecviz.sites import load_site
 
     omega = default_omega()
@@ -74,19 +75,16 @@ def bench_surrogate(repeat: int = 7, ms_repeat: int = 1) -> dict:
                 committees[family](inputs)
 
     # one torch thread: on this shared 2-core machine two threads were 5-20x slower under load
-    previous_threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    for f in (terms_only, networks_only, lambda: ev_mean.evaluate_population(R, D, x, y, B, K)):
-        f()  # warm-up (interpolation matrix, torch kernels)
-    threads = torch.get_num_threads()
-    t_terms = _median_time(terms_only, repeat)
-    t_networks = _median_time(networks_only, repeat)
-    t_mean = _median_time(lambda: ev_mean.evaluate_population(R, D, x, y, B, K), repeat)
-    t_full = _median_time(lambda: ev.evaluate_population(R, D, x, y, B, K), repeat)
-    torch.set_num_threads(previous_threads)
+    with single_threaded_torch():
+        for f in (terms_only, networks_only, lambda: ev_mean.evaluate_population(R, D, x, y, B, K)):
+            f()  # warm-up (interpolation matrix, torch kernels)
+        threads = torch.get_num_threads()
+        t_terms = _median_time(terms_only, repeat)
+        t_networks = _median_time(networks_only, repeat)
+        t_mean = _median_time(lambda: ev_mean.evaluate_population(R, D, x, y, B, K), repeat)
+        t_full = _median_time(lambda: ev.evaluate_population(R, D, x, y, B, K), repeat)
     ev_ms = FarmEvaluator(site, method="ms", omega=omega)
     one = [a[:1] for a in (R, D, x, y, B, K)]
-    ev_ms.provider.clear() if hasattr(ev_ms.provider, "clear") else None
     t_ms = _median_time(lambda: (ev_ms.provider.clear() if hasattr(ev_ms.provider, "clear") else None,
                                  ev_ms.evaluate_population(*one)), ms_repeat)
     speedup = t_ms / (t_mean / 200.0)

@@ -160,7 +160,8 @@ def _scalar(record: dict[str, Any], name: str) -> float:
     return float(np.ravel(value)[0])
 
 
-def _run_study(
+@single_threaded_torch()
+def run_study(
     request: StudyRequest,
     on_generation: Callable[[GenerationEvent], None] | None = None,
     stop_event: threading.Event | None = None,
@@ -170,6 +171,7 @@ def _run_study(
     """GA (+ optional polish) + check for one request; returns the result record (JSON-ready).
 
     ``evaluator`` / ``check_evaluator`` override the ones built from the request (tests, dashboard).
+    Runs with one torch intra-op thread (:func:`single_threaded_torch`).
     """
     t0 = time.perf_counter()
     made = (
@@ -262,20 +264,6 @@ def _run_study(
     )
 
 
-def run_study(
-    request: StudyRequest,
-    on_generation: Callable[[GenerationEvent], None] | None = None,
-    stop_event: threading.Event | None = None,
-    evaluator: PopulationEvaluator | None = None,
-    check_evaluator: PopulationEvaluator | None = None,
-) -> dict[str, Any]:
-    """GA (+ optional polish) + check for one request; returns the result record (JSON-ready).
-
-    ``evaluator`` / ``check_evaluator`` override the ones built from the request (tests, dashboard).
-    Runs with one torch intra-op thread (:func:`single_threaded_torch`).
-    """
-    with single_threaded_torch():
-        return _run_study(request, on_generation, stop_event, evaluator, check_evaluator)
 
 
 def refine_record(
