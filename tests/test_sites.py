@@ -219,13 +219,13 @@ def test_csv_from_path(tmp_path):
 def test_build_script_round_trips_losslessly(tmp_path):
     from scipy.io import savemat
 
-    from wecviz import data
+    from wecviz import site_archive
 
     rng = np.random.default_rng(1)
     src = tmp_path / "usgs"
     src.mkdir()
     written = {}
-    for scenario, (stem, _) in data.SCENARIOS.items():
+    for scenario, (stem, _) in site_archive.SCENARIOS.items():
         n = 100 + len(written)
         hs = np.round(rng.uniform(0.2, 12.0, n) * 100) / 100
         tp = np.round(rng.uniform(2.0, 25.0, n) * 10) / 10
@@ -234,22 +234,22 @@ def test_build_script_round_trips_losslessly(tmp_path):
         written[scenario] = (hs, tp)
     out = tmp_path / "out"
     # the command line builds all four sites: here the other sites' files are missing
-    assert data.main(["build", "--from", str(src), "--out", str(out)]) == 1
-    assert not (out / data.NPZ_NAME).exists()  # nothing half-written
-    meta = data.build(src, out, sites=["PI14"])
+    assert site_archive.main(["build", "--from", str(src), "--out", str(out)]) == 1
+    assert not (out / site_archive.NPZ_NAME).exists()  # nothing half-written
+    meta = site_archive.build(src, out, sites=["PI14"])
     assert {s["scenario"] for s in meta["series"]} == set(SCENARIOS)
-    with np.load(out / data.NPZ_NAME) as z:
+    with np.load(out / site_archive.NPZ_NAME) as z:
         for scenario, (hs, tp) in written.items():
-            stored = z[data.series_key("PI14", scenario, "hs")]
+            stored = z[site_archive.series_key("PI14", scenario, "hs")]
             assert stored.dtype == np.uint16
-            assert np.array_equal(data.decode(stored, 100.0), hs)
-            assert np.array_equal(data.decode(z[data.series_key("PI14", scenario, "tp")], 10.0), tp)
-    saved = json.loads((out / data.META_NAME).read_text())
+            assert np.array_equal(site_archive.decode(stored, 100.0), hs)
+            assert np.array_equal(site_archive.decode(z[site_archive.series_key("PI14", scenario, "tp")], 10.0), tp)
+    saved = json.loads((out / site_archive.META_NAME).read_text())
     assert saved["series"][0]["hours"] == 100 and saved["series"][0]["years"] == 0
     # a value finer than the 0.01 m resolution cannot be stored losslessly
     savemat(src / "USGS_PI14_gfdlrcp_hist_height.mat", {"height": np.array([[1.234]])})
     with pytest.raises(ValueError, match="lossy"):
-        data.build(src, tmp_path / "out2", sites=["PI14"])
+        site_archive.build(src, tmp_path / "out2", sites=["PI14"])
 
 
 # -- CLI -----------------------------------------------------------------------

@@ -28,7 +28,7 @@ from wecviz.hydro.surrogate import (
     single_targets,
     spline_matrix,
 )
-from wecviz.learn.data import OMEGA_TRAIN, PlantTask, solve_task
+from wecviz.learn.training_data import OMEGA_TRAIN, PlantTask, solve_task
 from wecviz.waves import wavenumber
 
 OMEGA = np.linspace(0.3, 2.0, 16)

@@ -10,7 +10,7 @@ builds from them
 * ``sea_state_spectra`` / ``sea_state_weights`` for non-linear paths (power and motion
   limits) that cannot collapse onto W.
 
-Data: the package reads only its own ``data/sites/`` (written by :mod:`wecviz.data`),
+Data: the package reads only its own ``data/sites/`` (written by :mod:`wecviz.site_archive`),
 never the external source folder. Years are consecutive blocks of 8760 hours; the
 partial last block is dropped. Bring-your-own data: :func:`load_csv_site`.
 
@@ -47,6 +47,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from wecviz.conventions import HOURS_PER_YEAR, Environment, default_omega
+from wecviz.resources import data_path
 from wecviz.waves import (
     frequency_weights,
     jonswap_energy_flux,
@@ -56,8 +57,8 @@ from wecviz.waves import (
     jonswap_spectrum,
 )
 
-DATA_DIR: Path = Path(__file__).resolve().parent.parent / "data" / "sites"
-"""The package's site data folder (``<repository>/data/sites``)."""
+DATA_DIR: Path = data_path("sites")
+"""The package's site data folder (``data/sites``, see :mod:`wecviz.resources`)."""
 
 SITE_IDS: tuple[str, ...] = ("NAWC24", "NAEC8", "PI14", "N46229")
 SCENARIOS: tuple[str, ...] = ("hist", "rcp45", "rcp85")
@@ -412,7 +413,7 @@ class SiteClimate:
 def _metadata() -> dict:
     path = DATA_DIR / "sites.json"
     if not path.exists():
-        raise SiteDataError(f"site data missing: {path} (build it with `python -m wecviz.data build --from DIR`)")
+        raise SiteDataError(f"site data missing: {path} (build it with `python -m wecviz.site_archive build --from DIR`)")
     meta = json.loads(path.read_text())
     npz = DATA_DIR / meta["npz"]
     digest = hashlib.sha256(npz.read_bytes()).hexdigest()
@@ -424,7 +425,7 @@ def _metadata() -> dict:
 @cache
 def _series(site: str, scenario: str) -> tuple[NDArray, NDArray]:
     """Full hourly (hs, tp) of one stored series, float64 m and s (read-only)."""
-    from wecviz.data import decode, series_key
+    from wecviz.site_archive import decode, series_key
 
     meta = _metadata()
     enc = meta["encoding"]

@@ -8,6 +8,7 @@ import time
 from pathlib import Path
 
 from wecviz.cli import UsageError
+from wecviz.resources import data_path
 
 HELP = "Validate the SM-MBE surrogates: p_v errors vs ms-mbe and ms on random feasible 5-WEC designs."
 
@@ -22,7 +23,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=7, help="random seed of the designs (default 7)")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
     parser.add_argument("--plots", default=None, help="directory for validation.png and validation.html")
-    parser.add_argument("--out", default="data/validation", help="summary directory (default data/validation)")
+    parser.add_argument("--out", default=str(data_path("validation")),
+                        help="summary directory (default: the shipped data/validation, read by the dashboard)")
     parser.add_argument("--work", default="work-cache/validate", help="resumable results directory")
     parser.add_argument("--models", default=None, help="surrogate model directory (default data/models)")
     parser.add_argument("--scheduler", default=None, help="dask.distributed scheduler address (default: LocalCluster)")
@@ -36,6 +38,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from wecviz.learn.validation import run_study
+    from wecviz.sites import SITE_IDS
 
     if args.samples < 1:
         raise UsageError("--samples: must be >= 1")
@@ -46,8 +49,8 @@ def run(args: argparse.Namespace) -> int:
             raise UsageError(f"{name}: must be in [0, --samples={args.samples}]")
     if args.workers < 1:
         raise UsageError("--workers: must be >= 1")
-    if args.site not in ("NAWC24", "NAEC8", "PI14", "N46229"):
-        raise UsageError("--site: one of NAWC24, NAEC8, PI14, N46229")
+    if args.site not in SITE_IDS:
+        raise UsageError(f"--site: one of {', '.join(SITE_IDS)}, got {args.site!r}")
     deadline = None if args.minutes is None else time.time() + 60.0 * args.minutes
     summary = run_study(args.samples, ms_mbe, ms, site_id=args.site, seed=args.seed, work=Path(args.work),
                         out=Path(args.out) if args.out else None, plots=Path(args.plots) if args.plots else None,

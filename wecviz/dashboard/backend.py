@@ -15,6 +15,8 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
+from wecviz.resources import data_path
+
 SITES: tuple[str, ...] = ("NAWC24", "NAEC8", "PI14", "N46229")
 """The four sites of the seed paper (identifiers of :func:`wecviz.sites.load_site`)."""
 
@@ -42,8 +44,8 @@ MAX_WECS = 10
 """Largest farm the dashboard offers (the surrogate MBE's pair models hold for any n)."""
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
-MODELS_DIR = REPO_ROOT / "data" / "models"
-VALIDATION_DIR = REPO_ROOT / "data" / "validation"
+MODELS_DIR = data_path("models")
+VALIDATION_DIR = data_path("validation")
 
 _lock = threading.Lock()
 

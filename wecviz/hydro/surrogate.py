@@ -45,6 +45,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from wecviz.conventions import Environment
+from wecviz.resources import data_path
 from wecviz.waves import wavenumber
 
 FORMAT = "wecviz-surrogate/1"
@@ -57,7 +58,7 @@ N_INPUTS = {"single_a": 2, "single_b": 2, "single_f": 2, "pair_self": 3, "pair_c
 COMPLEX = {"single_a": False, "single_b": False, "single_f": True, "pair_self": True, "pair_cross": True,
            "pair_exc": True}
 
-DEFAULT_MODEL_DIR = Path(__file__).resolve().parents[2] / "data" / "models"
+DEFAULT_MODEL_DIR = data_path("models")
 """Shipped models (override with the ``WECVIZ_MODELS`` environment variable)."""
 
 

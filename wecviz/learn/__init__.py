@@ -3,7 +3,7 @@
 Modules:
 
 * :mod:`wecviz.learn.space`: the training domain (plant, spacing, wave angle) and samplers.
-* :mod:`wecviz.learn.data`: MS sample generation (one task per plant point), the resumable
+* :mod:`wecviz.learn.training_data`: MS sample generation (one task per plant point), the resumable
   on-disk store (one NetCDF file per batch) and the Dask runner.
 * :mod:`wecviz.learn.train`: committee training (bootstrap + random initialisation).
 * :mod:`wecviz.learn.qbc`: the query-by-committee active-learning loop (``wecviz train``).

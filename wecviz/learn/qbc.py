@@ -5,7 +5,7 @@ Pipeline (every stage resumable from the sample store):
 1. **Held-out set**: random plant points (uniform in the unit square of
    :mod:`wecviz.learn.space`), random distances; never trained on.
 2. **Initial design**: scrambled Sobol plant points, each with a stratified set of
-   distances (one MS task per plant point; see :mod:`wecviz.learn.data`).
+   distances (one MS task per plant point; see :mod:`wecviz.learn.training_data`).
 3. **QBC rounds**: train the committees, score a large random pool of candidate plant
    points (each with candidate distances) by committee disagreement (the variance of
    the K members, in standardised target units, averaged over frequencies, families and
@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from wecviz.learn.data import OMEGA_TRAIN, PlantTask, SampleStore, plan_tasks, run_tasks
+from wecviz.learn.training_data import OMEGA_TRAIN, PlantTask, SampleStore, plan_tasks, run_tasks
 from wecviz.learn.space import DOMAIN, sobol
 
 
@@ -229,7 +229,7 @@ def run_pipeline(data_dir: Path, out_dir: Path, cfg: TrainConfig, scheduler: str
         The manifest dict written next to the weights.
     """
     from wecviz.hydro.surrogate import save_models
-    from wecviz.learn.data import open_client
+    from wecviz.learn.training_data import open_client
 
     log = log or _log_to(None)
     store = SampleStore(data_dir)

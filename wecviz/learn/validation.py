@@ -29,8 +29,9 @@ from numpy.typing import NDArray
 
 from wecviz.conventions import Environment
 from wecviz.design import PAPER_BOUNDS, DesignBounds, FarmDesign
-from wecviz.learn.data import OMEGA_TRAIN, PlantTask, solve_task
+from wecviz.learn.training_data import OMEGA_TRAIN, PlantTask, solve_task
 from wecviz.learn.space import DOMAIN
+from wecviz.resources import data_path
 
 COMPARISONS = (("sm-mbe", "ms-mbe"), ("ms-mbe", "ms"), ("sm-mbe", "ms"))
 """(method, reference) pairs of the error report."""
@@ -74,7 +75,7 @@ class ExactMBETerms:
 
     Numerically the same as :class:`wecviz.hydro.mbe.MSTerms` (same automatic truncation per
     pair gap), but the single-body operators of a plant are computed once and restricted
-    exactly for every gap (:func:`wecviz.learn.data.solve_task`), which is what makes a
+    exactly for every gap (:func:`wecviz.learn.training_data.solve_task`), which is what makes a
     validation design cost one plant solve instead of one per distinct gap.
     """
 
@@ -208,7 +209,7 @@ def _binned(values: NDArray, rel: NDArray, edges: list[float]) -> list[dict[str,
 
 
 def run_study(n_samples: int, ms_mbe_samples: int, ms_samples: int, site_id: str = "N46229", seed: int = 7,
-              work: Path = Path("work-cache/validate"), out: Path | None = Path("data/validation"),
+              work: Path = Path("work-cache/validate"), out: Path | None = data_path("validation"),
               plots: Path | None = None, scheduler: str | None = None, n_workers: int = 2,
               progress: bool = True, models: str | None = None, omega: NDArray = OMEGA_TRAIN,
               log: Callable[[str], None] = print, deadline: float | None = None,
@@ -217,7 +218,7 @@ def run_study(n_samples: int, ms_mbe_samples: int, ms_samples: int, site_id: str
 
     ``summary_only``: run no new MS evaluation, summarise the results already on disk.
     """
-    from wecviz.learn.data import open_client
+    from wecviz.learn.training_data import open_client
 
     work = Path(work)
     work.mkdir(parents=True, exist_ok=True)

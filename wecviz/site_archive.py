@@ -2,7 +2,7 @@
 
 Usage::
 
-    python -m wecviz.data build --from ../shared/data/usgs [--out data/sites]
+    python -m wecviz.site_archive build --from ../shared/data/usgs [--out data/sites]
 
 This is the only module that reads the external USGS MATLAB files; the shipped
 package (:mod:`wecviz.sites`) reads only what this script writes:
@@ -33,6 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from wecviz.conventions import HOURS_PER_YEAR
+from wecviz.resources import data_path
 
 SITES: dict[str, str] = {
     "NAWC24": "Alaskan coast",
@@ -64,7 +65,8 @@ CITATION = (
 
 NPZ_NAME = "usgs_series.npz"
 META_NAME = "sites.json"
-DEFAULT_OUT = Path(__file__).resolve().parent.parent / "data" / "sites"
+DEFAULT_OUT = data_path("sites")
+"""Where :func:`build` writes by default: the checkout's ``data/sites`` (what :mod:`wecviz.sites` reads)."""
 
 
 def series_key(site: str, scenario: str, variable: str) -> str:
@@ -161,8 +163,8 @@ def build(source: Path, out: Path = DEFAULT_OUT, sites: Sequence[str] | None = N
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m wecviz.data build --from DIR [--out DIR]``."""
-    parser = argparse.ArgumentParser(prog="python -m wecviz.data", description=__doc__.splitlines()[0])
+    """``python -m wecviz.site_archive build --from DIR [--out DIR]``."""
+    parser = argparse.ArgumentParser(prog="python -m wecviz.site_archive", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="action", required=True)
     b = sub.add_parser("build", help="convert the USGS .mat series into data/sites/")
     b.add_argument("--from", dest="source", required=True, type=Path, help="folder of USGS_*.mat files")
