@@ -15,9 +15,9 @@ import pytest
 
 from wecviz.cli import main as cli_main
 from wecviz.hydro.surrogate import SurrogateTerms, load_models
-from wecviz.learn.training_data import PlantTask, SampleStore, StoreError, open_client, plan_tasks, run_tasks
 from wecviz.learn.qbc import SMOKE, run_pipeline
 from wecviz.learn.space import DOMAIN, sobol
+from wecviz.learn.training_data import PlantTask, SampleStore, StoreError, open_client, plan_tasks, run_tasks
 from wecviz.learn.validation import ExactMBETerms, error_stats, random_designs
 
 OMEGA = np.linspace(0.3, 2.0, 6)
@@ -159,3 +159,5 @@ def test_cli_usage_errors(capsys):
     assert cli_main(["validate", "--samples", "0"]) == 2
     assert cli_main(["validate", "--samples", "5", "--ms-samples", "9"]) == 2
     assert "--ms-samples" in capsys.readouterr().err
+    assert cli_main(["validate", "--samples", "5", "--site", "NOWHERE"]) == 2
+    assert "--site: one of NAWC24, NAEC8, PI14, N46229, got 'NOWHERE'" in capsys.readouterr().err

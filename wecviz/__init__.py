@@ -47,7 +47,7 @@ _EXPORTS: dict[str, str] = {
 }
 """Public name -> module that defines it."""
 
-__all__ = ["__version__", *_EXPORTS]
+__all__ = ["__version__"] + list(_EXPORTS)
 
 
 def __getattr__(name: str) -> Any:

@@ -20,11 +20,11 @@ def data_dir() -> Path:
     """The shipped data folder: ``<site-packages>/wecviz/_data`` or ``<checkout>/data``.
 
     Raises:
-        RuntimeError: ``wecviz`` is imported from a zip archive, not from files on disk.
+        TypeError: ``wecviz`` is imported from a zip archive, not from files on disk.
     """
     package = files("wecviz")
     if not isinstance(package, Path):
-        raise RuntimeError(f"wecviz is imported from {package}; install it as files on disk to read its data")
+        raise TypeError(f"wecviz is imported from {package}, not a folder; install it as files on disk to read its data")
     installed = package / PACKAGED_DATA
     return installed if installed.is_dir() else package.parent / "data"
 

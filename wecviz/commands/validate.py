@@ -8,7 +8,6 @@ import time
 from pathlib import Path
 
 from wecviz.cli import UsageError
-from wecviz.resources import data_path
 
 HELP = "Validate the SM-MBE surrogates: p_v errors vs ms-mbe and ms on random feasible 5-WEC designs."
 
@@ -23,7 +22,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=7, help="random seed of the designs (default 7)")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
     parser.add_argument("--plots", default=None, help="directory for validation.png and validation.html")
-    parser.add_argument("--out", default=str(data_path("validation")),
+    parser.add_argument("--out", default=None,
                         help="summary directory (default: the shipped data/validation, read by the dashboard)")
     parser.add_argument("--work", default="work-cache/validate", help="resumable results directory")
     parser.add_argument("--models", default=None, help="surrogate model directory (default data/models)")
@@ -37,7 +36,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from wecviz.learn.validation import run_study
+    from wecviz.learn.validation import SUMMARY_DIR, run_study
     from wecviz.sites import SITE_IDS
 
     if args.samples < 1:
@@ -52,8 +51,9 @@ def run(args: argparse.Namespace) -> int:
     if args.site not in SITE_IDS:
         raise UsageError(f"--site: one of {', '.join(SITE_IDS)}, got {args.site!r}")
     deadline = None if args.minutes is None else time.time() + 60.0 * args.minutes
+    out = SUMMARY_DIR if args.out is None else Path(args.out)
     summary = run_study(args.samples, ms_mbe, ms, site_id=args.site, seed=args.seed, work=Path(args.work),
-                        out=Path(args.out) if args.out else None, plots=Path(args.plots) if args.plots else None,
+                        out=out, plots=Path(args.plots) if args.plots else None,
                         scheduler=args.scheduler, n_workers=args.workers, progress=not args.no_progress,
                         models=args.models, deadline=deadline, summary_only=args.summary_only)
     if args.json:

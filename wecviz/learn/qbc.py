@@ -26,8 +26,8 @@ from typing import Any
 
 import numpy as np
 
-from wecviz.learn.training_data import OMEGA_TRAIN, PlantTask, SampleStore, plan_tasks, run_tasks
 from wecviz.learn.space import DOMAIN, sobol
+from wecviz.learn.training_data import OMEGA_TRAIN, PlantTask, SampleStore, plan_tasks, run_tasks
 
 
 @dataclass(frozen=True)

@@ -29,12 +29,14 @@ from numpy.typing import NDArray
 
 from wecviz.conventions import Environment
 from wecviz.design import PAPER_BOUNDS, DesignBounds, FarmDesign
-from wecviz.learn.training_data import OMEGA_TRAIN, PlantTask, solve_task
 from wecviz.learn.space import DOMAIN
+from wecviz.learn.training_data import OMEGA_TRAIN, PlantTask, solve_task
 from wecviz.resources import data_path
 
 COMPARISONS = (("sm-mbe", "ms-mbe"), ("ms-mbe", "ms"), ("sm-mbe", "ms"))
 """(method, reference) pairs of the error report."""
+SUMMARY_DIR: Path = data_path("validation")
+"""Default summary folder: the shipped ``data/validation`` that the dashboard's Validation tab reads."""
 
 
 # --- designs ------------------------------------------------------------------------------------
@@ -209,7 +211,7 @@ def _binned(values: NDArray, rel: NDArray, edges: list[float]) -> list[dict[str,
 
 
 def run_study(n_samples: int, ms_mbe_samples: int, ms_samples: int, site_id: str = "N46229", seed: int = 7,
-              work: Path = Path("work-cache/validate"), out: Path | None = data_path("validation"),
+              work: Path = Path("work-cache/validate"), out: Path | None = SUMMARY_DIR,
               plots: Path | None = None, scheduler: str | None = None, n_workers: int = 2,
               progress: bool = True, models: str | None = None, omega: NDArray = OMEGA_TRAIN,
               log: Callable[[str], None] = print, deadline: float | None = None,
