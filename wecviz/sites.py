@@ -46,6 +46,7 @@ from typing import IO, Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from wecviz import site_archive
 from wecviz.conventions import HOURS_PER_YEAR, Environment, default_omega
 from wecviz.resources import data_path
 from wecviz.waves import (
@@ -60,8 +61,9 @@ from wecviz.waves import (
 DATA_DIR: Path = data_path("sites")
 """The package's site data folder (``data/sites``, see :mod:`wecviz.resources`)."""
 
-SITE_IDS: tuple[str, ...] = ("NAWC24", "NAEC8", "PI14", "N46229")
-SCENARIOS: tuple[str, ...] = ("hist", "rcp45", "rcp85")
+SITE_IDS: tuple[str, ...] = tuple(site_archive.SITES)
+"""The four sites of the seed paper (their regions: :data:`wecviz.site_archive.SITES`)."""
+SCENARIOS: tuple[str, ...] = tuple(site_archive.SCENARIOS)
 METHODS: tuple[str, ...] = ("gauss-kde", "scatter")
 KDE_PADDING: tuple[float, float] = (0.5, 0.5)
 """Padding of the data range (Hs in m, Tp in s) for the Legendre-Gauss nodes."""
@@ -425,13 +427,11 @@ def _metadata() -> dict:
 @cache
 def _series(site: str, scenario: str) -> tuple[NDArray, NDArray]:
     """Full hourly (hs, tp) of one stored series, float64 m and s (read-only)."""
-    from wecviz.site_archive import decode, series_key
-
     meta = _metadata()
     enc = meta["encoding"]
     with np.load(DATA_DIR / meta["npz"]) as z:
-        hs = decode(z[series_key(site, scenario, "hs")], enc["hs"]["scale"])
-        tp = decode(z[series_key(site, scenario, "tp")], enc["tp"]["scale"])
+        hs = site_archive.decode(z[site_archive.series_key(site, scenario, "hs")], enc["hs"]["scale"])
+        tp = site_archive.decode(z[site_archive.series_key(site, scenario, "tp")], enc["tp"]["scale"])
     return _readonly(hs), _readonly(tp)
 
 
