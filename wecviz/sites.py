@@ -10,7 +10,7 @@ builds from them
 * ``sea_state_spectra`` / ``sea_state_weights`` for non-linear paths (power and motion
   limits) that cannot collapse onto W.
 
-Data: the package reads only its own ``data/sites/`` (written by :mod:`wecviz.data`),
+Data: the package reads only its own ``data/sites/`` (written by :mod:`wecviz.site_archive`),
 never the external source folder. Years are consecutive blocks of 8760 hours; the
 partial last block is dropped. Bring-your-own data: :func:`load_csv_site`.
 
@@ -46,7 +46,9 @@ from typing import IO, Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from wecviz import site_archive
 from wecviz.conventions import HOURS_PER_YEAR, Environment, default_omega
+from wecviz.resources import data_path
 from wecviz.waves import (
     frequency_weights,
     jonswap_energy_flux,
@@ -56,11 +58,12 @@ from wecviz.waves import (
     jonswap_spectrum,
 )
 
-DATA_DIR: Path = Path(__file__).resolve().parent.parent / "data" / "sites"
-"""The package's site data folder (``<repository>/data/sites``)."""
+DATA_DIR: Path = data_path("sites")
+"""The package's site data folder (``data/sites``, see :mod:`wecviz.resources`)."""
 
-SITE_IDS: tuple[str, ...] = ("NAWC24", "NAEC8", "PI14", "N46229")
-SCENARIOS: tuple[str, ...] = ("hist", "rcp45", "rcp85")
+SITE_IDS: tuple[str, ...] = tuple(site_archive.SITES)
+"""The four sites of the seed paper (their regions: :data:`wecviz.site_archive.SITES`)."""
+SCENARIOS: tuple[str, ...] = tuple(site_archive.SCENARIOS)
 METHODS: tuple[str, ...] = ("gauss-kde", "scatter")
 KDE_PADDING: tuple[float, float] = (0.5, 0.5)
 """Padding of the data range (Hs in m, Tp in s) for the Legendre-Gauss nodes."""
@@ -412,7 +415,7 @@ class SiteClimate:
 def _metadata() -> dict:
     path = DATA_DIR / "sites.json"
     if not path.exists():
-        raise SiteDataError(f"site data missing: {path} (build it with `python -m wecviz.data build --from DIR`)")
+        raise SiteDataError(f"site data missing: {path} (build it with `python -m wecviz.site_archive build --from DIR`)")
     meta = json.loads(path.read_text())
     npz = DATA_DIR / meta["npz"]
     digest = hashlib.sha256(npz.read_bytes()).hexdigest()
@@ -424,13 +427,11 @@ def _metadata() -> dict:
 @cache
 def _series(site: str, scenario: str) -> tuple[NDArray, NDArray]:
     """Full hourly (hs, tp) of one stored series, float64 m and s (read-only)."""
-    from wecviz.data import decode, series_key
-
     meta = _metadata()
     enc = meta["encoding"]
     with np.load(DATA_DIR / meta["npz"]) as z:
-        hs = decode(z[series_key(site, scenario, "hs")], enc["hs"]["scale"])
-        tp = decode(z[series_key(site, scenario, "tp")], enc["tp"]["scale"])
+        hs = site_archive.decode(z[site_archive.series_key(site, scenario, "hs")], enc["hs"]["scale"])
+        tp = site_archive.decode(z[site_archive.series_key(site, scenario, "tp")], enc["tp"]["scale"])
     return _readonly(hs), _readonly(tp)
 
 
