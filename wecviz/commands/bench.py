@@ -12,6 +12,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("sections", nargs="*", metavar="SECTION", help="section names (default: all)")
     parser.add_argument("--json", action="store_true", help="print JSON instead of a table")
     parser.add_argument("--write-docs", action="store_true", help="rewrite the sections in docs/benchmarks.md")
+    parser.add_argument("--quick", action="store_true",
+                        help="small configuration of each section (seconds; a smoke test, not for the docs)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -19,9 +21,10 @@ def run(args: argparse.Namespace) -> int:
     from wecviz import bench
     from wecviz.cli import UsageError
 
-    bench._load_sections()
     unknown = [s for s in args.sections if s not in bench.SECTIONS]
     if unknown:
         raise UsageError(f"SECTION: unknown section(s) {', '.join(unknown)}; available: {', '.join(bench.SECTIONS)}")
-    bench.run(args.sections or None, as_json=args.json, docs=args.write_docs)
+    if args.quick and args.write_docs:
+        raise UsageError("--quick: cannot be combined with --write-docs (the docs hold the full measurements)")
+    bench.run(args.sections or None, as_json=args.json, docs=args.write_docs, quick=args.quick)
     return 0

@@ -35,7 +35,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from wecviz.learn.validation import run_study
+    from wecviz.learn.validation import run_validation
 
     if args.samples < 1:
         raise UsageError("--samples: must be >= 1")
@@ -49,7 +49,7 @@ def run(args: argparse.Namespace) -> int:
     if args.site not in ("NAWC24", "NAEC8", "PI14", "N46229"):
         raise UsageError("--site: one of NAWC24, NAEC8, PI14, N46229")
     deadline = None if args.minutes is None else time.time() + 60.0 * args.minutes
-    summary = run_study(args.samples, ms_mbe, ms, site_id=args.site, seed=args.seed, work=Path(args.work),
+    summary = run_validation(args.samples, ms_mbe, ms, site_id=args.site, seed=args.seed, work=Path(args.work),
                         out=Path(args.out) if args.out else None, plots=Path(args.plots) if args.plots else None,
                         scheduler=args.scheduler, n_workers=args.workers, progress=not args.no_progress,
                         models=args.models, deadline=deadline, summary_only=args.summary_only)

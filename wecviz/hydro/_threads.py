@@ -6,14 +6,19 @@ slower on 2 loaded cores). The heavy sections therefore run with one BLAS thread
 ``WECVIZ_BLAS_THREADS=N`` overrides (0 = leave the library's setting alone). Independent
 frequency chunks run on ``WECVIZ_THREADS`` worker threads (default: the number of CPUs, at
 most 4; numpy releases the GIL in LAPACK and in the large element-wise operations).
+
+Torch gets the same treatment: the optimiser's and the surrogate's tensors are small (a
+population of designs x frequencies), and on a shared 2-core machine two intra-op threads made
+one sm-mbe generation of 200 designs 2-7x slower (:func:`single_threaded_torch` for a block,
+:func:`set_torch_threads` for a whole process such as the dashboard server).
 """
 
 from __future__ import annotations
 
 import os
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import ThreadPoolExecutor
-from contextlib import AbstractContextManager, nullcontext
+from contextlib import AbstractContextManager, contextmanager, nullcontext
 from typing import TypeVar
 
 T = TypeVar("T")
@@ -58,3 +63,27 @@ def parallel_map(func: Callable[[int], T], items: Iterable[int]) -> list[T]:
         return [func(i) for i in items]
     with ThreadPoolExecutor(max_workers=n) as pool:
         return list(pool.map(func, items))
+
+
+def set_torch_threads(n: int) -> int | None:
+    """Set torch's intra-op thread count to ``n`` (>= 1); return the previous one (None without torch)."""
+    if n < 1:
+        raise ValueError(f"n: torch intra-op threads must be >= 1, got {n}")
+    try:
+        import torch  # a plain import waits for another thread's import to finish (sys.modules may be partial)
+    except ImportError:
+        return None
+    before = torch.get_num_threads()
+    torch.set_num_threads(n)
+    return before
+
+
+@contextmanager
+def single_threaded_torch() -> Iterator[None]:
+    """Run torch ops on one intra-op thread inside the block (restored after); also a decorator."""
+    before = set_torch_threads(1)
+    try:
+        yield
+    finally:
+        if before is not None:
+            set_torch_threads(before)

@@ -160,6 +160,13 @@ def family_inputs(family: str, radius: Any, draft: Any, distance: Any = None, ps
     return xp.stack(cols, -1)
 
 
+def scale_inputs(x: Any, lo: Any, hi: Any) -> Any:
+    """Raw network inputs (torch, (..., n_in)) clamped to the input box [lo, hi], then mapped to [-1, 1]."""
+    import torch
+
+    return (torch.maximum(torch.minimum(x, hi), lo) - lo) * (2.0 / (hi - lo)) - 1.0
+
+
 # --- committees --------------------------------------------------------------------------------
 
 
@@ -191,8 +198,7 @@ class Committee:
         import torch
 
         act = torch.nn.functional.silu if self.activation == "silu" else torch.tanh
-        lo, hi = self.x_lo, self.x_hi
-        h = (torch.maximum(torch.minimum(x, hi), lo) - lo) * (2.0 / (hi - lo)) - 1.0
+        h = scale_inputs(x, self.x_lo, self.x_hi)
         Ws, bs = self.weights, self.biases
         if member is not None:
             Ws = [W[member:member + 1] for W in Ws]
@@ -409,6 +415,14 @@ class SurrogateTerms:
         self.member = member
         self._grid: dict[bytes, tuple[Any, NDArray]] = {}
         self._last_single: tuple[tuple, tuple[NDArray, NDArray, NDArray]] | None = None
+
+    def clear_single_cache(self) -> None:
+        """Forget the last single-body result, so the next call recomputes its plants.
+
+        The interpolation matrices to the caller's frequency grid stay cached (they depend on the
+        grid only).
+        """
+        self._last_single = None
 
     # helpers
     def members(self) -> list[SurrogateTerms]:

@@ -28,6 +28,7 @@ from wecviz.hydro.surrogate import (
     SurrogateModels,
     family_inputs,
     pair_targets,
+    scale_inputs,
     single_targets,
 )
 from wecviz.learn.space import DOMAIN, TrainingDomain
@@ -118,7 +119,7 @@ def train_committee(fd: FamilyData, family: str, members: int, hidden: int, laye
     y_std = Y.std(0)
     y_scale = torch.clamp(y_std, min=1e-3 * float(y_std.max()) + 1e-12)
     Ys = (Y - y_mean) / y_scale
-    Xs = (torch.maximum(torch.minimum(X, x_hi), x_lo) - x_lo) * (2.0 / (x_hi - x_lo)) - 1.0
+    Xs = scale_inputs(X, x_lo, x_hi)
     # bootstrap over groups: the row pool of each member
     uniq, inverse = np.unique(fd.groups, return_inverse=True)
     rows_of = np.split(np.argsort(inverse, kind="stable"), np.cumsum(np.bincount(inverse))[:-1])

@@ -145,7 +145,8 @@ def _evaluator(method: str, site_id: str, omega: NDArray, models: str | None) ->
     return ev
 
 
-def _arrays(designs: list[FarmDesign]) -> tuple[NDArray, ...]:
+def design_arrays(designs: list[FarmDesign]) -> tuple[NDArray, ...]:
+    """(radius, draft, x, y, pto_damping, pto_stiffness) of the designs, stacked: (P,), (P,), (P, n) x 4."""
     return (np.array([d.radius for d in designs]), np.array([d.draft for d in designs]),
             np.array([d.x for d in designs]), np.array([d.y for d in designs]),
             np.array([d.pto_damping for d in designs]), np.array([d.pto_stiffness for d in designs]))
@@ -157,7 +158,7 @@ def evaluate_design(index: int, design_json: str, method: str, site_id: str, ome
     t0 = time.perf_counter()
     d = FarmDesign.from_json(design_json)
     ev = _evaluator(method, site_id, np.asarray(omega, float), models)
-    m = ev.evaluate_population(*_arrays([d]))
+    m = ev.evaluate_population(*design_arrays([d]))
     return {"index": index, "method": method, "p_v_kw_per_m3": float(m.p_v_kw_per_m3[0]),
             "q_factor": float(m.q_factor[0]), "seconds": time.perf_counter() - t0}
 
@@ -207,13 +208,13 @@ def _binned(values: NDArray, rel: NDArray, edges: list[float]) -> list[dict[str,
     return out
 
 
-def run_study(n_samples: int, ms_mbe_samples: int, ms_samples: int, site_id: str = "N46229", seed: int = 7,
-              work: Path = Path("work-cache/validate"), out: Path | None = Path("data/validation"),
-              plots: Path | None = None, scheduler: str | None = None, n_workers: int = 2,
-              progress: bool = True, models: str | None = None, omega: NDArray = OMEGA_TRAIN,
-              log: Callable[[str], None] = print, deadline: float | None = None,
-              summary_only: bool = False) -> dict[str, Any]:
-    """Run (or resume) the study and write the summary; returns the summary dict.
+def run_validation(n_samples: int, ms_mbe_samples: int, ms_samples: int, site_id: str = "N46229", seed: int = 7,
+                   work: Path = Path("work-cache/validate"), out: Path | None = Path("data/validation"),
+                   plots: Path | None = None, scheduler: str | None = None, n_workers: int = 2,
+                   progress: bool = True, models: str | None = None, omega: NDArray = OMEGA_TRAIN,
+                   log: Callable[[str], None] = print, deadline: float | None = None,
+                   summary_only: bool = False) -> dict[str, Any]:
+    """Run (or resume) the surrogate validation against MS-MBE and MS, write the summary; returns it.
 
     ``summary_only``: run no new MS evaluation, summarise the results already on disk.
     """
@@ -222,7 +223,7 @@ def run_study(n_samples: int, ms_mbe_samples: int, ms_samples: int, site_id: str
     work = Path(work)
     work.mkdir(parents=True, exist_ok=True)
     designs = random_designs(n_samples, seed)
-    arrays = _arrays(designs)
+    arrays = design_arrays(designs)
     p_v = {"sm-mbe": np.full(n_samples, np.nan), "ms-mbe": np.full(n_samples, np.nan),
            "ms": np.full(n_samples, np.nan)}
     results = work / f"results_{site_id}_seed{seed}.jsonl"
@@ -418,10 +419,11 @@ def write_plots(p_v: dict[str, NDArray], directory: Path) -> list[Path]:
 __all__ = [
     "COMPARISONS",
     "ExactMBETerms",
+    "design_arrays",
     "error_stats",
     "evaluate_design",
     "random_designs",
-    "run_study",
+    "run_validation",
     "write_plots",
 ]
 

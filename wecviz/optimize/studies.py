@@ -13,7 +13,6 @@ optimising and check methods side by side, plus a layout plot per site and study
 
 from __future__ import annotations
 
-import contextlib
 import functools
 import threading
 import time
@@ -24,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from wecviz.hydro._threads import single_threaded_torch
 from wecviz.optimize.problems import OBJECTIVES, FarmProblem, PopulationEvaluator, study_spec
 from wecviz.optimize.refine import refine
 from wecviz.optimize.results import RESULT_SCHEMA, jsonable, versions, write_json_atomic
@@ -127,23 +127,6 @@ def make_evaluator(
         if callable(getattr(getattr(base, "terms", None), "members", None)):
             return FarmEvaluator(climate, omega=omega, provider=MBEProvider(base.terms, "sm-mbe", spread=False))
     return FarmEvaluator(climate, method=method, omega=omega)
-
-
-@contextlib.contextmanager
-def single_threaded_torch() -> Any:
-    """Run torch ops on one intra-op thread inside the block (restored after).
-
-    The optimiser's tensors are small (a population of designs x frequencies); on a shared
-    2-core machine two intra-op threads made one sm-mbe generation of 200 designs 2-7x slower.
-    """
-    import torch  # a plain import waits for another thread's import to finish (sys.modules may be partial)
-
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    try:
-        yield
-    finally:
-        torch.set_num_threads(before)
 
 
 def _metrics_record(evaluator: PopulationEvaluator, design) -> dict[str, Any]:
@@ -501,83 +484,3 @@ def write_tables(records: Sequence[dict[str, Any]], out_dir: str | Path) -> list
         files += [csv, md]
     return files
 
-
-def benchmark(
-    site_id: str = "NAWC24",
-    method: str = "sm-mbe",
-    study: str = "III",
-    pop_size: int = 200,
-    n_gen: int = 100,
-    seed: int = 0,
-    refine_maxiter: int = 30,
-) -> list[dict[str, Any]]:
-    """Timings of the optimiser (``wecviz bench optimize``): rows {name, value, unit, note}.
-
-    * the GA of ``study`` (Study III: 20 variables) with ``pop_size`` x ``n_gen`` at one site;
-    * one generation (mean), and the share of the time spent in the evaluator;
-    * the gradient polish of the GA answer (``refine_maxiter`` SLSQP iterations).
-    """
-    with single_threaded_torch():
-        return _benchmark(site_id, method, study, pop_size, n_gen, seed, refine_maxiter)
-
-
-def _benchmark(
-    site_id: str, method: str, study: str, pop_size: int, n_gen: int, seed: int, refine_maxiter: int
-) -> list[dict[str, Any]]:
-    evaluator = make_evaluator(site_id, "hist", method)
-    problem = FarmProblem(evaluator, study_spec(study))
-    spent = [0.0]
-    inner = problem.evaluate_metrics
-
-    def timed_metrics(X, force=False):
-        t = time.perf_counter()
-        try:
-            return inner(X, force=force)
-        finally:
-            spent[0] += time.perf_counter() - t
-
-    problem.evaluate_metrics = timed_metrics  # type: ignore[method-assign]
-    t0 = time.perf_counter()
-    ga = GARunner(problem, pop_size=pop_size, n_gen=n_gen, seed=seed).run()
-    t_ga = time.perf_counter() - t0
-    label = f"Study {study} ({problem.n_var} variables), {site_id} hist, {method}, pop {pop_size} x {n_gen} gens"
-    rows = [
-        {
-            "name": f"GA Study {study}",
-            "value": t_ga,
-            "unit": "s",
-            "note": label + f"; best p_v {ga.best_p_v:.4g} kW/m^3",
-        },
-        {"name": "GA per generation", "value": t_ga / max(ga.n_gen, 1), "unit": "s", "note": label},
-        {"name": "GA time in the evaluator", "value": spent[0], "unit": "s", "note": f"{ga.n_evals} evaluations"},
-    ]
-    problem.evaluate_metrics = inner  # type: ignore[method-assign]
-    res = refine(problem, ga.best_x, maxiter=refine_maxiter)
-    rows.append(
-        {
-            "name": "gradient polish",
-            "value": res.elapsed_s,
-            "unit": "s",
-            "note": f"{res.gradient}, {res.n_iter} SLSQP iterations: p_v {res.p_v_ga:.4g} -> "
-            f"{res.p_v_refined:.4g} kW/m^3 ({method})",
-        }
-    )
-    return rows
-
-
-def register_benchmark() -> None:
-    """Register :func:`benchmark` as the ``optimize`` section of ``wecviz bench`` (Study III, sm-mbe)."""
-    from wecviz.bench import SECTIONS, register
-
-    if "optimize" in SECTIONS:
-        return
-
-    @register("optimize", "Optimisation (GA and refinement)")
-    def bench_optimize() -> dict:
-        """Study III (20 variables, population 200, 100 generations) at NAWC24 with sm-mbe; target <= 30 s."""
-        return {
-            "rows": benchmark(),
-            "text": "Target: Study III with sm-mbe in <= 30 s (the seed: 2.1 to 4.6 h per generation). "
-            "The evaluator share counts `FarmProblem.evaluate_metrics` (decode, constraints, hydrodynamics, "
-            "dynamics, metrics); the rest is pymoo's GA bookkeeping. API and results: docs/optimization.md.",
-        }

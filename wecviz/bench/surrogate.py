@@ -9,49 +9,38 @@ MBE assembly + dynamics without and with the committee spread of p_v).
 
 from __future__ import annotations
 
-import statistics
-import time
-
 import numpy as np
 
-from wecviz.bench import register
+from wecviz.bench.timing import median_time
+from wecviz.conventions import default_omega
+from wecviz.evaluate import FarmEvaluator
+from wecviz.hydro._threads import single_threaded_torch
+from wecviz.hydro.mbe import pair_geometry
+from wecviz.hydro.providers import MBEProvider
+from wecviz.hydro.surrogate import family_inputs, load_default_terms
+from wecviz.learn.validation import design_arrays, random_designs
+from wecviz.sites import load_site
 
 SITE = "N46229"
 
 
-def _median_time(func, repeat: int) -> float:
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        func()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
+def bench_surrogate(quick: bool = False, repeat: int = 7, ms_repeat: int = 1) -> dict:
+    """200 random designs by sm-mbe (median of ``repeat``) vs one by ms (quick: 8 designs, 8 omega, once)."""
+    import torch  # heavy optional dependency of the surrogate path
 
-
-@register("surrogate", "Surrogates (SM-MBE) vs MS")
-def bench_surrogate(repeat: int = 7, ms_repeat: int = 1) -> dict:
-    import torch
-
-    from wecviz.conventions import default_omega
-    from wecviz.evaluate import FarmEvaluator
-    from wecviz.hydro.mbe import pair_geometry
-    from wecviz.hydro.providers import MBEProvider
-    from wecviz.hydro.surrogate import family_inputs, load_default_terms
-    from wecviz.learn.validation import _arrays, random_designs
-    from wecviz.optimize.studies import single_threaded_torch
-    from wecviz.sites import load_site
-
-    omega = default_omega()
+    n_designs, n_omega = (8, 8) if quick else (200, 200)
+    repeat = 1 if quick else repeat
+    omega = default_omega(n_omega)
     site = load_site(SITE)
-    designs = random_designs(200, seed=11)
-    R, D, x, y, B, K = _arrays(designs)
+    designs = random_designs(n_designs, seed=11)
+    R, D, x, y, B, K = design_arrays(designs)
     terms = load_default_terms()
     ev = FarmEvaluator(site, provider=MBEProvider(terms, "sm-mbe"), omega=omega)
     ev_mean = FarmEvaluator(site, provider=MBEProvider(terms, "sm-mbe", spread=False), omega=omega)
     _, _, L, psi = pair_geometry(x, y, 0.0)
 
     def terms_only():
-        terms._last_single = None  # no reuse between repeats: every call computes its plants
+        terms.clear_single_cache()  # no reuse between repeats: every call computes its plants
         terms.single(R, D, omega)
         terms.pair(R, D, L, psi, omega)
 
@@ -79,18 +68,18 @@ def bench_surrogate(repeat: int = 7, ms_repeat: int = 1) -> dict:
         for f in (terms_only, networks_only, lambda: ev_mean.evaluate_population(R, D, x, y, B, K)):
             f()  # warm-up (interpolation matrix, torch kernels)
         threads = torch.get_num_threads()
-        t_terms = _median_time(terms_only, repeat)
-        t_networks = _median_time(networks_only, repeat)
-        t_mean = _median_time(lambda: ev_mean.evaluate_population(R, D, x, y, B, K), repeat)
-        t_full = _median_time(lambda: ev.evaluate_population(R, D, x, y, B, K), repeat)
+        t_terms = median_time(terms_only, repeat)
+        t_networks = median_time(networks_only, repeat)
+        t_mean = median_time(lambda: ev_mean.evaluate_population(R, D, x, y, B, K), repeat)
+        t_full = median_time(lambda: ev.evaluate_population(R, D, x, y, B, K), repeat)
     ev_ms = FarmEvaluator(site, method="ms", omega=omega)
     one = [a[:1] for a in (R, D, x, y, B, K)]
-    t_ms = _median_time(lambda: (ev_ms.provider.clear() if hasattr(ev_ms.provider, "clear") else None,
+    t_ms = median_time(lambda: (ev_ms.provider.clear() if hasattr(ev_ms.provider, "clear") else None,
                                  ev_ms.evaluate_population(*one)), ms_repeat)
-    speedup = t_ms / (t_mean / 200.0)
+    speedup = t_ms / (t_mean / n_designs)
     table = [
         {"name": "sm_mbe_population_200_s", "value": t_mean, "unit": "s",
-         "note": f"p_v of 200 designs, 200 omega, site {SITE}, committee mean (median of {repeat})"},
+         "note": f"p_v of {n_designs} designs, {n_omega} omega, site {SITE}, committee mean (median of {repeat})"},
         {"name": "sm_mbe_population_200_with_spread_s", "value": t_full, "unit": "s",
          "note": "same, plus p_v of each of the K committee members for p_v_std"},
         {"name": "sm_mbe_terms_200_s", "value": t_terms, "unit": "s",
@@ -99,8 +88,8 @@ def bench_surrogate(repeat: int = 7, ms_repeat: int = 1) -> dict:
          "note": f"the committee forward passes alone ({sum(len(v) for v in rows.values())} input rows x "
                  f"{terms.models.members} members; the floor of the path)"},
         {"name": "ms_design_s", "value": t_ms, "unit": "s",
-         "note": f"one design by ms, 200 omega, cold caches (median of {ms_repeat})"},
-        {"name": "speedup_per_design", "value": speedup, "unit": "x", "note": "ms_design_s / (sm_mbe_population_200_s / 200)"},
+         "note": f"one design by ms, {n_omega} omega, cold caches (median of {ms_repeat})"},
+        {"name": "speedup_per_design", "value": speedup, "unit": "x", "note": f"ms_design_s / (sm_mbe_population_200_s / {n_designs})"},
     ]
     text = ("200 random feasible designs (`learn.validation.random_designs`, seed 11): every design has its own "
             "R, D, layout and per-device control, so nothing is shared between designs; models loaded and the "
