@@ -33,3 +33,15 @@ def test_write_docs_replaces_only_its_section(tmp_path):
 def test_unknown_section_exits_2(capsys):
     assert main(["bench", "no-such-section"]) == 2
     assert "SECTION" in capsys.readouterr().err
+
+
+def test_quick_is_never_written_to_the_docs(capsys):
+    assert main(["bench", "hydro", "--quick", "--write-docs"]) == 2
+    assert "--quick" in capsys.readouterr().err
+
+
+def test_sections_and_docs_path():
+    assert list(bench.SECTIONS) == ["hydro", "surrogate", "evaluate", "optimize", "dashboard"]
+    titles = {s.title for s in bench.SECTIONS.values()}
+    headings = {line[3:] for line in bench.DOCS_PATH.read_text().splitlines() if line.startswith("## ")}
+    assert titles <= headings  # --write-docs rewrites the existing sections, never appends new ones
