@@ -215,7 +215,8 @@ def test_ga_session_streams_generations_and_stops(factory):
     assert not ga.running and ga.result is not None and ga.result.stopped
     assert ga.result.n_gen < 500 and ("I", "NAWC24", "hist") in ga.results
     assert ga.status.startswith("Stopped")
-    assert not ga.start() or ga.running  # a new run can start after a stop
+    assert ga.start(), ga.status  # a new run can start after a stop
+    assert ga.running and ga.generation == 0 and ga.result is None
     ga.stop()
     ga.join(30)
 

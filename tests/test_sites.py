@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import hashlib
 import io
 import json
 import math
+import os
 from pathlib import Path
 
 import numpy as np
@@ -26,7 +28,10 @@ from wecviz.waves import energy_flux, frequency_weights, jonswap_spectrum
 # from the raw USGS files over all their hours.
 README_MEAN_HS = {"NAWC24": 2.35, "NAEC8": 1.52, "PI14": 2.61, "N46229": 2.08}
 RAW_MEAN_HS = {"NAWC24": 2.34758, "NAEC8": 1.52258, "PI14": 2.61337, "N46229": 2.08500}
-RAW_DIR = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "usgs"
+RAW_DIR = Path(os.environ.get("WECVIZ_USGS_RAW", Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "usgs"))
+"""The raw USGS .mat files (not in the repository); ``WECVIZ_USGS_RAW`` overrides."""
+RAW_PI14_RCP85_PERIOD_SHA256 = "42862de5b74b09da5a31e228c2a8342e1e804381b8bb677dd72d42785acc9758"
+"""sha256 of USGS_PI14_gfdlrcp85_mid_period.mat's ``period`` series as little-endian float64 (105,532 hours)."""
 
 
 @pytest.mark.parametrize("site", SITE_IDS)
@@ -40,12 +45,24 @@ def test_mean_hs_matches_raw_data(site):
     assert round(float(hs_all.mean()), 2) == README_MEAN_HS[site]
 
 
-def test_packaged_copy_is_the_raw_data_when_available():
+def _period_digest(period: np.ndarray) -> str:
+    return hashlib.sha256(np.ascontiguousarray(period, dtype="<f8").tobytes()).hexdigest()
+
+
+def test_packaged_copy_is_the_raw_data():
+    # the packaged PI14 rcp85 periods decode to exactly the raw USGS values (digest recorded from the raw file)
+    assert _period_digest(_series("PI14", "rcp85")[1]) == RAW_PI14_RCP85_PERIOD_SHA256
+
+
+@pytest.mark.raw_data
+def test_recorded_digest_is_the_raw_file():
     if not RAW_DIR.is_dir():
-        pytest.skip("raw USGS folder not present (fresh clone); the packaged copy is checked above")
+        pytest.skip(f"raw USGS folder {RAW_DIR} absent (fresh clone; set WECVIZ_USGS_RAW): "
+                    "test_packaged_copy_is_the_raw_data checked its recorded digest")
     from scipy.io import loadmat
 
     raw = loadmat(RAW_DIR / "USGS_PI14_gfdlrcp85_mid_period.mat")["period"].ravel()
+    assert _period_digest(raw) == RAW_PI14_RCP85_PERIOD_SHA256
     assert np.array_equal(_series("PI14", "rcp85")[1], raw)
 
 
