@@ -5,15 +5,14 @@ from __future__ import annotations
 import copy
 import html
 import json
-import math
 import pickle
 import time
 from pathlib import Path
 from types import SimpleNamespace
 
 import holoviews as hv
-import numpy as np
 import pytest
+from fakes import evaluator_factory
 
 from wecviz.dashboard.compare_tab import SESSION_SOURCE, CompareTab, ResultFileError, parse_result_file
 from wecviz.dashboard.ga import GASession
@@ -23,30 +22,11 @@ from wecviz.dashboard.model import FarmModel
 GOOD = Path(__file__).resolve().parents[1] / "docs" / "optimization" / "study-I-NAWC24-ms.json"
 
 
-class StubEvaluator:
-    """Metrics that depend on the design (logic only, not physics)."""
-
-    def __init__(self, method: str) -> None:
-        self.method = method
-
-    def evaluate(self, d):
-        n = len(d.x)
-        dev_p = 1e3 * d.radius**2 * (1.0 + 0.01 * np.cos(0.05 * np.asarray(d.x)))
-        omega = np.linspace(0.3, 2.0, 20)
-        return SimpleNamespace(
-            p_v_kw_per_m3=dev_p.sum() / 1e3 / (n * math.pi * d.radius**2 * d.draft), farm_power_w=dev_p.sum(),
-            aep_mwh=dev_p.sum() * 8.76e-3, q_factor=1.0, device_power_w=dev_p, device_q_factor=np.ones(n),
-            max_significant_heave_over_draft=0.3 / d.draft, omega=omega,
-            power_spectrum_w=np.outer(np.exp(-(omega - 1.0) ** 2), dev_p), p_v_std_kw_per_m3=None, method=self.method)
-
-
 @pytest.fixture
 def tab() -> CompareTab:
     if "bokeh" not in hv.Store.renderers:
         hv.extension("bokeh", logo=False)
-    def factory(site, scenario, method):
-        return StubEvaluator(method)
-
+    factory = evaluator_factory()
     model = FarmModel(jobs=SessionJobs(), evaluator_factory=factory, method="ms-mbe", auto_exact=False,
                       evaluation="sync")
     ga = GASession(evaluator_factory=factory, method="ms-mbe")
@@ -276,7 +256,7 @@ def test_slot_released_after_finish_and_error_with_one_view_update(fail):
 def test_optima_table_of_a_hidden_tab_waits_until_shown():
     from wecviz.dashboard.session import DashboardSession
 
-    s = DashboardSession(evaluator_factory=lambda site, scenario, method: StubEvaluator(method), method="ms-mbe",
+    s = DashboardSession(evaluator_factory=evaluator_factory(), method="ms-mbe",
                          auto_exact=False, evaluation="sync")
     s.template()
     s.compare.load_files([(GOOD.name, GOOD.read_bytes())])

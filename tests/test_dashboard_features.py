@@ -11,6 +11,7 @@ from types import SimpleNamespace
 import numpy as np
 import param
 import pytest
+from fakes import CountingEvaluator, evaluator_factory
 
 from wecviz.dashboard import backend, wavefield
 from wecviz.dashboard.jobs import SessionJobs
@@ -19,35 +20,6 @@ from wecviz.dashboard.wavefield import PERIOD_RANGE, WaveFieldView, compute_fiel
 from wecviz.design import FarmDesign
 
 SMALL_GRID = 21
-
-
-class FakeEvaluator:
-    """Layout-sensitive metrics (not physics) for the model logic; ``ms`` differs by 1 %."""
-
-    def __init__(self, method: str, delay_s: float = 0.0) -> None:
-        self.method, self.delay_s, self.calls = method, delay_s, 0
-
-    def evaluate(self, d):
-        self.calls += 1
-        if self.delay_s:
-            time.sleep(self.delay_s)
-        x, y = np.asarray(d.x), np.asarray(d.y)
-        q_dev = 1.0 + 0.01 * np.cos(0.05 * x + 0.03 * y)
-        dev_p = 1e3 * d.radius**2 * (d.pto_damping[0] / 5e5 + 1.0) * q_dev * (1.01 if self.method == "ms" else 1.0)
-        omega = np.linspace(0.3, 2.0, 10)
-        vol = len(x) * math.pi * d.radius**2 * d.draft
-        return SimpleNamespace(
-            p_v_kw_per_m3=dev_p.sum() / 1e3 / vol, farm_power_w=dev_p.sum(), aep_mwh=dev_p.sum() * 8.76e-3,
-            q_factor=float(q_dev.mean()), device_power_w=dev_p, device_q_factor=q_dev,
-            max_significant_heave_over_draft=0.3 / d.draft, omega=omega,
-            power_spectrum_w=np.outer(np.exp(-(omega - 1.0) ** 2), dev_p), p_v_std_kw_per_m3=None, method=self.method)
-
-    def evaluate_population(self, radius, draft, x, y, pto_damping, pto_stiffness):
-        rows = [self.evaluate(FarmDesign(radius=r, draft=d, x=xi, y=yi, pto_damping=b, pto_stiffness=k))
-                for r, d, xi, yi, b, k in zip(radius, draft, x, y, pto_damping, pto_stiffness)]
-        return SimpleNamespace(**{name: np.array([getattr(r, name) for r in rows]) for name in (
-            "p_v_kw_per_m3", "farm_power_w", "q_factor", "max_significant_heave_over_draft")},
-            farm_power_delivered_w=np.array([r.farm_power_w * 0.745 for r in rows]))
 
 
 @pytest.fixture(autouse=True, scope="module")
@@ -60,12 +32,7 @@ def bokeh():
 
 @pytest.fixture
 def factory():
-    evaluators: dict = {}
-
-    def make(site, scenario, method):
-        return evaluators.setdefault((site, scenario, method), FakeEvaluator(method))
-
-    return make
+    return evaluator_factory()
 
 
 def fake_model(factory, **kw) -> FarmModel:
@@ -335,7 +302,7 @@ def test_apply_and_ms_check_checks_the_applied_design(evaluation):
     evaluators: dict = {}
 
     def make(site, scenario, method):  # a slow "exact" check, as in the page
-        return evaluators.setdefault((site, scenario, method), FakeEvaluator(method, 0.2 if method == "ms" else 0.0))
+        return evaluators.setdefault((site, scenario, method), CountingEvaluator(method, 0.2 if method == "ms" else 0.0))
 
     model = fake_model(make, evaluation=evaluation)
     settle(model, lambda: model.design is not None)

@@ -8,68 +8,18 @@ same model against the real evaluator.
 
 from __future__ import annotations
 
-import math
-import threading
 import time
-from types import SimpleNamespace
 
-import numpy as np
 import pytest
+from fakes import CountingEvaluator, evaluator_factory
 
 from wecviz.dashboard.jobs import SessionJobs
 from wecviz.dashboard.model import FarmModel
 
 
-class CountingEvaluator:
-    """Metrics that depend on R, D, B, K and every position (not physics; logic only)."""
-
-    def __init__(self, method: str, delay_s: float = 0.0) -> None:
-        self.method, self.calls, self.delay_s = method, 0, delay_s
-        self.site_factor = 1.0
-        self.lock = threading.Lock()
-
-    def evaluate(self, d):
-        with self.lock:
-            self.calls += 1
-        if self.delay_s:
-            time.sleep(self.delay_s)
-        x, y = np.asarray(d.x), np.asarray(d.y)
-        dist = np.hypot(x[:, None] - x[None], y[:, None] - y[None])
-        inter = np.cos(0.1 * dist[np.triu_indices(len(x), 1)]).sum() if len(x) > 1 else 0.0
-        q_dev = 1.0 + 0.01 * np.cos(0.05 * x + 0.03 * y)
-        base = 1e3 * d.radius**2 * (d.pto_damping[0] / 5e5 + 1e-6 * d.pto_stiffness[0] + 1.0)
-        dev_p = self.site_factor * base * q_dev * (1.0 + (0.01 if self.method == "ms" else 0.0))
-        omega = np.linspace(0.3, 2.0, 20)
-        vol = len(x) * math.pi * d.radius**2 * d.draft
-        return SimpleNamespace(
-            p_v_kw_per_m3=dev_p.sum() / 1e3 / vol * (1 + 0.001 * inter), farm_power_w=dev_p.sum(),
-            aep_mwh=dev_p.sum() * 8.76e-3, q_factor=float(q_dev.mean()), device_power_w=dev_p,
-            device_q_factor=q_dev, max_significant_heave_over_draft=0.3 / d.draft, omega=omega,
-            power_spectrum_w=np.outer(np.exp(-(omega - 1.0) ** 2), dev_p) / 10.0,
-            p_v_std_kw_per_m3=0.01 if self.method == "sm-mbe" else None, method=self.method)
-
-
-    def evaluate_population(self, radius, draft, x, y, pto_damping, pto_stiffness):
-        from wecviz.design import FarmDesign
-
-        rows = [self.evaluate(FarmDesign(radius=r, draft=d, x=xi, y=yi, pto_damping=b, pto_stiffness=k))
-                for r, d, xi, yi, b, k in zip(radius, draft, x, y, pto_damping, pto_stiffness)]
-        if self.delay_s:
-            time.sleep(self.delay_s)
-        return SimpleNamespace(**{name: np.array([getattr(r, name) for r in rows]) for name in (
-            "p_v_kw_per_m3", "farm_power_w", "q_factor", "max_significant_heave_over_draft")},
-            farm_power_delivered_w=np.array([r.farm_power_w * 0.745 for r in rows]))
-
-
 @pytest.fixture
 def factory():
-    evaluators: dict = {}
-
-    def make(site, scenario, method):
-        return evaluators.setdefault((site, scenario, method), CountingEvaluator(method))
-
-    make.evaluators = evaluators
-    return make
+    return evaluator_factory()
 
 
 def new_model(factory, **kw) -> FarmModel:

@@ -7,7 +7,7 @@ import threading
 
 import numpy as np
 import pytest
-from test_optimize_fakes import FakeEvaluator
+from fakes import FakeEvaluator
 
 from wecviz.design import PAPER_BOUNDS, FarmDesign
 from wecviz.optimize.baselines import (

@@ -1,6 +1,6 @@
 """Problems, GA and refinement on the real FarmEvaluator pipeline (site weights, dynamics, metrics).
 
-The hydrodynamic terms are cheap analytic stand-ins (tests/test_optimize_fakes.AnalyticTerms),
+The hydrodynamic terms are cheap analytic stand-ins (tests/fakes.AnalyticTerms),
 so this checks the wiring to wecviz.evaluate, including the torch gradient path, in seconds.
 """
 
@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from test_optimize_fakes import analytic_evaluator
+from fakes import analytic_evaluator
 
 from wecviz.design import FarmDesign
 from wecviz.optimize.problems import FarmProblem

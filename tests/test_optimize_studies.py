@@ -6,7 +6,7 @@ import json
 
 import numpy as np
 import pytest
-from test_optimize_fakes import FakeEvaluator
+from fakes import FakeEvaluator
 
 from wecviz.design import FarmDesign
 from wecviz.optimize.results import read_result, write_json_atomic
@@ -271,7 +271,7 @@ _INTERRUPTIBLE = """
 import sys, time
 sys.path.insert(0, {tests!r})
 import wecviz.optimize.studies as studies
-from test_optimize_fakes import FakeEvaluator
+from fakes import FakeEvaluator
 
 class Slow(FakeEvaluator):
     def evaluate_population(self, *a, **k):

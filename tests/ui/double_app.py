@@ -11,7 +11,7 @@ from pathlib import Path
 import panel as pn
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from test_dashboard_model import CountingEvaluator
+from fakes import CountingEvaluator
 
 from wecviz.dashboard import create_app
 

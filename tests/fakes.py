@@ -1,13 +1,22 @@
-"""A cheap analytical stand-in for FarmEvaluator, shared by the optimisation tests.
+"""The test doubles shared by the test suite (one home; ``from fakes import ...``).
 
-It honours the evaluator contract (``evaluate_population`` -> PopulationMetrics-like
-arrays, ``evaluate`` -> one design, ``evaluate_tensors`` -> torch dict) with smooth
-closed-form metrics, so the problems, the GA, the refinement and the batch runner are
-tested in milliseconds and independently of the hydrodynamics.
+* :class:`FakeEvaluator`: a cheap analytical stand-in for FarmEvaluator for the optimisation
+  tests. It honours the evaluator contract (``evaluate_population`` -> PopulationMetrics-like
+  arrays, ``evaluate`` -> one design, ``evaluate_tensors`` -> torch dict) with smooth
+  closed-form metrics, so the problems, the GA, the refinement and the batch runner are
+  tested in milliseconds and independently of the hydrodynamics.
+* :class:`AnalyticTerms` and :func:`analytic_evaluator`: closed-form MBE terms under the real
+  FarmEvaluator pipeline.
+* :class:`CountingEvaluator` and :func:`evaluator_factory`: the dashboard's layout-sensitive
+  double (logic, not physics), also served by tests/ui/double_app.py.
 """
 
 from __future__ import annotations
 
+import math
+import threading
+import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from types import SimpleNamespace
 
@@ -151,3 +160,62 @@ def analytic_evaluator(site: str = "NAWC24", **kwargs):
     from wecviz.sites import load_site
 
     return FarmEvaluator(load_site(site), provider=MBEProvider(AnalyticTerms(), "analytic"), **kwargs)
+
+
+class CountingEvaluator:
+    """Metrics that depend on R, D, B, K and every position (not physics; logic only).
+
+    Counts its calls; ``delay_s`` makes each evaluation slow; ``site_factor`` scales the power;
+    ``ms`` differs from the other methods by 1 % and ``sm-mbe`` reports a committee spread.
+    """
+
+    def __init__(self, method: str, delay_s: float = 0.0) -> None:
+        self.method, self.calls, self.delay_s = method, 0, delay_s
+        self.site_factor = 1.0
+        self.lock = threading.Lock()
+
+    def evaluate(self, d):
+        with self.lock:
+            self.calls += 1
+        if self.delay_s:
+            time.sleep(self.delay_s)
+        x, y = np.asarray(d.x), np.asarray(d.y)
+        dist = np.hypot(x[:, None] - x[None], y[:, None] - y[None])
+        inter = np.cos(0.1 * dist[np.triu_indices(len(x), 1)]).sum() if len(x) > 1 else 0.0
+        q_dev = 1.0 + 0.01 * np.cos(0.05 * x + 0.03 * y)
+        base = 1e3 * d.radius**2 * (d.pto_damping[0] / 5e5 + 1e-6 * d.pto_stiffness[0] + 1.0)
+        dev_p = self.site_factor * base * q_dev * (1.0 + (0.01 if self.method == "ms" else 0.0))
+        omega = np.linspace(0.3, 2.0, 20)
+        vol = len(x) * math.pi * d.radius**2 * d.draft
+        return SimpleNamespace(
+            p_v_kw_per_m3=dev_p.sum() / 1e3 / vol * (1 + 0.001 * inter), farm_power_w=dev_p.sum(),
+            aep_mwh=dev_p.sum() * 8.76e-3, q_factor=float(q_dev.mean()), device_power_w=dev_p,
+            device_q_factor=q_dev, max_significant_heave_over_draft=0.3 / d.draft, omega=omega,
+            power_spectrum_w=np.outer(np.exp(-(omega - 1.0) ** 2), dev_p) / 10.0,
+            p_v_std_kw_per_m3=0.01 if self.method == "sm-mbe" else None, method=self.method)
+
+    def evaluate_population(self, radius, draft, x, y, pto_damping, pto_stiffness):
+        rows = [self.evaluate(FarmDesign(radius=r, draft=d, x=xi, y=yi, pto_damping=b, pto_stiffness=k))
+                for r, d, xi, yi, b, k in zip(radius, draft, x, y, pto_damping, pto_stiffness)]
+        if self.delay_s:
+            time.sleep(self.delay_s)
+        return SimpleNamespace(**{name: np.array([getattr(r, name) for r in rows]) for name in (
+            "p_v_kw_per_m3", "farm_power_w", "q_factor", "max_significant_heave_over_draft")},
+            farm_power_delivered_w=np.array([r.farm_power_w * 0.745 for r in rows]))
+
+
+def evaluator_factory(delay_s: Callable[[str], float] = lambda method: 0.0) -> Callable[[str, str, str], CountingEvaluator]:
+    """A dashboard ``evaluator_factory``: one :class:`CountingEvaluator` per (site, scenario, method).
+
+    The doubles made so far are in the returned function's ``evaluators`` dict.
+    """
+    evaluators: dict[tuple[str, str, str], CountingEvaluator] = {}
+
+    def make(site: str, scenario: str, method: str) -> CountingEvaluator:
+        key = (site, scenario, method)
+        if key not in evaluators:
+            evaluators[key] = CountingEvaluator(method, delay_s(method))
+        return evaluators[key]
+
+    make.evaluators = evaluators  # type: ignore[attr-defined]
+    return make
