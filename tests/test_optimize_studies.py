@@ -303,3 +303,19 @@ def test_cli_ctrl_c_stops_between_generations_and_writes_the_result(tmp_path):
     rec = read_result(tmp_path / "optimize-II-NAWC24-hist-sm-mbe-seed0.json")
     assert rec["stopped"] and 1 <= len(rec["history"]) < 100000
     assert rec["design"].is_feasible() and "stopping after the current generation" in err
+
+
+def test_single_threaded_torch_restores_the_thread_count():
+    import torch
+
+    from wecviz.hydro._threads import set_torch_threads, single_threaded_torch
+
+    before = set_torch_threads(2)
+    try:
+        with single_threaded_torch():
+            assert torch.get_num_threads() == 1
+        assert torch.get_num_threads() == 2
+        with pytest.raises(ValueError, match="n: torch intra-op threads must be >= 1"):
+            set_torch_threads(0)
+    finally:
+        set_torch_threads(before)

@@ -25,6 +25,7 @@ from wecviz.hydro.surrogate import (
     pair_targets,
     radiation_from_targets,
     save_models,
+    scale_inputs,
     single_targets,
     spline_matrix,
 )
@@ -137,6 +138,23 @@ def test_shapes_and_spread(model_dir):
     # the spread is the members' standard deviation
     np.testing.assert_allclose(sp["A1"], np.std([m.single(R, D, OMEGA)[0] for m in members], axis=0, ddof=1),
                                rtol=1e-4)
+
+
+def test_single_cache_reused_until_cleared(model_dir):
+    terms = SurrogateTerms(load_models(model_dir))
+    R, D = np.array([1.0, 3.0]), np.array([1.0, 2.0])
+    first = terms.single(R, D, OMEGA)
+    assert terms.single(R, D, OMEGA)[0] is first[0]  # same plants: the last result is reused
+    terms.clear_single_cache()
+    again = terms.single(R, D, OMEGA)
+    assert again[0] is not first[0]
+    np.testing.assert_array_equal(again[0], first[0])
+
+
+def test_scale_inputs_maps_the_box_to_unit_range_and_clamps():
+    lo, hi = torch.tensor([-1.0, 0.0]), torch.tensor([6.0, 2.0])
+    x = torch.tensor([[-1.0, 0.0], [6.0, 2.0], [2.5, 1.0], [-9.0, 5.0]])
+    np.testing.assert_allclose(scale_inputs(x, lo, hi).numpy(), [[-1, -1], [1, 1], [0, 0], [-1, 1]], atol=1e-7)
 
 
 def test_batched_equals_per_design(model_dir):
