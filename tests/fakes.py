@@ -100,6 +100,22 @@ class FakeEvaluator:
         return FakeMetrics(**{k: v[0] for k, v in m.__dict__.items()})
 
 
+
+def fake_make_evaluator(check_scale: float = 1.0, made: list[tuple[str, str, str]] | None = None) -> Callable:
+    """A stand-in for ``optimize.studies.make_evaluator``: a :class:`FakeEvaluator` per call.
+
+    ``sm-mbe`` gets scale 1, any other (checking) method ``check_scale``; each call's
+    (site, scenario, method) is appended to ``made`` when given.
+    """
+
+    def make(site: str, scenario: str = "hist", method: str = "sm-mbe", n_omega: int | None = None,
+             spread: bool = False) -> FakeEvaluator:
+        if made is not None:
+            made.append((site, scenario, method))
+        return FakeEvaluator(scale=1.0 if method == "sm-mbe" else check_scale, method=method)
+
+    return make
+
 class AnalyticTerms:
     """Cheap closed-form one- and two-body terms (an MBETerms), numpy or torch.
 

@@ -6,7 +6,7 @@ import json
 
 import numpy as np
 import pytest
-from fakes import FakeEvaluator
+from fakes import FakeEvaluator, fake_make_evaluator
 
 from wecviz.design import FarmDesign
 from wecviz.optimize.results import read_result, write_json_atomic
@@ -95,12 +95,7 @@ def test_cli_optimize_json_and_result_file(tmp_path, monkeypatch, capsys):
     from wecviz.optimize import studies
 
     made = []
-
-    def fake_make_evaluator(site, scenario="hist", method="sm-mbe", n_omega=None, spread=False):
-        made.append((site, scenario, method))
-        return FakeEvaluator(scale=1.0 if method == "sm-mbe" else 0.95, method=method)
-
-    monkeypatch.setattr(studies, "make_evaluator", fake_make_evaluator)
+    monkeypatch.setattr(studies, "make_evaluator", fake_make_evaluator(check_scale=0.95, made=made))
     rc = main(
         [
             "optimize",
@@ -145,34 +140,18 @@ def test_cli_rejects_bad_arguments(capsys):
     assert "--sites" in capsys.readouterr().err
 
 
+def _short_ga(study: str, out) -> list[str]:
+    """``wecviz optimize`` arguments: a 10 x 2 GA of ``study``, no check, result file in ``out``."""
+    return ["optimize", "--study", study, "--pop", "10", "--gens", "2", "--out", str(out), "--check-method", "none",
+            "--no-progress"]
+
+
 def test_cli_baselines_from_a_result_file(tmp_path, monkeypatch, capsys):
     from wecviz.cli import main
     from wecviz.optimize import studies
 
-    monkeypatch.setattr(
-        studies,
-        "make_evaluator",
-        lambda site, scenario="hist", method="sm-mbe", n_omega=None, spread=False: FakeEvaluator(method=method),
-    )
-    assert (
-        main(
-            [
-                "optimize",
-                "--study",
-                "II",
-                "--pop",
-                "10",
-                "--gens",
-                "2",
-                "--out",
-                str(tmp_path),
-                "--check-method",
-                "none",
-                "--no-progress",
-            ]
-        )
-        == 0
-    )
+    monkeypatch.setattr(studies, "make_evaluator", fake_make_evaluator())
+    assert main(_short_ga("II", tmp_path)) == 0
     first = tmp_path / "optimize-II-NAWC24-hist-sm-mbe-seed0.json"
     capsys.readouterr()
     assert (
@@ -210,32 +189,8 @@ def test_cli_refines_an_earlier_result_with_another_method(tmp_path, monkeypatch
     from wecviz.cli import main
     from wecviz.optimize import studies
 
-    monkeypatch.setattr(
-        studies,
-        "make_evaluator",
-        lambda site, scenario="hist", method="sm-mbe", n_omega=None, spread=False: FakeEvaluator(
-            scale=1.0 if method == "sm-mbe" else 0.9, method=method
-        ),
-    )
-    assert (
-        main(
-            [
-                "optimize",
-                "--study",
-                "I",
-                "--pop",
-                "10",
-                "--gens",
-                "2",
-                "--out",
-                str(tmp_path),
-                "--check-method",
-                "none",
-                "--no-progress",
-            ]
-        )
-        == 0
-    )
+    monkeypatch.setattr(studies, "make_evaluator", fake_make_evaluator(check_scale=0.9))
+    assert main(_short_ga("I", tmp_path)) == 0
     first = read_result(tmp_path / "optimize-I-NAWC24-hist-sm-mbe-seed0.json")
     capsys.readouterr()
     assert (

@@ -10,6 +10,8 @@ import time
 
 import numpy as np
 
+from wecviz.hydro._threads import set_torch_threads
+
 TEXT = ("Target: <= 150 ms server-side for a drag with sm-mbe. The callback is dominated by "
         "`FarmEvaluator.evaluate` (sm-mbe mean plus committee members for the spread); the "
         "dashboard's own work is the difference between the rows. Browser round trip and the "
@@ -34,7 +36,7 @@ def drag_times(n: int = 9) -> dict[str, float]:
     from wecviz.dashboard import backend  # optional dependencies: this section only
     from wecviz.dashboard.session import DashboardSession
 
-    backend.single_threaded_torch()  # as app.py does for the server process
+    set_torch_threads(1)  # as app.py does for the server process
     method = "sm-mbe" if backend.surrogate_available() else "ms-mbe"
     s = DashboardSession(method=method, auto_exact=False, evaluation="sync")
     s.template()
