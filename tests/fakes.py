@@ -6,7 +6,8 @@
   closed-form metrics, so the problems, the GA, the refinement and the batch runner are
   tested in milliseconds and independently of the hydrodynamics.
 * :class:`AnalyticTerms` and :func:`analytic_evaluator`: closed-form MBE terms under the real
-  FarmEvaluator pipeline.
+  FarmEvaluator pipeline; :class:`SmoothTerms` (numpy only), :class:`ScaledTerms` and
+  :class:`SmoothCommittee` for the evaluator's batching, metric and committee-spread tests.
 * :class:`CountingEvaluator` and :func:`evaluator_factory`: the dashboard's layout-sensitive
   double (logic, not physics), also served by tests/ui/double_app.py.
 """
@@ -23,7 +24,12 @@ from types import SimpleNamespace
 import numpy as np
 
 from wecviz.design import FarmDesign
-from wecviz.dynamics import array_namespace
+from wecviz.dynamics import array_namespace, to_numpy
+from wecviz.evaluate import FarmEvaluator
+from wecviz.hydro.mbe import PairTerms
+from wecviz.hydro.providers import MBEProvider
+from wecviz.sites import load_site
+from wecviz.waves import wavenumber
 
 
 @dataclass
@@ -130,8 +136,6 @@ class AnalyticTerms:
         self.rho, self.g, self.depth = rho, g, depth
 
     def _k(self, xp, omega):
-        from wecviz.waves import wavenumber
-
         k = wavenumber(np.asarray(omega, float), self.depth, self.g)
         return k if xp is np else xp.as_tensor(k, dtype=xp.float64)
 
@@ -152,8 +156,6 @@ class AnalyticTerms:
         return A1, B1, F1
 
     def pair(self, radius, draft, distance, psi, omega):
-        from wecviz.hydro.mbe import PairTerms
-
         xp = array_namespace(radius, draft, distance, psi)
         A1, B1, F1 = self.single(radius, draft, omega)
         k = self._k(xp, omega)
@@ -169,12 +171,45 @@ class AnalyticTerms:
         )
 
 
+class SmoothTerms:
+    """Cheap analytic MBE terms with cylinder-like magnitudes (for batching and metric tests only)."""
+
+    def single(self, radius, draft, omega):
+        R, D, w = to_numpy(radius)[:, None], to_numpy(draft)[:, None], np.asarray(omega)[None]
+        k = w**2 / 9.81
+        A1 = 0.6 * 1025 * np.pi * R**3 * np.ones_like(w)
+        F1 = 1025 * 9.81 * np.pi * R**2 * np.exp(-k * D) * np.exp(-0.5j * k * R)
+        B1 = k * np.abs(F1) ** 2 / (4 * 1025 * 9.81 * 4.905 / w)  # deep-water Haskind
+        return A1, B1, F1
+
+    def pair(self, radius, draft, distance, psi, omega):
+        A1, B1, F1 = self.single(radius, draft, omega)
+        kL = (np.asarray(omega)[None, None] ** 2 / 9.81) * to_numpy(distance)[..., None]
+        s = to_numpy(radius)[:, None, None] / to_numpy(distance)[..., None]
+        return PairTerms(a_self=A1[:, None] * (1 + 0.1 * s * np.cos(2 * kL)), a_cross=A1[:, None] * 0.3 * s * np.cos(kL),
+                         b_self=B1[:, None] * (1 + 0.1 * s * np.sin(2 * kL)), b_cross=B1[:, None] * np.cos(kL) * s,
+                         f_self=F1[:, None] * (1 + 0.5 * s * np.cos(to_numpy(psi)[..., None]) * np.exp(1j * kL)))
+
+
+class ScaledTerms(SmoothTerms):
+    """SmoothTerms with the excitation scaled (a stand-in committee member)."""
+
+    def __init__(self, scale=1.0):
+        self.scale = scale
+
+    def single(self, radius, draft, omega):
+        A1, B1, F1 = super().single(radius, draft, omega)
+        return A1, B1, self.scale * F1
+
+
+class SmoothCommittee(SmoothTerms):
+    """SmoothTerms exposing three members (excitation x 0.9, 1, 1.2), as a surrogate committee does."""
+
+    def members(self):
+        return [ScaledTerms(s) for s in (0.9, 1.0, 1.2)]
+
 def analytic_evaluator(site: str = "NAWC24", **kwargs):
     """The real FarmEvaluator on a packaged site, with the analytic terms as its provider."""
-    from wecviz.evaluate import FarmEvaluator
-    from wecviz.hydro.providers import MBEProvider
-    from wecviz.sites import load_site
-
     return FarmEvaluator(load_site(site), provider=MBEProvider(AnalyticTerms(), "analytic"), **kwargs)
 
 

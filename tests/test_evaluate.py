@@ -6,56 +6,20 @@ import math
 import numpy as np
 import pytest
 import torch
+from fakes import ScaledTerms, SmoothCommittee, SmoothTerms
 
 from wecviz.cli import main
 from wecviz.conventions import default_omega
 from wecviz.design import FarmDesign
-from wecviz.dynamics import optimal_control, to_numpy
+from wecviz.dynamics import optimal_control
 from wecviz.evaluate import ClimateGrid, FarmEvaluator
 from wecviz.hydro.cylinder import isolated_coefficients
-from wecviz.hydro.mbe import PairTerms
 from wecviz.hydro.providers import BatchCoefficients, MBEProvider, get_provider
 from wecviz.metrics import Efficiencies
 from wecviz.sites import load_site
 from wecviz.waves import group_velocity, wavenumber
 
 OMEGA = default_omega(24)
-
-
-class SmoothTerms:
-    """Cheap analytic MBE terms with cylinder-like magnitudes (for batching and metric tests only)."""
-
-    def single(self, radius, draft, omega):
-        R, D, w = to_numpy(radius)[:, None], to_numpy(draft)[:, None], np.asarray(omega)[None]
-        k = w**2 / 9.81
-        A1 = 0.6 * 1025 * np.pi * R**3 * np.ones_like(w)
-        F1 = 1025 * 9.81 * np.pi * R**2 * np.exp(-k * D) * np.exp(-0.5j * k * R)
-        B1 = k * np.abs(F1) ** 2 / (4 * 1025 * 9.81 * 4.905 / w)  # deep-water Haskind
-        return A1, B1, F1
-
-    def pair(self, radius, draft, distance, psi, omega):
-        A1, B1, F1 = self.single(radius, draft, omega)
-        kL = (np.asarray(omega)[None, None] ** 2 / 9.81) * to_numpy(distance)[..., None]
-        s = to_numpy(radius)[:, None, None] / to_numpy(distance)[..., None]
-        return PairTerms(a_self=A1[:, None] * (1 + 0.1 * s * np.cos(2 * kL)), a_cross=A1[:, None] * 0.3 * s * np.cos(kL),
-                         b_self=B1[:, None] * (1 + 0.1 * s * np.sin(2 * kL)), b_cross=B1[:, None] * np.cos(kL) * s,
-                         f_self=F1[:, None] * (1 + 0.5 * s * np.cos(to_numpy(psi)[..., None]) * np.exp(1j * kL)))
-
-
-class ScaledTerms(SmoothTerms):
-    """SmoothTerms with the excitation scaled (a stand-in committee member)."""
-
-    def __init__(self, scale=1.0):
-        self.scale = scale
-
-    def single(self, radius, draft, omega):
-        A1, B1, F1 = super().single(radius, draft, omega)
-        return A1, B1, self.scale * F1
-
-
-class Committee(SmoothTerms):
-    def members(self):
-        return [ScaledTerms(s) for s in (0.9, 1.0, 1.2)]
 
 
 @pytest.fixture(scope="module")
@@ -273,13 +237,13 @@ def test_cli_regular_json_lists_and_infeasible(tmp_path, capsys):
 
 def test_committee_members_give_the_p_v_spread(site):
     d = FarmDesign.from_layout("row", radius=3.0, draft=1.0)
-    m = FarmEvaluator(site, omega=OMEGA, provider=MBEProvider(Committee(), "sm-mbe")).evaluate(d)
+    m = FarmEvaluator(site, omega=OMEGA, provider=MBEProvider(SmoothCommittee(), "sm-mbe")).evaluate(d)
     members = [FarmEvaluator(site, omega=OMEGA, provider=MBEProvider(ScaledTerms(s), "x")).evaluate(d).p_v_kw_per_m3
                for s in (0.9, 1.0, 1.2)]
     assert m.p_v_std_kw_per_m3 == pytest.approx(np.std(members), rel=1e-12) and m.p_v_std_kw_per_m3 > 0
     assert m.p_v_kw_per_m3 == pytest.approx(members[1], rel=1e-12)  # the committee mean terms here = member 2
     # the optimiser's hot path: the same mean, no members assembled, no spread
-    fast = FarmEvaluator(site, omega=OMEGA, provider=MBEProvider(Committee(), "sm-mbe", spread=False)).evaluate(d)
+    fast = FarmEvaluator(site, omega=OMEGA, provider=MBEProvider(SmoothCommittee(), "sm-mbe", spread=False)).evaluate(d)
     assert fast.p_v_std_kw_per_m3 is None and fast.p_v_kw_per_m3 == pytest.approx(m.p_v_kw_per_m3, rel=1e-12)
 
 
