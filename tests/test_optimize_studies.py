@@ -6,7 +6,7 @@ import json
 
 import numpy as np
 import pytest
-from test_optimize_fakes import FakeEvaluator
+from fakes import FakeEvaluator, fake_make_evaluator
 
 from wecviz.design import FarmDesign
 from wecviz.optimize.results import read_result, write_json_atomic
@@ -95,12 +95,7 @@ def test_cli_optimize_json_and_result_file(tmp_path, monkeypatch, capsys):
     from wecviz.optimize import studies
 
     made = []
-
-    def fake_make_evaluator(site, scenario="hist", method="sm-mbe", n_omega=None, spread=False):
-        made.append((site, scenario, method))
-        return FakeEvaluator(scale=1.0 if method == "sm-mbe" else 0.95, method=method)
-
-    monkeypatch.setattr(studies, "make_evaluator", fake_make_evaluator)
+    monkeypatch.setattr(studies, "make_evaluator", fake_make_evaluator(check_scale=0.95, made=made))
     rc = main(
         [
             "optimize",
@@ -145,34 +140,18 @@ def test_cli_rejects_bad_arguments(capsys):
     assert "--sites" in capsys.readouterr().err
 
 
+def _short_ga(study: str, out) -> list[str]:
+    """``wecviz optimize`` arguments: a 10 x 2 GA of ``study``, no check, result file in ``out``."""
+    return ["optimize", "--study", study, "--pop", "10", "--gens", "2", "--out", str(out), "--check-method", "none",
+            "--no-progress"]
+
+
 def test_cli_baselines_from_a_result_file(tmp_path, monkeypatch, capsys):
     from wecviz.cli import main
     from wecviz.optimize import studies
 
-    monkeypatch.setattr(
-        studies,
-        "make_evaluator",
-        lambda site, scenario="hist", method="sm-mbe", n_omega=None, spread=False: FakeEvaluator(method=method),
-    )
-    assert (
-        main(
-            [
-                "optimize",
-                "--study",
-                "II",
-                "--pop",
-                "10",
-                "--gens",
-                "2",
-                "--out",
-                str(tmp_path),
-                "--check-method",
-                "none",
-                "--no-progress",
-            ]
-        )
-        == 0
-    )
+    monkeypatch.setattr(studies, "make_evaluator", fake_make_evaluator())
+    assert main(_short_ga("II", tmp_path)) == 0
     first = tmp_path / "optimize-II-NAWC24-hist-sm-mbe-seed0.json"
     capsys.readouterr()
     assert (
@@ -210,32 +189,8 @@ def test_cli_refines_an_earlier_result_with_another_method(tmp_path, monkeypatch
     from wecviz.cli import main
     from wecviz.optimize import studies
 
-    monkeypatch.setattr(
-        studies,
-        "make_evaluator",
-        lambda site, scenario="hist", method="sm-mbe", n_omega=None, spread=False: FakeEvaluator(
-            scale=1.0 if method == "sm-mbe" else 0.9, method=method
-        ),
-    )
-    assert (
-        main(
-            [
-                "optimize",
-                "--study",
-                "I",
-                "--pop",
-                "10",
-                "--gens",
-                "2",
-                "--out",
-                str(tmp_path),
-                "--check-method",
-                "none",
-                "--no-progress",
-            ]
-        )
-        == 0
-    )
+    monkeypatch.setattr(studies, "make_evaluator", fake_make_evaluator(check_scale=0.9))
+    assert main(_short_ga("I", tmp_path)) == 0
     first = read_result(tmp_path / "optimize-I-NAWC24-hist-sm-mbe-seed0.json")
     capsys.readouterr()
     assert (
@@ -271,7 +226,7 @@ _INTERRUPTIBLE = """
 import sys, time
 sys.path.insert(0, {tests!r})
 import wecviz.optimize.studies as studies
-from test_optimize_fakes import FakeEvaluator
+from fakes import FakeEvaluator
 
 class Slow(FakeEvaluator):
     def evaluate_population(self, *a, **k):
@@ -303,3 +258,19 @@ def test_cli_ctrl_c_stops_between_generations_and_writes_the_result(tmp_path):
     rec = read_result(tmp_path / "optimize-II-NAWC24-hist-sm-mbe-seed0.json")
     assert rec["stopped"] and 1 <= len(rec["history"]) < 100000
     assert rec["design"].is_feasible() and "stopping after the current generation" in err
+
+
+def test_single_threaded_torch_restores_the_thread_count():
+    import torch
+
+    from wecviz.hydro._threads import set_torch_threads, single_threaded_torch
+
+    before = set_torch_threads(2)
+    try:
+        with single_threaded_torch():
+            assert torch.get_num_threads() == 1
+        assert torch.get_num_threads() == 2
+        with pytest.raises(ValueError, match="n: torch intra-op threads must be >= 1"):
+            set_torch_threads(0)
+    finally:
+        set_torch_threads(before)

@@ -36,7 +36,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from wecviz.learn.validation import SUMMARY_DIR, run_study
+    from wecviz.learn.validation import SUMMARY_DIR, run_validation
     from wecviz.sites import SITE_IDS
 
     if args.samples < 1:
@@ -52,10 +52,10 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"--site: one of {', '.join(SITE_IDS)}, got {args.site!r}")
     deadline = None if args.minutes is None else time.time() + 60.0 * args.minutes
     out = SUMMARY_DIR if args.out is None else Path(args.out)
-    summary = run_study(args.samples, ms_mbe, ms, site_id=args.site, seed=args.seed, work=Path(args.work),
-                        out=out, plots=Path(args.plots) if args.plots else None,
-                        scheduler=args.scheduler, n_workers=args.workers, progress=not args.no_progress,
-                        models=args.models, deadline=deadline, summary_only=args.summary_only)
+    summary = run_validation(args.samples, ms_mbe, ms, site_id=args.site, seed=args.seed, work=Path(args.work),
+                             out=out, plots=Path(args.plots) if args.plots else None,
+                             scheduler=args.scheduler, n_workers=args.workers, progress=not args.no_progress,
+                             models=args.models, deadline=deadline, summary_only=args.summary_only)
     if args.json:
         print(json.dumps(summary, indent=2))
     else:
