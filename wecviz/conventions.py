@@ -88,3 +88,8 @@ CONVENTIONS_BLOCK: dict[str, str] = {
     "units": "SI: omega rad/s, added_mass kg, radiation_damping N s/m, excitation_force N per m of wave amplitude",
 }
 """Machine-readable statement of the conventions, embedded in exported files."""
+
+
+def convention_attrs() -> dict[str, str]:
+    """:data:`CONVENTIONS_BLOCK` as NetCDF global attributes (``convention_<name>``)."""
+    return {f"convention_{k}": v for k, v in CONVENTIONS_BLOCK.items()}

@@ -22,13 +22,17 @@ the absorbed power per device (W), q-factor and heave; AEP is not reported.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+import json
+import os
+import tempfile
+from dataclasses import dataclass, field, make_dataclass
 from functools import cached_property
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from wecviz.conventions import HOURS_PER_YEAR, Environment, default_omega
+from wecviz.conventions import HOURS_PER_YEAR, Environment, convention_attrs, default_omega
 from wecviz.design import PAPER_BOUNDS, DesignBounds, FarmDesign, Violation
 from wecviz.dynamics import (
     absorbed_power,
@@ -44,6 +48,7 @@ from wecviz.hydro.providers import BatchCoefficients, HydroProvider, get_provide
 from wecviz.metrics import (
     Efficiencies,
     annual_energy_mwh,
+    interannual_std,
     limit_power,
     power_per_volume_kw,
     q_factor,
@@ -51,6 +56,7 @@ from wecviz.metrics import (
     significant_heave,
     yearly_mean_power,
 )
+from wecviz.schema import DIMENSIONS, METRICS, Metric, get_metric, population_metrics_names
 from wecviz.waves import frequency_weights
 
 Array = Any
@@ -137,118 +143,180 @@ class ClimateGrid:
 
 
 # ----------------------------------------------------------------------------- results
-@dataclass
-class PopulationMetrics:
-    """Metrics of P designs (numpy arrays; SI units in the names).
-
-    Attributes (shape):
-        p_v_kw_per_m3 (P,): delivered lifetime mean power per submerged volume, the paper's p_v.
-        farm_power_w (P,): lifetime mean absorbed power of the farm, before efficiencies.
-        farm_power_delivered_w (P,): after eta_pcc eta_oa eta_t.
-        device_power_w (P, n): absorbed, per device.  device_power_delivered_w (P, n).
-        q_factor (P,), device_q_factor (P, n).
-        aep_mwh (P,): delivered annual energy, lifetime mean (MWh/yr); nan in regular mode.
-        aep_mwh_std (P,): inter-annual standard deviation of the AEP (MWh/yr).
-        max_significant_heave_over_draft (P,): worst 4 sqrt(m0) of heave over the sea states
-            (lifetime probability >= 1 h/yr) and devices, divided by the draft.
-        p_v_std_kw_per_m3 (P,) or None: committee spread of p_v (sm-mbe only).
-    """
-
-    p_v_kw_per_m3: np.ndarray
-    farm_power_w: np.ndarray
-    farm_power_delivered_w: np.ndarray
-    device_power_w: np.ndarray
-    device_power_delivered_w: np.ndarray
-    q_factor: np.ndarray
-    device_q_factor: np.ndarray
-    aep_mwh: np.ndarray
-    aep_mwh_std: np.ndarray
-    max_significant_heave_over_draft: np.ndarray
-    p_v_std_kw_per_m3: np.ndarray | None = None
+class _PopulationMetricsAPI:
+    """Methods of :class:`PopulationMetrics` (its fields come from :data:`wecviz.schema.METRICS`)."""
 
     def __len__(self) -> int:
         return int(np.shape(self.p_v_kw_per_m3)[0])
 
+    def to_xarray(self) -> Any:
+        """xarray Dataset with dims ``design`` and ``device``; units and descriptions in ``attrs``."""
+        values = {name: getattr(self, name) for name in population_metrics_names()}
+        return metrics_dataset(values, {}, batch=True)
 
-@dataclass
-class FarmMetrics:
-    """All metrics of one design (SI units; :meth:`to_dict` gives the documented JSON)."""
 
-    method: str
-    mode: str  # "lifetime" or "regular"
-    climate: str
-    n_devices: int
-    volume_m3: float
-    p_v_kw_per_m3: float
-    farm_power_w: float
-    farm_power_delivered_w: float
-    device_power_w: np.ndarray
-    device_power_delivered_w: np.ndarray
-    isolated_device_power_w: np.ndarray
-    q_factor: float
-    device_q_factor: np.ndarray
-    aep_mwh: float | None
-    aep_mwh_std: float | None
-    aep_mwh_by_year: np.ndarray
-    years: np.ndarray
-    max_significant_heave_over_draft: float
-    device_max_significant_heave_m: np.ndarray
-    power_spectrum_w: np.ndarray
-    omega: np.ndarray
-    efficiency: float
-    sea_state_hs_m: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    sea_state_tp_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    sea_state_probability: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    sea_state_power_w: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
-    significant_heave_m: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
-    power_limit_w: float | None = None
-    regular_omega: float | None = None
-    p_v_std_kw_per_m3: float | None = None
-    violations: list[Violation] = field(default_factory=list)
-    design: FarmDesign | None = None
+class _FarmMetricsAPI:
+    """Methods of :class:`FarmMetrics` (its fields come from :data:`wecviz.schema.METRICS`)."""
+
+    def metric_values(self) -> dict[str, Any]:
+        """``{metric name: value}`` for every quantity of the schema (SI units)."""
+        return {m.name: getattr(self, m.name) for m in METRICS}
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready dict; field names carry their SI units (see docs/dynamics.md); nan -> null."""
-
-        def lst(a: Any) -> list:
-            return [float(v) for v in np.asarray(a).ravel()] if np.ndim(a) == 1 else np.asarray(a).tolist()
-
-        out: dict[str, Any] = {
-            "method": self.method,
-            "mode": self.mode,
-            "climate": self.climate,
-            "n_devices": self.n_devices,
-            "volume_m3": self.volume_m3,
-            "p_v_kw_per_m3": self.p_v_kw_per_m3,
-            "p_v_std_kw_per_m3": self.p_v_std_kw_per_m3,
-            "farm_power_w": self.farm_power_w,
-            "farm_power_delivered_w": self.farm_power_delivered_w,
-            "device_power_w": lst(self.device_power_w),
-            "device_power_delivered_w": lst(self.device_power_delivered_w),
-            "isolated_device_power_w": lst(self.isolated_device_power_w),
-            "q_factor": self.q_factor,
-            "device_q_factor": lst(self.device_q_factor),
-            "aep_mwh": self.aep_mwh,
-            "aep_mwh_std": self.aep_mwh_std,
-            "aep_mwh_by_year": lst(self.aep_mwh_by_year),
-            "years": [int(v) for v in np.asarray(self.years).ravel()] if self.mode == "lifetime" else [],
-            "max_significant_heave_over_draft": self.max_significant_heave_over_draft,
-            "device_max_significant_heave_m": lst(self.device_max_significant_heave_m),
-            "efficiency": self.efficiency,
-            "power_limit_w": self.power_limit_w,
-            "regular_omega_rad_per_s": self.regular_omega,
-            "omega_rad_per_s": lst(self.omega),
-            "power_spectrum_w": np.asarray(self.power_spectrum_w).tolist(),
-            "sea_state_hs_m": lst(self.sea_state_hs_m),
-            "sea_state_tp_s": lst(self.sea_state_tp_s),
-            "sea_state_probability": lst(self.sea_state_probability),
-            "sea_state_power_w": np.asarray(self.sea_state_power_w).tolist(),
-            "significant_heave_m": np.asarray(self.significant_heave_m).tolist(),
-            "violations": [v.to_dict() for v in self.violations],
-        }
+        """JSON-ready dict; keys from the schema (units in the names, docs/dynamics.md); nan -> null."""
+        out: dict[str, Any] = {"method": self.method, "mode": self.mode, "climate": self.climate,
+                               "n_devices": self.n_devices}
+        out.update({m.json_key: json_value(m, getattr(self, m.name)) for m in METRICS})
+        out["violations"] = [v.to_dict() for v in self.violations]
         if self.design is not None:
             out["design"] = self.design.to_dict()
         return _json_safe(out)
+
+    def _attrs(self) -> dict[str, Any]:
+        return {"method": self.method, "mode": self.mode, "climate": self.climate}
+
+    def to_xarray(self) -> Any:
+        """xarray Dataset with dims ``device``, ``year``, ``omega``, ``sea_state``.
+
+        Every variable carries ``units``, ``long_name`` and ``description``; the dataset's
+        ``attrs`` hold the method, mode, climate, the design (JSON), its violations (JSON)
+        and the conventions block.
+        """
+        attrs = self._attrs() | {"n_devices": self.n_devices,
+                                 "violations": json.dumps([v.to_dict() for v in self.violations])}
+        if self.design is not None:
+            attrs["design"] = self.design.to_json()
+        return metrics_dataset(self.metric_values(), attrs, batch=False)
+
+
+def _metric_field(metric: Metric, population: bool) -> tuple[str, Any, Any]:
+    kind: Any = np.ndarray if population or metric.dims else float
+    if metric.optional:
+        return metric.name, kind | None, field(default=None)
+    return metric.name, kind, field()
+
+
+PopulationMetrics = make_dataclass(
+    "PopulationMetrics",
+    [_metric_field(get_metric(name), population=True) for name in population_metrics_names()],
+    bases=(_PopulationMetricsAPI,), kw_only=True,
+    namespace={"__module__": __name__, "__doc__": """Metrics of P designs (numpy arrays, leading dimension P; the GA's results).
+
+    Fields: the metrics of :data:`wecviz.schema.METRICS` marked ``population`` (name, unit,
+    dims, description there); optional ones (``p_v_std_kw_per_m3``: sm-mbe only) may be None.
+    ``aep_mwh`` and ``aep_mwh_std`` are nan in regular mode.
+    """})
+
+FarmMetrics = make_dataclass(
+    "FarmMetrics",
+    [("method", str, field()), ("mode", str, field()), ("climate", str, field()), ("n_devices", int, field()),
+     *(_metric_field(m, population=False) for m in METRICS),
+     ("violations", list[Violation], field(default_factory=list)),
+     ("design", FarmDesign | None, field(default=None))],
+    bases=(_FarmMetricsAPI,), kw_only=True,
+    namespace={"__module__": __name__, "__doc__": """All metrics of one design (SI units; :meth:`to_dict` gives the documented JSON).
+
+    Fields: ``method``, ``mode`` (``"lifetime"`` or ``"regular"``), ``climate`` (text),
+    ``n_devices``, then every quantity of :data:`wecviz.schema.METRICS` (name, unit, dims,
+    description there), then ``violations`` and ``design``. A regular wave has no years
+    and no sea states: those dimensions are empty and the AEP is None.
+    """})
+
+
+def json_value(metric: Metric, value: Any) -> Any:
+    """A quantity's value as JSON (floats, lists of floats, nested lists; None stays None)."""
+    if value is None:
+        return None
+    if metric.integer:
+        return [int(v) for v in np.asarray(value).ravel()]
+    if not metric.dims:
+        return float(value)
+    array = np.asarray(value, dtype=float)
+    return [float(v) for v in array] if array.ndim == 1 else array.tolist()
+
+
+def _stack(arrays: list[np.ndarray]) -> np.ndarray:
+    """Stack per-design arrays on a new leading axis, padding with nan (designs with fewer devices)."""
+    shape = tuple(max(s) for s in zip(*(np.shape(a) for a in arrays)))
+    out = np.full((len(arrays), *shape), np.nan)
+    for i, a in enumerate(arrays):
+        out[(i, *(slice(0, k) for k in np.shape(a)))] = a
+    return out
+
+
+def metrics_dataset(values: dict[str, Any], attrs: dict[str, Any], batch: bool) -> Any:
+    """xarray Dataset of schema quantities ``{name: value}`` (a leading ``design`` dim when ``batch``).
+
+    Coordinates (frequency grid, years, sea states) become the coordinates of their
+    dimension; None values are left out. ``attrs`` plus the conventions block go to the
+    dataset's attrs.
+    """
+    import xarray as xr  # deferred: xarray (with pandas) doubles the import time of the GA's workers
+
+    lead = ("design",) if batch else ()
+    data: dict[str, Any] = {}
+    coords: dict[str, Any] = {}
+    for name, value in values.items():
+        metric = get_metric(name)
+        if value is None:
+            continue
+        if batch and not metric.dims and np.ndim(value) == 0:
+            value = np.asarray([value])
+        var_attrs = {"units": metric.unit, "long_name": metric.label, "description": metric.description}
+        if metric.role == "coordinate":
+            coords[{"years": "year", "omega": "omega"}.get(name, name)] = (metric.dims, np.asarray(value), var_attrs)
+        else:
+            data[name] = (lead + metric.dims, np.asarray(value, dtype=float), var_attrs)
+    n_device = max((v[1].shape[len(lead) + get_metric(k).dims.index("device")] for k, v in data.items()
+                    if "device" in get_metric(k).dims), default=0)
+    coords["device"] = ("device", np.arange(n_device), {"long_name": "device", "description": DIMENSIONS["device"]})
+    if batch:
+        size = max((v[1].shape[0] for v in data.values()), default=0)
+        coords["design"] = ("design", np.arange(size), {"long_name": "design", "description": DIMENSIONS["design"]})
+    netcdf_attrs = {k: v for k, v in attrs.items() if v is not None}
+    return xr.Dataset(data, coords=coords, attrs=netcdf_attrs | convention_attrs())
+
+
+def batch_to_xarray(results: list[FarmMetrics]) -> Any:
+    """One Dataset of a batch of evaluations (:meth:`FarmEvaluator.evaluate_designs`), dim ``design`` first.
+
+    The results share the climate and frequency grid (one evaluator); designs with fewer
+    devices are padded with nan along ``device`` (``n_devices`` says how many are real).
+    Each design and its violations are in the JSON text variables ``design`` and ``violations``.
+    """
+    if not results:
+        raise ValueError("results: the batch is empty")
+    first = results[0]
+    values: dict[str, Any] = {}
+    for metric in METRICS:
+        if metric.role == "coordinate":
+            values[metric.name] = getattr(first, metric.name)
+            continue
+        per_design = [getattr(r, metric.name) for r in results]
+        if all(v is None for v in per_design):
+            continue
+        values[metric.name] = _stack([np.nan if v is None else np.asarray(v, dtype=float) for v in per_design])
+    ds = metrics_dataset(values, first._attrs(), batch=True)
+    ds["n_devices"] = ("design", np.array([r.n_devices for r in results]), {"units": "1", "long_name": "devices"})
+    ds["design"] = ("design", [r.design.to_json() if r.design is not None else "" for r in results],
+                    {"description": "the design (FarmDesign JSON)"})
+    ds["violations"] = ("design", [json.dumps([v.to_dict() for v in r.violations]) for r in results],
+                        {"description": "the design's bound violations (JSON list)"})
+    return ds
+
+
+def write_netcdf(dataset: Any, path: str | Path) -> Path:
+    """Write ``dataset`` to NetCDF (h5netcdf) atomically: a temporary file in the same folder, then os.replace."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    os.close(fd)
+    try:
+        dataset.to_netcdf(tmp, engine="h5netcdf")
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
 
 
 def _json_safe(value: Any) -> Any:
@@ -418,21 +486,11 @@ class FarmEvaluator:
                                                      self.power_limit_w, detail=False)["p_v_kw_per_m3"])
                            for m in coeffs.members])
             pv_std = pv.std(axis=0)
-        aep_by_year = to_numpy(core["aep_mwh_by_year"])
-        nan = np.full(aep_by_year.shape[0], np.nan)
-        return PopulationMetrics(
-            p_v_kw_per_m3=to_numpy(core["p_v_kw_per_m3"]),
-            farm_power_w=to_numpy(core["farm_power_w"]),
-            farm_power_delivered_w=to_numpy(core["farm_power_delivered_w"]),
-            device_power_w=to_numpy(core["device_power_w"]),
-            device_power_delivered_w=self.efficiencies.total * to_numpy(core["device_power_w"]),
-            q_factor=to_numpy(core["q_factor"]),
-            device_q_factor=to_numpy(core["device_q_factor"]),
-            aep_mwh=nan if c.regular else to_numpy(core["aep_mwh"]),
-            aep_mwh_std=nan if c.regular else aep_by_year.std(axis=-1),
-            max_significant_heave_over_draft=to_numpy(core["max_significant_heave_over_draft"]),
-            p_v_std_kw_per_m3=pv_std,
-        )
+        values = {name: to_numpy(core[name]) for name in population_metrics_names() if name in core}
+        values["aep_mwh_std"] = interannual_std(to_numpy(core["aep_mwh_by_year"]))
+        if c.regular:
+            values["aep_mwh"] = values["aep_mwh_std"] = np.full(len(values["p_v_kw_per_m3"]), np.nan)
+        return PopulationMetrics(**values, p_v_std_kw_per_m3=pv_std)
 
     def evaluate_population(self, radius: Array, draft: Array, x: Array, y: Array, pto_damping: Array,
                             pto_stiffness: Array, beta: float | Array | None = None) -> PopulationMetrics:
@@ -501,45 +559,26 @@ class FarmEvaluator:
                                                              self.efficiencies, self.env,
                                                              self.power_limit_w).items()}
         pop = self.metrics_from_coefficients(coeffs, radius, draft, bpto, kpto, climate) if coeffs.members else None
-        eta = self.efficiencies.total
         regular = climate.regular
+        settings = {"efficiency": self.efficiencies.total, "power_limit_w": self.power_limit_w,
+                    "regular_omega": float(omega[0]) if regular else None}
+        coordinates = {"omega": omega, "years": climate.years, "sea_state_hs_m": climate.hs,
+                       "sea_state_tp_s": climate.tp, "sea_state_probability": climate.lifetime_probability}
         out = []
         for p, design in enumerate(designs):
-            c = {k: v[p] for k, v in core.items()}
-            out.append(FarmMetrics(
-                method=self.method,
-                mode="regular" if regular else "lifetime",
-                climate=climate.label,
-                n_devices=design.n,
-                volume_m3=design.volume,
-                p_v_kw_per_m3=float(c["p_v_kw_per_m3"]),
-                farm_power_w=float(c["farm_power_w"]),
-                farm_power_delivered_w=float(c["farm_power_delivered_w"]),
-                device_power_w=c["device_power_w"],
-                device_power_delivered_w=eta * c["device_power_w"],
-                isolated_device_power_w=c["isolated_device_power_w"],
-                q_factor=float(c["q_factor"]),
-                device_q_factor=c["device_q_factor"],
-                aep_mwh=None if regular else float(c["aep_mwh"]),
-                aep_mwh_std=None if regular else float(np.std(c["aep_mwh_by_year"])),
-                aep_mwh_by_year=np.zeros(0) if regular else c["aep_mwh_by_year"],
-                years=climate.years,
-                max_significant_heave_over_draft=float(c["max_significant_heave_over_draft"]),
-                device_max_significant_heave_m=c["device_max_significant_heave_m"],
-                power_spectrum_w=c["power_spectrum_w"],
-                omega=omega,
-                efficiency=eta,
-                power_limit_w=self.power_limit_w,
-                regular_omega=float(omega[0]) if regular else None,
-                p_v_std_kw_per_m3=None if pop is None else float(pop.p_v_std_kw_per_m3[p]),
-                violations=design.violations(self.bounds),
-                design=design,
-                sea_state_hs_m=np.zeros(0) if regular else climate.hs,
-                sea_state_tp_s=np.zeros(0) if regular else climate.tp,
-                sea_state_probability=np.zeros(0) if regular else climate.lifetime_probability,
-                sea_state_power_w=np.zeros((0, design.n)) if regular else c["sea_state_power_w"],
-                significant_heave_m=np.zeros((0, design.n)) if regular else c["significant_heave_m"],
-            ))
+            values = {m.name: core[m.name][p] for m in METRICS if m.name in core} | settings | coordinates
+            values["volume_m3"] = design.volume
+            values["aep_mwh_std"] = interannual_std(values["aep_mwh_by_year"])
+            values["p_v_std_kw_per_m3"] = None if pop is None else pop.p_v_std_kw_per_m3[p]
+            if regular:  # one spectral line, no years and no sea states
+                values |= {"aep_mwh": None, "aep_mwh_std": None}
+                values |= {m.name: np.zeros([0 if d in ("year", "sea_state") else np.shape(values[m.name])[i]
+                                             for i, d in enumerate(m.dims)], dtype=np.asarray(values[m.name]).dtype)
+                           for m in METRICS if {"year", "sea_state"} & set(m.dims)}
+            values = {name: v if v is None or get_metric(name).dims else float(v) for name, v in values.items()}
+            out.append(FarmMetrics(method=self.method, mode="regular" if regular else "lifetime",
+                                   climate=climate.label, n_devices=design.n, violations=design.violations(self.bounds),
+                                   design=design, **values))
         return out
 
     def evaluate_designs(self, designs: list[FarmDesign]) -> list[FarmMetrics]:
@@ -568,7 +607,8 @@ class FarmEvaluator:
         return self._farm_metrics([design], climate, climate.omega)[0]
 
 
-__all__ = ["ClimateGrid", "FarmEvaluator", "FarmMetrics", "PopulationMetrics", "population_metrics"]
+__all__ = ["ClimateGrid", "FarmEvaluator", "FarmMetrics", "PopulationMetrics", "batch_to_xarray", "json_value",
+           "metrics_dataset", "population_metrics", "write_netcdf"]
 
 
 # ----------------------------------------------------------------------------- benchmark

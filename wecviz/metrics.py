@@ -155,9 +155,15 @@ def annual_energy_mwh(power_w: Array) -> Array:
     return power_w * (HOURS_PER_YEAR / 1.0e6)
 
 
+def interannual_std(by_year: np.ndarray) -> np.ndarray:
+    """Standard deviation over the last axis (years) of a yearly quantity, e.g. the AEP (MWh/yr)."""
+    return np.std(by_year, axis=-1)
+
+
 __all__ = [
     "Efficiencies",
     "annual_energy_mwh",
+    "interannual_std",
     "limit_power",
     "power_per_volume_kw",
     "q_factor",

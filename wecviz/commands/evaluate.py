@@ -34,6 +34,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="per-device limit on each sea state's mean absorbed power (W)")
     parser.add_argument("--allow-infeasible", action="store_true", help="evaluate designs that violate the bounds")
     parser.add_argument("--json", action="store_true", help="print JSON (fields in docs/dynamics.md)")
+    parser.add_argument("--netcdf", default=None, metavar="FILE",
+                        help="also write the metrics as NetCDF (xarray Dataset; a list of designs gets a design dim)")
 
 
 def _positive(name: str, text: str | None, integer: bool = False) -> float | int | None:
@@ -78,30 +80,32 @@ def _load_site(args: argparse.Namespace):
 
 
 def _print_text(metrics, index: int | None) -> None:
+    """The schema's scalar metrics (display units), then one row per device of its per-device metrics."""
+    from wecviz.schema import METRICS
+
     head = f"design {index}: " if index is not None else ""
     m = metrics
     print(f"{head}{m.n_devices} devices, {m.method}, {m.climate}")
     if m.violations:
         print("  INFEASIBLE: " + "; ".join(v.message for v in m.violations))
-    print(f"  p_v (delivered)            {m.p_v_kw_per_m3:12.5g} kW/m^3"
-          + (f"  (committee std {m.p_v_std_kw_per_m3:.3g})" if m.p_v_std_kw_per_m3 is not None else ""))
-    print(f"  farm power absorbed        {m.farm_power_w / 1e3:12.5g} kW")
-    print(f"  farm power delivered       {m.farm_power_delivered_w / 1e3:12.5g} kW  (efficiency {m.efficiency:.4g})")
-    print(f"  q-factor                   {m.q_factor:12.5g}")
-    if m.aep_mwh is not None:
-        print(f"  AEP                        {m.aep_mwh:12.5g} MWh/yr  (inter-annual std {m.aep_mwh_std:.4g})")
-    print(f"  worst significant heave/D  {m.max_significant_heave_over_draft:12.5g}")
-    print("  device  power_kW  delivered_kW  q       max_Hs_heave_m")
+    for metric in METRICS:
+        value = getattr(m, metric.name)
+        if metric.dims or value is None:
+            continue
+        print(f"  {metric.label:<26} {metric.display(value):12.5g} {metric.shown_unit}".rstrip())
+    columns = [metric for metric in METRICS if metric.dims == ("device",)]
+    heads = [f"{c.label} ({c.shown_unit})" if c.shown_unit else c.label for c in columns]
+    print("  device  " + "  ".join(heads))
     for i in range(m.n_devices):
-        print(f"  {i:6d}  {m.device_power_w[i] / 1e3:8.4g}  {m.device_power_delivered_w[i] / 1e3:12.4g}  "
-              f"{m.device_q_factor[i]:6.4f}  {m.device_max_significant_heave_m[i]:.4g}")
+        cells = [f"{c.display(getattr(m, c.name)[i]):>{len(h)}.5g}" for c, h in zip(columns, heads)]
+        print(f"  {i:6d}  " + "  ".join(cells))
 
 
 def run(args: argparse.Namespace) -> int:
     """Evaluate the designs and print the metrics."""
     from wecviz.cli import UsageError
     from wecviz.conventions import Environment, default_omega
-    from wecviz.evaluate import FarmEvaluator
+    from wecviz.evaluate import FarmEvaluator, batch_to_xarray, write_netcdf
     from wecviz.hydro.providers import METHODS
 
     if args.method not in METHODS:
@@ -140,6 +144,8 @@ def run(args: argparse.Namespace) -> int:
         results = [evaluator.evaluate_regular(d, regular) for d in designs]
     else:
         results = evaluator.evaluate_designs(designs)
+    if args.netcdf is not None:
+        write_netcdf(batch_to_xarray(results) if is_list else results[0].to_xarray(), args.netcdf)
     if args.json:
         dicts = [r.to_dict() for r in results]
         print(json.dumps(dicts if is_list else dicts[0]))

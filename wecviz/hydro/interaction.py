@@ -64,7 +64,7 @@ class HydroCoefficients:
         """
         import xarray as xr
 
-        from wecviz.conventions import CONVENTIONS_BLOCK
+        from wecviz.conventions import convention_attrs
         from wecviz.waves import wavenumber
 
         n = self.added_mass.shape[-1]
@@ -92,7 +92,7 @@ class HydroCoefficients:
         if self.x is not None:
             data["body_x"] = (("influenced_dof",), np.asarray(self.x, dtype=float))
             data["body_y"] = (("influenced_dof",), np.asarray(self.y, dtype=float))
-        attrs = {f"convention_{k}": v for k, v in CONVENTIONS_BLOCK.items()}
+        attrs = convention_attrs()
         attrs.update(method="ms", radius=float(self.radius or np.nan), draft=float(self.draft or np.nan))
         return xr.Dataset(data, coords=coords, attrs=attrs)
 
