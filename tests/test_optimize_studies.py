@@ -9,7 +9,7 @@ import pytest
 from test_optimize_fakes import FakeEvaluator
 
 from wecviz.design import FarmDesign
-from wecviz.optimize.results import read_result, write_json_atomic
+from wecviz.optimize.results import StudyResult, read_result, write_json_atomic
 from wecviz.optimize.studies import StudyRequest, run_batch, run_study, study_tables
 
 
@@ -21,19 +21,43 @@ def _fake_run(request_dict):
 def test_run_study_record_and_round_trip(tmp_path):
     req = StudyRequest(site="NAWC24", study="II", pop_size=16, n_gen=4, seed=2, refine=True, refine_maxiter=20)
     rec = run_study(req, evaluator=FakeEvaluator(), check_evaluator=FakeEvaluator(scale=0.9, method="fake-check"))
+    assert isinstance(rec, StudyResult)
     for key in ("design", "p_v_kw_per_m3", "history", "settings", "versions", "timings", "check", "refinement"):
-        assert key in rec
-    assert len(rec["history"]) == 4 and rec["settings"]["pop_size"] == 16
-    design = FarmDesign.from_dict(rec["design"])
-    assert design.is_feasible() and rec["feasible"]
-    assert rec["p_v_kw_per_m3"] == pytest.approx(FakeEvaluator().evaluate(design).p_v_kw_per_m3, rel=1e-12)
-    assert rec["p_v_kw_per_m3"] >= rec["ga"]["p_v_kw_per_m3"]  # refinement never worse
-    assert rec["check"]["p_v_kw_per_m3"] == pytest.approx(0.9 * rec["p_v_kw_per_m3"], rel=1e-9)
-    path = write_json_atomic(rec, tmp_path / "out" / "result.json")
+        assert key in rec.to_dict()
+    assert len(rec.history) == 4 and rec.settings["pop_size"] == 16
+    design = rec.design
+    assert design.is_feasible() and rec.feasible
+    assert rec.p_v_kw_per_m3 == pytest.approx(FakeEvaluator().evaluate(design).p_v_kw_per_m3, rel=1e-12)
+    assert rec.p_v_kw_per_m3 >= rec.ga.p_v_kw_per_m3  # refinement never worse
+    assert rec.check.p_v_kw_per_m3 == pytest.approx(0.9 * rec.p_v_kw_per_m3, rel=1e-9)
+    path = rec.write(tmp_path / "out" / "result.json")
     back = read_result(path)
-    assert back["design"] == design
-    assert back["history"] == json.loads(json.dumps(rec["history"]))
+    assert back.design == design
+    assert back.history == json.loads(json.dumps(rec.history))
+    assert back == StudyResult.from_json(rec.to_json()) and back.to_dict() == rec.to_dict()
     assert not list((tmp_path / "out").glob("*.tmp"))
+
+
+def test_study_result_keeps_todays_json_keys_and_rejects_unknown_ones(tmp_path):
+    from pathlib import Path
+
+    for path in sorted((Path(__file__).parents[1] / "docs" / "optimization").rglob("*.json")):
+        data = json.loads(path.read_text())
+        if data.get("schema") != "wecviz.optimize-result/1":
+            continue
+        result = read_result(path)
+        assert result.design.is_feasible() and result.timings.total_s == data["timings"]["total_s"]
+        assert result.to_dict() == data  # same keys, same nesting, same values
+    rec = _fake_run(StudyRequest(site="NAWC24", study="I", pop_size=10, n_gen=2).to_dict()).to_dict()
+    assert set(rec) == {"schema", "design", "p_v_kw_per_m3", "method", "objective", "feasible", "metrics", "ga",
+                        "refinement", "check", "history", "settings", "versions", "timings", "stopped"}
+    assert set(rec["ga"]) == {"design", "p_v_kw_per_m3", "objective", "feasible", "metrics", "n_gen", "n_evals",
+                              "stopped"}
+    assert set(rec["check"]) == {"method", "metrics", "ga_metrics", "p_v_kw_per_m3"}
+    with pytest.raises(ValueError, match="unknown keys \\['typo'\\]"):
+        StudyResult.from_dict(rec | {"typo": 1})
+    with pytest.raises(ValueError, match="timings: unknown keys \\[\\], missing keys \\['ga_s'\\]"):
+        StudyResult.from_dict(rec | {"timings": {k: v for k, v in rec["timings"].items() if k != "ga_s"}})
 
 
 def test_atomic_write_leaves_the_old_file_on_failure(tmp_path):
@@ -64,7 +88,7 @@ def test_batch_on_a_local_cluster_writes_tables_and_layouts(tmp_path):
             seed=1,
         )
     assert len(res.records) == 4
-    assert [(r["settings"]["study"], r["settings"]["site"]) for r in res.records] == [
+    assert [(r.settings["study"], r.settings["site"]) for r in res.records] == [
         ("I", "NAWC24"),
         ("I", "PI14"),
         ("III", "NAWC24"),
@@ -75,11 +99,11 @@ def test_batch_on_a_local_cluster_writes_tables_and_layouts(tmp_path):
     md = (tmp_path / "table4_study_III.md").read_text()
     assert md.count("\n| ") == 3 and "B (kN s/m)" in md
     assert len(list((tmp_path / "layouts").glob("*.png"))) == 4
-    assert read_result(tmp_path / "runs" / "study-I-PI14.json")["design"].is_feasible()
+    assert read_result(tmp_path / "runs" / "study-I-PI14.json").design.is_feasible()
     tables = study_tables(res.records)
     assert set(tables) == {"I", "III"}
     np.testing.assert_allclose(
-        tables["I"]["p_v fake (kW/m3)"].to_numpy(), [r["p_v_kw_per_m3"] for r in res.records[:2]]
+        tables["I"]["p_v fake (kW/m3)"].to_numpy(), [r.p_v_kw_per_m3 for r in res.records[:2]]
     )
 
 
@@ -130,7 +154,7 @@ def test_cli_optimize_json_and_result_file(tmp_path, monkeypatch, capsys):
     assert set(made) == {("PI14", "hist", "sm-mbe"), ("PI14", "hist", "ms")}
     assert out["check"]["method"] == "ms" and out["refinement"]["gradient"] == "finite-difference"
     path = tmp_path / "optimize-I-PI14-hist-sm-mbe-seed4.json"
-    assert read_result(path)["design"] == FarmDesign.from_dict(out["design"])
+    assert read_result(path).design == FarmDesign.from_dict(out["design"])
 
 
 def test_cli_rejects_bad_arguments(capsys):
@@ -202,7 +226,8 @@ def test_cli_baselines_from_a_result_file(tmp_path, monkeypatch, capsys):
     assert [m["device"] for m in b["sensitivity"]] == [1, 2]
     assert (tmp_path / "b" / "optimize-II-NAWC24-hist-sm-mbe-seed0-percentile.png").exists()
     assert len(list((tmp_path / "b").glob("*sensitivity-wec*.png"))) == 2
-    assert read_result(tmp_path / "b" / first.name)["design"] == read_result(first)["design"]
+    assert read_result(tmp_path / "b" / first.name).design == read_result(first).design
+    assert read_result(tmp_path / "b" / first.name).baselines == b
     assert main(["optimize", "--from", str(tmp_path / "missing.json"), "--percentile", "5"]) == 2
 
 
@@ -261,9 +286,9 @@ def test_cli_refines_an_earlier_result_with_another_method(tmp_path, monkeypatch
     )
     rec = json.loads(capsys.readouterr().out)
     assert rec["method"] == "ms" and rec["refinement"]["method"] == "ms"
-    assert rec["p_v_kw_per_m3"] >= 0.9 * first["p_v_kw_per_m3"] - 1e-12  # never worse by the polishing method
+    assert rec["p_v_kw_per_m3"] >= 0.9 * first.p_v_kw_per_m3 - 1e-12  # never worse by the polishing method
     assert FarmDesign.from_dict(rec["design"]).is_feasible()
-    assert rec["ga"]["p_v_kw_per_m3"] == first["ga"]["p_v_kw_per_m3"]
+    assert rec["ga"]["p_v_kw_per_m3"] == first.ga.p_v_kw_per_m3
     assert (tmp_path / "r" / "optimize-I-NAWC24-hist-ms-seed0.json").exists()
 
 
@@ -301,5 +326,5 @@ def test_cli_ctrl_c_stops_between_generations_and_writes_the_result(tmp_path):
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
     rec = read_result(tmp_path / "optimize-II-NAWC24-hist-sm-mbe-seed0.json")
-    assert rec["stopped"] and 1 <= len(rec["history"]) < 100000
-    assert rec["design"].is_feasible() and "stopping after the current generation" in err
+    assert rec.stopped and 1 <= len(rec.history) < 100000
+    assert rec.design.is_feasible() and "stopping after the current generation" in err

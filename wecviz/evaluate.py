@@ -21,8 +21,8 @@ the absorbed power per device (W), q-factor and heave; AEP is not reported.
 
 from __future__ import annotations
 
-import math
 import json
+import math
 import os
 import tempfile
 from dataclasses import dataclass, field, make_dataclass

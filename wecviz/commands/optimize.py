@@ -4,9 +4,12 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import math
 import sys
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from wecviz.optimize.results import StudyResult
 
 HELP = "Optimise plant, control and layout at a site (pymoo GA; optional gradient polish and MS check)."
 
@@ -165,7 +168,7 @@ def result_path(out_dir: str, request) -> str:
     )
 
 
-def _ga_record(args: argparse.Namespace, request) -> tuple[dict, bool]:
+def _ga_record(args: argparse.Namespace, request) -> tuple[StudyResult, bool]:
     """Run the study with a progress bar (GA in a worker thread: Ctrl-C stops between generations)."""
     import threading
 
@@ -219,19 +222,18 @@ def _ga_record(args: argparse.Namespace, request) -> tuple[dict, bool]:
     return box["record"], interrupted
 
 
-def _baselines(args: argparse.Namespace, request, record: dict, out_dir: str) -> dict:
+def _baselines(args: argparse.Namespace, request, record: StudyResult, out_dir: str) -> dict:
     """Random-layout percentile and sensitivity maps of the record's design (files in out_dir)."""
     from pathlib import Path
 
     from wecviz.cli import UsageError
-    from wecviz.design import FarmDesign
     from wecviz.hydro.providers import METHODS
     from wecviz.optimize.baselines import layout_percentile, plot_percentile, plot_sensitivity, sensitivity_map
     from wecviz.optimize.studies import make_evaluator
 
     if args.baseline_method not in METHODS:
         raise UsageError(f"--baseline-method: {args.baseline_method!r} is not one of {', '.join(METHODS)}")
-    design = FarmDesign.from_dict(record["design"]) if isinstance(record["design"], dict) else record["design"]
+    design = record.design
     n_omega = request.n_omega
     if args.baseline_n_omega is not None:
         n_omega = _int(args.baseline_n_omega, "--baseline-n-omega", 2)
@@ -278,7 +280,7 @@ def _baselines(args: argparse.Namespace, request, record: dict, out_dir: str) ->
 def run(args: argparse.Namespace) -> int:
     """Run the study (or load one with --from), then the requested baselines; write the result file."""
     from wecviz.cli import UsageError
-    from wecviz.optimize.results import jsonable, read_result, write_json_atomic
+    from wecviz.optimize.results import jsonable, read_result
 
     request = request_from_args(args)
     interrupted = False
@@ -288,8 +290,7 @@ def run(args: argparse.Namespace) -> int:
                 record = read_result(args.from_result)
             except (OSError, ValueError) as exc:
                 raise UsageError(f"--from: cannot read {args.from_result!r}: {exc}") from None
-            record = jsonable(record)
-            s = record["settings"]
+            s = record.settings
             keep = ("site", "scenario", "study", "control", "seed", "n_omega") + (() if args.method else ("method",))
             request = dataclasses.replace(request, **{k: s[k] for k in keep if k in s})
             if args.refine:
@@ -300,32 +301,32 @@ def run(args: argparse.Namespace) -> int:
         else:
             record, interrupted = _ga_record(args, request)
         if (args.percentile is not None or args.sensitivity is not None) and not interrupted:
-            record["baselines"] = jsonable(_baselines(args, request, record, args.out))
+            record = record.replace(baselines=jsonable(_baselines(args, request, record, args.out)))
     except (RuntimeError, ValueError) as exc:
         if isinstance(exc, UsageError):
             raise
         print(f"wecviz optimize: error: {exc}", file=sys.stderr)
         return 1
-    path = write_json_atomic(record, result_path(args.out, request))
+    path = record.write(result_path(args.out, request))
     if args.json:
-        print(json.dumps(record, indent=1))
+        print(record.to_json(indent=1))
     else:
-        d = record["design"]
+        d = record.design
         print(
-            f"Study {request.study} at {request.site} ({request.scenario}), {record['method']}: "
-            f"p_v = {record['p_v_kw_per_m3']:.4g} kW/m^3, R = {d['radius']:.3f} m, D = {d['draft']:.3f} m"
+            f"Study {request.study} at {request.site} ({request.scenario}), {record.method}: "
+            f"p_v = {record.p_v_kw_per_m3:.4g} kW/m^3, R = {d.radius:.3f} m, D = {d.draft:.3f} m"
         )
-        if record.get("check"):
-            print(f"  check by {record['check']['method']}: p_v = {record['check']['p_v_kw_per_m3']:.4g} kW/m^3")
-        if record.get("refinement"):
-            r = record["refinement"]
+        if record.check:
+            print(f"  check by {record.check.method}: p_v = {record.check.p_v_kw_per_m3:.4g} kW/m^3")
+        if record.refinement:
+            r = record.refinement
             print(
                 f"  refinement ({r['gradient']}): GA {r['p_v_ga_kw_per_m3']:.4g} -> "
                 f"{r['p_v_refined_kw_per_m3']:.4g} kW/m^3 by {r['method']}"
             )
-        t = record["timings"]
-        print(f"  GA {t['ga_s']:.1f} s ({t['per_generation_s']:.3f} s/gen), total {t['total_s']:.1f} s")
-        b = record.get("baselines") or {}
+        t = record.timings
+        print(f"  GA {t.ga_s:.1f} s ({t.per_generation_s:.3f} s/gen), total {t.total_s:.1f} s")
+        b = record.baselines or {}
         if "percentile" in b:
             pc = b["percentile"]
             print(
@@ -338,4 +339,4 @@ def run(args: argparse.Namespace) -> int:
                 f"p_v {m['p_v_best']:.4g} vs {m['p_v_design']:.4g} kW/m^3"
             )
         print(f"  result: {path}")
-    return 130 if interrupted or record.get("stopped") else 0
+    return 130 if interrupted or record.stopped else 0

@@ -50,10 +50,10 @@ def run(args: argparse.Namespace) -> int:
     workers = _int(args.workers, "--workers", 1)
 
     def done(rec) -> None:
-        s = rec["settings"]
+        s = rec.settings
         print(
-            f"  done: Study {s['study']} at {s['site']}: p_v = {rec['p_v_kw_per_m3']:.4g} kW/m^3 "
-            f"({rec['timings']['total_s']:.1f} s)",
+            f"  done: Study {s['study']} at {s['site']}: p_v = {rec.p_v_kw_per_m3:.4g} kW/m^3 "
+            f"({rec.timings.total_s:.1f} s)",
             file=sys.stderr,
         )
 

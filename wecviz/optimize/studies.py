@@ -2,8 +2,8 @@
 
 :func:`run_study` is what ``wecviz optimize`` and the dashboard's Optimise tab call:
 GA with the optimising method (``sm-mbe`` by default), optionally the gradient polish,
-then a check of the answer by ``ms``. It returns a JSON-ready record (see
-:mod:`wecviz.optimize.results`).
+then a check of the answer by ``ms``. It returns a
+:class:`~wecviz.optimize.results.StudyResult` (its JSON file: :mod:`wecviz.optimize.results`).
 
 :func:`run_batch` runs the grid sites x studies as independent Dask tasks (a
 ``LocalCluster`` by default, or any scheduler address) and :func:`write_tables`
@@ -26,8 +26,9 @@ import numpy as np
 
 from wecviz.optimize.problems import OBJECTIVES, FarmProblem, PopulationEvaluator, study_spec
 from wecviz.optimize.refine import refine
-from wecviz.optimize.results import RESULT_SCHEMA, jsonable, versions, write_json_atomic
+from wecviz.optimize.results import CheckOutcome, GAOutcome, StudyResult, StudyTimings, jsonable, versions
 from wecviz.optimize.runner import GARunner, GASettings, GenerationEvent
+from wecviz.schema import study_metric_names
 
 __all__ = [
     "METRIC_FIELDS",
@@ -41,17 +42,7 @@ __all__ = [
     "write_tables",
 ]
 
-METRIC_FIELDS: tuple[str, ...] = (
-    "p_v_kw_per_m3",
-    "p_v_std_kw_per_m3",
-    "farm_power_w",
-    "farm_power_delivered_w",
-    "device_power_w",
-    "q_factor",
-    "device_q_factor",
-    "aep_mwh",
-    "max_significant_heave_over_draft",
-)
+METRIC_FIELDS: tuple[str, ...] = study_metric_names()
 """FarmMetrics fields kept in result records (the spectra are left out to keep files small)."""
 
 
@@ -167,8 +158,8 @@ def run_study(
     stop_event: threading.Event | None = None,
     evaluator: PopulationEvaluator | None = None,
     check_evaluator: PopulationEvaluator | None = None,
-) -> dict[str, Any]:
-    """GA (+ optional polish) + check for one request; returns the result record (JSON-ready).
+) -> StudyResult:
+    """GA (+ optional polish) + check for one request; returns the typed result.
 
     ``evaluator`` / ``check_evaluator`` override the ones built from the request (tests, dashboard).
     Runs with one torch intra-op thread (:func:`single_threaded_torch`).
@@ -212,73 +203,51 @@ def run_study(
     ga_metrics = _metrics_record(reporter, ga.best_design)
     check = None
     if check_evaluator is not None:
-        check = {
-            "method": check_method,
-            "metrics": _metrics_record(check_evaluator, design),
-            "ga_metrics": _metrics_record(check_evaluator, ga.best_design),
-        }
-        check["p_v_kw_per_m3"] = _scalar(check["metrics"], "p_v_kw_per_m3")
+        check_metrics = _metrics_record(check_evaluator, design)
+        check = CheckOutcome(method=check_method, metrics=check_metrics,
+                             ga_metrics=_metrics_record(check_evaluator, ga.best_design),
+                             p_v_kw_per_m3=_scalar(check_metrics, "p_v_kw_per_m3"))
     t_check = time.perf_counter() - t1
     total = time.perf_counter() - t0
-    return jsonable(
-        {
-            "schema": RESULT_SCHEMA,
-            "design": design.to_dict(),
-            "p_v_kw_per_m3": _scalar(metrics, "p_v_kw_per_m3"),
-            "method": method,
-            "objective": request.objective,
-            "feasible": bool(design.is_feasible()) and (refinement["feasible"] if refinement else ga.feasible),
-            "metrics": metrics,
-            "ga": {
-                "design": ga.best_design.to_dict(),
-                "p_v_kw_per_m3": ga.best_p_v,
-                "objective": ga.best_objective,
-                "feasible": ga.feasible,
-                "metrics": ga_metrics,
-                "n_gen": ga.n_gen,
-                "n_evals": ga.n_evals,
-                "stopped": ga.stopped,
-            },
-            "refinement": refinement,
-            "check": check,
-            "history": [e.to_dict() | {"best_design": None} for e in ga.history],
-            "settings": {
-                **request.to_dict(),
-                "toolbox": spec.toolbox,
-                "control_level": spec.control if spec.has_control else "fixed",
-                "variables": list(problem.variable_names),
-                "constraints": list(problem.constraint_names),
-                "ga": ga.settings.to_dict(),
-            },
-            "versions": versions(),
-            "timings": {
-                "setup_s": t_setup,
-                "ga_s": ga.elapsed_s,
-                "per_generation_s": ga.elapsed_s / max(ga.n_gen, 1),
-                "refine_s": t_refine,
-                "check_s": t_check,
-                "total_s": total,
-            },
-            "stopped": ga.stopped,
-        }
+    return StudyResult(
+        design=design,
+        p_v_kw_per_m3=_scalar(metrics, "p_v_kw_per_m3"),
+        method=method,
+        objective=request.objective,
+        feasible=bool(design.is_feasible()) and (refinement["feasible"] if refinement else ga.feasible),
+        metrics=metrics,
+        ga=GAOutcome(design=ga.best_design, p_v_kw_per_m3=ga.best_p_v, objective=ga.best_objective,
+                     feasible=ga.feasible, metrics=ga_metrics, n_gen=ga.n_gen, n_evals=ga.n_evals,
+                     stopped=ga.stopped),
+        refinement=refinement,
+        check=check,
+        history=jsonable([e.to_dict() | {"best_design": None} for e in ga.history]),
+        settings=jsonable({
+            **request.to_dict(),
+            "toolbox": spec.toolbox,
+            "control_level": spec.control if spec.has_control else "fixed",
+            "variables": list(problem.variable_names),
+            "constraints": list(problem.constraint_names),
+            "ga": ga.settings.to_dict(),
+        }),
+        versions=versions(),
+        timings=StudyTimings(setup_s=t_setup, ga_s=ga.elapsed_s, per_generation_s=ga.elapsed_s / max(ga.n_gen, 1),
+                             refine_s=t_refine, check_s=t_check, total_s=total),
+        stopped=ga.stopped,
     )
 
 
-
-
 def refine_record(
-    record: dict[str, Any],
+    record: StudyResult,
     request: StudyRequest,
     evaluator: PopulationEvaluator | None = None,
     check_evaluator: PopulationEvaluator | None = None,
-) -> dict[str, Any]:
+) -> StudyResult:
     """Polish the design of an earlier result with ``request.method`` (e.g. MS steps after an sm-mbe GA).
 
-    Returns a new record: ``design``, ``p_v_kw_per_m3``, ``method``, ``metrics``, ``refinement`` and
-    ``check`` are replaced; the GA answer and history are kept.
+    Returns a new result: ``design``, ``p_v_kw_per_m3``, ``method``, ``feasible``, ``metrics``,
+    ``refinement`` and ``check`` are replaced; the GA answer and history are kept.
     """
-    from wecviz.design import FarmDesign
-
     t0 = time.perf_counter()
     made = (
         None
@@ -295,45 +264,42 @@ def refine_record(
         heave_limit=request.heave_limit,
         device_power_limit_w=request.device_power_limit_w,
     )
-    design = record["design"]
-    start = design if isinstance(design, FarmDesign) else FarmDesign.from_dict(design)
-    res = refine(problem, problem.encode(start), check_evaluator=check_evaluator, maxiter=request.refine_maxiter)
+    res = refine(problem, problem.encode(record.design), check_evaluator=check_evaluator,
+                 maxiter=request.refine_maxiter)
     reporter = evaluator
     if evaluator is made and request.method == "sm-mbe":
         reporter = make_evaluator(request.site, request.scenario, request.method, request.n_omega, spread=True)
-    out = dict(record)
-    out["design"] = res.refined_design.to_dict()
-    out["method"] = str(getattr(evaluator, "method", request.method))
-    out["p_v_kw_per_m3"] = res.p_v_refined
-    out["feasible"] = res.feasible
-    out["metrics"] = _metrics_record(reporter, res.refined_design)
-    out["refinement"] = res.to_dict()
+    check = record.check
     if check_evaluator is not None:
         check_metrics = _metrics_record(check_evaluator, res.refined_design)
-        out["check"] = {
-            "method": str(getattr(check_evaluator, "method", request.check_method)),
-            "metrics": check_metrics,
-            "p_v_kw_per_m3": _scalar(check_metrics, "p_v_kw_per_m3"),
-            "ga_metrics": (record.get("check") or {}).get("ga_metrics"),
-        }
-    timings = dict(out.get("timings") or {})
-    timings["refine_s"] = res.elapsed_s
-    timings["total_s"] = float(timings.get("total_s") or 0.0) + (time.perf_counter() - t0)
-    out["timings"] = timings
-    out["settings"] = {**(out.get("settings") or {}), "refined_with": request.to_dict()}
-    return jsonable(out)
+        check = CheckOutcome(method=str(getattr(check_evaluator, "method", request.check_method)),
+                             metrics=check_metrics, p_v_kw_per_m3=_scalar(check_metrics, "p_v_kw_per_m3"),
+                             ga_metrics=record.check.ga_metrics if record.check else None)
+    timings = record.timings
+    return record.replace(
+        design=res.refined_design,
+        method=str(getattr(evaluator, "method", request.method)),
+        p_v_kw_per_m3=res.p_v_refined,
+        feasible=res.feasible,
+        metrics=_metrics_record(reporter, res.refined_design),
+        refinement=jsonable(res.to_dict()),
+        check=check,
+        timings=StudyTimings(**(timings.to_dict() | {"refine_s": res.elapsed_s,
+                                                     "total_s": timings.total_s + time.perf_counter() - t0})),
+        settings=record.settings | {"refined_with": request.to_dict()},
+    )
 
 
-def _task(request_dict: dict[str, Any]) -> dict[str, Any]:
-    """Dask task: one study at one site (arguments and result are plain data)."""
+def _task(request_dict: dict[str, Any]) -> StudyResult:
+    """Dask task: one study at one site (plain-data arguments, a picklable result)."""
     return run_study(StudyRequest(**request_dict))
 
 
 @dataclass
 class BatchResult:
-    """Records of a batch run and the files written."""
+    """Results of a batch run and the files written."""
 
-    records: list[dict[str, Any]]
+    records: list[StudyResult]
     files: list[Path] = field(default_factory=list)
     elapsed_s: float = 0.0
 
@@ -360,8 +326,8 @@ def run_batch(
     scheduler: str | None = None,
     client: Any = None,
     cluster_kwargs: dict[str, Any] | None = None,
-    task: Callable[[dict[str, Any]], dict[str, Any]] | None = None,
-    on_done: Callable[[dict[str, Any]], None] | None = None,
+    task: Callable[[dict[str, Any]], StudyResult] | None = None,
+    on_done: Callable[[StudyResult], None] | None = None,
     **request_kwargs: Any,
 ) -> BatchResult:
     """Run every (site, study) as a Dask task; write per-run JSON, Tables 2-4 and layout plots to ``out_dir``.
@@ -400,8 +366,8 @@ def run_batch(
             rec = fut.result()
             records.append(rec)
             if out_dir is not None:  # each run is kept as soon as it completes
-                st = rec["settings"]
-                write_json_atomic(rec, Path(out_dir) / "runs" / f"study-{st['study']}-{st['site']}.json")
+                st = rec.settings
+                rec.write(Path(out_dir) / "runs" / f"study-{st['study']}-{st['site']}.json")
             if on_done is not None:
                 on_done(rec)
     finally:
@@ -410,7 +376,7 @@ def run_batch(
         if own_cluster is not None:
             own_cluster.close()
     order = {(r.study, r.site): i for i, r in enumerate(requests)}
-    records.sort(key=lambda rec: order.get((rec["settings"]["study"].upper(), rec["settings"]["site"]), 0))
+    records.sort(key=lambda rec: order.get((rec.settings["study"].upper(), rec.settings["site"]), 0))
     files: list[Path] = []
     if out_dir is not None:
         files = write_tables(records, out_dir)
@@ -420,42 +386,42 @@ def run_batch(
 _TABLE_NAMES = {"I": "table2_study_I", "II": "table3_study_II", "III": "table4_study_III"}
 
 
-def study_tables(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
+def study_tables(records: Sequence[StudyResult]) -> dict[str, Any]:
     """pandas DataFrames, one per study: the seed's Tables 2-4 with both methods side by side."""
     import pandas as pd
 
     rows: dict[str, list[dict[str, Any]]] = {}
     for rec in records:
-        s = rec["settings"]
+        s = rec.settings
         study = str(s["study"]).upper()
-        d = rec["design"]
-        m, meth = rec["metrics"], rec["method"]
-        row: dict[str, Any] = {"site": s["site"], "R (m)": d["radius"], "AR": d["aspect_ratio"], "D (m)": d["draft"]}
+        d = rec.design
+        m, meth = rec.metrics, rec.method
+        row: dict[str, Any] = {"site": s["site"], "R (m)": d.radius, "AR": d.aspect_ratio, "D (m)": d.draft}
         spec = study_spec(study, s.get("control"))
         if spec.has_control and spec.control == "farm":
-            row["B (kN s/m)"] = d["pto_damping"][0] / 1e3
-            row["K (kN/m)"] = d["pto_stiffness"][0] / 1e3
+            row["B (kN s/m)"] = d.pto_damping[0] / 1e3
+            row["K (kN/m)"] = d.pto_stiffness[0] / 1e3
         elif spec.has_control:
-            row["B (kN s/m)"] = " ".join(f"{b / 1e3:.1f}" for b in d["pto_damping"])
-            row["K (kN/m)"] = " ".join(f"{k / 1e3:.1f}" for k in d["pto_stiffness"])
-        row[f"p_v {meth} (kW/m3)"] = rec["p_v_kw_per_m3"]
-        check = rec.get("check")
+            row["B (kN s/m)"] = " ".join(f"{b / 1e3:.1f}" for b in d.pto_damping)
+            row["K (kN/m)"] = " ".join(f"{k / 1e3:.1f}" for k in d.pto_stiffness)
+        row[f"p_v {meth} (kW/m3)"] = rec.p_v_kw_per_m3
+        check = rec.check
         if check:
-            row[f"p_v {check['method']} (kW/m3)"] = check["p_v_kw_per_m3"]
+            row[f"p_v {check.method} (kW/m3)"] = check.p_v_kw_per_m3
         row[f"P {meth} (kW)"] = _scalar(m, "farm_power_delivered_w") / 1e3
         if check:
-            row[f"P {check['method']} (kW)"] = _scalar(check["metrics"], "farm_power_delivered_w") / 1e3
+            row[f"P {check.method} (kW)"] = _scalar(check.metrics, "farm_power_delivered_w") / 1e3
         if not spec.has_control:
             row[f"q {meth}"] = _scalar(m, "q_factor")
             if check:
-                row[f"q {check['method']}"] = _scalar(check["metrics"], "q_factor")
-        if rec.get("refinement"):
-            ref = rec["refinement"]
+                row[f"q {check.method}"] = _scalar(check.metrics, "q_factor")
+        if rec.refinement:
+            ref = rec.refinement
             row[f"p_v GA {meth} (kW/m3)"] = ref["p_v_ga_kw_per_m3"]
             if ref.get("p_v_ga_check_kw_per_m3") is not None:
                 row[f"p_v GA {ref['check_method']} (kW/m3)"] = ref["p_v_ga_check_kw_per_m3"]
-        row["s/gen"] = rec["timings"]["per_generation_s"]
-        row["total (s)"] = rec["timings"]["total_s"]
+        row["s/gen"] = rec.timings.per_generation_s
+        row["total (s)"] = rec.timings.total_s
         rows.setdefault(study, []).append(row)
     return {study: pd.DataFrame(r) for study, r in rows.items()}
 
@@ -469,9 +435,8 @@ def _markdown(df: Any, floatfmt: str = "{:.4g}") -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_tables(records: Sequence[dict[str, Any]], out_dir: str | Path) -> list[Path]:
-    """Write each record's JSON, the study tables (CSV + Markdown) and a layout plot per record."""
-    from wecviz.design import FarmDesign
+def write_tables(records: Sequence[StudyResult], out_dir: str | Path) -> list[Path]:
+    """Write each result's JSON, the study tables (CSV + Markdown) and a layout plot per result."""
     from wecviz.optimize.baselines import plot_layout
 
     out = Path(out_dir)
@@ -479,13 +444,13 @@ def write_tables(records: Sequence[dict[str, Any]], out_dir: str | Path) -> list
     (out / "layouts").mkdir(parents=True, exist_ok=True)
     files: list[Path] = []
     for rec in records:
-        s = rec["settings"]
+        s = rec.settings
         stem = f"study-{s['study']}-{s['site']}"
-        files.append(write_json_atomic(rec, out / "runs" / f"{stem}.json"))
-        design = FarmDesign.from_dict(rec["design"])
+        files.append(rec.write(out / "runs" / f"{stem}.json"))
+        design = rec.design
         title = (
             f"Study {s['study']} at {s['site']}: R = {design.radius:.2f} m, D = {design.draft:.2f} m, "
-            f"p_v = {rec['p_v_kw_per_m3']:.3g} kW/m3"
+            f"p_v = {rec.p_v_kw_per_m3:.3g} kW/m3"
         )
         files.append(plot_layout(design, out / "layouts" / f"{stem}.png", title=title))
     for study, df in study_tables(records).items():
