@@ -70,3 +70,77 @@ def test_every_json_key_is_declared_once():
     assert get_metric("farm_power_w").shown_unit == "kW"
     with pytest.raises(KeyError, match="not one of"):
         get_metric("p_v")
+
+
+def _netcdf_run(tmp_path, designs, options):
+    import xarray as xr
+
+    path = tmp_path / "designs.json"
+    path.write_text(json.dumps([d.to_dict() for d in designs]) if isinstance(designs, list) else designs.to_json())
+    nc = tmp_path / "out" / "metrics.nc"
+    nc.parent.mkdir()
+    assert main(["evaluate", str(path), *options, "--method", "ms-mbe", "--json", "--netcdf", str(nc)]) == 0
+    with xr.open_dataset(nc, engine="h5netcdf") as ds:
+        ds.load()
+    assert [p.name for p in nc.parent.iterdir()] == ["metrics.nc"]  # atomic: no temporary file left
+    return ds
+
+
+def test_netcdf_of_one_design_holds_the_json_values_units_and_conventions(tmp_path, capsys):
+    from wecviz.conventions import CONVENTIONS_BLOCK
+    from wecviz.design import FarmDesign
+
+    design = FarmDesign.from_layout("near-symmetrical")
+    ds = _netcdf_run(tmp_path, design, ["--site", "NAWC24", "--n-omega", "8"])
+    data = json.loads(capsys.readouterr().out)
+    assert dict(ds.sizes) == {"device": 5, "year": len(data["years"]), "omega": 8,
+                              "sea_state": len(data["sea_state_hs_m"])}
+    for m in METRICS:
+        name = {"years": "year"}.get(m.name, m.name)
+        if data[m.json_key] is None:  # None is left out (no power limit, no committee for ms-mbe)
+            assert name not in ds and m.optional, m.name
+            continue
+        assert ds[name].dims == m.dims, m.name
+        assert ds[name].attrs["units"] == m.unit and ds[name].attrs["long_name"] == m.label
+        np.testing.assert_allclose(ds[name].values, np.array(data[m.json_key], dtype=float), rtol=1e-15,
+                                   err_msg=m.name)
+    assert "power_limit_w" not in ds and "p_v_kw_per_m3" in ds
+    assert ds.attrs["method"] == "ms-mbe" and FarmDesign.from_json(ds.attrs["design"]) == design
+    assert ds.attrs["convention_time_factor"] == CONVENTIONS_BLOCK["time_factor"]
+
+
+def test_netcdf_of_a_batch_pads_fewer_devices_and_regular_waves_have_no_sea_states(tmp_path, capsys):
+    from wecviz.design import FarmDesign
+
+    five = FarmDesign.from_layout("row")
+    three = FarmDesign(radius=3.0, draft=0.5, x=(0.0, 30.0, 60.0), y=(0.0, 0.0, 0.0), pto_damping=(5e5,) * 3,
+                       pto_stiffness=(-5e3,) * 3)
+    ds = _netcdf_run(tmp_path, [five, three], ["--regular", "0.8"])
+    data = json.loads(capsys.readouterr().out)
+    assert ds.sizes["design"] == 2 and ds.sizes["device"] == 5 and ds.sizes["sea_state"] == 0
+    assert list(ds["n_devices"].values) == [5, 3]
+    np.testing.assert_allclose(ds["device_power_w"].values[1, :3], data[1]["device_power_w"], rtol=1e-15)
+    assert np.isnan(ds["device_power_w"].values[1, 3:]).all()
+    np.testing.assert_allclose(ds["q_factor"].values, [d["q_factor"] for d in data], rtol=1e-15)
+    assert "aep_mwh" not in ds and FarmDesign.from_json(str(ds["design_json"].values[1])) == three
+
+
+def test_population_dataset_matches_the_single_design_metrics():
+    from wecviz.conventions import default_omega
+    from wecviz.design import FarmDesign
+    from wecviz.evaluate import FarmEvaluator
+    from wecviz.schema import population_metrics_names
+    from wecviz.sites import load_site
+
+    designs = [FarmDesign.from_layout(name) for name in ("row", "column")]
+    evaluator = FarmEvaluator(load_site("NAWC24"), method="ms-mbe", omega=default_omega(8))
+    pop = evaluator.evaluate_population([d.radius for d in designs], [d.draft for d in designs],
+                                        [d.x for d in designs], [d.y for d in designs],
+                                        [d.pto_damping for d in designs], [d.pto_stiffness for d in designs])
+    ds = pop.to_xarray()
+    assert set(ds.data_vars) == set(population_metrics_names()) - {"p_v_std_kw_per_m3"}  # no committee for ms-mbe
+    assert dict(ds.sizes) == {"design": 2, "device": 5} and ds["aep_mwh"].attrs["units"] == "MWh/yr"
+    for i, design in enumerate(designs):
+        single = evaluator.evaluate(design)
+        for name in ds.data_vars:
+            np.testing.assert_allclose(ds[name].values[i], getattr(single, name), rtol=1e-12, err_msg=name)

@@ -73,6 +73,10 @@ class ClimateGrid:
         probability: (n_years, ns) sea-state probabilities of each year (rows sum to 1).
         hs, tp: (ns,) significant wave height (m) and peak period (s) of each sea state.
         years: (n_years,) year labels.
+        yearly_weights: (n_years, nw) m^2, year y's mean power = sum_j p(omega_j) W_y(omega_j)
+            without a power limit (the site's :meth:`~wecviz.sites.SiteClimate.yearly_weights`).
+        lifetime_weights: (nw,) m^2, lifetime mean power = sum_j p(omega_j) W(omega_j) without a
+            power limit (the site's :meth:`~wecviz.sites.SiteClimate.lifetime_weights`).
         label: site / scenario text.
         regular: True for the regular-wave pseudo-climate.
         heave_min_probability: sea states whose lifetime probability is below this are left
@@ -86,15 +90,20 @@ class ClimateGrid:
     hs: np.ndarray
     tp: np.ndarray
     years: np.ndarray
+    yearly_weights: np.ndarray
+    lifetime_weights: np.ndarray
     label: str = ""
     regular: bool = False
     heave_min_probability: float = 1.0 / HOURS_PER_YEAR
 
     def __post_init__(self) -> None:
         ns, nw = self.spectral_weights.shape
-        if self.omega.shape != (nw,) or self.probability.shape[1:] != (ns,):
+        ny = self.probability.shape[0]
+        if (self.omega.shape != (nw,) or self.probability.shape[1:] != (ns,)
+                or self.yearly_weights.shape != (ny, nw) or self.lifetime_weights.shape != (nw,)):
             raise ValueError(f"ClimateGrid shapes: omega {self.omega.shape}, spectral_weights "
-                             f"{self.spectral_weights.shape}, probability {self.probability.shape}")
+                             f"{self.spectral_weights.shape}, probability {self.probability.shape}, yearly_weights "
+                             f"{self.yearly_weights.shape}, lifetime_weights {self.lifetime_weights.shape}")
 
     @property
     def lifetime_probability(self) -> np.ndarray:
@@ -105,16 +114,6 @@ class ClimateGrid:
     def heave_mask(self) -> np.ndarray:
         """(ns,) 1.0 for the sea states that count in the worst-heave metric, else 0.0."""
         return (self.lifetime_probability >= self.heave_min_probability).astype(float)
-
-    @property
-    def lifetime_weights(self) -> np.ndarray:
-        """(nw,) m^2: lifetime mean power = sum_j p(omega_j) W(omega_j) (without a power limit)."""
-        return self.lifetime_probability @ self.spectral_weights
-
-    @cached_property
-    def yearly_weights(self) -> np.ndarray:
-        """(n_years, nw) m^2: year y's mean power = sum_j p(omega_j) W_y(omega_j) (without a power limit)."""
-        return self.probability @ self.spectral_weights
 
     @cached_property
     def heave_weights(self) -> np.ndarray:
@@ -127,19 +126,21 @@ class ClimateGrid:
         if not (math.isfinite(omega) and omega > 0):
             raise ValueError(f"regular: omega must be a positive frequency in rad/s, got {omega!r}")
         return cls(np.array([float(omega)]), np.ones((1, 1)), np.ones((1, 1)), np.array([math.nan]),
-                   np.array([2 * math.pi / omega]), np.array([0]), f"regular wave omega = {omega:g} rad/s",
-                   regular=True)
+                   np.array([2 * math.pi / omega]), np.array([0]), np.ones((1, 1)), np.ones(1),
+                   f"regular wave omega = {omega:g} rad/s", regular=True)
 
     @classmethod
     def from_site(cls, site: Any, omega: np.ndarray) -> ClimateGrid:
-        """Discretise a :class:`wecviz.sites.SiteClimate` on ``omega`` (its own sea-state weights)."""
+        """Discretise a :class:`wecviz.sites.SiteClimate` on ``omega`` (its own, cached, weights)."""
         omega = np.asarray(omega, dtype=float)
         weights = np.asarray(site.sea_state_weights(omega), dtype=float)  # (ns, nw) m^2
         ss = site.sea_states
         prob = np.atleast_2d(np.asarray(ss.probability, dtype=float))
         years = np.asarray(getattr(site, "year_labels", range(prob.shape[0])))
         label = f"{getattr(site, 'site', 'site')} {getattr(site, 'scenario', '')} {getattr(site, 'method', '')}"
-        return cls(omega, weights, prob, np.asarray(ss.hs, float), np.asarray(ss.tp, float), years, label.strip())
+        return cls(omega, weights, prob, np.asarray(ss.hs, float), np.asarray(ss.tp, float), years,
+                   np.asarray(site.yearly_weights(omega), dtype=float),
+                   np.asarray(site.lifetime_weights(omega), dtype=float), label.strip())
 
 
 # ----------------------------------------------------------------------------- results
@@ -282,7 +283,7 @@ def batch_to_xarray(results: list[FarmMetrics]) -> Any:
 
     The results share the climate and frequency grid (one evaluator); designs with fewer
     devices are padded with nan along ``device`` (``n_devices`` says how many are real).
-    Each design and its violations are in the JSON text variables ``design`` and ``violations``.
+    Each design and its violations are in the JSON text variables ``design_json`` and ``violations_json``.
     """
     if not results:
         raise ValueError("results: the batch is empty")
@@ -298,9 +299,9 @@ def batch_to_xarray(results: list[FarmMetrics]) -> Any:
         values[metric.name] = _stack([np.nan if v is None else np.asarray(v, dtype=float) for v in per_design])
     ds = metrics_dataset(values, first._attrs(), batch=True)
     ds["n_devices"] = ("design", np.array([r.n_devices for r in results]), {"units": "1", "long_name": "devices"})
-    ds["design"] = ("design", [r.design.to_json() if r.design is not None else "" for r in results],
+    ds["design_json"] = ("design", [r.design.to_json() if r.design is not None else "" for r in results],
                     {"description": "the design (FarmDesign JSON)"})
-    ds["violations"] = ("design", [json.dumps([v.to_dict() for v in r.violations]) for r in results],
+    ds["violations_json"] = ("design", [json.dumps([v.to_dict() for v in r.violations]) for r in results],
                         {"description": "the design's bound violations (JSON list)"})
     return ds
 

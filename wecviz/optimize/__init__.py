@@ -6,12 +6,13 @@
   emitting ``GenerationEvent`` per generation (no GUI imports; safe in a background thread).
 * :mod:`~wecviz.optimize.refine`: ``refine(problem, x0, check_evaluator)`` SLSQP polish + MS check.
 * :mod:`~wecviz.optimize.baselines`: random-layout percentile, position sensitivity map, plots.
-* :mod:`~wecviz.optimize.studies`: ``run_study`` (GA + polish + check -> result record) and
+* :mod:`~wecviz.optimize.studies`: ``run_study`` (GA + polish + check -> ``StudyResult``) and
   ``run_batch`` (sites x studies on Dask -> Tables 2-4).
-* :mod:`~wecviz.optimize.results`: atomic result files.
+* :mod:`~wecviz.optimize.results`: ``StudyResult`` (``to_json``/``from_json``) and atomic result files.
 """
 
 from wecviz.optimize.problems import STUDIES, TOOLBOXES, FarmProblem, StudySpec, make_problem, study_spec
+from wecviz.optimize.results import StudyResult
 from wecviz.optimize.runner import GAResult, GARunner, GASettings, GenerationEvent
 
 __all__ = [
@@ -22,6 +23,7 @@ __all__ = [
     "GARunner",
     "GASettings",
     "GenerationEvent",
+    "StudyResult",
     "StudySpec",
     "make_problem",
     "study_spec",
