@@ -143,3 +143,14 @@ def test_elimination_matches_lapack_and_falls_back_on_a_vanishing_pivot():
     xi = solve_motion(omega, M0, G0, A0, B0, F, bp, kp0)
     assert np.isfinite(xi).all()
     np.testing.assert_allclose(xi, np.linalg.solve(Z0, F[..., None])[..., 0], rtol=1e-10)
+
+
+def test_one_body_impedance_matrix_is_the_heave_impedance():
+    from wecviz.dynamics import heave_impedance, impedance_matrix
+
+    omega = np.array([0.5, 1.0, 1.5])
+    A, B = np.array([2.0e4, 1.5e4, 1.0e4]), np.array([3.0e3, 5.0e3, 2.0e3])
+    Z = impedance_matrix(omega, 1.4e4, 2.8e5, A[:, None, None], B[:, None, None], np.array([5e5]), np.array([-5e3]))
+    z = heave_impedance(omega, 1.4e4, 2.8e5, A, B, 5e5, -5e3)
+    np.testing.assert_allclose(Z[:, 0, 0], z, rtol=1e-15)
+    assert z[1] == pytest.approx(-(1.0**2) * (1.4e4 + 1.5e4) - 1j * 1.0 * (5e3 + 5e5) + (2.8e5 - 5e3), rel=1e-15)

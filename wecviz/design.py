@@ -43,6 +43,12 @@ from wecviz.conventions import BETA, DEPTH
 SCHEMA = "wecviz.farm-design/1"
 """Value of the optional ``schema`` field of the JSON form."""
 
+FIXED_PTO_DAMPING: float = 5.0e5
+"""The seed paper's fixed PTO damping B_pto (N s/m): Study I and the prescribed layouts."""
+
+FIXED_PTO_STIFFNESS: float = -5.0e3
+"""The seed paper's fixed PTO stiffness K_pto (N/m): Study I and the prescribed layouts."""
+
 _FIELDS = ("radius", "draft", "x", "y", "pto_damping", "pto_stiffness", "depth", "beta")
 _JSON_FIELDS = frozenset(_FIELDS) | {"schema", "aspect_ratio"}
 
@@ -339,12 +345,12 @@ class FarmDesign:
 
     @classmethod
     def from_layout(cls, name: str, n: int = 5, radius: float = 3.0, draft: float = 0.5,
-                    pto_damping: float = 5.0e5, pto_stiffness: float = -5.0e3, depth: float = DEPTH,
-                    beta: float = BETA) -> FarmDesign:
+                    pto_damping: float = FIXED_PTO_DAMPING, pto_stiffness: float = FIXED_PTO_STIFFNESS,
+                    depth: float = DEPTH, beta: float = BETA) -> FarmDesign:
         """A prescribed layout of the reference toolbox with farm-wide control.
 
         Defaults: R = 3 m, D = 0.5 m (AR = 6, the paper's NAWC24 optimum) and the
-        paper's fixed control B_pto = 5e5 N s/m, K_pto = -5e3 N/m.
+        paper's fixed control (:data:`FIXED_PTO_DAMPING`, :data:`FIXED_PTO_STIFFNESS`).
         """
         if name not in PRESCRIBED_LAYOUTS:
             raise ValueError(f"layout: unknown name {name!r}; choose one of {', '.join(PRESCRIBED_LAYOUTS)}")
@@ -391,6 +397,8 @@ def designs_from_json(text: str) -> list[FarmDesign]:
 
 
 __all__ = [
+    "FIXED_PTO_DAMPING",
+    "FIXED_PTO_STIFFNESS",
     "PAPER_BOUNDS",
     "PRESCRIBED_LAYOUTS",
     "SCHEMA",

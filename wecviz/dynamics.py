@@ -78,6 +78,17 @@ def hydrostatic_stiffness(radius: Any, env: Environment = Environment()) -> Arra
     return env.rho * env.g * math.pi * radius**2
 
 
+def heave_impedance(omega: Array, mass: Array, hydrostatic: Array, added_mass: Array, damping: Array,
+                    pto_damping: Array, pto_stiffness: Array) -> Array:
+    """Heave impedance of one body, z = -omega^2 (M + A) - i omega (B + B_pto) + (G + K_pto) (N/m).
+
+    Element-wise: the arguments broadcast against each other (``omega`` included). This is the
+    one statement of the equation of motion; :func:`impedance_matrix` adds the interaction
+    matrices to it and :func:`isolated_motion` divides the isolated force by it.
+    """
+    return -(omega**2) * (mass + added_mass) - 1j * omega * (damping + pto_damping) + (hydrostatic + pto_stiffness)
+
+
 def impedance_matrix(omega: Array, mass: Array, hydrostatic: Array, added_mass: Array,
                      radiation_damping: Array, pto_damping: Array, pto_stiffness: Array,
                      out: np.ndarray | None = None) -> Array:
@@ -107,8 +118,9 @@ def impedance_matrix(omega: Array, mass: Array, hydrostatic: Array, added_mass: 
     mass = mass if mass.ndim == bpto.ndim else mass[..., None]
     hydro = hydro if hydro.ndim == bpto.ndim else hydro[..., None]
     w = omega[:, None]  # (nw, 1)
-    # diagonal (..., nw, n): inertia, PTO and hydrostatics of each body
-    diag = -(w**2) * mass[..., None, :] - 1j * w * bpto[..., None, :] + (hydro + kpto)[..., None, :]
+    # diagonal (..., nw, n): inertia, PTO and hydrostatics of each body (A and B are added below)
+    diag = heave_impedance(w, mass[..., None, :], hydro[..., None, :], 0.0, 0.0, bpto[..., None, :],
+                           kpto[..., None, :])
     w3 = omega[:, None, None]
     if xp is np:  # fill real and imaginary parts in place: the hot path of the batched evaluator
         shape = np.broadcast_shapes(A.shape, B.shape, diag.shape + (n,))
@@ -231,8 +243,7 @@ def isolated_motion(omega: Array, mass: Array, hydrostatic: Array, added_mass: A
     f = as_array(xp, excitation_force)[..., None]
     bpto = as_array(xp, pto_damping)[..., None, :]
     kpto = as_array(xp, pto_stiffness)[..., None, :]
-    z = -(w**2) * (mass[..., None, None] + a) - 1j * w * (b + bpto) + (hydro[..., None, None] + kpto)
-    return f / z
+    return f / heave_impedance(w, mass[..., None, None], hydro[..., None, None], a, b, bpto, kpto)
 
 
 def optimal_control(omega: Array, mass: Array, hydrostatic: Array, added_mass: Array,
@@ -251,6 +262,7 @@ __all__ = [
     "array_namespace",
     "as_array",
     "body_mass",
+    "heave_impedance",
     "hydrostatic_stiffness",
     "impedance_matrix",
     "isolated_motion",

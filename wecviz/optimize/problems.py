@@ -31,7 +31,7 @@ from typing import Any, Protocol
 import numpy as np
 from pymoo.core.problem import Problem
 
-from wecviz.design import PAPER_BOUNDS, DesignBounds, FarmDesign
+from wecviz.design import FIXED_PTO_DAMPING, FIXED_PTO_STIFFNESS, PAPER_BOUNDS, DesignBounds, FarmDesign
 from wecviz.dynamics import array_namespace, as_array
 
 __all__ = [
@@ -59,12 +59,6 @@ OBJECTIVES: tuple[str, ...] = ("p_v", "farm_power", "aep")
 
 PENALTY: float = 1.0e30
 """F assigned to individuals that are not evaluated (geometrically infeasible) or whose evaluation failed."""
-
-FIXED_PTO_DAMPING: float = 5.0e5
-"""Study I's fixed PTO damping (N s/m), the seed paper's."""
-
-FIXED_PTO_STIFFNESS: float = -5.0e3
-"""Study I's fixed PTO stiffness (N/m), the seed paper's."""
 
 
 @dataclass(frozen=True)
