@@ -96,7 +96,7 @@ def test_netcdf_of_one_design_holds_the_json_values_units_and_conventions(tmp_pa
     assert dict(ds.sizes) == {"device": 5, "year": len(data["years"]), "omega": 8,
                               "sea_state": len(data["sea_state_hs_m"])}
     for m in METRICS:
-        name = {"years": "year"}.get(m.name, m.name)
+        name = m.variable_name
         if data[m.json_key] is None:  # None is left out (no power limit, no committee for ms-mbe)
             assert name not in ds and m.optional, m.name
             continue
@@ -144,3 +144,26 @@ def test_population_dataset_matches_the_single_design_metrics():
         single = evaluator.evaluate(design)
         for name in ds.data_vars:
             np.testing.assert_allclose(ds[name].values[i], getattr(single, name), rtol=1e-12, err_msg=name)
+
+
+def test_cli_table_shows_every_scalar_metric_in_its_display_unit(tmp_path, capsys):
+    assert main(["evaluate", str(DESIGN), "--regular", "0.8", "--method", "ms-mbe", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert main(["evaluate", str(DESIGN), "--regular", "0.8", "--method", "ms-mbe"]) == 0
+    text = capsys.readouterr().out
+    farm = get_metric("farm_power_w")
+    assert f"{farm.label:<26} {data['farm_power_w'] / 1e3:12.5g} kW" in text
+    scalars, devices = text.split("\n  device  ")
+    for m in METRICS:
+        shown = not m.dims and data[m.json_key] is not None
+        assert (f"  {m.label} " in scalars) == shown, m.name
+    head, *rows = devices.strip("\n").splitlines()
+    assert head.split("  ") == [f"{m.label} ({m.shown_unit})" if m.shown_unit else m.label
+                                for m in METRICS if m.dims == ("device",)]
+    assert [int(r.split()[0]) for r in rows] == list(range(data["n_devices"]))
+
+
+def test_cli_netcdf_into_a_missing_folder_is_a_usage_error(tmp_path, capsys):
+    assert main(["evaluate", str(DESIGN), "--regular", "0.8", "--method", "ms-mbe",
+                 "--netcdf", str(tmp_path / "no" / "x.nc")]) == 2
+    assert "--netcdf: cannot write" in capsys.readouterr().err

@@ -265,7 +265,7 @@ def metrics_dataset(values: dict[str, Any], attrs: dict[str, Any], batch: bool) 
             value = np.asarray([value])
         var_attrs = {"units": metric.unit, "long_name": metric.label, "description": metric.description}
         if metric.role == "coordinate":
-            coords[{"years": "year", "omega": "omega"}.get(name, name)] = (metric.dims, np.asarray(value), var_attrs)
+            coords[metric.variable_name] = (metric.dims, np.asarray(value), var_attrs)
         else:
             data[name] = (lead + metric.dims, np.asarray(value, dtype=float), var_attrs)
     n_device = max((v[1].shape[len(lead) + get_metric(k).dims.index("device")] for k, v in data.items()

@@ -54,6 +54,7 @@ class Metric:
         population: also a field of PopulationMetrics (the optimiser's per-design results).
         study: kept in the metrics of study result records.
         integer: integer values (JSON ints).
+        index: a coordinate that labels its (single) dimension: exported under the dimension's name.
     """
 
     name: str
@@ -69,6 +70,7 @@ class Metric:
     population: bool = False
     study: bool = False
     integer: bool = False
+    index: bool = False
 
     def __post_init__(self) -> None:
         unknown = [d for d in self.dims if d not in DIMENSIONS or d == "design"]
@@ -76,6 +78,13 @@ class Metric:
             raise ValueError(f"Metric {self.name}: dims {unknown} not in {sorted(set(DIMENSIONS) - {'design'})}")
         if self.role not in ROLES:
             raise ValueError(f"Metric {self.name}: role must be one of {ROLES}, got {self.role!r}")
+        if self.index and (self.role != "coordinate" or len(self.dims) != 1):
+            raise ValueError(f"Metric {self.name}: an index must be a coordinate with one dimension")
+
+    @property
+    def variable_name(self) -> str:
+        """The name of this quantity in an xarray Dataset (the dimension's name for an index)."""
+        return self.dims[0] if self.index else self.name
 
     @property
     def json_key(self) -> str:
@@ -119,7 +128,8 @@ METRICS: tuple[Metric, ...] = (
     Metric("aep_mwh_std", "MWh/yr", (), "inter-annual standard deviation of the delivered annual energy",
            "AEP inter-annual std", optional=True, population=True),
     Metric("aep_mwh_by_year", "MWh/yr", ("year",), "delivered annual energy of each year", "AEP by year"),
-    Metric("years", "1", ("year",), "year labels of the site climate", "year", role="coordinate", integer=True),
+    Metric("years", "1", ("year",), "year labels of the site climate", "year", role="coordinate", integer=True,
+           index=True),
     Metric("max_significant_heave_over_draft", "1", (),
            "worst significant heave height 4 sqrt(m0) over the devices and the sea states of lifetime probability "
            ">= 1 h/yr, over the draft", "worst significant heave/D", population=True, study=True),
@@ -130,7 +140,8 @@ METRICS: tuple[Metric, ...] = (
            "power limit", "kW", 1e-3, role="setting", optional=True),
     Metric("regular_omega", "rad/s", (), "frequency of the unit-amplitude regular wave (regular mode only)",
            "regular wave frequency", key="regular_omega_rad_per_s", role="setting", optional=True),
-    Metric("omega", "rad/s", ("omega",), "the frequency grid", "omega", key="omega_rad_per_s", role="coordinate"),
+    Metric("omega", "rad/s", ("omega",), "the frequency grid", "omega", key="omega_rad_per_s", role="coordinate",
+           index=True),
     Metric("power_spectrum_w", "W", ("omega", "device"),
            "lifetime absorbed power of each frequency bin and device, before any power limit", "power spectrum",
            "kW", 1e-3),

@@ -145,7 +145,10 @@ def run(args: argparse.Namespace) -> int:
     else:
         results = evaluator.evaluate_designs(designs)
     if args.netcdf is not None:
-        write_netcdf(batch_to_xarray(results) if is_list else results[0].to_xarray(), args.netcdf)
+        try:
+            write_netcdf(batch_to_xarray(results) if is_list else results[0].to_xarray(), args.netcdf)
+        except OSError as exc:
+            raise UsageError(f"--netcdf: cannot write {args.netcdf}: {exc.strerror or exc}") from None
     if args.json:
         dicts = [r.to_dict() for r in results]
         print(json.dumps(dicts if is_list else dicts[0]))
