@@ -201,7 +201,8 @@ PopulationMetrics = make_dataclass(
     "PopulationMetrics",
     [_metric_field(get_metric(name), population=True) for name in population_metrics_names()],
     bases=(_PopulationMetricsAPI,), kw_only=True,
-    namespace={"__module__": __name__, "__doc__": """Metrics of P designs (numpy arrays, leading dimension P; the GA's results).
+    namespace={"__module__": __name__,
+               "__doc__": """Metrics of P designs (numpy arrays, leading dim P; the GA's results).
 
     Fields: the metrics of :data:`wecviz.schema.METRICS` marked ``population`` (name, unit,
     dims, description there); optional ones (``p_v_std_kw_per_m3``: sm-mbe only) may be None.
@@ -215,7 +216,8 @@ FarmMetrics = make_dataclass(
      ("violations", list[Violation], field(default_factory=list)),
      ("design", FarmDesign | None, field(default=None))],
     bases=(_FarmMetricsAPI,), kw_only=True,
-    namespace={"__module__": __name__, "__doc__": """All metrics of one design (SI units; :meth:`to_dict` gives the documented JSON).
+    namespace={"__module__": __name__,
+               "__doc__": """All metrics of one design (SI units; :meth:`to_dict` gives the documented JSON).
 
     Fields: ``method``, ``mode`` (``"lifetime"`` or ``"regular"``), ``climate`` (text),
     ``n_devices``, then every quantity of :data:`wecviz.schema.METRICS` (name, unit, dims,

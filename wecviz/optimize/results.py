@@ -92,7 +92,8 @@ def _checked_keys(data: Any, cls: type, where: str, optional: tuple[str, ...] = 
     unknown = sorted(set(data) - names)
     missing = sorted(names - set(data) - set(optional))
     if unknown or missing:
-        raise ValueError(f"{where}: unknown keys {unknown}, missing keys {missing}; allowed: {', '.join(sorted(names))}")
+        raise ValueError(f"{where}: unknown keys {unknown}, missing keys {missing}; "
+                         f"allowed: {', '.join(sorted(names))}")
     return data
 
 
