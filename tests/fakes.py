@@ -23,8 +23,8 @@ from types import SimpleNamespace
 
 import numpy as np
 
+from wecviz.arrays import array_namespace, to_numpy
 from wecviz.design import FarmDesign
-from wecviz.dynamics import array_namespace, to_numpy
 from wecviz.evaluate import FarmEvaluator
 from wecviz.hydro.mbe import PairTerms
 from wecviz.hydro.providers import MBEProvider

@@ -24,7 +24,7 @@ times 8760 h (MWh/yr). The q-factor is the farm's absorbed power over the sum
 of the same devices' power in isolation with the same control.
 
 All functions take leading batch dimensions and work on numpy arrays or torch
-tensors (see :func:`wecviz.dynamics.array_namespace`).
+tensors (see :func:`wecviz.arrays.array_namespace`).
 """
 
 from __future__ import annotations
@@ -35,8 +35,8 @@ from typing import Any
 
 import numpy as np
 
+from wecviz.arrays import array_namespace, as_array
 from wecviz.conventions import HOURS_PER_YEAR
-from wecviz.dynamics import array_namespace, as_array
 
 Array = Any
 

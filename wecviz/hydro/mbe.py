@@ -34,8 +34,8 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
+from wecviz.arrays import array_namespace, as_array, to_numpy
 from wecviz.conventions import Environment
-from wecviz.dynamics import array_namespace, as_array, to_numpy
 from wecviz.waves import wavenumber
 
 Array = Any

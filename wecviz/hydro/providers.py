@@ -28,8 +28,8 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from wecviz.arrays import to_numpy
 from wecviz.conventions import Environment
-from wecviz.dynamics import to_numpy
 from wecviz.hydro.mbe import MBETerms, MSTerms, assemble
 
 Array = Any

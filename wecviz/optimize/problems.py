@@ -31,8 +31,8 @@ from typing import Any, Protocol
 import numpy as np
 from pymoo.core.problem import Problem
 
+from wecviz.arrays import array_namespace, as_array
 from wecviz.design import FIXED_PTO_DAMPING, FIXED_PTO_STIFFNESS, PAPER_BOUNDS, DesignBounds, FarmDesign
-from wecviz.dynamics import array_namespace, as_array
 
 __all__ = [
     "CONTROL_LEVELS",
