@@ -15,8 +15,9 @@ import pytest
 from wecviz.dashboard import backend, wavefield
 from wecviz.dashboard.jobs import SessionJobs
 from wecviz.dashboard.model import FarmModel
-from wecviz.dashboard.wavefield import PERIOD_RANGE, WaveFieldView, compute_field, energy_period, field_grid
+from wecviz.dashboard.wavefield import WaveFieldView
 from wecviz.design import FarmDesign
+from wecviz.wavefield import PERIOD_RANGE, farm_wave_field
 
 SMALL_GRID = 21
 
@@ -89,62 +90,12 @@ def moved(model: FarmModel, dx: float) -> None:
     assert model.set_positions(xs, ys) and model.message == ""
 
 
-# ------------------------------------------------------------------ the field itself (exact MS)
-
-
-def test_field_of_a_small_body_is_the_incident_wave_far_away_and_masked_inside():
-    d = FarmDesign(radius=1.0, draft=0.5, x=(0.0,), y=(0.0,), pto_damping=(5e5,), pto_stiffness=(-5e3,))
-    f = compute_field(d, 1.0, 41)
-    assert f.eta.shape == (f.y.size, f.x.size) == (41, 41)
-    gx, gy = np.meshgrid(f.x, f.y)
-    r = np.hypot(gx, gy)
-    inside = r <= d.radius
-    assert inside.any() and np.all(np.isnan(f.eta[inside])) and np.all(np.isfinite(f.eta[~inside]))
-    deviation = np.abs(np.abs(f.eta) - 1.0)  # |eta|/A - 1
-    upstream = deviation[:, 0]  # the column half a wavelength upstream of the body (waves towards +x)
-    assert np.max(upstream) < 0.01  # a body with k R ~ 0.1 perturbs the wave by ~1 % there
-    near = deviation[(r > d.radius) & (r <= 3 * d.radius)]
-    assert np.max(near) > 3 * np.max(upstream)  # ... and clearly more next to it
-
-
-def test_field_motions_carry_the_ms_regular_wave_power_with_the_designs_pto():
-    from wecviz.dynamics import absorbed_power
-    from wecviz.evaluate import FarmEvaluator
-
-    d = FarmDesign.from_layout("near-symmetrical", radius=3.0, draft=0.5, pto_damping=3e5, pto_stiffness=-5e3)
-    d = d.replace(pto_damping=(3e5, 1e5, 2e5, 4e5, 5e4))
-    omega = 0.9
-    f = compute_field(d, omega, SMALL_GRID)
-    power = absorbed_power(np.array([omega]), np.asarray(d.pto_damping), f.motions[None, :])[0]
-    exact = FarmEvaluator(None, method="ms").evaluate_regular(d, omega)
-    np.testing.assert_allclose(power, exact.device_power_w, rtol=1e-9)
-    # the grid: true scale (equal spacing in x and y), the bodies inside with half a wavelength around them
-    x, y = field_grid(d, omega, SMALL_GRID)
-    assert max(x.size, y.size) == SMALL_GRID and np.allclose(np.diff(x), x[1] - x[0])
-    assert np.allclose(np.diff(y), x[1] - x[0])
-    assert x[0] < min(d.x) - 30 and x[-1] > max(d.x) + 30 and y[0] < min(d.y) - 30 and y[-1] > max(d.y) + 30
-    for xi, yi in zip(d.x, d.y):  # no grid point inside a body is finite
-        dist = np.hypot(*np.meshgrid(x - xi, y - yi))
-        assert np.all(np.isnan(f.eta[dist <= d.radius]))
-    assert np.isfinite(f.values("abs")).sum() == np.isfinite(f.eta).sum() > 0.9 * f.eta.size
-
-
-def test_energy_period_and_period_range():
-    assert energy_period(np.array([0.5, 1.0]), np.array([0.0, 2.0])) == pytest.approx(2 * math.pi)
-    with pytest.raises(ValueError, match="weights"):
-        energy_period(np.array([0.5, 1.0]), np.array([0.0, 0.0]))
-    d = FarmDesign(radius=1.0, draft=0.5, x=(0.0,), y=(0.0,), pto_damping=(5e5,), pto_stiffness=(-5e3,))
-    with pytest.raises(ValueError, match=r"wave period: T = 40 s is outside \[3\.2, 20\.9\] s"):
-        compute_field(d, 2 * math.pi / 40.0)
-    assert PERIOD_RANGE == (3.2, 20.9)
-
-
 # ------------------------------------------------------------------ the view
 
 
 @pytest.fixture
 def counted(monkeypatch):
-    """compute_field wrapped: counts calls; ``gate`` (when set) blocks each call until released."""
+    """farm_wave_field wrapped: counts calls; ``gate`` (when set) blocks each call until released."""
     state = SimpleNamespace(calls=0, started=threading.Event(), gate=None)
 
     def fn(design, omega, n_points):
@@ -152,9 +103,9 @@ def counted(monkeypatch):
         state.started.set()
         if state.gate is not None:
             assert state.gate.wait(30)
-        return compute_field(design, omega, n_points)
+        return farm_wave_field(design, omega, n_points)
 
-    monkeypatch.setattr(wavefield, "compute_field", fn)
+    monkeypatch.setattr(wavefield, "farm_wave_field", fn)
     return state
 
 
@@ -166,22 +117,22 @@ def test_hidden_field_computes_nothing_shown_field_follows_the_design(factory, c
     for k in range(3):  # drags while hidden: nothing computed
         moved(m, 1.0 + k)
     assert counted.calls == 0 and view.field is None and not view.map.visible
-    view.show.value = True
+    view.toggle.value = True
     assert view.map.visible and view.computing and "Computing the wave field" in view.status.object
     settle(m, lambda: view.field is not None)
-    assert counted.calls == 1 and view.field.design == m.design and not view.stale
+    assert counted.calls == 1 and view.field_design == m.design and not view.stale
     assert view.map.object is not None and "computed in" in view.status.object
     first = view.field
     moved(m, 5.0)  # shown: the field is stale and recomputed
     assert view.stale and view.field is first and "recomputing" in view.status.object
     settle(m, lambda: view.field is not first)
-    assert counted.calls == 2 and view.field.design == m.design
+    assert counted.calls == 2 and view.field_design == m.design
     shown = view.map.object
     view.quantity.value = "real"  # another quantity of the same field: no new computation
     assert counted.calls == 2 and view.map.object is not shown
     with param.edit_constant(view.period):  # a released slider, as the browser sends it
         view.period.param.update(value=12.0, value_throttled=12.0)
-    settle(m, lambda: view.field.omega == pytest.approx(2 * math.pi / 12.0))
+    settle(m, lambda: view.field.attrs["omega"] == pytest.approx(2 * math.pi / 12.0))
     assert counted.calls == 3
     xs, ys = list(m.x), list(m.y)
     xs[2], ys[2] = xs[1], ys[1] + 2.0  # an invalid drop keeps the design: the field is still current
@@ -194,7 +145,7 @@ def test_toggling_off_cancels_and_drops_the_running_field(factory, counted):
     m = fake_model(factory)
     view = WaveFieldView(m, n_points=SMALL_GRID)
     counted.gate = threading.Event()
-    view.show.value = True
+    view.toggle.value = True
     assert counted.started.wait(30)  # the first request is running (blocked)
     moved(m, 3.0)  # a newer request supersedes it; the session's second worker thread takes it
     deadline = time.time() + 30
@@ -202,7 +153,7 @@ def test_toggling_off_cancels_and_drops_the_running_field(factory, counted):
         time.sleep(0.01)
     assert counted.calls == 2
     moved(m, 3.0)  # both workers busy: this request is pending
-    view.show.value = False
+    view.toggle.value = False
     assert not view.computing and "Wave field off" in view.status.object
     counted.gate.set()
     m.jobs.wait(wavefield.JOB_KEY, 30)
@@ -218,14 +169,14 @@ def test_toggling_off_cancels_and_drops_the_running_field(factory, counted):
 def test_field_error_is_shown_and_the_last_field_kept(factory, monkeypatch):
     m = fake_model(factory)
     view = WaveFieldView(m, n_points=SMALL_GRID)
-    view.show.value = True
+    view.toggle.value = True
     settle(m, lambda: view.field is not None)
     good = view.field
 
     def broken(design, omega, n_points):
         raise ValueError("wave period: T = 99 s is outside [3.2, 20.9] s")
 
-    monkeypatch.setattr(wavefield, "compute_field", broken)
+    monkeypatch.setattr(wavefield, "farm_wave_field", broken)
     moved(m, 4.0)
     settle(m, lambda: not view.computing)
     assert view.field is good and "Wave field failed: ValueError: wave period" in view.status.object
@@ -238,12 +189,12 @@ def test_session_pump_delivers_the_field_to_the_layout_tab(factory):
     s = DashboardSession(evaluator_factory=factory, method="ms-mbe", auto_exact=False, evaluation="sync")
     s.template()
     wf = s.layout.wavefield
-    wf.show.value = True
+    wf.toggle.value = True
     deadline = time.time() + 30
     while wf.field is None and time.time() < deadline:
         s.pump()
         time.sleep(0.02)
-    assert wf.field is not None and wf.field.design == s.model.design and wf.map.object is not None
+    assert wf.field is not None and wf.field_design == s.model.design and wf.map.object is not None
     s.close()
 
 

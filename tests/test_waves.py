@@ -1,9 +1,18 @@
 """Dispersion relation and group velocity: residuals, limits, bracketing."""
 
+import math
+
 import numpy as np
 import pytest
 
-from wecviz.waves import evanescent_wavenumbers, group_velocity, wavenumber
+from wecviz.waves import (
+    energy_period,
+    evanescent_wavenumbers,
+    frequency_weights,
+    group_velocity,
+    jonswap_spectrum,
+    wavenumber,
+)
 
 G = 9.81
 
@@ -50,3 +59,23 @@ def test_bad_input_is_rejected(bad):
         wavenumber(bad, 50.0)
     with pytest.raises(ValueError, match="depth"):
         wavenumber(1.0, bad)
+
+
+def test_energy_period_of_a_pierson_moskowitz_sea_is_the_closed_form():
+    # PM (gamma = 1): Te = 2 pi m_-1 / m_0 = Tp Gamma(5/4) (5/4)^(-1/4) = 0.857 Tp
+    omega = np.linspace(0.05, 6.0, 4000)
+    tp = 10.0
+    weights = 2.0 * jonswap_spectrum(omega, 2.0, tp, 1.0) * frequency_weights(omega)  # W = 2 S d omega (m^2)
+    assert energy_period(omega, weights) == pytest.approx(tp * math.gamma(1.25) * 1.25**-0.25, rel=1e-3)
+    assert energy_period(np.array([0.5, 1.0]), np.array([0.0, 2.0])) == pytest.approx(2 * math.pi)
+
+
+@pytest.mark.parametrize("omega, weights, field", [
+    ([0.5, 1.0], [0.0, 0.0], "weights"),
+    ([0.5, 1.0], [1.0, -0.5], "weights"),
+    ([0.5, 1.0], [1.0], "weights"),
+    ([0.0, 1.0], [1.0, 1.0], "omega"),
+])
+def test_energy_period_rejects_bad_input(omega, weights, field):
+    with pytest.raises(ValueError, match=field):
+        energy_period(np.array(omega), np.array(weights))

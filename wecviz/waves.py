@@ -309,6 +309,21 @@ def spectral_moment(omega: ArrayLike, spectrum: ArrayLike, n: int = 0) -> NDArra
     return np.sum(np.asarray(spectrum, dtype=float) * omega_arr**n * frequency_weights(omega_arr), axis=-1)
 
 
+def energy_period(omega: ArrayLike, weights: ArrayLike) -> float:
+    """Energy period Te = 2 pi m_-1 / m_0 (s) of lifetime weights W(omega) (m^2) on a grid (rad/s).
+
+    W_j = 2 S(omega_j) d omega_j (the sites' ``lifetime_weights``), so the spectral moments are
+    m_n = sum_j omega_j^n W_j / 2 and the factor 1/2 cancels in the ratio.
+    """
+    w = np.asarray(weights, dtype=float)
+    om = np.asarray(omega, dtype=float)
+    if w.shape != om.shape or not np.all(np.isfinite(w)) or np.any(w < 0) or w.sum() <= 0:
+        raise ValueError("weights: need finite, non-negative W(omega) with a positive sum on the omega grid")
+    if not np.all(np.isfinite(om)) or np.any(om <= 0):
+        raise ValueError("omega: need finite frequencies > 0 rad/s")
+    return float(2.0 * np.pi * np.sum(w / om) / np.sum(w))
+
+
 def energy_flux(
     omega: ArrayLike, spectrum: ArrayLike, depth: float, rho: float | None = None, g: float = GRAVITY
 ) -> NDArray:

@@ -269,7 +269,7 @@ class LayoutTab:
         return pn.Column(
             pn.Row(left, right, sizing_mode="stretch_width"),
             html('<div class="wv-section">Wave field (one regular wave, exact MS)</div>'),
-            self.wavefield.panel(),
+            self.wavefield,
             pn.Row(self.power_bars, self.q_bars, sizing_mode="stretch_width"),
             pn.Row(self.spectrum, self.weights, sizing_mode="stretch_width"),
             sizing_mode="stretch_width")
