@@ -196,20 +196,19 @@ def test_reloading_a_file_replaces_its_row(tab):
 # --------------------------------------------------------------------------- the shared GA slots
 # (they decide what the comparison's batch and the load test see; ga.py's worker, without a browser)
 
-class FakeRunner:
-    """Stands in for GARunner: optional failure, one generation, a result."""
+def fake_optimise(fail: bool = False):
+    """Stands in for the bound optimise pipeline: optional failure, one generation, a result."""
 
-    def __init__(self, fail: bool = False) -> None:
-        self.fail = fail
-
-    def run(self, on_generation, stop_event):
-        if self.fail:
+    def run(on_generation, stop_event):
+        if fail:
             raise RuntimeError("boom")
         design = parse_result_file("x.json", GOOD.read_bytes()).design
         on_generation(SimpleNamespace(generation=1, best_p_v=1.0, feasible_fraction=1.0, elapsed_s=0.1,
                                       best_design=design))
-        return SimpleNamespace(best_design=design, best_p_v=1.0, stopped=stop_event.is_set(), n_gen=1, n_evals=8,
-                               elapsed_s=0.1, feasible=True)
+        return SimpleNamespace(ga=SimpleNamespace(best_design=design, best_p_v=1.0, stopped=stop_event.is_set(),
+                                                  n_gen=1, n_evals=8, elapsed_s=0.1, feasible=True))
+
+    return run
 
 
 def free_slots() -> int:
@@ -223,11 +222,11 @@ def free_slots() -> int:
     return n
 
 
-def run_worker(ga: GASession, runner, stop=None):
+def run_worker(ga: GASession, run, stop=None):
     import threading
 
     stop = stop or threading.Event()
-    t = threading.Thread(target=GASession._work, args=(runner, ga._queue, stop, ("I", "NAWC24", "hist"), "test"))
+    t = threading.Thread(target=GASession._work, args=(run, ga._queue, stop, ("I", "NAWC24", "hist"), "test"))
     t.start()
     return t, stop
 
@@ -241,7 +240,7 @@ def test_queued_run_shows_queued_and_leaves_on_stop_without_a_slot():
         ga_mod.GA_SLOTS.acquire()
     try:
         ga.running = True
-        t, stop = run_worker(ga, FakeRunner())
+        t, stop = run_worker(ga, fake_optimise())
         deadline = time.time() + 10
         while not ga.status.startswith("Queued") and time.time() < deadline:
             ga.drain()
@@ -265,7 +264,7 @@ def test_slot_released_after_finish_and_error_with_one_view_update(fail):
     ga.running = True
     calls = []
     ga.param.watch(lambda *e: calls.append([x.name for x in e]), ["best_design", "status", "running"])
-    t, _ = run_worker(ga, FakeRunner(fail=fail))
+    t, _ = run_worker(ga, fake_optimise(fail=fail))
     t.join(10)
     assert free_slots() == ga_mod.GA_SLOTS_TOTAL
     ga.drain()  # started + generation + result arrive together: one update, each view rebuilds once

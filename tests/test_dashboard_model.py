@@ -215,9 +215,29 @@ def test_ga_session_streams_generations_and_stops(factory):
     assert not ga.running and ga.result is not None and ga.result.stopped
     assert ga.result.n_gen < 500 and ("I", "NAWC24", "hist") in ga.results
     assert ga.status.startswith("Stopped")
-    assert not ga.start() or ga.running  # a new run can start after a stop
+    assert ga.start() and ga.running  # a new run can start after a stop
     ga.stop()
     ga.join(30)
+
+
+def test_ga_session_runs_the_librarys_optimise_pipeline(factory):
+    """The Optimise tab's GA is ``wecviz.optimize.pipeline.optimise``: same problem and seed, same answer."""
+    from wecviz.dashboard.ga import GASession
+    from wecviz.optimize.pipeline import optimise
+    from wecviz.optimize.problems import make_problem
+    from wecviz.optimize.runner import GASettings
+
+    ga = GASession(evaluator_factory=factory, method="ms-mbe", study="I", pop_size=6, n_gen=3, seed=7)
+    events = []
+    ga.param.watch(lambda e: events.append(len(e.new)), "history")
+    assert ga.start()
+    ga.join(60)
+    ga.drain()
+    assert not ga.running and ga.result is not None and ga.history and events
+    direct = optimise(make_problem(factory("NAWC24", "hist", "ms-mbe"), "I", heave_limit=None),
+                      GASettings(pop_size=6, n_gen=3, seed=7))
+    assert ga.result.best_design == direct.ga.best_design
+    assert [e.best_p_v for e in ga.history] == [e.best_p_v for e in direct.ga.history]
 
 
 def test_dashboard_session_builds_without_a_browser(factory):

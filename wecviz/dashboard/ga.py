@@ -1,6 +1,7 @@
 """The per-session GA: one background optimisation per browser session, streamed through a queue.
 
-The worker thread runs :class:`wecviz.optimize.runner.GARunner` and only puts
+The worker thread runs the library's optimise pipeline
+(:func:`wecviz.optimize.pipeline.optimise`, the one ``wecviz optimize`` runs) and only puts
 ``GenerationEvent`` records in a queue; :meth:`GASession.drain`, called on the
 event loop by the session's periodic callback (or by hand in tests), moves them
 into the parameters the views watch. ``Stop`` sets a ``threading.Event`` that
@@ -13,15 +14,20 @@ times go to the ``wecviz.dashboard.ga`` log (INFO, in the ``panel serve`` output
 
 from __future__ import annotations
 
+import functools
 import logging
 import queue
 import threading
 import time
+from collections.abc import Callable
 from typing import Any
 
 import param
 
 from wecviz.dashboard import backend
+from wecviz.optimize.pipeline import OptimiseResult, optimise
+from wecviz.optimize.problems import make_problem
+from wecviz.optimize.runner import GASettings
 
 GA_SLOTS_TOTAL = 2
 """How many GA runs execute at once in the server process."""
@@ -83,9 +89,6 @@ class GASession(param.Parameterized):
         """Start a run with the current settings (no-op while one is running)."""
         if self.running:
             return False
-        from wecviz.optimize.problems import make_problem
-        from wecviz.optimize.runner import GARunner
-
         try:
             evaluator = self._evaluator_factory(self.site, self.scenario, self.method)
             baseline = self._baseline_factory() if self._baseline_factory else None
@@ -93,7 +96,8 @@ class GASession(param.Parameterized):
             if baseline is not None:
                 kwargs["baseline"] = baseline
             problem = make_problem(evaluator, self.study, **kwargs)
-            runner = GARunner(problem, pop_size=self.pop_size, n_gen=self.n_gen, seed=self.seed)
+            run = functools.partial(optimise, problem, GASettings(pop_size=self.pop_size, n_gen=self.n_gen,
+                                                                  seed=self.seed))
         except Exception as exc:
             self.status = f"Cannot start: {type(exc).__name__}: {exc}"
             return False
@@ -106,7 +110,7 @@ class GASession(param.Parameterized):
                           result=None, status=f"Starting {STUDY_LABELS[self.study]} at {self.site}…")
         name = f"wecviz-ga-{id(self):x}-{self._run_id}"
         log.info("%s: start %s %s pop %d x %d gen", name, self.study, self.site, self.pop_size, self.n_gen)
-        self._thread = threading.Thread(target=self._work, args=(runner, self._queue, self._stop, key, name),
+        self._thread = threading.Thread(target=self._work, args=(run, self._queue, self._stop, key, name),
                                         name=name, daemon=True)
         self._thread.start()
         return True
@@ -135,10 +139,12 @@ class GASession(param.Parameterized):
             self.status = "Stopping after the current generation…"
 
     @staticmethod
-    def _work(runner: Any, q: queue.SimpleQueue, stop: threading.Event, key: tuple, name: str) -> None:
+    def _work(run: Callable[..., OptimiseResult], q: queue.SimpleQueue, stop: threading.Event, key: tuple,
+              name: str) -> None:
         """Worker thread: wait for a slot (leaving at once on stop), run, always release the slot.
 
-        Never touches Panel or HoloViews objects; everything goes through ``q``.
+        ``run(on_generation=, stop_event=)`` is the optimise pipeline bound to this run's problem and
+        settings. Never touches Panel or HoloViews objects; everything goes through ``q``.
         """
         t0 = time.perf_counter()
         if not GA_SLOTS.acquire(blocking=False):
@@ -156,7 +162,7 @@ class GASession(param.Parameterized):
                 q.put((_DONE, None, "Stopped before starting.", key))
                 return
             q.put(("started", waited))
-            result = runner.run(on_generation=q.put, stop_event=stop)
+            result = run(on_generation=q.put, stop_event=stop).ga
             log.info("%s: %s after %d generations, %.1f s", name, "stopped" if result.stopped else "finished",
                      result.n_gen, result.elapsed_s)
             q.put((_DONE, result, None, key))

@@ -1,7 +1,8 @@
 """Optimise tab: GA settings, Start/Stop, live convergence, best layout, gradient refinement, apply to layout.
 
-"Refine" polishes the GA's best design with :func:`wecviz.optimize.refine.refine` (SLSQP on autograd
-gradients through sm-mbe) in the session's worker; the result is never worse nor less feasible than
+"Refine" polishes the GA's best design with :func:`wecviz.optimize.pipeline.polish`, the optimise
+pipeline's step that ``wecviz optimize --refine`` runs too (SLSQP on autograd gradients through
+sm-mbe), in the session's worker; the result is never worse nor less feasible than
 the GA's. "Apply" and "Apply + MS check" then use the refined design.
 """
 
@@ -21,6 +22,8 @@ from wecviz.dashboard.model import FarmModel
 from wecviz.dashboard.plots import layout_thumbnail
 from wecviz.dashboard.style import html
 from wecviz.dashboard.tabs import TabDeferrer
+from wecviz.optimize.pipeline import polish
+from wecviz.optimize.problems import make_problem
 
 TAB = 2
 """Index of this tab in the page's Tabs."""
@@ -144,9 +147,6 @@ class OptimiseTab:
 
     def _on_refine(self, _: Any = None) -> None:
         """Start the gradient refinement of the best design in the session's worker."""
-        from wecviz.optimize.problems import make_problem
-        from wecviz.optimize.refine import refine
-
         d = self.ga.best_design
         if d is None or self.ga.running or self.refining:
             return
@@ -163,7 +163,7 @@ class OptimiseTab:
             return
         self.refining, self.refine_error, self.refined = True, "", None
         self._refining_from = d
-        self.model.jobs.submit(REFINE_KEY, refine, problem, d, None, REFINE_MAXITER, "autograd", heavy=False)
+        self.model.jobs.submit(REFINE_KEY, polish, problem, d, REFINE_MAXITER, "autograd", heavy=False)
         self._sync_buttons()
         self._show_refine()
 

@@ -1,6 +1,7 @@
 """One study at one site (GA, optional refinement, check), and the seed's study grid on Dask.
 
-:func:`run_study` is what ``wecviz optimize`` and the dashboard's Optimise tab call:
+:func:`run_study` is what ``wecviz optimize`` calls: the optimise pipeline
+(:func:`wecviz.optimize.pipeline.optimise`, which the dashboard's Optimise tab also runs),
 GA with the optimising method (``sm-mbe`` by default), optionally the gradient polish,
 then a check of the answer by ``ms``. It returns a JSON-ready record (see
 :mod:`wecviz.optimize.results`).
@@ -24,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from wecviz.optimize.pipeline import optimise
 from wecviz.optimize.problems import OBJECTIVES, FarmProblem, PopulationEvaluator, study_spec
 from wecviz.optimize.refine import refine
 from wecviz.optimize.results import RESULT_SCHEMA, jsonable, versions, write_json_atomic
@@ -193,17 +195,17 @@ def run_study(
         device_power_limit_w=request.device_power_limit_w,
     )
     t_setup = time.perf_counter() - t0
-    ga = GARunner(problem, pop_size=request.pop_size, n_gen=request.n_gen, seed=request.seed).run(
-        on_generation=on_generation, stop_event=stop_event
+    outcome = optimise(
+        problem,
+        GASettings(pop_size=request.pop_size, n_gen=request.n_gen, seed=request.seed),
+        polish_maxiter=request.refine_maxiter if request.refine else None,
+        check_evaluator=check_evaluator,
+        on_generation=on_generation,
+        stop_event=stop_event,
     )
-    design = ga.best_design
-    refinement = None
-    t_refine = 0.0
-    if request.refine and not ga.stopped:
-        res = refine(problem, ga.best_x, check_evaluator=check_evaluator, maxiter=request.refine_maxiter)
-        refinement = res.to_dict()
-        design = res.refined_design
-        t_refine = res.elapsed_s
+    ga, design = outcome.ga, outcome.design
+    refinement = outcome.refinement.to_dict() if outcome.refinement is not None else None
+    t_refine = outcome.refinement.elapsed_s if outcome.refinement is not None else 0.0
     t1 = time.perf_counter()
     reporter = evaluator
     if evaluator is made and request.method == "sm-mbe":  # final designs: mean and committee spread
