@@ -7,9 +7,9 @@ is private to that session (see wecviz/dashboard/session.py).
 import panel as pn
 
 from wecviz.dashboard import create_app
-from wecviz.dashboard.backend import single_threaded_torch
+from wecviz.dashboard.backend import torch_single_threaded_for_process
 
-single_threaded_torch()  # sessions run in parallel; see the function's docstring
+torch_single_threaded_for_process()  # sessions run in parallel; see the function's docstring
 pn.extension("tabulator", sizing_mode="stretch_width", notifications=False)
 
 create_app().servable()

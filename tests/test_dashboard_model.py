@@ -262,3 +262,32 @@ def test_dashboard_session_builds_without_a_browser(factory):
     s.tabs.active = 3
     assert "evaluated at 4 sites" in s.compare.msg.object
     s.close()
+
+
+def test_dashboard_constants_come_from_the_library():
+    from wecviz.dashboard import backend
+    from wecviz.design import PAPER_BOUNDS, PAPER_PTO_DAMPING, PAPER_PTO_STIFFNESS, FarmDesign
+    from wecviz.hydro.providers import METHODS
+    from wecviz.sites import SCENARIOS, SITE_IDS
+
+    assert backend.SITES == SITE_IDS and tuple(backend.SCENARIOS) == SCENARIOS
+    assert sorted(backend.METHODS) == sorted(METHODS) and backend.EXACT_METHOD in METHODS
+    p = FarmModel.param
+    assert (p.radius.bounds, p.aspect_ratio.bounds) == (PAPER_BOUNDS.radius, PAPER_BOUNDS.aspect_ratio)
+    assert (p.pto_damping.bounds, p.pto_stiffness.bounds) == (PAPER_BOUNDS.pto_damping, PAPER_BOUNDS.pto_stiffness)
+    assert (p.pto_damping.default, p.pto_stiffness.default) == (PAPER_PTO_DAMPING, PAPER_PTO_STIFFNESS)
+    layout = FarmDesign.from_layout("near-symmetrical")
+    assert set(layout.pto_damping) == {PAPER_PTO_DAMPING} and set(layout.pto_stiffness) == {PAPER_PTO_STIFFNESS}
+
+
+def test_server_torch_threads_pinned_once_through_the_library_context():
+    torch = pytest.importorskip("torch")
+    from wecviz.dashboard import backend
+
+    before = torch.get_num_threads()
+    try:
+        backend.torch_single_threaded_for_process()
+        backend.torch_single_threaded_for_process()  # idempotent
+        assert torch.get_num_threads() == 1
+    finally:
+        torch.set_num_threads(before)

@@ -118,6 +118,11 @@ class DesignBounds:
 PAPER_BOUNDS = DesignBounds()
 """The seed paper's Table 1 bounds."""
 
+PAPER_PTO_DAMPING: float = 5.0e5
+"""The seed paper's fixed PTO damping B_pto (N s/m) of Study I and the prescribed layouts."""
+PAPER_PTO_STIFFNESS: float = -5.0e3
+"""The seed paper's fixed PTO stiffness K_pto (N/m) of Study I and the prescribed layouts."""
+
 
 def _range_violation(name: str, value: float, lo: float, hi: float, unit: str) -> Violation | None:
     if lo <= value <= hi:
@@ -339,8 +344,8 @@ class FarmDesign:
 
     @classmethod
     def from_layout(cls, name: str, n: int = 5, radius: float = 3.0, draft: float = 0.5,
-                    pto_damping: float = 5.0e5, pto_stiffness: float = -5.0e3, depth: float = DEPTH,
-                    beta: float = BETA) -> FarmDesign:
+                    pto_damping: float = PAPER_PTO_DAMPING, pto_stiffness: float = PAPER_PTO_STIFFNESS,
+                    depth: float = DEPTH, beta: float = BETA) -> FarmDesign:
         """A prescribed layout of the reference toolbox with farm-wide control.
 
         Defaults: R = 3 m, D = 0.5 m (AR = 6, the paper's NAWC24 optimum) and the
@@ -392,6 +397,8 @@ def designs_from_json(text: str) -> list[FarmDesign]:
 
 __all__ = [
     "PAPER_BOUNDS",
+    "PAPER_PTO_DAMPING",
+    "PAPER_PTO_STIFFNESS",
     "PRESCRIBED_LAYOUTS",
     "SCHEMA",
     "DesignBounds",

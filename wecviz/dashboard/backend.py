@@ -1,13 +1,18 @@
-"""The dashboard's only door into the library: site data, evaluators, designs.
+"""What the dashboard's sessions share: site data, evaluators, the exact-check worker process.
 
 Everything here is process-wide and **read-only** once built (site climates and
 evaluators are cached per process and shared by all browser sessions); mutable
 per-session state lives in :mod:`wecviz.dashboard.model` objects created by
-``create_app()`` for each session.
+``create_app()`` for each session. The views import the library's pure functions and
+types (designs, the sites' CSV reader, the wave field, the optimise pipeline) directly;
+what they share across sessions goes through this module. The identifiers below come from
+the library (``wecviz.sites``, ``wecviz.hydro.providers``); only their display labels live here.
 """
 
 from __future__ import annotations
 
+import atexit
+import contextlib
 import functools
 import multiprocessing
 import threading
@@ -15,8 +20,16 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
-SITES: tuple[str, ...] = ("NAWC24", "NAEC8", "PI14", "N46229")
-"""The four sites of the seed paper (identifiers of :func:`wecviz.sites.load_site`)."""
+from wecviz.design import PAPER_BOUNDS, PRESCRIBED_LAYOUTS
+from wecviz.evaluate import FarmEvaluator
+from wecviz.hydro.providers import METHODS as HYDRO_METHODS
+from wecviz.hydro.providers import get_provider
+from wecviz.optimize.studies import single_threaded_torch
+from wecviz.sites import SCENARIOS as SITE_SCENARIOS
+from wecviz.sites import SITE_IDS, load_site
+
+SITES: tuple[str, ...] = SITE_IDS
+"""The four sites of the seed paper (:data:`wecviz.sites.SITE_IDS`)."""
 
 SITE_LABELS: dict[str, str] = {
     "NAWC24": "NAWC24 (Alaska, west coast)",
@@ -25,15 +38,17 @@ SITE_LABELS: dict[str, str] = {
     "N46229": "N46229 (Oregon buoy)",
 }
 
-SCENARIOS: dict[str, str] = {"hist": "Historical", "rcp45": "RCP4.5", "rcp85": "RCP8.5"}
-"""Scenario identifier -> display label."""
+_SCENARIO_LABELS = {"hist": "Historical", "rcp45": "RCP4.5", "rcp85": "RCP8.5"}
+SCENARIOS: dict[str, str] = {s: _SCENARIO_LABELS.get(s, s) for s in SITE_SCENARIOS}
+"""Scenario identifier (:data:`wecviz.sites.SCENARIOS`) -> display label."""
 
-METHODS: dict[str, str] = {
+_METHOD_LABELS = {
     "sm-mbe": "SM-MBE (surrogate, fast)",
     "ms-mbe": "MS-MBE (exact pairs, MBE)",
     "ms": "MS (exact multiple scattering)",
 }
-"""Evaluator method -> display label."""
+METHODS: dict[str, str] = {m: _METHOD_LABELS.get(m, m) for m in reversed(HYDRO_METHODS)}
+"""Evaluator method (:data:`wecviz.hydro.providers.METHODS`, listed fastest first) -> display label."""
 
 EXACT_METHOD = "ms"
 """Method used for the background "exact" check."""
@@ -46,26 +61,24 @@ MODELS_DIR = REPO_ROOT / "data" / "models"
 VALIDATION_DIR = REPO_ROOT / "data" / "validation"
 
 _lock = threading.Lock()
+_process_torch = contextlib.ExitStack()
+"""Holds :func:`single_threaded_torch` entered for the rest of the process (left at exit)."""
+atexit.register(_process_torch.close)  # leave it while torch is still importable
+_torch_pinned = False
 
 
 def box_half_width(n: int) -> float:
     """Half-width of the allowed farm area (m): x in [0, L], y in [-L, L] (seed Table 1)."""
-    from wecviz.design import PAPER_BOUNDS
-
     return PAPER_BOUNDS.half_width(n)
 
 
 def min_spacing(radius: float) -> float:
     """Minimum centre-to-centre distance 2 R + s_d (m)."""
-    from wecviz.design import PAPER_BOUNDS
-
     return PAPER_BOUNDS.min_spacing(radius)
 
 
 def prescribed_layouts() -> list[str]:
     """Names of the prescribed 5-WEC layouts."""
-    from wecviz.design import PRESCRIBED_LAYOUTS
-
     return list(PRESCRIBED_LAYOUTS)
 
 
@@ -75,8 +88,6 @@ def surrogate_available() -> bool:
     if not (MODELS_DIR.is_dir() and any(MODELS_DIR.iterdir())):
         return False
     try:
-        from wecviz.hydro.providers import get_provider
-
         get_provider("sm-mbe")
     except Exception:  # missing or unreadable models: fall back to ms-mbe
         return False
@@ -96,14 +107,10 @@ def default_method() -> str:
 @functools.lru_cache(maxsize=16)
 def site(site_id: str, scenario: str = "hist") -> Any:
     """The site climate (cached per process, read-only)."""
-    from wecviz.sites import load_site
-
     return load_site(site_id, scenario)
 
 
 def _evaluator_for(site_climate: Any, method: str) -> Any:
-    from wecviz.evaluate import FarmEvaluator
-
     return FarmEvaluator(site_climate, method=method)
 
 
@@ -124,24 +131,28 @@ def site_summary(site_id: str, scenario: str = "hist") -> dict[str, Any]:
     return site(site_id, scenario).summary()
 
 
-def single_threaded_torch() -> None:
-    """One torch intra-op thread for this process (the dashboard server).
+def torch_single_threaded_for_process() -> None:
+    """One torch intra-op thread for the rest of this process (the server, the exact-check worker).
 
-    Sessions already run in parallel; on a loaded 2-core machine two intra-op threads made one
-    sm-mbe evaluation ~25x slower (1.46 s vs 58 ms median, measured 2026-12-13).
+    Enters the library's :func:`wecviz.optimize.studies.single_threaded_torch` once and never
+    leaves it (idempotent; a no-op without torch). Sessions already run in parallel; on a loaded
+    2-core machine two intra-op threads made one sm-mbe evaluation ~25x slower (1.46 s vs 58 ms
+    median, measured 2026-12-13).
     """
-    try:
-        import torch
-    except ImportError:
-        return
-    torch.set_num_threads(1)
+    global _torch_pinned
+    with _lock:
+        if _torch_pinned:
+            return
+        with contextlib.suppress(ImportError):
+            _process_torch.enter_context(single_threaded_torch())
+        _torch_pinned = True
 
 
 _pool: ProcessPoolExecutor | None = None
 
 
 def _worker_init() -> None:
-    single_threaded_torch()
+    torch_single_threaded_for_process()
 
 
 def exact_pool() -> ProcessPoolExecutor:

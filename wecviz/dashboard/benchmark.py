@@ -11,7 +11,7 @@ def _drag_times(n: int = 9) -> dict[str, float]:
     from wecviz.dashboard import backend
     from wecviz.dashboard.session import DashboardSession
 
-    backend.single_threaded_torch()  # as app.py does for the server process
+    backend.torch_single_threaded_for_process()  # as app.py does for the server process
     method = "sm-mbe" if backend.surrogate_available() else "ms-mbe"
     s = DashboardSession(method=method, auto_exact=False, evaluation="sync")
     s.template()

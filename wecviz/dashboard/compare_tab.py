@@ -24,6 +24,8 @@ TAB = 3
 from wecviz.dashboard.ga import STUDY_LABELS, GASession
 from wecviz.dashboard.model import FarmModel
 from wecviz.dashboard.plots import layout_thumbnail, probability_map
+from wecviz.design import DesignError, FarmDesign
+from wecviz.optimize.results import RESULT_SCHEMA
 
 
 def evaluate_at_sites(method: str, scenario: str, design: Any, evaluator_factory=None) -> dict[str, Any]:
@@ -111,9 +113,6 @@ def parse_result_file(name: str, content: bytes) -> LoadedOptimum:
     the ``design`` structure and its bounds (``FarmDesign.violations``, the paper's Table 1)
     and ``p_v_kw_per_m3``. Raises ResultFileError with "NAME: message naming the field".
     """
-    from wecviz.design import DesignError, FarmDesign
-    from wecviz.optimize.results import RESULT_SCHEMA
-
     try:
         if len(content) > MAX_RESULT_BYTES:
             raise ResultFileError(f"file is {len(content) / 1e6:.1f} MB, more than the "

@@ -24,12 +24,7 @@ import param
 
 from wecviz.dashboard import backend
 from wecviz.dashboard.jobs import JobResult, SessionJobs
-
-# Seed paper Table 1 bounds (used for the widgets; FarmDesign.violations() is the authority).
-RADIUS_BOUNDS = (0.5, 10.0)  # m
-ASPECT_BOUNDS = (0.2, 10.0)  # R / D
-DAMPING_BOUNDS = (0.0, 5e5)  # N s/m
-STIFFNESS_BOUNDS = (-5e5, 5e5)  # N/m
+from wecviz.design import PAPER_BOUNDS, PAPER_PTO_DAMPING, PAPER_PTO_STIFFNESS, PRESCRIBED_LAYOUTS, FarmDesign
 
 DESIGN_INPUTS = (
     "radius", "aspect_ratio", "control", "pto_damping", "pto_stiffness", "device_damping",
@@ -70,12 +65,14 @@ class FarmModel(param.Parameterized):
     """Design inputs, evaluation context and derived outputs of one browser session."""
 
     # ---- plant
-    radius = param.Number(3.0, bounds=RADIUS_BOUNDS, step=0.05, doc="WEC radius R (m)")
-    aspect_ratio = param.Number(6.0, bounds=ASPECT_BOUNDS, step=0.05, doc="aspect ratio R/D (-)")
+    radius = param.Number(3.0, bounds=PAPER_BOUNDS.radius, step=0.05, doc="WEC radius R (m)")
+    aspect_ratio = param.Number(6.0, bounds=PAPER_BOUNDS.aspect_ratio, step=0.05, doc="aspect ratio R/D (-)")
     # ---- control (seed Study I defaults)
     control = param.Selector(default="farm", objects=["farm", "device"], doc="farm-level or device-level PTO")
-    pto_damping = param.Number(5e5, bounds=DAMPING_BOUNDS, step=5e3, doc="farm-level PTO damping B (N s/m)")
-    pto_stiffness = param.Number(-5e3, bounds=STIFFNESS_BOUNDS, step=1e3, doc="farm-level PTO stiffness K (N/m)")
+    pto_damping = param.Number(PAPER_PTO_DAMPING, bounds=PAPER_BOUNDS.pto_damping, step=5e3,
+                               doc="farm-level PTO damping B (N s/m)")
+    pto_stiffness = param.Number(PAPER_PTO_STIFFNESS, bounds=PAPER_BOUNDS.pto_stiffness, step=1e3,
+                                 doc="farm-level PTO stiffness K (N/m)")
     device_damping = param.List(default=[], item_type=float, doc="per-device B (N s/m), device-level control")
     device_stiffness = param.List(default=[], item_type=float, doc="per-device K (N/m), device-level control")
     # ---- layout
@@ -178,8 +175,6 @@ class FarmModel(param.Parameterized):
 
     def apply_layout(self, name: str, recompute: bool = True) -> None:
         """Start from a prescribed layout of :data:`wecviz.design.PRESCRIBED_LAYOUTS`."""
-        from wecviz.design import PRESCRIBED_LAYOUTS, FarmDesign
-
         n_layout = len(PRESCRIBED_LAYOUTS[name][0])
         if self.n_wecs != n_layout:
             if recompute:
@@ -239,8 +234,6 @@ class FarmModel(param.Parameterized):
     # ------------------------------------------------------------------ derived
     def candidate(self) -> Any:
         """The FarmDesign for the current inputs (may violate constraints)."""
-        from wecviz.design import FarmDesign
-
         return FarmDesign(
             radius=float(self.radius), draft=float(self.draft),
             x=tuple(float(v) for v in self.x), y=tuple(float(v) for v in self.y),

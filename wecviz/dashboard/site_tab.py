@@ -18,6 +18,7 @@ TAB = 1
 """Index of this tab in the page's Tabs."""
 from wecviz.dashboard.model import FarmModel
 from wecviz.dashboard.plots import probability_map
+from wecviz.sites import SiteDataError, load_csv_site
 
 
 def summary_html(summary: dict[str, Any]) -> str:
@@ -86,8 +87,6 @@ class SiteTab:
         self.defer.set(self.flux, flux_bars(summary), TAB)
 
     def _on_upload(self, event: Any) -> None:
-        from wecviz.sites import SiteDataError, load_csv_site
-
         data = event.new
         if not data:
             return
