@@ -14,6 +14,7 @@ import time
 from types import SimpleNamespace
 
 import numpy as np
+import panel as pn
 import pytest
 
 from wecviz.dashboard.jobs import SessionJobs
@@ -246,6 +247,10 @@ def test_dashboard_session_builds_without_a_browser(factory):
     s = DashboardSession(evaluator_factory=factory, method="ms-mbe", auto_exact=False, evaluation="sync")
     page = s.template()
     assert page.title.startswith("wecviz")
+    views = (s.controls, s.layout, s.layout.wavefield, s.site, s.optimise, s.compare)
+    assert all(isinstance(v, pn.viewable.Viewer) and v.model is s.model for v in views)  # one state object
+    assert s.optimise.ga is s.compare.ga is s.ga
+    assert all(isinstance(v.__panel__(), pn.viewable.Viewable) for v in views)
     html0 = s.layout.cards.object
     assert 'data-key="p_v"' in html0 and "kW/m³" in html0
     # a simulated drop on the map goes through the PointDraw stream into the model

@@ -14,6 +14,7 @@ import holoviews as hv
 import numpy as np
 import pandas as pd
 import panel as pn
+import param
 
 from wecviz.dashboard import backend
 from wecviz.dashboard.style import html
@@ -199,11 +200,14 @@ def optimum_table(ga: GASession, study: str, scenario: str, loaded: list[LoadedO
     return pd.DataFrame(rows)
 
 
-class CompareTab:
+class CompareTab(pn.viewable.Viewer):
     """Four sites side by side for one session."""
 
+    model = param.ClassSelector(class_=FarmModel, constant=True, doc="the session's state (FarmModel)")
+    ga = param.ClassSelector(class_=GASession, constant=True, doc="the session's GA run")
+
     def __init__(self, model: FarmModel, ga: GASession, defer: TabDeferrer | None = None) -> None:
-        self.model, self.ga = model, ga
+        super().__init__(model=model, ga=ga)
         self.defer = defer or TabDeferrer()
         self.study = pn.widgets.Select(label="Study", options={v: k for k, v in STUDY_LABELS.items()}, value="I",
                                        width=320)
@@ -374,7 +378,7 @@ class CompareTab:
                 if thumbs:
                     self.defer.set(self._thumbs[s], self._thumb(s), TAB)
 
-    def panel(self) -> pn.viewable.Viewable:
+    def __panel__(self) -> pn.viewable.Viewable:
         """The tab's layout."""
         return pn.Column(
             pn.Row(self.evaluate, self.study, self.batch, sizing_mode="stretch_width"), self.msg,

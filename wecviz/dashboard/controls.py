@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import Any
 
 import panel as pn
+import param
 
 from wecviz.dashboard import backend
 from wecviz.dashboard.model import FarmModel
@@ -19,11 +20,13 @@ def _site_options(model: FarmModel) -> dict[str, str]:
     return opts
 
 
-class Controls:
+class Controls(pn.viewable.Viewer):
     """Widgets bound to one session's FarmModel (sliders update on release)."""
 
+    model = param.ClassSelector(class_=FarmModel, constant=True, doc="the session's state (FarmModel)")
+
     def __init__(self, model: FarmModel) -> None:
-        self.model = model
+        super().__init__(model=model)
         slider = {"type": pn.widgets.FloatSlider, "throttled": True}
         self.plant = pn.Param(
             model, parameters=["radius", "aspect_ratio"], show_name=False, sizing_mode="stretch_width",
@@ -70,7 +73,7 @@ class Controls:
         """Re-list sites after an upload."""
         self.site.options = _site_options(self.model)
 
-    def panel(self) -> pn.viewable.Viewable:
+    def __panel__(self) -> pn.viewable.Viewable:
         """The sidebar column."""
         h = lambda text: html(f'<div class="wv-section">{text}</div>', margin=(8, 10, 0, 10))
         return pn.Column(

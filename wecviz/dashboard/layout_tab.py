@@ -8,6 +8,7 @@ import holoviews as hv
 import numpy as np
 import pandas as pd
 import panel as pn
+import param
 
 from wecviz.dashboard import backend
 from wecviz.dashboard.model import FarmModel
@@ -120,11 +121,13 @@ def status_html(model: FarmModel) -> str:
     return "".join(bits)
 
 
-class LayoutTab:
+class LayoutTab(pn.viewable.Viewer):
     """The layout map with PointDraw, cards, table and plots for one session's FarmModel."""
 
+    model = param.ClassSelector(class_=FarmModel, constant=True, doc="the session's state (FarmModel)")
+
     def __init__(self, model: FarmModel, defer: TabDeferrer | None = None) -> None:
-        self.model = model
+        super().__init__(model=model)
         self.defer = defer or TabDeferrer()
         self.pipe = hv.streams.Pipe(data=self._frame())
         self.points = hv.DynamicMap(self._points, streams=[self.pipe])
@@ -256,7 +259,7 @@ class LayoutTab:
         if self.model.metrics is not None:
             self.plot_pipe.send(self._plot_data())
 
-    def panel(self) -> pn.viewable.Viewable:
+    def __panel__(self) -> pn.viewable.Viewable:
         """The tab's layout."""
         help_md = html(
             '<div class="wv-help">Drag a WEC and drop it to update. WEC 0 stays at the origin. Red: the device '

@@ -14,6 +14,7 @@ import holoviews as hv
 import numpy as np
 import pandas as pd
 import panel as pn
+import param
 
 from wecviz.dashboard import backend
 from wecviz.dashboard.ga import STUDY_LABELS, GASession
@@ -65,11 +66,14 @@ def convergence(data: pd.DataFrame) -> hv.Overlay:
         legend_position="bottom_right", framewise=True)
 
 
-class OptimiseTab:
+class OptimiseTab(pn.viewable.Viewer):
     """Views of one session's GASession, with 'apply to layout' into its FarmModel."""
 
+    ga = param.ClassSelector(class_=GASession, constant=True, doc="the session's GA run")
+    model = param.ClassSelector(class_=FarmModel, constant=True, doc="the session's state (FarmModel)")
+
     def __init__(self, ga: GASession, model: FarmModel, defer: TabDeferrer | None = None) -> None:
-        self.ga, self.model = ga, model
+        super().__init__(ga=ga, model=model)
         self.defer = defer or TabDeferrer()
         self.settings = pn.Param(
             ga, parameters=["study", "site", "scenario", "method", "pop_size", "n_gen", "seed", "heave_limit"],
@@ -266,7 +270,7 @@ class OptimiseTab:
                 self.defer.set(self.best_md, self._best_html(), TAB)
             self.defer.set(self.status, self._status_html(), TAB)
 
-    def panel(self) -> pn.viewable.Viewable:
+    def __panel__(self) -> pn.viewable.Viewable:
         """The tab's layout."""
         buttons = pn.Row(self.start, self.stop, self.refine, self.apply, self.check, sizing_mode="stretch_width")
         left = pn.Column(html('<div class="wv-section">GA settings</div>'), self.settings,

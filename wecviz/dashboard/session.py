@@ -99,10 +99,10 @@ class DashboardSession:
     def template(self) -> pn.template.FastListTemplate:
         """The page."""
         tabs = pn.Tabs(
-            ("Layout", self.layout.panel()),
-            ("Sites", self.site.panel()),
-            ("Optimise", self.optimise.panel()),
-            ("Site comparison", self.compare.panel()),
+            ("Layout", self.layout),
+            ("Sites", self.site),
+            ("Optimise", self.optimise),
+            ("Site comparison", self.compare),
             ("Validation", validation_view()),
             dynamic=True, sizing_mode="stretch_width", css_classes=["wv-tabs"])
         self.defer.attach(tabs)
@@ -111,7 +111,7 @@ class DashboardSession:
         logo = ASSETS / "logo.svg"
         return pn.template.FastListTemplate(
             title=TITLE, logo=str(logo) if logo.exists() else "", favicon=str(logo) if logo.exists() else None,
-            sidebar=[self.controls.panel()], main=[tabs], accent="#0b6e99", header_background="#0b3c5d",
+            sidebar=[self.controls], main=[tabs], accent="#0b6e99", header_background="#0b3c5d",
             sidebar_width=300, raw_css=[css], theme_toggle=False, main_layout=None, design=Fast,
             font="system-ui, 'Liberation Sans', sans-serif")
 

@@ -9,6 +9,7 @@ from typing import Any
 import holoviews as hv
 import numpy as np
 import panel as pn
+import param
 
 from wecviz.dashboard import backend
 from wecviz.dashboard.style import html
@@ -45,11 +46,13 @@ def flux_bars(summary: dict[str, Any]) -> hv.Bars:
         xrotation=90 if len(flux) > 15 else 0)
 
 
-class SiteTab:
+class SiteTab(pn.viewable.Viewer):
     """Views of the model's current site."""
 
+    model = param.ClassSelector(class_=FarmModel, constant=True, doc="the session's state (FarmModel)")
+
     def __init__(self, model: FarmModel, on_upload=None, defer: TabDeferrer | None = None) -> None:
-        self.model = model
+        super().__init__(model=model)
         self.defer = defer or TabDeferrer()
         self._on_upload_cb = on_upload
         self.heatmap = pn.pane.HoloViews(sizing_mode="stretch_width", height=340)
@@ -105,7 +108,7 @@ class SiteTab:
         if self._on_upload_cb is not None:
             self._on_upload_cb()
 
-    def panel(self) -> pn.viewable.Viewable:
+    def __panel__(self) -> pn.viewable.Viewable:
         """The tab's layout."""
         pickers = pn.Row(
             pn.widgets.Select.from_param(self.model.param.site, label="Site", width=260),
