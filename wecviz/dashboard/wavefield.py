@@ -55,7 +55,7 @@ class WaveFieldView(pn.viewable.Viewer):
         self.field_design: FarmDesign | None = None
         self._requested: tuple[Any, float] | None = None
         self.toggle = pn.widgets.Toggle(label="Show wave field", value=False, color="primary",
-                                      width=160, sizing_mode="fixed", css_classes=["wv-field-toggle"])
+                                        width=160, sizing_mode="fixed", css_classes=["wv-field-toggle"])
         start, end = PERIOD_RANGE
         self.period = pn.widgets.FloatSlider(label="Wave period T (s)", start=start, end=end, step=0.1,
                                              value=self._default_period(), sizing_mode="stretch_width")

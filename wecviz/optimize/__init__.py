@@ -5,6 +5,8 @@
 * :mod:`~wecviz.optimize.runner`: ``GARunner(problem, pop_size, n_gen, seed).run(on_generation, stop_event)``
   emitting ``GenerationEvent`` per generation (no GUI imports; safe in a background thread).
 * :mod:`~wecviz.optimize.refine`: ``refine(problem, x0, check_evaluator)`` SLSQP polish + MS check.
+* :mod:`~wecviz.optimize.pipeline`: ``optimise(problem, settings, polish_maxiter, ..., on_generation,
+  stop_event)``: GA then polish, the one path of ``wecviz optimize`` and the dashboard; ``polish``.
 * :mod:`~wecviz.optimize.baselines`: random-layout percentile, position sensitivity map, plots.
 * :mod:`~wecviz.optimize.studies`: ``run_study`` (GA + polish + check -> result record) and
   ``run_batch`` (sites x studies on Dask -> Tables 2-4).
