@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import time
 
+import panel as pn
 import pytest
 from fakes import CountingEvaluator, evaluator_factory
 
@@ -171,12 +172,36 @@ def test_ga_session_streams_generations_and_stops(factory):
     ga.join(30)
 
 
+def test_ga_session_runs_the_librarys_optimise_pipeline(factory):
+    """The Optimise tab's GA is ``wecviz.optimize.pipeline.optimise``: same problem and seed, same answer."""
+    from wecviz.dashboard.ga import GASession
+    from wecviz.optimize.pipeline import optimise
+    from wecviz.optimize.problems import make_problem
+    from wecviz.optimize.runner import GASettings
+
+    ga = GASession(evaluator_factory=factory, method="ms-mbe", study="I", pop_size=6, n_gen=3, seed=7)
+    events = []
+    ga.param.watch(lambda e: events.append(len(e.new)), "history")
+    assert ga.start()
+    ga.join(60)
+    ga.drain()
+    assert not ga.running and ga.result is not None and ga.history and events
+    direct = optimise(make_problem(factory("NAWC24", "hist", "ms-mbe"), "I", heave_limit=None),
+                      GASettings(pop_size=6, n_gen=3, seed=7))
+    assert ga.result.best_design == direct.ga.best_design
+    assert [e.best_p_v for e in ga.history] == [e.best_p_v for e in direct.ga.history]
+
+
 def test_dashboard_session_builds_without_a_browser(factory):
     from wecviz.dashboard.session import DashboardSession
 
     s = DashboardSession(evaluator_factory=factory, method="ms-mbe", auto_exact=False, evaluation="sync")
     page = s.template()
     assert page.title.startswith("wecviz")
+    views = (s.controls, s.layout, s.layout.wavefield, s.site, s.optimise, s.compare)
+    assert all(isinstance(v, pn.viewable.Viewer) and v.model is s.model for v in views)  # one state object
+    assert s.optimise.ga is s.compare.ga is s.ga
+    assert all(isinstance(v.__panel__(), pn.viewable.Viewable) for v in views)
     html0 = s.layout.cards.object
     assert 'data-key="p_v"' in html0 and "kW/m³" in html0
     # a simulated drop on the map goes through the PointDraw stream into the model
@@ -193,3 +218,32 @@ def test_dashboard_session_builds_without_a_browser(factory):
     s.tabs.active = 3
     assert "evaluated at 4 sites" in s.compare.msg.object
     s.close()
+
+
+def test_dashboard_constants_come_from_the_library():
+    from wecviz.dashboard import backend
+    from wecviz.design import FIXED_PTO_DAMPING, FIXED_PTO_STIFFNESS, PAPER_BOUNDS, FarmDesign
+    from wecviz.hydro.providers import METHODS
+    from wecviz.sites import SCENARIOS, SITE_IDS
+
+    assert backend.SITES == SITE_IDS and tuple(backend.SCENARIOS) == SCENARIOS
+    assert sorted(backend.METHODS) == sorted(METHODS) and backend.EXACT_METHOD in METHODS
+    p = FarmModel.param
+    assert (p.radius.bounds, p.aspect_ratio.bounds) == (PAPER_BOUNDS.radius, PAPER_BOUNDS.aspect_ratio)
+    assert (p.pto_damping.bounds, p.pto_stiffness.bounds) == (PAPER_BOUNDS.pto_damping, PAPER_BOUNDS.pto_stiffness)
+    assert (p.pto_damping.default, p.pto_stiffness.default) == (FIXED_PTO_DAMPING, FIXED_PTO_STIFFNESS)
+    layout = FarmDesign.from_layout("near-symmetrical")
+    assert set(layout.pto_damping) == {FIXED_PTO_DAMPING} and set(layout.pto_stiffness) == {FIXED_PTO_STIFFNESS}
+
+
+def test_server_torch_threads_pinned_once_through_the_library_context():
+    torch = pytest.importorskip("torch")
+    from wecviz.dashboard import backend
+
+    before = torch.get_num_threads()
+    try:
+        backend.torch_single_threaded_for_process()
+        backend.torch_single_threaded_for_process()  # idempotent
+        assert torch.get_num_threads() == 1
+    finally:
+        torch.set_num_threads(before)

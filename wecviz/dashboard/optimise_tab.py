@@ -1,7 +1,8 @@
 """Optimise tab: GA settings, Start/Stop, live convergence, best layout, gradient refinement, apply to layout.
 
-"Refine" polishes the GA's best design with :func:`wecviz.optimize.refine.refine` (SLSQP on autograd
-gradients through sm-mbe) in the session's worker; the result is never worse nor less feasible than
+"Refine" polishes the GA's best design with :func:`wecviz.optimize.pipeline.polish`, the optimise
+pipeline's step that ``wecviz optimize --refine`` runs too (SLSQP on autograd gradients through
+sm-mbe), in the session's worker; the result is never worse nor less feasible than
 the GA's. "Apply" and "Apply + MS check" then use the refined design.
 """
 
@@ -13,6 +14,7 @@ import holoviews as hv
 import numpy as np
 import pandas as pd
 import panel as pn
+import param
 
 from wecviz.dashboard import backend
 from wecviz.dashboard.ga import STUDY_LABELS, GASession
@@ -21,6 +23,8 @@ from wecviz.dashboard.model import FarmModel
 from wecviz.dashboard.plots import layout_thumbnail
 from wecviz.dashboard.style import html
 from wecviz.dashboard.tabs import TabDeferrer
+from wecviz.optimize.pipeline import polish
+from wecviz.optimize.problems import make_problem
 
 TAB = 2
 """Index of this tab in the page's Tabs."""
@@ -62,11 +66,14 @@ def convergence(data: pd.DataFrame) -> hv.Overlay:
         legend_position="bottom_right", framewise=True)
 
 
-class OptimiseTab:
+class OptimiseTab(pn.viewable.Viewer):
     """Views of one session's GASession, with 'apply to layout' into its FarmModel."""
 
+    ga = param.ClassSelector(class_=GASession, constant=True, doc="the session's GA run")
+    model = param.ClassSelector(class_=FarmModel, constant=True, doc="the session's state (FarmModel)")
+
     def __init__(self, ga: GASession, model: FarmModel, defer: TabDeferrer | None = None) -> None:
-        self.ga, self.model = ga, model
+        super().__init__(ga=ga, model=model)
         self.defer = defer or TabDeferrer()
         self.settings = pn.Param(
             ga, parameters=["study", "site", "scenario", "method", "pop_size", "n_gen", "seed", "heave_limit"],
@@ -144,9 +151,6 @@ class OptimiseTab:
 
     def _on_refine(self, _: Any = None) -> None:
         """Start the gradient refinement of the best design in the session's worker."""
-        from wecviz.optimize.problems import make_problem
-        from wecviz.optimize.refine import refine
-
         d = self.ga.best_design
         if d is None or self.ga.running or self.refining:
             return
@@ -163,7 +167,7 @@ class OptimiseTab:
             return
         self.refining, self.refine_error, self.refined = True, "", None
         self._refining_from = d
-        self.model.jobs.submit(REFINE_KEY, refine, problem, d, None, REFINE_MAXITER, "autograd", heavy=False)
+        self.model.jobs.submit(REFINE_KEY, polish, problem, d, REFINE_MAXITER, "autograd", heavy=False)
         self._sync_buttons()
         self._show_refine()
 
@@ -266,7 +270,7 @@ class OptimiseTab:
                 self.defer.set(self.best_md, self._best_html(), TAB)
             self.defer.set(self.status, self._status_html(), TAB)
 
-    def panel(self) -> pn.viewable.Viewable:
+    def __panel__(self) -> pn.viewable.Viewable:
         """The tab's layout."""
         buttons = pn.Row(self.start, self.stop, self.refine, self.apply, self.check, sizing_mode="stretch_width")
         left = pn.Column(html('<div class="wv-section">GA settings</div>'), self.settings,
