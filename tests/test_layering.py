@@ -96,7 +96,8 @@ def imports_of(module: str) -> set[str]:
                 stem = ".".join(base + ([node.module] if node.module else []))
             else:
                 stem = node.module or ""
-            names = [stem] + [f"{stem}.{alias.name}" for alias in node.names]
+            # ``from pkg import sub`` loads the submodule; only names that are not modules come from pkg
+            names = [f"{stem}.{alias.name}" if f"{stem}.{alias.name}" in MODULES else stem for alias in node.names]
         for name in names:
             if name.split(".")[0] != "wecviz":
                 continue
