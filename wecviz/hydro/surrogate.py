@@ -19,9 +19,10 @@ family          inputs                                target t (complex ones as 
 ``pair_exc``    log R, log D, log(L - 2R), cos psi    (f_p - F1)/(rho g pi R^2) sqrt(1 + kL) e^{-ikL(1 + cos psi)}
 ==============  ====================================  ================================================
 
-Inputs are clamped to the training box (beyond the layout-box diagonal the scaled pair
-targets are at their far-field limit, so clamping the gap is the physical extrapolation;
-the phase and decay factors always use the true L).
+Inputs are clamped to the training box. Beyond the largest trained centre distance L_b the pair
+terms are continued from their value at L_b by the far-field law of :mod:`wecviz.hydro.farfield`
+(continuous at L_b). Pair terms are evaluated in chunks of pair columns whose working memory
+stays within :data:`PAIR_CHUNK_BYTES`.
 
 Weights are stored with safetensors (no pickle) next to ``manifest.json``, which records
 their SHA-256: a tampered or malformed file raises :class:`SurrogateLoadError`.
@@ -45,6 +46,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from wecviz.conventions import Environment
+from wecviz.hydro.farfield import continuation
 from wecviz.waves import wavenumber
 
 FORMAT = "wecviz-surrogate/1"
@@ -68,11 +70,17 @@ class SurrogateLoadError(RuntimeError):
 # --- target transforms (one definition, used by training forward and inference backward) -----
 
 
-def _factor(kind: str, k: Any, L: Any, cos_psi: Any, xp: Any) -> tuple[Any, Any]:
+def _factor(kind: str, k: Any, L: Any, cos_psi: Any, xp: Any, boundary: Any = None) -> tuple[Any, Any]:
     """(Re, Im) of the complex multiplier m with physical_nondim = t * m for a pair family.
 
-    ``k`` (nw,) rad/m; ``L`` and ``cos_psi`` (..., 1) broadcastable; returns (..., nw).
+    ``k`` (nw,) rad/m; ``L`` and ``cos_psi`` (..., 1) broadcastable; returns (..., nw). With a
+    ``boundary`` distance L_b (m, broadcastable), beyond it m(L_b) times the far-field law of
+    :func:`wecviz.hydro.farfield.continuation` (t is then the network's value at L_b).
     """
+    if boundary is not None:
+        mr, mi = _factor(kind, k, xp.minimum(L, boundary), cos_psi, xp)
+        cr, ci = continuation(kind, k, L, boundary, cos_psi, xp)
+        return mr * cr - mi * ci, mr * ci + mi * cr
     kL = k * L
     if kind == "pair_self":
         phase, amp = 2.0 * kL, 1.0 / (1.0 + kL)
@@ -86,20 +94,25 @@ def _factor(kind: str, k: Any, L: Any, cos_psi: Any, xp: Any) -> tuple[Any, Any]
 
 
 def radiation_from_targets(family: str, tr: Any, ti: Any, k: Any, L: Any, omega: Any, scale_a: Any,
-                           xp: Any = np) -> tuple[Any, Any]:
+                           xp: Any = np, boundary: Any = None) -> tuple[Any, Any]:
     """Inverse transform of ``pair_self`` / ``pair_cross``: (A kg, B N s/m) from target (Re, Im).
 
     For ``pair_self`` these are the corrections A_pp^(pq) - A1 and B_pp^(pq) - B1. ``scale_a`` is
-    rho pi R^3 (broadcastable); ``k``, ``omega`` (nw,) on the target grid; ``L`` broadcastable.
+    rho pi R^3 (broadcastable); ``k``, ``omega`` (nw,) on the target grid; ``L`` broadcastable;
+    ``boundary``: far-field continuation beyond this distance (m), see :func:`_factor`.
     """
-    mr, mi = _factor(family, k, L, None, xp)
+    mr, mi = _factor(family, k, L, None, xp, boundary)
     zr, zi = tr * mr - ti * mi, tr * mi + ti * mr  # z = i A_n - B_n / omega
     return zi * scale_a, -zr * omega * scale_a
 
 
-def excitation_from_targets(tr: Any, ti: Any, k: Any, L: Any, cos_psi: Any, scale_f: Any, xp: Any = np) -> Any:
-    """Inverse transform of ``pair_exc``: the correction f_p^(pq) - F1 (complex N/m, phased at p)."""
-    mr, mi = _factor("pair_exc", k, L, cos_psi, xp)
+def excitation_from_targets(tr: Any, ti: Any, k: Any, L: Any, cos_psi: Any, scale_f: Any, xp: Any = np,
+                            boundary: Any = None) -> Any:
+    """Inverse transform of ``pair_exc``: the correction f_p^(pq) - F1 (complex N/m, phased at p).
+
+    ``boundary``: far-field continuation beyond this distance (m), see :func:`_factor`.
+    """
+    mr, mi = _factor("pair_exc", k, L, cos_psi, xp, boundary)
     re, im = (tr * mr - ti * mi) * scale_f, (tr * mi + ti * mr) * scale_f
     return xp.complex(re, im) if xp is not np else re + 1j * im
 
@@ -382,6 +395,13 @@ def _unordered_columns(L: Any) -> tuple[Any, Any]:
     return first, back
 
 
+PAIR_CHUNK_BYTES = 64 * 2**20
+"""Working-memory budget of one chunk of pair terms (network activations and transforms), bytes."""
+
+TRANSFORM_TEMPORARIES = 16
+"""(rows, nw) float32 temporaries alive at once in the target transforms (measured upper bound)."""
+
+
 class SurrogateTerms:
     """SM-MBE one- and two-body terms from the committees (an :class:`~wecviz.hydro.mbe.MBETerms`).
 
@@ -494,6 +514,27 @@ class SurrogateTerms:
         """Pair terms (P, K, nw): totals A_pp^(pq), A_pq^(pq), B.., f_p^(pq) (phased at p)."""
         return self._pair(radius, draft, distance, psi, omega, per_member=False)
 
+    def distance_boundary(self, family: str, radius: Any) -> Any:
+        """Largest trained centre distance L_b = 2 R + max gap (m) of a pair family, per radius.
+
+        Beyond it the pair terms follow the far-field law (:mod:`wecviz.hydro.farfield`).
+        """
+        max_gap = math.exp(float(self.models.committees[family].x_hi[2]))
+        return 2.0 * radius + max_gap
+
+    def chunk_rows(self, nw: int, per_member: bool = False, budget_bytes: int = PAIR_CHUNK_BYTES) -> int:
+        """Pair rows (design x pair) per chunk so that one chunk's working memory stays within budget.
+
+        Per row: every member's hidden activations and outputs (float32), then the spline to
+        ``nw`` frequencies and about :data:`TRANSFORM_TEMPORARIES` (rows, nw) float32 temporaries of
+        the transforms; with ``per_member`` all of these once per member.
+        """
+        c = self.models.committees["pair_exc"]
+        K = 1 if self.member is not None else c.members
+        widths = sum(int(W.shape[2]) for W in c.weights)
+        per_row = 4 * (K * widths + (K if per_member else 1) * (2 + TRANSFORM_TEMPORARIES) * nw)
+        return max(1, int(budget_bytes) // per_row)
+
     def _pair(self, radius: Any, draft: Any, distance: Any, psi: Any, omega: Any, per_member: bool) -> Any:
         import torch
 
@@ -512,34 +553,25 @@ class SurrogateTerms:
             A1, B1, F1 = self._single(R if is_torch else R.numpy(), D if is_torch else D.numpy(), omega,
                                       per_member)
             A1, B1, F1 = (torch.as_tensor(v) for v in (A1, B1, F1))
-            Rb = R[:, None].expand(P, K)
-            Db = D[:, None].expand(P, K)
             # radiation terms depend on L only: evaluate each unordered pair once when the K columns
             # are the n (n - 1) ordered pairs of wecviz.hydro.mbe.pair_geometry (checked exactly)
             cols, back = _unordered_columns(L)
+            R32 = R.float()
             Lu = L[:, cols]
-            Ku = Lu.shape[1]
-            x3 = family_inputs("pair_self", Rb[:, :Ku].reshape(-1), Db[:, :Ku].reshape(-1), Lu.reshape(-1),
-                               xp=torch).float()
-            x4 = family_inputs("pair_exc", Rb.reshape(-1), Db.reshape(-1), L.reshape(-1), ps.reshape(-1),
-                               xp=torch).float()
-            lead = (self.models.members,) if per_member and self.member is None else ((1,) if per_member else ())
-            shape = lead + (P, K, -1)
-            shape_u = lead + (P, Ku, -1)
-            R32, L32 = R.float(), L.float()
             sa = (self.env.rho * math.pi * R32**3)[:, None, None]
             sf = (self.env.rho * self.env.g * math.pi * R32**2)[:, None, None]
-            Lu = L32[:, cols]
+            step = max(1, self.chunk_rows(w.numel(), per_member) // P)  # pair columns per chunk
             out = {}
             for fam in ("pair_self", "pair_cross"):
-                t = self._predict(fam, x3, S, per_member)  # ([K,] N, 2, nw)
-                a, b = radiation_from_targets(fam, t[..., 0, :].reshape(shape_u), t[..., 1, :].reshape(shape_u),
-                                              k, Lu[..., None], w, sa, torch)
+                Lb = self.distance_boundary(fam, R32)[:, None, None]
+                parts = [self._radiation_chunk(fam, R, D, Lu[:, c:c + step], S, k, w, sa, Lb, per_member)
+                         for c in range(0, Lu.shape[1], step)]
+                a, b = (torch.cat([pt[i] for pt in parts], -2) for i in (0, 1))
                 out[fam] = (a, b) if back is None else (a[..., back, :], b[..., back, :])
-            t = self._predict("pair_exc", x4, S, per_member)
-            f = F1[..., None, :] + excitation_from_targets(t[..., 0, :].reshape(shape), t[..., 1, :].reshape(shape),
-                                                           k, L32[..., None], torch.cos(ps).float()[..., None], sf,
-                                                           torch)
+            Lb = self.distance_boundary("pair_exc", R32)[:, None, None]
+            f = F1[..., None, :] + torch.cat(
+                [self._excitation_chunk(R, D, L[:, c:c + step], ps[:, c:c + step], S, k, sf, Lb, per_member)
+                 for c in range(0, K, step)], -2)
             a_self = A1[..., None, :] + out["pair_self"][0]
             b_self = B1[..., None, :] + out["pair_self"][1]
             a_cross, b_cross = out["pair_cross"]
@@ -549,6 +581,36 @@ class SurrogateTerms:
         else:
             vals = tuple(v.numpy() for v in vals)
         return PairTerms(*vals)
+
+    def _lead(self, per_member: bool) -> tuple[int, ...]:
+        return (self.models.members,) if per_member and self.member is None else ((1,) if per_member else ())
+
+    def _radiation_chunk(self, family: str, R: Any, D: Any, L: Any, S: Any, k: Any, w: Any, scale_a: Any,
+                         boundary: Any, per_member: bool) -> tuple[Any, Any]:
+        """(A kg, B N s/m) of a radiation family for the pair columns ``L`` (P, c), float32."""
+        import torch
+
+        P, c = L.shape
+        x = family_inputs(family, R[:, None].expand(P, c).reshape(-1), D[:, None].expand(P, c).reshape(-1),
+                          L.reshape(-1), xp=torch).float()
+        t = self._predict(family, x, S, per_member)  # ([K,] P c, 2, nw)
+        shape = self._lead(per_member) + (P, c, -1)
+        return radiation_from_targets(family, t[..., 0, :].reshape(shape), t[..., 1, :].reshape(shape), k,
+                                      L.float()[..., None], w, scale_a, torch, boundary)
+
+    def _excitation_chunk(self, R: Any, D: Any, L: Any, psi: Any, S: Any, k: Any, scale_f: Any, boundary: Any,
+                          per_member: bool) -> Any:
+        """f_p^(pq) - F1 (complex64) for the pair columns ``L``, ``psi`` (P, c)."""
+        import torch
+
+        P, c = L.shape
+        x = family_inputs("pair_exc", R[:, None].expand(P, c).reshape(-1), D[:, None].expand(P, c).reshape(-1),
+                          L.reshape(-1), psi.reshape(-1), xp=torch).float()
+        t = self._predict("pair_exc", x, S, per_member)
+        shape = self._lead(per_member) + (P, c, -1)
+        return excitation_from_targets(t[..., 0, :].reshape(shape), t[..., 1, :].reshape(shape), k,
+                                       L.float()[..., None], torch.cos(psi).float()[..., None], scale_f, torch,
+                                       boundary)
 
     def spread(self, radius: Any, draft: Any, omega: Any, distance: Any = None, psi: Any = None) -> dict[str, NDArray]:
         """Committee standard deviation (over the K members) of every term, numpy.

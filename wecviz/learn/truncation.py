@@ -1,0 +1,113 @@
+"""MBE truncation error as a function of farm size: ms-mbe and sm-mbe p_v against MS on grid farms.
+
+Grid farms of N identical cylinders (default R = 3 m, D = 0.5 m, the paper's fixed control
+B_pto = 5e5 N s/m, K_pto = -5e3 N/m, beta = 0) at a given pitch, on the surrogates' 64-point
+training grid and, for a subset, on the evaluator's 200-point grid (to show that the grid does
+not change the relative error). The exact results (``ms``, ``ms-mbe``) are slow (MS grows like
+N^2.8) and are written to a JSON file after every case, so an interrupted run resumes; ``sm-mbe``
+is recomputed in the summary (milliseconds).
+
+Run: ``python -m wecviz.learn.truncation [--out data/validation/mbe_truncation.json]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from wecviz.conventions import default_omega
+from wecviz.learn.data import OMEGA_TRAIN
+
+DEFAULT_OUT = Path(__file__).resolve().parents[2] / "data" / "validation" / "mbe_truncation.json"
+RADIUS_M, DRAFT_M, PTO_DAMPING, PTO_STIFFNESS = 3.0, 0.5, 5.0e5, -5.0e3
+SITE = "N46229"
+
+CASES: tuple[tuple[int, float, int], ...] = (
+    # (N, pitch m, frequencies): cheap ones first, the 200-point grid checks, then N = 40
+    *((n, pitch, 64) for pitch in (20.0, 40.0) for n in (5, 10, 20)),
+    *((n, pitch, 200) for pitch in (20.0, 40.0) for n in (5, 10)),
+    (20, 20.0, 200),
+    (40, 20.0, 64), (40, 40.0, 64),
+    *((n, 80.0, 64) for n in (5, 10, 20, 40)),
+)
+"""Measured cases, in run order."""
+
+
+def grid_layout(n: int, pitch: float) -> tuple[NDArray, NDArray]:
+    """x, y (m) of a near-square grid: floor(sqrt n) rows along y, filled row by row along x."""
+    if n < 1 or pitch <= 0:
+        raise ValueError(f"grid: n must be >= 1 and pitch > 0 m, got n={n}, pitch={pitch}")
+    rows = max(1, math.isqrt(n))
+    cols = math.ceil(n / rows)
+    idx = np.arange(n)
+    return (idx % cols) * pitch, (idx // cols) * pitch
+
+
+def omega_grid(points: int) -> NDArray:
+    """The 64-point training grid or the evaluator's default uniform grid of ``points``."""
+    return np.asarray(OMEGA_TRAIN, float) if points == len(OMEGA_TRAIN) else default_omega(points)
+
+
+def _evaluator(method: str, omega: NDArray) -> Any:
+    from wecviz.evaluate import FarmEvaluator
+    from wecviz.hydro.providers import MBEProvider, get_provider
+    from wecviz.learn.validation import ExactMBETerms
+    from wecviz.sites import load_site
+
+    provider = MBEProvider(ExactMBETerms(), "ms-mbe") if method == "ms-mbe" else get_provider(method)
+    return FarmEvaluator(load_site(SITE), provider=provider, omega=omega)
+
+
+def p_v(method: str, n: int, pitch: float, points: int) -> float:
+    """Lifetime p_v (kW/m^3) of the grid farm by ``method``."""
+    x, y = grid_layout(n, pitch)
+    ev = _evaluator(method, omega_grid(points))
+    m = ev.evaluate_population([RADIUS_M], [DRAFT_M], x[None], y[None], np.full((1, n), PTO_DAMPING),
+                               np.full((1, n), PTO_STIFFNESS))
+    return float(m.p_v_kw_per_m3[0])
+
+
+def _key(method: str, n: int, pitch: float, points: int) -> str:
+    return f"{method}|{n}|{pitch:g}|{points}"
+
+
+def measure(out: Path = DEFAULT_OUT, cases: tuple[tuple[int, float, int], ...] = CASES) -> dict[str, Any]:
+    """Run every missing (ms, ms-mbe) case, saving the JSON after each one (resumable)."""
+    data: dict[str, Any] = json.loads(out.read_text()) if out.exists() else {}
+    records = data.setdefault("records", {})
+    data.update({"site": SITE, "radius_m": RADIUS_M, "draft_m": DRAFT_M, "pto_damping": PTO_DAMPING,
+                 "pto_stiffness": PTO_STIFFNESS, "beta": 0.0, "layout": "grid_layout (wecviz.learn.truncation)"})
+    for n, pitch, points in cases:
+        for method in ("ms-mbe", "ms"):
+            key = _key(method, n, pitch, points)
+            if key in records:
+                continue
+            t0 = time.perf_counter()
+            value = p_v(method, n, pitch, points)
+            records[key] = {"method": method, "n": n, "pitch_m": pitch, "omega_points": points,
+                            "p_v_kw_per_m3": value, "seconds": round(time.perf_counter() - t0, 2),
+                            "date": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
+            tmp = out.with_suffix(".tmp")
+            tmp.write_text(json.dumps(data, indent=1) + "\n")
+            os.replace(tmp, out)
+            print(key, value, records[key]["seconds"], "s", flush=True)
+    return data
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, default=DEFAULT_OUT)
+    args = parser.parse_args(argv)
+    measure(args.out)
+
+
+if __name__ == "__main__":
+    main()
