@@ -40,6 +40,7 @@ from wecviz.dynamics import (
     solve_motion,
     to_numpy,
 )
+from wecviz.hydro.mbe import population_chunk
 from wecviz.hydro.providers import BatchCoefficients, HydroProvider, get_provider
 from wecviz.metrics import (
     Efficiencies,
@@ -439,8 +440,8 @@ class FarmEvaluator:
         """Metrics of P designs: radius, draft (P,) m; x, y, pto_damping, pto_stiffness (P, n).
 
         numpy in, numpy out. Bounds are not checked here (the optimiser does it).
-        Large populations are evaluated in chunks of ``self.chunk_size`` designs to
-        bound memory (about 1 MB per design on a 200-frequency grid).
+        Large populations are evaluated in chunks of at most ``self.chunk_size`` designs, fewer
+        for large farms (:func:`wecviz.hydro.mbe.population_chunk`: about 0.5 GB per chunk).
         """
         radius = np.atleast_1d(np.asarray(radius, dtype=float))
         draft = np.atleast_1d(np.asarray(draft, dtype=float))
@@ -454,8 +455,9 @@ class FarmEvaluator:
                 raise ValueError(f"{name}: expected shape {shape} (x is {x.shape}), got {arr.shape}")
         betas = None if beta is None or np.ndim(beta) == 0 else np.asarray(beta, dtype=float)
         parts = []
-        for lo in range(0, P, self.chunk_size):
-            sl = slice(lo, min(P, lo + self.chunk_size))
+        chunk = min(self.chunk_size, population_chunk(n, self.omega.size, self._coefficient_sets()))
+        for lo in range(0, P, chunk):
+            sl = slice(lo, min(P, lo + chunk))
             b = beta if betas is None else betas[sl]
             coeffs = self.hydrodynamics(radius[sl], draft[sl], x[sl], y[sl], b)
             parts.append(self.metrics_from_coefficients(coeffs, radius[sl], draft[sl], bpto[sl], kpto[sl]))
@@ -466,6 +468,11 @@ class FarmEvaluator:
             values = [getattr(part, name) for part in parts]
             fields[name] = None if values[0] is None else np.concatenate(values)
         return PopulationMetrics(**fields)
+
+    def _coefficient_sets(self) -> int:
+        """Coefficient sets the provider assembles per design: 1, plus the committee members with spread."""
+        members = getattr(getattr(self.provider, "terms", None), "members", None)
+        return 1 + (len(members()) if getattr(self.provider, "spread", False) and callable(members) else 0)
 
     def evaluate_tensors(self, radius: Any, draft: Any, x: Any, y: Any, pto_damping: Any, pto_stiffness: Any,
                          beta: float | None = None) -> dict[str, Any]:

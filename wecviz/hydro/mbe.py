@@ -156,6 +156,25 @@ def assemble(terms: MBETerms, radius: Array, draft: Array, x: Array, y: Array, b
     return A, B, F
 
 
+POPULATION_CHUNK_BYTES = 512 * 2**20
+"""Working-memory budget of one batch of designs in :func:`population_chunk` (bytes)."""
+
+
+def population_chunk(n: int, nw: int, coefficient_sets: int = 1, budget_bytes: int = POPULATION_CHUNK_BYTES) -> int:
+    """Designs per batch so that a batch of n-device farms stays within ``budget_bytes``.
+
+    Per design: ``coefficient_sets`` assembled (A, B) pairs held at once (the committee mean and
+    its members, float64 upper bound, 16 n^2 nw bytes each) plus the transients of one set (the
+    n (n - 1) pair terms, 24 bytes per pair and frequency, and the equation of motion's complex128
+    system with its copies, about 48 n^2 nw bytes). Measured at n = 100, nw = 200, 6 sets: peak
+    RSS growth 240 MB for one design against 336 MB estimated. Always at least 1.
+    """
+    if n < 1 or nw < 1 or coefficient_sets < 1:
+        raise ValueError(f"population_chunk: n, nw and coefficient_sets must be >= 1, got {n}, {nw}, {coefficient_sets}")
+    per_design = n * n * nw * (16 * coefficient_sets + 24 + 48)
+    return max(1, int(budget_bytes) // per_design)
+
+
 def _partner_sum(pair_term: Array, single_term: Array, n: int) -> Array:
     """sum over q != p of (pair_term[p, q] - single_term), device-first (n, P, nw).
 
@@ -332,4 +351,4 @@ class MSTerms:
         return PairTerms(f_self=f, **out)
 
 
-__all__ = ["MBETerms", "MSTerms", "PairTerms", "assemble", "pair_geometry"]
+__all__ = ["POPULATION_CHUNK_BYTES", "MBETerms", "MSTerms", "PairTerms", "assemble", "pair_geometry", "population_chunk"]

@@ -416,6 +416,10 @@ class SurrogateTerms:
         models: loaded committees (:func:`load_models`).
         env: fluid and depth; ``g`` and ``depth`` must be the training ones (rho scales out).
         member: restrict to one committee member (used by :meth:`members`).
+
+    Attributes:
+        chunk_bytes: working-memory budget of one chunk of pair terms (bytes, default
+            :data:`PAIR_CHUNK_BYTES`); results do not depend on it.
     """
 
     name = "sm-mbe"
@@ -429,6 +433,7 @@ class SurrogateTerms:
         self.member = member
         self._grid: dict[bytes, tuple[Any, NDArray]] = {}
         self._last_single: tuple[tuple, tuple[NDArray, NDArray, NDArray]] | None = None
+        self.chunk_bytes = PAIR_CHUNK_BYTES
 
     # helpers
     def members(self) -> list[SurrogateTerms]:
@@ -437,6 +442,7 @@ class SurrogateTerms:
         for k in range(self.models.members):
             t = SurrogateTerms(self.models, self.env, member=k)
             t._grid = self._grid
+            t.chunk_bytes = self.chunk_bytes
             out.append(t)
         return out
 
@@ -560,7 +566,7 @@ class SurrogateTerms:
             Lu = L[:, cols]
             sa = (self.env.rho * math.pi * R32**3)[:, None, None]
             sf = (self.env.rho * self.env.g * math.pi * R32**2)[:, None, None]
-            step = max(1, self.chunk_rows(w.numel(), per_member) // P)  # pair columns per chunk
+            step = max(1, self.chunk_rows(w.numel(), per_member, self.chunk_bytes) // P)  # pair columns per chunk
             out = {}
             for fam in ("pair_self", "pair_cross"):
                 Lb = self.distance_boundary(fam, R32)[:, None, None]

@@ -102,11 +102,69 @@ def measure(out: Path = DEFAULT_OUT, cases: tuple[tuple[int, float, int], ...] =
     return data
 
 
+def table(data: dict[str, Any]) -> list[dict[str, Any]]:
+    """One row per measured (N, pitch, grid): p_v by every method and the relative errors against MS.
+
+    sm-mbe is evaluated here (current models and inference path).
+    """
+    records = data["records"]
+    rows = []
+    for rec in records.values():
+        if rec["method"] != "ms":
+            continue
+        n, pitch, points = rec["n"], rec["pitch_m"], rec["omega_points"]
+        ms, ms_mbe = rec["p_v_kw_per_m3"], records[_key("ms-mbe", n, pitch, points)]["p_v_kw_per_m3"]
+        sm = p_v("sm-mbe", n, pitch, points)
+        rows.append({"n": n, "pitch_m": pitch, "omega_points": points, "ms": ms, "ms-mbe": ms_mbe, "sm-mbe": sm,
+                     "ms_seconds": rec["seconds"], "ms-mbe_error": ms_mbe / ms - 1.0, "sm-mbe_error": sm / ms - 1.0})
+    return sorted(rows, key=lambda r: (r["omega_points"], r["pitch_m"], r["n"]))
+
+
+def plot(rows: list[dict[str, Any]], path: Path) -> None:
+    """|relative error| of p_v against MS versus N, one line per method and pitch (log-log PNG)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.0, 4.0))
+    pitches = sorted({r["pitch_m"] for r in rows})
+    for i, pitch in enumerate(pitches):
+        sel = [r for r in rows if r["pitch_m"] == pitch and r["omega_points"] == len(OMEGA_TRAIN)]
+        for method, style in (("ms-mbe", "-o"), ("sm-mbe", "--s")):
+            ax.plot([r["n"] for r in sel], [max(abs(r[f"{method}_error"]) * 100, 1e-3) for r in sel], style,
+                    color=f"C{i}", label=f"{method}, pitch {pitch:g} m")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("N (grid farm, R 3 m, D 0.5 m)")
+    ax.set_ylabel("|p_v error| vs MS (%)")
+    ax.set_title("MBE truncation error, N46229")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=DEFAULT_OUT)
+    parser.add_argument("--report", action="store_true", help="print the table (with sm-mbe) and write the plot")
+    parser.add_argument("--plot", type=Path, default=Path("docs/mbe_truncation.png"))
     args = parser.parse_args(argv)
-    measure(args.out)
+    if not args.report:
+        measure(args.out)
+        return
+    data = json.loads(args.out.read_text())
+    rows = table(data)
+    data["table"] = rows
+    args.out.write_text(json.dumps(data, indent=1) + "\n")
+    print("| N | pitch (m) | ω points | MS p_v (kW/m³) | ms-mbe vs MS | sm-mbe vs MS | MS time (s) |")
+    print("|---|---|---|---|---|---|---|")
+    for r in rows:
+        print(f"| {r['n']} | {r['pitch_m']:g} | {r['omega_points']} | {r['ms']:.4f} | {100 * r['ms-mbe_error']:+.3f} % "
+              f"| {100 * r['sm-mbe_error']:+.3f} % | {r['ms_seconds']:.1f} |")
+    plot(rows, args.plot)
 
 
 if __name__ == "__main__":
