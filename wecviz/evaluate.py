@@ -40,7 +40,7 @@ from wecviz.dynamics import (
     solve_motion,
     to_numpy,
 )
-from wecviz.hydro.mbe import population_chunk
+from wecviz.hydro.mbe import POPULATION_CHUNK_BYTES, population_chunk
 from wecviz.hydro.providers import BatchCoefficients, HydroProvider, get_provider
 from wecviz.metrics import (
     Efficiencies,
@@ -380,6 +380,7 @@ class FarmEvaluator:
         self.beta = float(beta)
         self.bounds = bounds
         self.chunk_size = 512
+        self.memory_bytes = POPULATION_CHUNK_BYTES
         self.provider: HydroProvider = provider if provider is not None else get_provider(method, env)
         self.method = getattr(self.provider, "name", method)
         if site is None:
@@ -441,7 +442,8 @@ class FarmEvaluator:
 
         numpy in, numpy out. Bounds are not checked here (the optimiser does it).
         Large populations are evaluated in chunks of at most ``self.chunk_size`` designs, fewer
-        for large farms (:func:`wecviz.hydro.mbe.population_chunk`: about 0.5 GB per chunk).
+        for large farms (:func:`wecviz.hydro.mbe.population_chunk` within ``self.memory_bytes``,
+        default 0.5 GB).
         """
         radius = np.atleast_1d(np.asarray(radius, dtype=float))
         draft = np.atleast_1d(np.asarray(draft, dtype=float))
@@ -455,7 +457,7 @@ class FarmEvaluator:
                 raise ValueError(f"{name}: expected shape {shape} (x is {x.shape}), got {arr.shape}")
         betas = None if beta is None or np.ndim(beta) == 0 else np.asarray(beta, dtype=float)
         parts = []
-        chunk = min(self.chunk_size, population_chunk(n, self.omega.size, self._coefficient_sets()))
+        chunk = min(self.chunk_size, population_chunk(n, self.omega.size, self._coefficient_sets(), self.memory_bytes))
         for lo in range(0, P, chunk):
             sl = slice(lo, min(P, lo + chunk))
             b = beta if betas is None else betas[sl]

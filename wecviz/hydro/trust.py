@@ -7,7 +7,7 @@ the |relative error| of ms-mbe p_v against MS follows
 
     e_mbe(N, s/R) = C (N - 1)^a (s / R)^-b,   C = 0.045, a = 1.4, b = 2.9,
 
-an upper envelope of every measured point with |error| >= 0.01 % (a least-squares fit gives
+an upper envelope of every measured point with |error| >= 0.01 %, never below 0.01 % (a least-squares fit gives
 C = 0.039; the measured points lie at 0.73-0.98 of the envelope). The surrogate adds its own error,
 taken as the 95th percentile of the 5-device validation for the radius class growing like
 sqrt(N / 5) (measured on the grid farms: |sm-mbe - ms-mbe| at most 0.85 of it). The verdict
@@ -29,6 +29,8 @@ SURROGATE_P95_BY_RADIUS: tuple[tuple[float, float], ...] = (
 
 MEASURED_N = (5, 40)
 MEASURED_SPACING_OVER_R = (20.0 / 3.0, 80.0 / 3.0)
+TRUNCATION_FLOOR = 1e-4
+"""Smallest truncation estimate (0.01 %): below it the measured error changes sign and follows no law."""
 DEFAULT_TOLERANCE = 0.01
 """Default accepted |relative p_v error| (1 %)."""
 
@@ -58,7 +60,8 @@ def truncation_error(n: int, min_spacing_m: float, radius_m: float) -> float:
     _check(n, min_spacing_m, radius_m)
     if n == 1:
         return 0.0
-    return MBE_COEFFICIENT * (n - 1) ** MBE_N_EXPONENT * (min_spacing_m / radius_m) ** -MBE_SPACING_EXPONENT
+    envelope = MBE_COEFFICIENT * (n - 1) ** MBE_N_EXPONENT * (min_spacing_m / radius_m) ** -MBE_SPACING_EXPONENT
+    return max(envelope, TRUNCATION_FLOOR)
 
 
 def surrogate_error(n: int, radius_m: float) -> float:
