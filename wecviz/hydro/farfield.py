@@ -14,10 +14,10 @@ family          term                                    law g(L)
 ==============  ======================================  ==========================================
 
 and term(L) = term(L_b) g(L) / g(L_b) for L > L_b (continuous at L_b by construction). The
-neglected parts are the next orders of the multiple-scattering series (for ``pair_exc`` the
-p -> q -> p double scattering, relative size ~ the scattering strength / sqrt(k L)) and the
-(k L)^-1 corrections of the angular modes other than 0; docs/validation.md states the measured
-error against exact pair solves at 1.5 and 3 L_b.
+neglected parts are the next orders of the multiple-scattering series: for ``pair_exc`` mainly
+the p -> q -> p double scattering, whose phase e^{2ikL} beats against e^{ikL(1 + cos psi)} at
+high frequency (3-13 % of the correction at 1.5-3 L_b, against 0.02-0.9 % for the radiation
+terms; docs/validation.md has the measured errors against exact pair solves).
 
 H0 is evaluated from its Hankel asymptotic expansion (:data:`HANKEL_TERMS` terms), written
 for numpy and torch alike so gradients flow through L; the series is only used at

@@ -95,7 +95,7 @@ def fast_path_verdict(n: int, min_spacing_m: float, radius_m: float, method: str
     trusted = estimate <= tolerance
     note = " (extrapolated beyond the measured N and spacing)" if extrapolated else ""
     verb = "trusted" if trusted else "check with MS"
-    message = f"{method} {verb}: estimated p_v error {100 * estimate:.2g} % (tolerance {100 * tolerance:.2g} %){note}"
+    message = f"{method} {verb}: estimated p_v error {100 * estimate:.2f} % (tolerance {100 * tolerance:.2f} %){note}"
     return TrustVerdict(trusted, estimate, e_t, e_s, extrapolated, message)
 
 
