@@ -47,10 +47,10 @@ def _hankel_coefficients(n_terms: int = HANKEL_TERMS) -> list[float]:
 _A = _hankel_coefficients()
 
 
-def hankel0_series(x: Any, xp: Any) -> tuple[Any, Any]:
+def hankel0_series(x: Any) -> tuple[Any, Any]:
     """(Re, Im) of S(x) = sum_j (-i)^j a_j / x^j with H0(x) = sqrt(2/(pi x)) e^{i(x - pi/4)} S(x).
 
-    ``x`` > 0 (numpy array or torch tensor); accurate for x >= 5 (see the module docstring).
+    ``x`` > 0 (numpy array or torch tensor; plain arithmetic); accurate for x >= 5 (module docstring).
     """
     inv = 1.0 / x
     re, im = 0.0 * x + _A[0], 0.0 * x
@@ -71,7 +71,7 @@ def hankel0_series(x: Any, xp: Any) -> tuple[Any, Any]:
 
 def hankel0(x: Any, xp: Any) -> tuple[Any, Any]:
     """(Re, Im) of H0^(1)(x) from the asymptotic series (x >= 5)."""
-    sr, si = hankel0_series(x, xp)
+    sr, si = hankel0_series(x)
     amp = xp.sqrt(2.0 / (math.pi * x))
     c, s = xp.cos(x - math.pi / 4), xp.sin(x - math.pi / 4)
     return amp * (sr * c - si * s), amp * (sr * s + si * c)
@@ -88,8 +88,8 @@ def continuation(family: str, k: Any, distance: Any, boundary: Any, cos_psi: Any
     far = xp.maximum(distance, boundary)
     x, xb = k * far, k * boundary
     # H0(x)/H0(xb) = sqrt(xb/x) e^{i(x - xb)} S(x)/S(xb): the fast phase enters only as x - xb
-    sr, si = hankel0_series(x, xp)
-    br, bi = hankel0_series(xb, xp)
+    sr, si = hankel0_series(x)
+    br, bi = hankel0_series(xb)
     den = br * br + bi * bi
     qr, qi = (sr * br + si * bi) / den, (si * br - sr * bi) / den
     amp = xp.sqrt(xb / x)
