@@ -90,7 +90,7 @@ class SeaStates:
         method: ``gauss-kde`` or ``scatter``.
         hs_axis, tp_axis: node coordinates along each axis (m, s).
         hs, tp: (ns,) node coordinates (m, s), ns = n_h * n_t.
-        probability: (n_years, ns), each row sums to 1.
+        probability: (n_years, ns), each row sums to 1 (unless built with ``normalise=False``).
         hs_edges, tp_edges: bin edges (scatter) or integration limits (gauss-kde), m and s.
         bandwidth: (n_years, 2) kernel bandwidths (m, s) for gauss-kde, None for scatter.
     """
@@ -140,19 +140,29 @@ def _legendre_nodes(lo: float, hi: float, n: int) -> tuple[NDArray, NDArray]:
 
 
 def gauss_kde_probabilities(
-    hs: NDArray, tp: NDArray, year_offsets: NDArray, n_gq: int = 20, padding: tuple[float, float] = KDE_PADDING
+    hs: NDArray, tp: NDArray, year_offsets: NDArray, n_gq: int | tuple[int, int] = 20,
+    padding: tuple[float, float] = KDE_PADDING, *, normalise: bool = True, clip_at_zero: bool = True
 ) -> SeaStates:
     """Per-year Gauss-KDE probabilities at tensor Legendre-Gauss nodes (see module docstring).
 
-    The product Gaussian kernel is separable, so each year's density on the n_gq x n_gq
+    The product Gaussian kernel is separable, so each year's density on the n_hs x n_tp
     nodes is one matrix product ``K_hs @ K_tp.T / n`` (O(n_gq n) work per year).
+
+    Args:
+        n_gq: nodes per axis, or (n_hs, n_tp) (the reference toolbox uses (25, 20)).
+        normalise: divide each year's density x quadrature weights by its sum (rows sum to 1).
+            False keeps the raw products, as the reference toolbox does
+            (:mod:`wecviz.bookkeeping`); they are then not probabilities.
+        clip_at_zero: clip the padded lower ends of the ranges at 0 (the toolbox does not).
     """
-    lo_h, hi_h = max(float(hs.min()) - padding[0], 0.0), float(hs.max()) + padding[0]
-    lo_t, hi_t = max(float(tp.min()) - padding[1], 0.0), float(tp.max()) + padding[1]
-    h_nodes, h_w = _legendre_nodes(lo_h, hi_h, n_gq)
-    t_nodes, t_w = _legendre_nodes(lo_t, hi_t, n_gq)
+    n_hs, n_tp = (n_gq, n_gq) if isinstance(n_gq, int) else (int(n_gq[0]), int(n_gq[1]))
+    floor = 0.0 if clip_at_zero else -math.inf
+    lo_h, hi_h = max(float(hs.min()) - padding[0], floor), float(hs.max()) + padding[0]
+    lo_t, hi_t = max(float(tp.min()) - padding[1], floor), float(tp.max()) + padding[1]
+    h_nodes, h_w = _legendre_nodes(lo_h, hi_h, n_hs)
+    t_nodes, t_w = _legendre_nodes(lo_t, hi_t, n_tp)
     n_years = len(year_offsets) - 1
-    prob = np.empty((n_years, n_gq * n_gq))
+    prob = np.empty((n_years, n_hs * n_tp))
     bandwidth = np.empty((n_years, 2))
     quad = np.outer(h_w, t_w)
     for y in range(n_years):
@@ -164,9 +174,9 @@ def gauss_kde_probabilities(
         bandwidth[y] = (bh, bt)
         kh = np.exp(-0.5 * ((h_nodes[:, None] - hy[None, :]) / bh) ** 2) / (bh * math.sqrt(2 * math.pi))
         kt = np.exp(-0.5 * ((t_nodes[:, None] - ty[None, :]) / bt) ** 2) / (bt * math.sqrt(2 * math.pi))
-        density = kh @ kt.T / n  # (n_gq, n_gq), 1/(m s)
+        density = kh @ kt.T / n  # (n_hs, n_tp), 1/(m s)
         weighted = density * quad
-        prob[y] = (weighted / weighted.sum()).ravel()
+        prob[y] = (weighted / weighted.sum() if normalise else weighted).ravel()
     return SeaStates(
         method="gauss-kde",
         hs_axis=h_nodes,
