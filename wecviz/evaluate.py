@@ -28,6 +28,7 @@ from typing import Any
 
 import numpy as np
 
+from wecviz.bookkeeping import PHYSICAL, Bookkeeping, BookkeptClimate, bookkept_objective, get_bookkeeping
 from wecviz.conventions import HOURS_PER_YEAR, Environment, default_omega
 from wecviz.design import PAPER_BOUNDS, DesignBounds, FarmDesign, Violation
 from wecviz.dynamics import (
@@ -206,6 +207,7 @@ class FarmMetrics:
     p_v_std_kw_per_m3: float | None = None
     violations: list[Violation] = field(default_factory=list)
     design: FarmDesign | None = None
+    objective_toolbox_mw: float | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict; field names carry their SI units (see docs/dynamics.md); nan -> null."""
@@ -248,6 +250,8 @@ class FarmMetrics:
         }
         if self.design is not None:
             out["design"] = self.design.to_dict()
+        if self.objective_toolbox_mw is not None:
+            out["objective_toolbox_mw"] = self.objective_toolbox_mw
         return _json_safe(out)
 
 
@@ -364,12 +368,15 @@ class FarmEvaluator:
         beta: wave direction (rad) used by :meth:`evaluate_population`.
         provider: an explicit provider (e.g. a test double or a Capytaine wrapper).
         bounds: design bounds for the violations reported by :meth:`evaluate`.
+        bookkeeping: ``"physical"`` (default: the metrics only) or ``"toolbox"`` (or a
+            :class:`wecviz.bookkeeping.Bookkeeping`): :meth:`evaluate` also reports
+            ``objective_toolbox_mw`` booked that way; needs a :class:`wecviz.sites.SiteClimate`.
     """
 
     def __init__(self, site: Any = None, method: str = "sm-mbe", omega: Array | None = None,
                  efficiencies: Efficiencies = Efficiencies(), env: Environment = Environment(),
                  power_limit_w: float | None = None, beta: float = 0.0, provider: HydroProvider | None = None,
-                 bounds: DesignBounds = PAPER_BOUNDS):
+                 bounds: DesignBounds = PAPER_BOUNDS, bookkeeping: str | Bookkeeping = "physical"):
         self.omega = default_omega() if omega is None else np.asarray(omega, dtype=float)
         frequency_weights(self.omega)  # validates the grid
         self.efficiencies = efficiencies
@@ -390,6 +397,13 @@ class FarmEvaluator:
         if self.climate is not None and not self.climate.regular and not np.array_equal(self.climate.omega,
                                                                                           self.omega):
             raise ValueError("site: the ClimateGrid's omega differs from the evaluator's omega grid")
+        self.bookkeeping = get_bookkeeping(bookkeeping)
+        self.bookkept_climate: BookkeptClimate | None = None
+        if self.bookkeeping != PHYSICAL and site is not None:
+            if isinstance(site, ClimateGrid):
+                raise ValueError("bookkeeping: a non-physical bookkeeping needs a SiteClimate (hourly records), "
+                                 "not a ClimateGrid")
+            self.bookkept_climate = BookkeptClimate.from_site(site, self.omega, self.bookkeeping)
 
     # ------------------------------------------------------------------ hydrodynamics
     def hydrodynamics(self, radius: Array, draft: Array, x: Array, y: Array, beta: float | Array | None = None,
@@ -501,6 +515,10 @@ class FarmEvaluator:
                                                              self.efficiencies, self.env,
                                                              self.power_limit_w).items()}
         pop = self.metrics_from_coefficients(coeffs, radius, draft, bpto, kpto, climate) if coeffs.members else None
+        booked = None
+        if self.bookkept_climate is not None and not climate.regular:
+            booked = bookkept_objective(coeffs, radius, draft, bpto, kpto, self.bookkept_climate, self.bookkeeping,
+                                        self.efficiencies, self.env, self.power_limit_w)["objective_toolbox_mw"]
         eta = self.efficiencies.total
         regular = climate.regular
         out = []
@@ -539,6 +557,7 @@ class FarmEvaluator:
                 sea_state_probability=np.zeros(0) if regular else climate.lifetime_probability,
                 sea_state_power_w=np.zeros((0, design.n)) if regular else c["sea_state_power_w"],
                 significant_heave_m=np.zeros((0, design.n)) if regular else c["significant_heave_m"],
+                objective_toolbox_mw=None if booked is None else float(booked[p]),
             ))
         return out
 

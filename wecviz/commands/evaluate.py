@@ -32,6 +32,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--n-omega", default="200", help="frequencies in [0.3, 2.0] rad/s (default 200)")
     parser.add_argument("--power-limit", default=None, metavar="W",
                         help="per-device limit on each sea state's mean absorbed power (W)")
+    parser.add_argument("--bookkeeping", default="physical", choices=("physical", "toolbox"),
+                        help="physical (default) or toolbox: also report objective_toolbox_mw, the paper's P "
+                        "booked as the reference toolbox does (docs/optimization.md)")
     parser.add_argument("--allow-infeasible", action="store_true", help="evaluate designs that violate the bounds")
     parser.add_argument("--json", action="store_true", help="print JSON (fields in docs/dynamics.md)")
 
@@ -91,6 +94,8 @@ def _print_text(metrics, index: int | None) -> None:
     if m.aep_mwh is not None:
         print(f"  AEP                        {m.aep_mwh:12.5g} MWh/yr  (inter-annual std {m.aep_mwh_std:.4g})")
     print(f"  worst significant heave/D  {m.max_significant_heave_over_draft:12.5g}")
+    if m.objective_toolbox_mw is not None:
+        print(f"  objective (toolbox P)      {m.objective_toolbox_mw:12.5g} MW")
     print("  device  power_kW  delivered_kW  q       max_Hs_heave_m")
     for i in range(m.n_devices):
         print(f"  {i:6d}  {m.device_power_w[i] / 1e3:8.4g}  {m.device_power_delivered_w[i] / 1e3:12.4g}  "
@@ -132,7 +137,7 @@ def run(args: argparse.Namespace) -> int:
     site = None if regular is not None else _load_site(args)
     try:
         evaluator = FarmEvaluator(site, method=args.method, omega=default_omega(n_omega), env=env,
-                                  power_limit_w=power_limit)
+                                  power_limit_w=power_limit, bookkeeping=args.bookkeeping)
     except RuntimeError as exc:
         print(f"wecviz evaluate: {exc}", file=sys.stderr)
         return 1
