@@ -222,3 +222,18 @@ def test_cli_reports_objective_toolbox_mw(tmp_path, capsys, site, farm):
     api = FarmEvaluator(load_csv_site(csv_path), method="ms", omega=OMEGA, bookkeeping="toolbox").evaluate(farm)
     assert out["objective_toolbox_mw"] == pytest.approx(api.objective_toolbox_mw, rel=1e-12)
     assert out["farm_power_delivered_w"] == pytest.approx(api.farm_power_delivered_w, rel=1e-12)
+
+
+def test_paper_table2_nawc24_within_ten_percent():
+    """The seed's Study I NAWC24 plant (R = 3 m, D = 0.5 m, B = 5e5, K = -5e3) books P = 160.73 MW.
+
+    One device by MS; the seed's farm has q = 0.99-1.02, so the farm's P is 5 devices' P
+    (our far 5-WEC layout gives q = 1.004 and 162.45 MW, docs/optimization.md).
+    """
+    from wecviz.sites import load_site
+
+    site = load_site("NAWC24")
+    design = FarmDesign(3.0, 0.5, (0.0,), (0.0,), (5e5,), (-5e3,))
+    single = FarmEvaluator(site, method="ms", bookkeeping="toolbox").evaluate(design)
+    assert 5 * single.objective_toolbox_mw == pytest.approx(160.73, rel=0.10)
+    assert 5 * single.farm_power_delivered_w * 30 / 1e6 < 0.05 * 160.73  # the physics books far less
