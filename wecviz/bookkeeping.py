@@ -203,5 +203,12 @@ def bookkept_objective(coeffs: BatchCoefficients, radius: Array, draft: Array, p
             "p_v_kw_per_m3": power_per_volume_kw(power_w, n, radius, volume_draft)}
 
 
-__all__ = ["BOOKKEEPINGS", "PHYSICAL", "TOOLBOX", "BookkeptClimate", "Bookkeeping", "bookkept_objective",
-           "get_bookkeeping"]
+__all__ = [
+    "BOOKKEEPINGS",
+    "PHYSICAL",
+    "TOOLBOX",
+    "Bookkeeping",
+    "BookkeptClimate",
+    "bookkept_objective",
+    "get_bookkeeping",
+]
