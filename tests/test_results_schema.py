@@ -97,8 +97,9 @@ def test_netcdf_of_one_design_holds_the_json_values_units_and_conventions(tmp_pa
                               "sea_state": len(data["sea_state_hs_m"])}
     for m in METRICS:
         name = m.variable_name
-        if data[m.json_key] is None:  # None is left out (no power limit, no committee for ms-mbe)
+        if data.get(m.json_key) is None:  # None is left out (no power limit, no committee for ms-mbe)
             assert name not in ds and m.optional, m.name
+            assert m.json_key in data or m.on_request, m.name  # only on-request keys leave the JSON
             continue
         assert ds[name].dims == m.dims, m.name
         assert ds[name].attrs["units"] == m.unit and ds[name].attrs["long_name"] == m.label
@@ -155,7 +156,7 @@ def test_cli_table_shows_every_scalar_metric_in_its_display_unit(tmp_path, capsy
     assert f"{farm.label:<26} {data['farm_power_w'] / 1e3:12.5g} kW" in text
     scalars, devices = text.split("\n  device  ")
     for m in METRICS:
-        shown = not m.dims and data[m.json_key] is not None
+        shown = not m.dims and data.get(m.json_key) is not None
         assert (f"  {m.label} " in scalars) == shown, m.name
     head, *rows = devices.strip("\n").splitlines()
     assert head.split("  ") == [f"{m.label} ({m.shown_unit})" if m.shown_unit else m.label

@@ -32,6 +32,7 @@ from typing import Any
 
 import numpy as np
 
+from wecviz.bookkeeping import PHYSICAL, Bookkeeping, BookkeptClimate, bookkept_objective, get_bookkeeping
 from wecviz.conventions import HOURS_PER_YEAR, Environment, convention_attrs, default_omega
 from wecviz.design import PAPER_BOUNDS, DesignBounds, FarmDesign, Violation
 from wecviz.dynamics import (
@@ -168,7 +169,8 @@ class _FarmMetricsAPI:
         """JSON-ready dict; keys from the schema (units in the names, docs/dynamics.md); nan -> null."""
         out: dict[str, Any] = {"method": self.method, "mode": self.mode, "climate": self.climate,
                                "n_devices": self.n_devices}
-        out.update({m.json_key: json_value(m, getattr(self, m.name)) for m in METRICS})
+        out.update({m.json_key: json_value(m, getattr(self, m.name)) for m in METRICS
+                    if not (m.on_request and getattr(self, m.name) is None)})
         out["violations"] = [v.to_dict() for v in self.violations]
         if self.design is not None:
             out["design"] = self.design.to_dict()
@@ -436,12 +438,15 @@ class FarmEvaluator:
         beta: wave direction (rad) used by :meth:`evaluate_population`.
         provider: an explicit provider (e.g. a test double or a Capytaine wrapper).
         bounds: design bounds for the violations reported by :meth:`evaluate`.
+        bookkeeping: ``"physical"`` (default: the metrics only) or ``"toolbox"`` (or a
+            :class:`wecviz.bookkeeping.Bookkeeping`): :meth:`evaluate` also reports
+            ``objective_toolbox_mw`` booked that way; needs a :class:`wecviz.sites.SiteClimate`.
     """
 
     def __init__(self, site: Any = None, method: str = "sm-mbe", omega: Array | None = None,
                  efficiencies: Efficiencies = Efficiencies(), env: Environment = Environment(),
                  power_limit_w: float | None = None, beta: float = 0.0, provider: HydroProvider | None = None,
-                 bounds: DesignBounds = PAPER_BOUNDS):
+                 bounds: DesignBounds = PAPER_BOUNDS, bookkeeping: str | Bookkeeping = "physical"):
         self.omega = default_omega() if omega is None else np.asarray(omega, dtype=float)
         frequency_weights(self.omega)  # validates the grid
         self.efficiencies = efficiencies
@@ -463,6 +468,13 @@ class FarmEvaluator:
         if self.climate is not None and not self.climate.regular and not np.array_equal(self.climate.omega,
                                                                                           self.omega):
             raise ValueError("site: the ClimateGrid's omega differs from the evaluator's omega grid")
+        self.bookkeeping = get_bookkeeping(bookkeeping)
+        self.bookkept_climate: BookkeptClimate | None = None
+        if self.bookkeeping != PHYSICAL and site is not None:
+            if isinstance(site, ClimateGrid):
+                raise ValueError("bookkeeping: a non-physical bookkeeping needs a SiteClimate (hourly records), "
+                                 "not a ClimateGrid")
+            self.bookkept_climate = BookkeptClimate.from_site(site, self.omega, self.bookkeeping)
 
     # ------------------------------------------------------------------ hydrodynamics
     def hydrodynamics(self, radius: Array, draft: Array, x: Array, y: Array, beta: float | Array | None = None,
@@ -571,6 +583,10 @@ class FarmEvaluator:
                                                              self.efficiencies, self.env,
                                                              self.power_limit_w).items()}
         pop = self.metrics_from_coefficients(coeffs, radius, draft, bpto, kpto, climate) if coeffs.members else None
+        booked = None
+        if self.bookkept_climate is not None and not climate.regular:
+            booked = bookkept_objective(coeffs, radius, draft, bpto, kpto, self.bookkept_climate, self.bookkeeping,
+                                        self.efficiencies, self.env, self.power_limit_w)["objective_toolbox_mw"]
         regular = climate.regular
         settings = {"efficiency": self.efficiencies.total, "power_limit_w": self.power_limit_w,
                     "regular_omega": float(omega[0]) if regular else None}
@@ -582,6 +598,7 @@ class FarmEvaluator:
             values["volume_m3"] = design.volume
             values["aep_mwh_std"] = interannual_std(values["aep_mwh_by_year"])
             values["p_v_std_kw_per_m3"] = None if pop is None else pop.p_v_std_kw_per_m3[p]
+            values["objective_toolbox_mw"] = None if booked is None else booked[p]
             if regular:  # one spectral line, no years and no sea states
                 values |= {"aep_mwh": None, "aep_mwh_std": None}
                 values |= {m.name: np.zeros([0 if d in ("year", "sea_state") else np.shape(values[m.name])[i]

@@ -55,6 +55,8 @@ class Metric:
         study: kept in the metrics of study result records.
         integer: integer values (JSON ints).
         index: a coordinate that labels its (single) dimension: exported under the dimension's name.
+        on_request: computed only when asked for (e.g. ``bookkeeping="toolbox"``); its JSON key is
+            left out, rather than null, when it was not asked for.
     """
 
     name: str
@@ -71,6 +73,7 @@ class Metric:
     study: bool = False
     integer: bool = False
     index: bool = False
+    on_request: bool = False
 
     def __post_init__(self) -> None:
         unknown = [d for d in self.dims if d not in DIMENSIONS or d == "design"]
@@ -78,6 +81,8 @@ class Metric:
             raise ValueError(f"Metric {self.name}: dims {unknown} not in {sorted(set(DIMENSIONS) - {'design'})}")
         if self.role not in ROLES:
             raise ValueError(f"Metric {self.name}: role must be one of {ROLES}, got {self.role!r}")
+        if self.on_request and not self.optional:
+            raise ValueError(f"Metric {self.name}: an on_request metric must be optional")
         if self.index and (self.role != "coordinate" or len(self.dims) != 1):
             raise ValueError(f"Metric {self.name}: an index must be a coordinate with one dimension")
 
@@ -135,6 +140,10 @@ METRICS: tuple[Metric, ...] = (
            ">= 1 h/yr, over the draft", "worst significant heave/D", population=True, study=True),
     Metric("device_max_significant_heave_m", "m", ("device",),
            "worst significant heave height of each device over the counted sea states", "max Hs heave"),
+    Metric("objective_toolbox_mw", "MW", (),
+           "the paper's objective P as the reference toolbox books it: the sum over the years of the yearly mean "
+           "delivered farm power (docs/optimization.md, 'Reproducing the paper's numbers')", "objective (toolbox P)",
+           optional=True, on_request=True),
     Metric("efficiency", "1", (), "power-chain efficiency eta_pcc eta_oa eta_t", "efficiency", role="setting"),
     Metric("power_limit_w", "W", (), "per-device limit on each sea state's mean absorbed power",
            "power limit", "kW", 1e-3, role="setting", optional=True),

@@ -32,6 +32,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--n-omega", default="200", help="frequencies in [0.3, 2.0] rad/s (default 200)")
     parser.add_argument("--power-limit", default=None, metavar="W",
                         help="per-device limit on each sea state's mean absorbed power (W)")
+    parser.add_argument("--bookkeeping", default="physical", choices=("physical", "toolbox"),
+                        help="physical (default) or toolbox: also report objective_toolbox_mw, the paper's P "
+                        "booked as the reference toolbox does (docs/optimization.md)")
     parser.add_argument("--allow-infeasible", action="store_true", help="evaluate designs that violate the bounds")
     parser.add_argument("--json", action="store_true", help="print JSON (fields in docs/dynamics.md)")
     parser.add_argument("--netcdf", default=None, metavar="FILE",
@@ -136,7 +139,7 @@ def run(args: argparse.Namespace) -> int:
     site = None if regular is not None else _load_site(args)
     try:
         evaluator = FarmEvaluator(site, method=args.method, omega=default_omega(n_omega), env=env,
-                                  power_limit_w=power_limit)
+                                  power_limit_w=power_limit, bookkeeping=args.bookkeeping)
     except RuntimeError as exc:
         print(f"wecviz evaluate: {exc}", file=sys.stderr)
         return 1
