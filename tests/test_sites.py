@@ -166,11 +166,20 @@ def _csv(n=48, with_time=True, start="2019-12-31T00:00", step_h=1):
 def test_csv_site_loads_with_calendar_years():
     climate = load_csv_site(io.StringIO(_csv()), name="buoy")
     assert climate.site == "buoy" and climate.scenario == "csv"
-    assert climate.year_labels == (2019, 2020)
-    assert list(np.diff(climate.year_offsets)) == [24, 24]
+    # 24 h of 2019 and 24 h of 2020: shorter than one calendar year, so one year of record
+    assert climate.year_labels == (2019,) and climate.dropped_years == ()
+    assert list(np.diff(climate.year_offsets)) == [48]
     np.testing.assert_allclose(climate.sea_states.probability.sum(axis=1), 1.0, atol=1e-12)
     no_time = load_csv_site(io.StringIO(_csv(with_time=False)), method="scatter")
     assert no_time.years == 1 and no_time.hs_hourly.size == 48
+
+
+def test_csv_partial_calendar_years_are_dropped_not_counted():
+    # 12 h of 2018, the whole of 2019 (8760 h), 30 h of 2020: only 2019 is a year of record
+    climate = load_csv_site(io.StringIO(_csv(n=12 + 8760 + 30, start="2018-12-31T12:00")), method="scatter")
+    assert climate.year_labels == (2019,) and climate.dropped_years == (2018, 2020)
+    assert climate.hs_hourly.size == 8760 and list(climate.year_offsets) == [0, 8760]
+    assert climate.probability_record()["dropped_partial_years"] == [2018, 2020]
 
 
 def _replace_line(text: str, line: int, new: str) -> str:
@@ -186,7 +195,7 @@ def _replace_line(text: str, line: int, new: str) -> str:
         (lambda t: _replace_line(t, 5, "2019-12-31T03:00,abc,8.0"), "line 5: Hs value 'abc' is not a number"),
         (lambda t: _replace_line(t, 6, "2019-12-31T04:00,1.2,nan"), "line 6: Tp is NaN or empty"),
         (lambda t: _replace_line(t, 7, "2019-12-31T05:00,,8.0"), "line 7: Hs is NaN or empty"),
-        (lambda t: _replace_line(t, 8, "2019-12-31T06:00,0,8.0"), "line 8: Hs = 0 m must be > 0"),
+        (lambda t: _replace_line(t, 8, "2019-12-31T06:00,0,8.0"), "line 8: Hs = 0 m is outside (0, 30] m"),
         (lambda t: _replace_line(t, 9, "2019-12-31T07:00,1.0,30"), "line 9: Tp = 30 s is outside (1, 30) s"),
         (lambda t: _replace_line(t, 10, "2019-12-31T08:00,1.0,0.5"), "line 10: Tp = 0.5 s is outside (1, 30) s"),
         (lambda t: "\n".join(t.splitlines()[:11]) + "\n", "line 11: only 10 records; at least 24 are needed"),

@@ -5,23 +5,53 @@ Each sub-command lives in :mod:`wecviz.commands` as a module exposing
 import their heavy dependencies inside ``run`` so that ``wecviz --help`` and
 light commands start quickly.
 
-Exit codes: 0 success, 1 runtime failure, 2 bad arguments (one-line message
-naming the argument).
+One error path: every expected failure (bad option, bad file, bad design or site
+data, missing optional dependency, resource cap) ends as ONE line on stderr,
+``wecviz <cmd>: error: <culprit>: <what is wrong and what is allowed>``, with exit
+code 2. Anything else is a bug: one line saying so, the traceback only with
+``--debug``, exit code 1. A closed output pipe (``--json | head``) ends quietly.
+
+Exit codes: 0 success, 1 bug (unexpected exception), 2 bad input, 130 interrupted.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
+import traceback
 from collections.abc import Sequence
 
 COMMANDS: tuple[str, ...] = ("hydro", "sites", "site", "train", "validate", "evaluate", "optimize", "study", "bench")
 """Sub-command names; each maps to the module ``wecviz.commands.<name>``."""
 
+MAX_DEVICES: int = 200
+"""Most devices in one design the CLI accepts (dense n x n solves beyond this take minutes)."""
+MAX_OMEGA: int = 2000
+"""Most frequencies in one grid the CLI accepts (memory grows as n_omega (n N)^2)."""
+
 
 class UsageError(ValueError):
-    """Bad command-line input; the message names the argument. Exit code 2."""
+    """Bad command-line input; exit code 2.
+
+    Args:
+        culprit: the option, file or field at fault (e.g. ``"--n-omega"``,
+            ``"design.json: radius"``); when omitted, ``message`` already starts with it.
+        message: what is wrong and what is allowed.
+    """
+
+    def __init__(self, culprit: str, message: str | None = None):
+        self.culprit = culprit if message is not None else None
+        super().__init__(culprit if message is None else f"{culprit}: {message}")
+
+
+def _expected_errors() -> tuple[type[BaseException], ...]:
+    """Library exception types that mean bad input (their message names the field)."""
+    from wecviz.design import DesignError
+    from wecviz.sites import SiteDataError
+
+    return (UsageError, DesignError, SiteDataError)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -30,27 +60,56 @@ def build_parser() -> argparse.ArgumentParser:
 
     parser = argparse.ArgumentParser(prog="wecviz", description="Wave energy converter farm design.")
     parser.add_argument("--version", action="version", version=f"wecviz {__version__}")
+    parser.add_argument("--debug", action="store_true", help="print the traceback of unexpected errors")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name in COMMANDS:
         module = importlib.import_module(f"wecviz.commands.{name.replace('-', '_')}")
         cmd = sub.add_parser(name, help=module.HELP, description=module.HELP)
         module.add_arguments(cmd)
+        cmd.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
+                         help="print the traceback of unexpected errors")
         cmd.set_defaults(_run=module.run)
     return parser
+
+
+def _one_line(text: str) -> str:
+    return " ".join(str(text).split())
+
+
+def _quiet_stdout() -> None:
+    """After a closed pipe: point stdout at /dev/null so the interpreter's final flush stays silent."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError, AttributeError):  # stdout without a file descriptor (pytest capture)
+        pass
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``wecviz`` console script."""
     parser = build_parser()
     args = parser.parse_args(argv)
+    prefix = f"wecviz {args.command}"
     try:
         return int(args._run(args) or 0)
-    except UsageError as exc:
-        print(f"wecviz {args.command}: error: {exc}", file=sys.stderr)
-        return 2
     except KeyboardInterrupt:
-        print(f"wecviz {args.command}: interrupted", file=sys.stderr)
+        print(f"{prefix}: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        _quiet_stdout()
+        return 0
+    except _expected_errors() as exc:
+        print(f"{prefix}: error: {_one_line(exc)}", file=sys.stderr)
+        return 2
+    except MemoryError:
+        print(f"{prefix}: error: out of memory; use fewer frequencies, devices or bins", file=sys.stderr)
+        return 2
+    except Exception as exc:  # noqa: BLE001 -- the one place that reports bugs
+        if getattr(args, "debug", False):
+            traceback.print_exc()
+        print(f"{prefix}: bug: unexpected {type(exc).__name__}: {_one_line(exc)} "
+              "(please report it; rerun with --debug for the traceback)", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import json
 import math
+import numbers
 from dataclasses import dataclass
 from typing import Any
 
@@ -45,6 +46,8 @@ SCHEMA = "wecviz.farm-design/1"
 
 _FIELDS = ("radius", "draft", "x", "y", "pto_damping", "pto_stiffness", "depth", "beta")
 _JSON_FIELDS = frozenset(_FIELDS) | {"schema", "aspect_ratio"}
+_MAX_MAGNITUDE = 1e12
+"""Largest |value| accepted for any number of the JSON form (SI units); beyond it a value is a typo."""
 
 
 @dataclass(frozen=True)
@@ -134,6 +137,37 @@ def _as_float_tuple(name: str, value: Any) -> tuple[float, ...]:
     if arr.ndim != 1:
         raise DesignError([Violation(name, float("nan"), "a 1-D list of numbers", f"{name} must be a 1-D list of numbers")])
     return tuple(float(v) for v in arr)
+
+
+def _malformed(name: str, allowed: str, message: str) -> DesignError:
+    return DesignError([Violation(name, float("nan"), allowed, f"{name}: {message}")])
+
+
+def _json_number(name: str, value: Any) -> float:
+    """A JSON value that must be one finite number (bool, null, text, lists and objects are refused)."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        kind = "a list" if isinstance(value, list) else "null" if value is None else type(value).__name__
+        raise _malformed(name, "a finite number", f"expected a finite number, got {kind} {_short(value)}")
+    try:
+        number = float(value)
+    except OverflowError:
+        number = math.inf
+    if not math.isfinite(number) or abs(number) > _MAX_MAGNITUDE:
+        raise _malformed(name, f"a finite number of magnitude <= {_MAX_MAGNITUDE:g}",
+                         f"expected a finite number of magnitude <= {_MAX_MAGNITUDE:g}, got {_short(value)}")
+    return number
+
+
+def _json_numbers(name: str, value: Any) -> tuple[float, ...]:
+    """A JSON list of finite numbers (one per device)."""
+    if not isinstance(value, (list, tuple)):
+        raise _malformed(name, "a list of numbers", f"expected a list of numbers (one per device), got {_short(value)}")
+    return tuple(_json_number(f"{name}[{i}]", v) for i, v in enumerate(value))
+
+
+def _short(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 40 else text[:37] + "..."
 
 
 @dataclass(frozen=True)
@@ -303,29 +337,31 @@ class FarmDesign:
             missing.append("draft (or aspect_ratio)")
         if missing:
             raise DesignError([Violation(name, float("nan"), "required", f"missing field {name!r}") for name in missing])
-        radius = float(data["radius"])
+        radius = _json_number("radius", data["radius"])
         if "draft" in data:
-            draft = float(data["draft"])
+            draft = _json_number("draft", data["draft"])
             if "aspect_ratio" in data:
-                ar = float(data["aspect_ratio"])
-                if not math.isclose(radius / draft, ar, rel_tol=1e-9):
-                    raise DesignError([Violation("aspect_ratio", ar, f"radius / draft = {radius / draft:.12g}",
-                                                 f"aspect_ratio {ar:g} disagrees with radius / draft = "
-                                                 f"{radius / draft:g}; give one of draft or aspect_ratio")])
+                ar = _json_number("aspect_ratio", data["aspect_ratio"])
+                if not (draft > 0 and math.isclose(radius / draft, ar, rel_tol=1e-9)):
+                    ratio = f"{radius / draft:.12g}" if draft > 0 else "undefined (draft <= 0)"
+                    raise DesignError([Violation("aspect_ratio", ar, f"radius / draft = {ratio}",
+                                                 f"aspect_ratio {ar:g} disagrees with radius / draft = {ratio}; "
+                                                 "give one of draft or aspect_ratio")])
         else:
-            ar = float(data["aspect_ratio"])
+            ar = _json_number("aspect_ratio", data["aspect_ratio"])
             if not ar > 0:
                 raise DesignError([Violation("aspect_ratio", ar, "> 0", f"aspect_ratio must be > 0, got {ar:g}")])
             draft = radius / ar
-        n = len(np.atleast_1d(data["x"]))
+        x = _json_numbers("x", data["x"])
+        y = _json_numbers("y", data["y"])
 
-        def per_device(name: str) -> Any:
+        def per_device(name: str) -> tuple[float, ...]:
             value = data[name]
-            return [float(value)] * n if np.ndim(value) == 0 else value
+            return (_json_number(name, value),) * len(x) if not isinstance(value, (list, tuple)) else _json_numbers(name, value)
 
-        return cls(radius=radius, draft=draft, x=data["x"], y=data["y"], pto_damping=per_device("pto_damping"),
-                   pto_stiffness=per_device("pto_stiffness"), depth=data.get("depth", DEPTH),
-                   beta=data.get("beta", BETA))
+        return cls(radius=radius, draft=draft, x=x, y=y, pto_damping=per_device("pto_damping"),
+                   pto_stiffness=per_device("pto_stiffness"), depth=_json_number("depth", data.get("depth", DEPTH)),
+                   beta=_json_number("beta", data.get("beta", BETA)))
 
     @classmethod
     def from_json(cls, text: str) -> FarmDesign:
@@ -374,9 +410,21 @@ for negligible interaction, q -> 1), so it reports box violations.
 """
 
 
-def designs_from_json(text: str) -> list[FarmDesign]:
-    """Parse a JSON object (one design) or a JSON list of designs."""
-    data = json.loads(text)
+def parse_json(text: str) -> Any:
+    """JSON text -> Python data, with malformed text as :class:`DesignError` (field ``json``).
+
+    Integers are read as floats, so a 5000-digit integer becomes inf and is refused by the field check.
+    """
+    try:
+        return json.loads(text, parse_int=float)
+    except json.JSONDecodeError as exc:
+        raise _malformed("json", "a JSON object or list", f"not valid JSON ({exc})") from None
+    except RecursionError:
+        raise _malformed("json", "a JSON object or list", "nested too deeply to be a design") from None
+
+
+def designs_from_data(data: Any) -> list[FarmDesign]:
+    """Designs from parsed JSON: one object or a list of objects (list errors are prefixed ``[i].``)."""
     items = data if isinstance(data, list) else [data]
     out = []
     for i, item in enumerate(items):
@@ -390,6 +438,10 @@ def designs_from_json(text: str) -> list[FarmDesign]:
     return out
 
 
+def designs_from_json(text: str) -> list[FarmDesign]:
+    """Parse a JSON object (one design) or a JSON list of designs (malformed JSON: :class:`DesignError`)."""
+    return designs_from_data(parse_json(text))
+
 __all__ = [
     "PAPER_BOUNDS",
     "PRESCRIBED_LAYOUTS",
@@ -398,5 +450,7 @@ __all__ = [
     "DesignError",
     "FarmDesign",
     "Violation",
+    "designs_from_data",
     "designs_from_json",
+    "parse_json",
 ]

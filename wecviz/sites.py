@@ -66,6 +66,8 @@ KDE_PADDING: tuple[float, float] = (0.5, 0.5)
 """Padding of the data range (Hs in m, Tp in s) for the Legendre-Gauss nodes."""
 CSV_TP_RANGE: tuple[float, float] = (1.0, 30.0)
 """Open interval (s) accepted for Tp in user CSV files."""
+CSV_HS_MAX: float = 30.0
+"""Largest Hs (m) accepted in user CSV files: 1.5 x the largest buoy-measured Hs (about 19 m); above is a unit error."""
 CSV_MIN_RECORDS: int = 24
 _HOURS = int(HOURS_PER_YEAR)
 
@@ -238,6 +240,7 @@ class SiteClimate:
         hours_in_source: records in the source series (including a dropped partial year).
         record_hours: sampling interval (h).
         citation: data source.
+        dropped_years: labels of partial calendar years left out of a CSV site (never counted as years).
     """
 
     site: str
@@ -255,6 +258,7 @@ class SiteClimate:
     hours_in_source: int = 0
     record_hours: float = 1.0
     citation: str = ""
+    dropped_years: tuple[int, ...] = ()
     _cache: dict = field(default_factory=dict, repr=False, compare=False)
 
     @property
@@ -268,10 +272,17 @@ class SiteClimate:
 
     @cached_property
     def sea_states(self) -> SeaStates:
-        """Sea-state nodes and per-year probabilities (computed once)."""
+        """Sea-state nodes and per-year probabilities (computed once; non-finite ones raise SiteDataError)."""
         if self.method == "gauss-kde":
-            return gauss_kde_probabilities(self.hs_hourly, self.tp_hourly, self.year_offsets, self.n_gq)
-        return scatter_probabilities(self.hs_hourly, self.tp_hourly, self.year_offsets, self.bins)
+            ss = gauss_kde_probabilities(self.hs_hourly, self.tp_hourly, self.year_offsets, self.n_gq)
+        else:
+            ss = scatter_probabilities(self.hs_hourly, self.tp_hourly, self.year_offsets, self.bins)
+        bad = ~np.isfinite(ss.probability).all(axis=1)
+        if bad.any():
+            year = self.year_labels[int(np.argmax(bad))]
+            raise SiteDataError(f"{self.site}: year {year}: the {self.method} probabilities are not finite "
+                                "(records too extreme or too few for the kernel)")
+        return ss
 
     @cached_property
     def sea_state_gamma(self) -> NDArray:
@@ -400,6 +411,7 @@ class SiteClimate:
             "bandwidth_hs_m_tp_s": None if ss.bandwidth is None else ss.bandwidth.tolist(),
             "n_gq": self.n_gq if self.method == "gauss-kde" else None,
             "bins_hs_m_tp_s": list(self.bins) if self.method == "scatter" else None,
+            "dropped_partial_years": list(self.dropped_years),
         }
 
 
@@ -586,8 +598,8 @@ def _parse_csv(text: str) -> tuple[NDArray, NDArray, NDArray | None, list[int]]:
             raise SiteDataError(f"line {line}: expected {len(names)} fields, found {len(row)}")
         h = _parse_value(row[index["Hs"]], "Hs", line)
         t = _parse_value(row[index["Tp"]], "Tp", line)
-        if h <= 0:
-            raise SiteDataError(f"line {line}: Hs = {h:g} m must be > 0")
+        if not 0 < h <= CSV_HS_MAX:
+            raise SiteDataError(f"line {line}: Hs = {h:g} m is outside (0, {CSV_HS_MAX:g}] m")
         if not lo_tp < t < hi_tp:
             raise SiteDataError(f"line {line}: Tp = {t:g} s is outside ({lo_tp:g}, {hi_tp:g}) s")
         if time_col is not None:
@@ -634,14 +646,15 @@ def load_csv_site(
 ) -> SiteClimate:
     """A site from a CSV of Hs (m) and Tp (s): columns ``Hs``/``Tp`` or ``hs``/``tp``, optional ``time``.
 
-    Records must be regularly sampled. With a ``time`` column (ISO 8601) the years are calendar
-    years (every calendar year present, each normalised on its own records); without one the
+    Records must be regularly sampled. With a ``time`` column (ISO 8601) the years are the complete
+    calendar years (each normalised on its own records; a partial first or last calendar year is
+    dropped and listed in ``dropped_years``; a record shorter than one calendar year is one year); without one the
     records are taken as hourly and split into consecutive 8760-record years (the partial last
     block dropped, unless the file is shorter than a year, when it is one year).
 
     Raises:
         SiteDataError: one message naming the line and the problem (missing column, non-numeric
-            value, NaN, Hs <= 0, Tp outside (1, 30) s, fewer than 24 records, irregular time steps).
+            value, NaN, Hs outside (0, 30] m, Tp outside (1, 30) s, fewer than 24 records, irregular time steps).
             Nothing is loaded unless the whole file is valid.
     """
     n_gq, b = _check_method(method, n_gq, bins)
@@ -649,12 +662,22 @@ def load_csv_site(
         jonswap_m0_ratio(gamma)
         gamma = float(gamma)
     hs, tp, times, _ = _parse_csv(_read_text(path_or_buffer))
+    dropped: tuple[int, ...] = ()
+    first = 0
     if times is not None:
         record_hours = float((times[1] - times[0]).astype(np.int64)) / 3600.0
         calendar = times.astype("datetime64[Y]").astype(np.int64) + 1970
-        labels, starts = np.unique(calendar, return_index=True)
-        offsets = np.append(starts, hs.size)
-        used = hs.size
+        labels, starts, counts = np.unique(calendar, return_index=True, return_counts=True)
+        year_hours = np.array([366 * 24 if _is_leap(int(y)) else 365 * 24 for y in labels])
+        full = counts * record_hours >= year_hours
+        if full.any():  # regular sampling: only the first and last calendar years can be partial
+            dropped = tuple(int(v) for v in labels[~full])
+            labels, starts, counts = labels[full], starts[full], counts[full]
+        else:  # shorter than one calendar year: one year of record
+            labels, starts, counts = labels[:1], starts[:1], np.array([hs.size])
+        first = int(starts[0])
+        offsets = np.append(starts, starts[-1] + counts[-1]) - first
+        used = first + int(offsets[-1])
         year_labels = tuple(int(v) for v in labels)
     else:
         record_hours = 1.0
@@ -667,8 +690,8 @@ def load_csv_site(
         scenario="csv",
         region=region,
         method=method,
-        hs_hourly=_readonly(hs[:used]),
-        tp_hourly=_readonly(tp[:used]),
+        hs_hourly=_readonly(hs[first:used]),
+        tp_hourly=_readonly(tp[first:used]),
         year_offsets=offsets,
         year_labels=year_labels,
         n_gq=n_gq,
@@ -678,4 +701,9 @@ def load_csv_site(
         hours_in_source=int(hs.size),
         record_hours=record_hours,
         citation=f"user CSV ({name})",
+        dropped_years=dropped,
     )
+
+
+def _is_leap(year: int) -> bool:
+    return year % 4 == 0 and (year % 100 != 0 or year % 400 == 0)

@@ -1,9 +1,10 @@
 """``wecviz evaluate DESIGN.json``: lifetime power metrics of farm designs at a site.
 
-Exit codes: 0 success; 1 runtime failure (e.g. sm-mbe models missing); 2 bad
-arguments or an infeasible design (its violations are printed; evaluate anyway
-with ``--allow-infeasible``). A JSON list of designs is evaluated as one batch
-and prints a list. JSON field names: docs/dynamics.md.
+Exit codes: 0 success; 2 bad arguments, a bad design file, sm-mbe models missing
+or an infeasible design (its violations are printed; evaluate anyway with
+``--allow-infeasible``). A JSON list of designs is evaluated as one batch and
+prints a list; a ``wecviz optimize`` result file evaluates the design inside it.
+Results outside linear theory carry ``warnings``. JSON field names: docs/dynamics.md.
 """
 
 from __future__ import annotations
@@ -29,65 +30,89 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "or scatter")
     parser.add_argument("--regular", default=None, metavar="OMEGA",
                         help="unit-amplitude regular wave of this frequency (rad/s) instead of the site climate")
-    parser.add_argument("--n-omega", default="200", help="frequencies in [0.3, 2.0] rad/s (default 200)")
+    parser.add_argument("--n-omega", default="200", help="frequencies in [0.3, 2.0] rad/s (default 200, at most 2000)")
     parser.add_argument("--power-limit", default=None, metavar="W",
                         help="per-device limit on each sea state's mean absorbed power (W)")
     parser.add_argument("--allow-infeasible", action="store_true", help="evaluate designs that violate the bounds")
     parser.add_argument("--json", action="store_true", help="print JSON (fields in docs/dynamics.md)")
 
 
-def _positive(name: str, text: str | None, integer: bool = False) -> float | int | None:
-    from wecviz.cli import UsageError
-
-    if text is None:
-        return None
-    try:
-        value = int(text) if integer else float(text)
-    except ValueError:
-        raise UsageError(f"{name}: expected a positive {'integer' if integer else 'number'}, got {text!r}") from None
-    if not (math.isfinite(value) and value > 0):
-        raise UsageError(f"{name}: must be > 0, got {text!r}")
-    return value
-
-
 def _read_designs(path: str):
+    """The designs of a design file, a JSON list of designs or a ``wecviz optimize`` result file."""
     from wecviz.cli import UsageError
-    from wecviz.design import DesignError, designs_from_json
+    from wecviz.commands._args import COORDINATE_LIMIT_M, DEPTH_RANGE_M, RADIUS_RANGE_M, device_count
+    from wecviz.design import DesignError, designs_from_data, parse_json
+    from wecviz.optimize.results import RESULT_SCHEMA
 
+    label = "standard input" if path == "-" else path
     try:
-        text = sys.stdin.read() if path == "-" else Path(path).read_text()
+        raw = sys.stdin.buffer.read() if path == "-" else Path(path).read_bytes()
     except OSError as exc:
-        raise UsageError(f"DESIGN.json: cannot read {path}: {exc.strerror}") from None
+        raise UsageError(label, f"cannot read the design file: {exc.strerror or exc}") from None
     try:
-        designs = designs_from_json(text)
-    except json.JSONDecodeError as exc:
-        raise UsageError(f"DESIGN.json: not valid JSON ({exc})") from None
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError:
+        raise UsageError(label, "not a UTF-8 text file; expected a JSON design") from None
+    try:
+        data = parse_json(text)
+        if isinstance(data, dict) and data.get("schema") == RESULT_SCHEMA:
+            if not isinstance(data.get("design"), dict):
+                raise UsageError(f"{label}: design", "this optimisation result has no design object")
+            data = data["design"]
+        designs = designs_from_data(data)
     except DesignError as exc:
-        raise UsageError(f"DESIGN.json: {exc}") from None
+        raise UsageError(label, "; ".join(v.message for v in exc.violations[:5])) from None
     if not designs:
-        raise UsageError("DESIGN.json: the list of designs is empty")
-    return designs, text.lstrip().startswith("[")
+        raise UsageError(label, "the list of designs is empty")
+    for i, d in enumerate(designs):
+        where = f"{label}: design {i}" if isinstance(data, list) else label
+        device_count(d.n, where)
+        checks = (("radius", d.radius, RADIUS_RANGE_M[1]), ("depth", d.depth, DEPTH_RANGE_M[1]),
+                  ("x", max(map(abs, d.x)), COORDINATE_LIMIT_M), ("y", max(map(abs, d.y)), COORDINATE_LIMIT_M))
+        for name, value, limit in checks:
+            if value > limit:
+                raise UsageError(f"{where}: {name}", f"{value:g} m is beyond the physical limit {limit:g} m "
+                                 "(even with --allow-infeasible)")
+    return designs, isinstance(data, list), label
 
 
 def _load_site(args: argparse.Namespace):
     from wecviz.commands.site import _load
 
     ns = argparse.Namespace(id=args.site, scenario=args.scenario, method=args.probability, n_gq="20",
-                            bins="0.5,1.0")
+                            bins="0.5,1.0", _id_option="--site", _method_option="--probability")
     return _load(ns)
+
+
+def plausibility(metrics) -> tuple[list[str], str | None]:
+    """Warnings on results outside linear theory, and why q_factor is undefined (or None)."""
+    warnings = []
+    ratio = metrics.max_significant_heave_over_draft
+    if math.isfinite(ratio) and ratio > 1:
+        warnings.append(f"worst significant heave / draft = {ratio:.3g} > 1: the motion is outside the range of "
+                        "linear theory (the float would leave the water); the power is not physical")
+    note = None
+    if not math.isfinite(metrics.q_factor):
+        note = ("q_factor is undefined: the isolated devices absorb no power (e.g. B_pto = 0), "
+                "so q = P_farm / (n P_isolated) is 0/0")
+        warnings.append(note)
+    return warnings, note
 
 
 def _print_text(metrics, index: int | None) -> None:
     head = f"design {index}: " if index is not None else ""
     m = metrics
     print(f"{head}{m.n_devices} devices, {m.method}, {m.climate}")
+    for text in plausibility(m)[0]:
+        print(f"  WARNING: {text}")
     if m.violations:
         print("  INFEASIBLE: " + "; ".join(v.message for v in m.violations))
     print(f"  p_v (delivered)            {m.p_v_kw_per_m3:12.5g} kW/m^3"
           + (f"  (committee std {m.p_v_std_kw_per_m3:.3g})" if m.p_v_std_kw_per_m3 is not None else ""))
     print(f"  farm power absorbed        {m.farm_power_w / 1e3:12.5g} kW")
     print(f"  farm power delivered       {m.farm_power_delivered_w / 1e3:12.5g} kW  (efficiency {m.efficiency:.4g})")
-    print(f"  q-factor                   {m.q_factor:12.5g}")
+    print(f"  q-factor                   {m.q_factor:12.5g}" if math.isfinite(m.q_factor)
+          else "  q-factor                   undefined (no isolated power)")
     if m.aep_mwh is not None:
         print(f"  AEP                        {m.aep_mwh:12.5g} MWh/yr  (inter-annual std {m.aep_mwh_std:.4g})")
     print(f"  worst significant heave/D  {m.max_significant_heave_over_draft:12.5g}")
@@ -97,52 +122,71 @@ def _print_text(metrics, index: int | None) -> None:
               f"{m.device_q_factor[i]:6.4f}  {m.device_max_significant_heave_m[i]:.4g}")
 
 
+def _check_options(args: argparse.Namespace) -> dict:
+    """Every option, checked before anything is read or computed."""
+    from wecviz.cli import UsageError
+    from wecviz.commands._args import OMEGA_RANGE, choice, n_omega, number
+    from wecviz.conventions import OMEGA_MAX, OMEGA_MIN
+    from wecviz.hydro.providers import METHODS
+    from wecviz.sites import METHODS as PROBABILITIES
+    from wecviz.sites import SCENARIOS
+
+    choice(args.method, "--method", METHODS)
+    choice(args.probability, "--probability", PROBABILITIES)
+    choice(args.scenario, "--scenario", SCENARIOS)
+    regular = None if args.regular is None else number(args.regular, "--regular", *OMEGA_RANGE, unit="rad/s")
+    if regular is not None and args.method == "sm-mbe" and not OMEGA_MIN <= regular <= OMEGA_MAX:
+        raise UsageError("--regular", f"sm-mbe is trained on [{OMEGA_MIN:g}, {OMEGA_MAX:g}] rad/s, got {regular:g} "
+                         "(use --method ms or ms-mbe)")
+    if regular is None and args.site is None:
+        raise UsageError("--site", "required unless --regular OMEGA is given")
+    power_limit = None if args.power_limit is None else number(args.power_limit, "--power-limit", 0, None, unit="W")
+    return {"regular": regular, "n_omega": n_omega(args.n_omega), "power_limit": power_limit}
+
+
 def run(args: argparse.Namespace) -> int:
     """Evaluate the designs and print the metrics."""
     from wecviz.cli import UsageError
-    from wecviz.conventions import Environment, default_omega
+    from wecviz.conventions import DEPTH, Environment, default_omega
     from wecviz.evaluate import FarmEvaluator
-    from wecviz.hydro.providers import METHODS
 
-    if args.method not in METHODS:
-        raise UsageError(f"--method: must be one of {', '.join(METHODS)}, got {args.method!r}")
-    regular = _positive("--regular", args.regular)
-    n_omega = _positive("--n-omega", args.n_omega, integer=True)
-    if n_omega is not None and n_omega < 2:
-        raise UsageError(f"--n-omega: must be >= 2, got {n_omega}")
-    power_limit = _positive("--power-limit", args.power_limit)
-    if regular is None and args.site is None:
-        raise UsageError("--site: required unless --regular OMEGA is given")
-    designs, is_list = _read_designs(args.design)
+    opts = _check_options(args)
+    designs, is_list, label = _read_designs(args.design)
     depths = {d.depth for d in designs}
     if len(depths) > 1:
-        raise UsageError("DESIGN.json: all designs of one batch must share the same depth")
+        raise UsageError(f"{label}: depth", "all designs of one batch must share the same depth")
+    depth = depths.pop()
+    if args.method == "sm-mbe" and depth != DEPTH:
+        raise UsageError(f"{label}: depth", f"sm-mbe is trained for depth = {DEPTH:g} m, got {depth:g} m "
+                         "(use --method ms or ms-mbe)")
     infeasible = [(i, d.violations()) for i, d in enumerate(designs) if d.violations()]
     if infeasible and not args.allow_infeasible:
         if args.json:
             report = [{"design": i, "violations": [v.to_dict() for v in vs]} for i, vs in infeasible]
             print(json.dumps(report if is_list else {"violations": report[0]["violations"]}))
         for i, vs in infeasible:
-            label = f"design {i}" if is_list else "design"
+            where = f"{label}: design {i}" if is_list else label
             for v in vs:
-                print(f"wecviz evaluate: {label}: {v.message}", file=sys.stderr)
-        print("wecviz evaluate: infeasible design (use --allow-infeasible to evaluate it anyway)", file=sys.stderr)
+                print(f"wecviz evaluate: {where}: {v.field}: {v.message}", file=sys.stderr)
+        print("wecviz evaluate: error: infeasible design (use --allow-infeasible to evaluate it anyway)",
+              file=sys.stderr)
         return 2
-    env = Environment(depth=depths.pop())
-    site = None if regular is not None else _load_site(args)
+    site = None if opts["regular"] is not None else _load_site(args)
     try:
-        evaluator = FarmEvaluator(site, method=args.method, omega=default_omega(n_omega), env=env,
-                                  power_limit_w=power_limit)
-    except RuntimeError as exc:
-        print(f"wecviz evaluate: {exc}", file=sys.stderr)
-        return 1
-    if regular is not None:
-        results = [evaluator.evaluate_regular(d, regular) for d in designs]
+        evaluator = FarmEvaluator(site, method=args.method, omega=default_omega(opts["n_omega"]),
+                                  env=Environment(depth=depth), power_limit_w=opts["power_limit"])
+    except (RuntimeError, ValueError) as exc:  # models missing or incompatible
+        raise UsageError("--method", f"{args.method}: {exc}") from None
+    if opts["regular"] is not None:
+        results = [evaluator.evaluate_regular(d, opts["regular"]) for d in designs]
     else:
         results = evaluator.evaluate_designs(designs)
     if args.json:
-        dicts = [r.to_dict() for r in results]
-        print(json.dumps(dicts if is_list else dicts[0]))
+        dicts = []
+        for r in results:
+            warnings, note = plausibility(r)
+            dicts.append(r.to_dict() | {"warnings": warnings, "q_factor_note": note})
+        print(json.dumps(dicts if is_list else dicts[0], allow_nan=False))
     else:
         for i, r in enumerate(results):
             _print_text(r, i if is_list else None)

@@ -21,47 +21,44 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _load(args: argparse.Namespace):
+    """The site climate of ``args.id`` (a site id or a CSV file); every option checked first.
+
+    ``args._id_option`` / ``args._method_option`` name the options in messages when another
+    command (evaluate: ``--site`` / ``--probability``) calls this.
+    """
     from wecviz.cli import UsageError
+    from wecviz.commands._args import choice, integer, number
     from wecviz.sites import METHODS, SCENARIOS, SITE_IDS, SiteDataError, load_csv_site, load_site
 
-    if args.method not in METHODS:
-        raise UsageError(f"--method: must be one of {', '.join(METHODS)}, got {args.method!r}")
-    try:
-        n_gq = int(args.n_gq)
-    except ValueError:
-        raise UsageError(f"--n-gq: expected an integer, got {args.n_gq!r}") from None
-    if not 2 <= n_gq <= 200:
-        raise UsageError(f"--n-gq: must be in [2, 200], got {n_gq}")
-    try:
-        bins = tuple(float(v) for v in str(args.bins).split(","))
-    except ValueError:
-        raise UsageError(f"--bins: expected HS_M,TP_S, got {args.bins!r}") from None
-    if len(bins) != 2 or not all(b > 0 for b in bins):
-        raise UsageError(f"--bins: expected two positive widths HS_M,TP_S, got {args.bins!r}")
+    id_option = getattr(args, "_id_option", "ID")
+    choice(args.method, getattr(args, "_method_option", "--method"), METHODS)
+    n_gq = integer(args.n_gq, "--n-gq", 2, 200)
+    parts = str(args.bins).split(",")
+    if len(parts) != 2:
+        raise UsageError("--bins", f"expected two widths HS_M,TP_S, got {args.bins!r}")
+    bins = (number(parts[0], "--bins", 0.01, 30.0, lo_open=False, unit="m (Hs width)"),
+            number(parts[1], "--bins", 0.01, 40.0, lo_open=False, unit="s (Tp width)"))
     if args.id in SITE_IDS:
-        if args.scenario not in SCENARIOS:
-            raise UsageError(f"--scenario: must be one of {', '.join(SCENARIOS)}, got {args.scenario!r}")
+        choice(args.scenario, "--scenario", SCENARIOS)
         return load_site(args.id, args.scenario, args.method, n_gq, bins)
     path = Path(args.id)
     if path.suffix.lower() == ".csv" or path.is_file():
         try:
             return load_csv_site(path, name=path.stem, method=args.method, n_gq=n_gq, bins=bins)
         except SiteDataError as exc:
-            raise UsageError(f"ID: {path}: {exc}") from None
-    raise UsageError(f"ID: unknown site {args.id!r}; known: {', '.join(SITE_IDS)} (or a CSV file path)")
+            raise UsageError(str(path), str(exc)) from None
+    raise UsageError(id_option, f"unknown site {args.id!r}; known: {', '.join(SITE_IDS)} (or a CSV file path)")
 
 
 def run(args: argparse.Namespace) -> int:
     """Print the probability matrices."""
     from wecviz.cli import UsageError
+    from wecviz.commands._args import integer
 
     climate = _load(args)
     record = climate.probability_record()
     if args.year is not None:
-        try:
-            label = int(args.year)
-        except ValueError:
-            raise UsageError(f"--year: expected an integer, got {args.year!r}") from None
+        label = integer(args.year, "--year", -(10**6), 10**6)
         if label not in climate.year_labels:
             raise UsageError(f"--year: must be one of {climate.year_labels[0]}..{climate.year_labels[-1]}, got {label}")
         k = climate.year_labels.index(label)
