@@ -21,6 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
+from wecviz.files import write_text_atomic
+
 
 @dataclass(frozen=True)
 class Section:
@@ -134,7 +136,7 @@ def write_docs(path: Path, section: Section, body: str) -> None:
         text = pattern.sub(lambda _: body + "\n", text, count=1)
     else:
         text = text.rstrip("\n") + "\n\n" + body
-    path.write_text(text.rstrip("\n") + "\n")
+    write_text_atomic(path, text.rstrip("\n") + "\n")
 
 
 def run(names: list[str] | None = None, as_json: bool = False, docs: bool = False,

@@ -33,6 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from wecviz.conventions import HOURS_PER_YEAR
+from wecviz.files import atomic_path, write_text_atomic
 
 SITES: dict[str, str] = {
     "NAWC24": "Alaskan coast",
@@ -142,7 +143,8 @@ def build(source: Path, out: Path = DEFAULT_OUT, sites: Sequence[str] | None = N
             )
     out.mkdir(parents=True, exist_ok=True)
     npz_path = out / NPZ_NAME
-    np.savez_compressed(npz_path, **arrays)
+    with atomic_path(npz_path) as tmp, open(tmp, "wb") as fh:  # a file object: savez adds no suffix
+        np.savez_compressed(fh, **arrays)
     meta = {
         "format": "wecviz-sites-1",
         "npz": NPZ_NAME,
@@ -156,7 +158,7 @@ def build(source: Path, out: Path = DEFAULT_OUT, sites: Sequence[str] | None = N
         "sites": [{"site": s, "region": SITES[s]} for s in sites],
         "series": series_meta,
     }
-    (out / META_NAME).write_text(json.dumps(meta, indent=2) + "\n")
+    write_text_atomic(out / META_NAME, json.dumps(meta, indent=2) + "\n")
     return meta
 
 

@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import argparse
 import itertools
-import json
 import sys
 import time
 
@@ -25,6 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from wecviz.conventions import Environment
+from wecviz.files import write_json_atomic
 from wecviz.hydro.cylinder import isolated_coefficients, resolve_truncation
 from wecviz.hydro.interaction import solve_array
 
@@ -99,8 +99,7 @@ def main(argv: list[str] | None = None) -> int:
     worst = {k: max(r[k] for r in rows) for k in ("dA", "dB", "dF", "dA_normwise", "dB_normwise", "dF_normwise")}
     print("max change: " + ", ".join(f"{k} {v:.2e}" for k, v in worst.items()))
     if args.json:
-        with open(args.json, "w") as fh:
-            json.dump({"omega": omega.tolist(), "rows": rows, "max": worst}, fh, indent=1)
+        write_json_atomic(args.json, {"omega": omega.tolist(), "rows": rows, "max": worst})
     return 0 if max(worst["dA"], worst["dB"], worst["dF"]) < 1e-3 else 1
 
 

@@ -460,5 +460,8 @@ def wave_field(
 
 
 def export_netcdf(coefficients: HydroCoefficients, path: str) -> None:
-    """Write ``coefficients.to_xarray()`` to a NetCDF file (h5netcdf engine)."""
-    coefficients.to_xarray().to_netcdf(path, engine="h5netcdf")
+    """Write ``coefficients.to_xarray()`` to a NetCDF file (h5netcdf engine, atomic replace)."""
+    from wecviz.files import atomic_path
+
+    with atomic_path(path, mkdir=False) as tmp:
+        coefficients.to_xarray().to_netcdf(tmp, engine="h5netcdf")

@@ -242,6 +242,8 @@ def save_models(models: SurrogateModels, directory: Path, extra_manifest: dict[s
     import torch
     from safetensors.torch import save_file
 
+    from wecviz.files import atomic_path, write_text_atomic
+
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     tensors: dict[str, Any] = {"omega": torch.as_tensor(np.asarray(models.omega, np.float64))}
@@ -252,15 +254,14 @@ def save_models(models: SurrogateModels, directory: Path, extra_manifest: dict[s
                       "n_inputs": int(c.weights[0].shape[1]), "n_outputs": int(c.weights[-1].shape[2]),
                       "hidden": int(c.weights[0].shape[2])}
     path = directory / "surrogate.safetensors"
-    tmp = directory / ".surrogate.safetensors.tmp"
-    save_file(tensors, str(tmp))
-    os.replace(tmp, path)
+    with atomic_path(path) as tmp:
+        save_file(tensors, str(tmp))
     manifest = dict(models.manifest)
     manifest.update(extra_manifest or {})
     manifest.update({"format": FORMAT, "weights": path.name, "sha256": _sha256(path), "families": fams,
                      "omega": [float(v) for v in models.omega],
                      "environment": {"rho": models.env.rho, "g": models.env.g, "depth": models.env.depth}})
-    (directory / "manifest.json").write_text(json.dumps(manifest, indent=2) + "\n")
+    write_text_atomic(directory / "manifest.json", json.dumps(manifest, indent=2) + "\n")
     return path
 
 

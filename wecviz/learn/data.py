@@ -41,6 +41,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from wecviz.conventions import Environment
+from wecviz.files import atomic_path, write_text_atomic
 from wecviz.learn.space import DOMAIN
 
 OMEGA_TRAIN: NDArray = np.linspace(0.3, 2.0, 64)
@@ -231,9 +232,7 @@ class SampleStore:
             ids.add(t.task_id)
         plan.extend(new)
         self.root.mkdir(parents=True, exist_ok=True)
-        tmp = self.plan_path.with_suffix(".json.tmp")
-        tmp.write_text(json.dumps({"tasks": [t.to_dict() for t in plan]}))
-        os.replace(tmp, self.plan_path)
+        write_text_atomic(self.plan_path, json.dumps({"tasks": [t.to_dict() for t in plan]}))
         return plan
 
     def next_id(self) -> int:
@@ -312,9 +311,8 @@ class SampleStore:
         self.batch_dir.mkdir(parents=True, exist_ok=True)
         stamp = f"{time.time_ns()}_{os.getpid()}"
         path = self.batch_dir / f"batch_{stamp}.nc"
-        tmp = self.batch_dir / f".tmp_{stamp}.nc"
-        ds.to_netcdf(tmp, engine="h5netcdf")
-        os.replace(tmp, path)
+        with atomic_path(path) as tmp:
+            ds.to_netcdf(tmp, engine="h5netcdf")
         return path
 
     def load(self, stages: Iterable[str] | None = None) -> dict[str, NDArray]:

@@ -29,6 +29,7 @@ from numpy.typing import NDArray
 
 from wecviz.conventions import Environment
 from wecviz.design import PAPER_BOUNDS, DesignBounds, FarmDesign
+from wecviz.files import atomic_path, save_figure, write_text_atomic
 from wecviz.learn.data import OMEGA_TRAIN, PlantTask, solve_task
 from wecviz.learn.space import DOMAIN
 
@@ -320,8 +321,8 @@ def run_study(n_samples: int, ms_mbe_samples: int, ms_samples: int, site_id: str
     if out is not None:
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)
-        (out / "summary.json").write_text(json.dumps(summary, indent=2, default=_json_default) + "\n")
-        with open(out / "designs.csv", "w", newline="") as fh:
+        write_text_atomic(out / "summary.json", json.dumps(summary, indent=2, default=_json_default) + "\n")
+        with atomic_path(out / "designs.csv") as tmp, open(tmp, "w", newline="") as fh:
             wr = csv.DictWriter(fh, fieldnames=list(rows[0]))
             wr.writeheader()
             for r in rows:
@@ -334,7 +335,7 @@ def run_study(n_samples: int, ms_mbe_samples: int, ms_samples: int, site_id: str
                                "min_spacing_m": float(feats["min_spacing"][i]), "k0R": float(feats["k0R"][i]),
                                "sm-mbe": float(p_v["sm-mbe"][i]), "ms-mbe": float(p_v["ms-mbe"][i]),
                                "ms": float(p_v["ms"][i])} for i in full]}
-        (out / "pv_by_design.json").write_text(json.dumps(record, indent=1) + "\n")
+        write_text_atomic(out / "pv_by_design.json", json.dumps(record, indent=1) + "\n")
     if plots is not None:
         write_plots(p_v, Path(plots))
     return summary
@@ -386,7 +387,7 @@ def write_plots(p_v: dict[str, NDArray], directory: Path) -> list[Path]:
     axes[1].legend(fontsize=8)
     fig.tight_layout()
     png = directory / "validation.png"
-    fig.savefig(png, dpi=120)
+    save_figure(fig, png, dpi=120)
     plt.close(fig)
     written.append(png)
     try:

@@ -12,7 +12,6 @@ so they are safe from worker threads.
 
 from __future__ import annotations
 
-import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -21,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from wecviz.design import PAPER_BOUNDS, DesignBounds, FarmDesign
+from wecviz.files import atomic_path, save_figure
 from wecviz.optimize.problems import PopulationEvaluator, geometric_constraints
 
 __all__ = [
@@ -172,9 +172,8 @@ def layout_percentile(
             continue
         p_random[s:e] = _evaluate_layouts(evaluator, design, x[s:e], y[s:e], batch)
         if ckpt is not None:
-            tmp = ckpt.with_name(ckpt.name + ".tmp.npz")
-            np.savez(tmp, key=key, p_v_random=p_random, x=x, y=y)
-            os.replace(tmp, ckpt)
+            with atomic_path(ckpt) as tmp, open(tmp, "wb") as fh:  # a file object: savez adds no suffix
+                np.savez(fh, key=key, p_v_random=p_random, x=x, y=y)
         if progress is not None:
             progress(e, n_layouts)
     p_opt = float(_evaluate_layouts(evaluator, design, np.array([design.x]), np.array([design.y]), 1)[0])
@@ -209,10 +208,7 @@ def plot_percentile(result: PercentileResult, path: str | Path, title: str = "")
     ax.set_title(title or "Optimum vs random feasible layouts (same plant and control)")
     ax.legend(fontsize=8)
     fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path)
-    return path
+    return save_figure(fig, path)
 
 
 @dataclass
@@ -333,10 +329,7 @@ def plot_sensitivity(smap: SensitivityMap, path: str | Path, title: str = "") ->
     ax.set_title(title or f"Sensitivity of p_v to the position of device {smap.device + 1}")
     ax.legend(fontsize=7, loc="upper right")
     fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path)
-    return path
+    return save_figure(fig, path)
 
 
 def plot_layout(design: FarmDesign, path: str | Path, title: str = "", bounds: DesignBounds = PAPER_BOUNDS) -> Path:
@@ -369,7 +362,4 @@ def plot_layout(design: FarmDesign, path: str | Path, title: str = "", bounds: D
     ax.set_ylabel("y (m)")
     ax.set_title(title or f"R = {design.radius:.2f} m, D = {design.draft:.2f} m", fontsize=9)
     fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path)
-    return path
+    return save_figure(fig, path)

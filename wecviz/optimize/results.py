@@ -12,14 +12,13 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import platform
-import tempfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from wecviz import files
 from wecviz.design import FarmDesign
 
 __all__ = ["RESULT_SCHEMA", "jsonable", "read_result", "versions", "write_json_atomic"]
@@ -50,23 +49,8 @@ def jsonable(value: Any) -> Any:
 
 
 def write_json_atomic(data: dict[str, Any], path: str | Path, indent: int | None = 1) -> Path:
-    """Write ``data`` as JSON to ``path`` atomically (temporary file + ``os.replace``)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            json.dump(jsonable(data), fh, indent=indent, allow_nan=False)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
-    return path
+    """Write ``data`` (numpy values converted by :func:`jsonable`) as JSON to ``path`` atomically."""
+    return files.write_json_atomic(path, jsonable(data), indent=indent)
 
 
 def read_result(path: str | Path) -> dict[str, Any]:

@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from wecviz.files import write_text_atomic
 from wecviz.optimize.problems import OBJECTIVES, FarmProblem, PopulationEvaluator, study_spec
 from wecviz.optimize.refine import refine
 from wecviz.optimize.results import RESULT_SCHEMA, jsonable, versions, write_json_atomic
@@ -491,13 +492,9 @@ def write_tables(records: Sequence[dict[str, Any]], out_dir: str | Path) -> list
     for study, df in study_tables(records).items():
         name = _TABLE_NAMES.get(study, f"table_study_{study}")
         csv = out / f"{name}.csv"
-        tmp = csv.with_suffix(".csv.tmp")
-        df.to_csv(tmp, index=False)
-        tmp.replace(csv)
+        write_text_atomic(csv, df.to_csv(index=False))
         md = out / f"{name}.md"
-        tmp = md.with_suffix(".md.tmp")
-        tmp.write_text(f"### Study {study}\n\n" + _markdown(df), encoding="utf-8")
-        tmp.replace(md)
+        write_text_atomic(md, f"### Study {study}\n\n" + _markdown(df))
         files += [csv, md]
     return files
 
