@@ -129,7 +129,7 @@ def test_cli_optimize_json_and_result_file(tmp_path, monkeypatch, capsys):
     assert out["design"]["pto_damping"] == [5e5] * 5 and out["design"]["pto_stiffness"] == [-5e3] * 5
     assert set(made) == {("PI14", "hist", "sm-mbe"), ("PI14", "hist", "ms")}
     assert out["check"]["method"] == "ms" and out["refinement"]["gradient"] == "finite-difference"
-    path = tmp_path / "optimize-I-PI14-hist-sm-mbe-seed4.json"
+    path = tmp_path / "optimize-I-PI14-hist-sm-mbe-pop12-gen3-seed4.json"
     assert read_result(path)["design"] == FarmDesign.from_dict(out["design"])
 
 
@@ -173,7 +173,7 @@ def test_cli_baselines_from_a_result_file(tmp_path, monkeypatch, capsys):
         )
         == 0
     )
-    first = tmp_path / "optimize-II-NAWC24-hist-sm-mbe-seed0.json"
+    first = tmp_path / "optimize-II-NAWC24-hist-sm-mbe-pop10-gen2-seed0.json"
     capsys.readouterr()
     assert (
         main(
@@ -200,7 +200,7 @@ def test_cli_baselines_from_a_result_file(tmp_path, monkeypatch, capsys):
     assert b["method"] == "ms" and b["percentile"]["n_layouts"] == 60
     assert 0.0 <= b["percentile"]["percentile"] <= 100.0
     assert [m["device"] for m in b["sensitivity"]] == [1, 2]
-    assert (tmp_path / "b" / "optimize-II-NAWC24-hist-sm-mbe-seed0-percentile.png").exists()
+    assert (tmp_path / "b" / "optimize-II-NAWC24-hist-sm-mbe-pop10-gen2-seed0-percentile.png").exists()
     assert len(list((tmp_path / "b").glob("*sensitivity-wec*.png"))) == 2
     assert read_result(tmp_path / "b" / first.name)["design"] == read_result(first)["design"]
     assert main(["optimize", "--from", str(tmp_path / "missing.json"), "--percentile", "5"]) == 2
@@ -236,14 +236,14 @@ def test_cli_refines_an_earlier_result_with_another_method(tmp_path, monkeypatch
         )
         == 0
     )
-    first = read_result(tmp_path / "optimize-I-NAWC24-hist-sm-mbe-seed0.json")
+    first = read_result(tmp_path / "optimize-I-NAWC24-hist-sm-mbe-pop10-gen2-seed0.json")
     capsys.readouterr()
     assert (
         main(
             [
                 "optimize",
                 "--from",
-                str(tmp_path / "optimize-I-NAWC24-hist-sm-mbe-seed0.json"),
+                str(tmp_path / "optimize-I-NAWC24-hist-sm-mbe-pop10-gen2-seed0.json"),
                 "--refine",
                 "--method",
                 "ms",
@@ -264,7 +264,7 @@ def test_cli_refines_an_earlier_result_with_another_method(tmp_path, monkeypatch
     assert rec["p_v_kw_per_m3"] >= 0.9 * first["p_v_kw_per_m3"] - 1e-12  # never worse by the polishing method
     assert FarmDesign.from_dict(rec["design"]).is_feasible()
     assert rec["ga"]["p_v_kw_per_m3"] == first["ga"]["p_v_kw_per_m3"]
-    assert (tmp_path / "r" / "optimize-I-NAWC24-hist-ms-seed0.json").exists()
+    assert (tmp_path / "r" / "optimize-I-NAWC24-hist-ms-pop10-gen2-seed0.json").exists()
 
 
 _INTERRUPTIBLE = """
@@ -286,7 +286,8 @@ sys.exit(main(["optimize", "--study", "II", "--pop", "10", "--gens", "100000", "
 """
 
 
-def test_cli_ctrl_c_stops_between_generations_and_writes_the_result(tmp_path):
+@pytest.mark.parametrize("signame", ["SIGINT", "SIGTERM"])
+def test_cli_ctrl_c_stops_between_generations_and_writes_the_result(tmp_path, signame):
     import signal
     import subprocess
     import sys
@@ -297,9 +298,9 @@ def test_cli_ctrl_c_stops_between_generations_and_writes_the_result(tmp_path):
     proc = subprocess.Popen([sys.executable, "-c", script], stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
     assert proc.stderr.readline().strip() == "ready"
     time.sleep(4.0)
-    proc.send_signal(signal.SIGINT)
+    proc.send_signal(getattr(signal, signame))
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
-    rec = read_result(tmp_path / "optimize-II-NAWC24-hist-sm-mbe-seed0.json")
+    rec = read_result(tmp_path / "optimize-II-NAWC24-hist-sm-mbe-pop10-gen100000-seed0.json")
     assert rec["stopped"] and 1 <= len(rec["history"]) < 100000
     assert rec["design"].is_feasible() and "stopping after the current generation" in err

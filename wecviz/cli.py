@@ -54,6 +54,13 @@ def _expected_errors() -> tuple[type[BaseException], ...]:
     return (UsageError, DesignError, SiteDataError)
 
 
+def _unavailable() -> tuple[type[BaseException], ...]:
+    """Missing optional parts (trained models) named by the --method option that asked for them."""
+    from wecviz.hydro.providers import ModelsUnavailable
+
+    return (ModelsUnavailable,)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """Assemble the top-level parser with every sub-command."""
     from wecviz import __version__
@@ -100,6 +107,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 0
     except _expected_errors() as exc:
         print(f"{prefix}: error: {_one_line(exc)}", file=sys.stderr)
+        return 2
+    except _unavailable() as exc:
+        print(f"{prefix}: error: --method: {_one_line(exc)}", file=sys.stderr)
         return 2
     except MemoryError:
         print(f"{prefix}: error: out of memory; use fewer frequencies, devices or bins", file=sys.stderr)

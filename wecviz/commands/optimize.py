@@ -83,42 +83,39 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
-def _int(text: str, name: str, minimum: int) -> int:
-    from wecviz.cli import UsageError
+MAX_POP: int = 10000
+"""Largest GA population the CLI accepts."""
+MAX_GENS: int = 100000
+"""Most GA generations the CLI accepts (Ctrl-C or SIGTERM stops a run early and keeps its result)."""
+MAX_LAYOUTS: int = 100000
+"""Most random layouts of --percentile."""
+MAX_SENS_GRID: int = 201
+"""Most points per axis of --sens-grid."""
 
-    try:
-        value = int(str(text))
-    except ValueError:
-        raise UsageError(f"{name}: expected an integer, got {text!r}") from None
-    if value < minimum:
-        raise UsageError(f"{name}: must be >= {minimum}, got {value}")
-    return value
+
+def _int(text: str, name: str, minimum: int, maximum: int | None = None) -> int:
+    from wecviz.commands._args import integer
+
+    return integer(text, name, minimum, maximum)
 
 
 def _positive(text: str | None, name: str) -> float | None:
-    from wecviz.cli import UsageError
+    from wecviz.commands._args import number
 
-    if text is None:
-        return None
-    try:
-        value = float(text)
-    except ValueError:
-        raise UsageError(f"{name}: expected a number, got {text!r}") from None
-    if not (math.isfinite(value) and value > 0):
-        raise UsageError(f"{name}: must be a finite number > 0, got {text!r}")
-    return value
+    return None if text is None else number(text, name, 0.0, None)
 
 
 def request_from_args(args: argparse.Namespace):
     """Validate the options into a :class:`~wecviz.optimize.studies.StudyRequest` (UsageError on bad input)."""
     from wecviz.cli import UsageError
+    from wecviz.commands._args import n_omega
     from wecviz.hydro.providers import METHODS
     from wecviz.optimize.problems import OBJECTIVES, study_spec
     from wecviz.optimize.studies import StudyRequest
     from wecviz.sites import SCENARIOS, SITE_IDS
 
     if args.site not in SITE_IDS:
-        raise UsageError(f"--site: {args.site!r} is not one of {', '.join(SITE_IDS)}")
+        raise UsageError("--site", f"{args.site!r} is not one of {', '.join(SITE_IDS)}")
     if args.scenario not in SCENARIOS:
         raise UsageError(f"--scenario: {args.scenario!r} is not one of {', '.join(SCENARIOS)}")
     method = args.method or "sm-mbe"
@@ -133,7 +130,10 @@ def request_from_args(args: argparse.Namespace):
         spec = study_spec(args.study, args.control)
     except ValueError as exc:
         name = "--control" if str(exc).startswith("control") else "--study"
-        raise UsageError(f"{name}: {str(exc).split(': ', 1)[-1]}") from None
+        raise UsageError(name, str(exc).split(": ", 1)[-1]) from None
+    if args.control is not None and not spec.has_control:
+        raise UsageError("--control", f"study {args.study.upper()} does not optimise the control, so --control "
+                         "would be ignored; use a study with C (II, III, C, PC, PCL)")
     limit_kw = _positive(args.power_limit_kw, "--power-limit-kw")
     return StudyRequest(
         site=args.site,
@@ -142,31 +142,35 @@ def request_from_args(args: argparse.Namespace):
         scenario=args.scenario,
         method=method,
         check_method=check,
-        pop_size=_int(args.pop, "--pop", 2),
-        n_gen=_int(args.gens, "--gens", 1),
-        seed=_int(args.seed, "--seed", 0),
+        pop_size=_int(args.pop, "--pop", 2, MAX_POP),
+        n_gen=_int(args.gens, "--gens", 1, MAX_GENS),
+        seed=_int(args.seed, "--seed", 0, 2**32 - 1),
         refine=bool(args.refine),
-        refine_maxiter=_int(args.refine_iter, "--refine-iter", 0),
+        refine_maxiter=_int(args.refine_iter, "--refine-iter", 0, 10000),
         objective=args.objective,
         heave_limit=_positive(args.heave_limit, "--heave-limit"),
         device_power_limit_w=None if limit_kw is None else 1e3 * limit_kw,
-        n_omega=None if args.n_omega is None else _int(args.n_omega, "--n-omega", 2),
+        n_omega=None if args.n_omega is None else n_omega(args.n_omega),
     )
 
 
 def result_path(out_dir: str, request) -> str:
-    """``OUT/optimize-<study>-<site>-<scenario>-<method>[-nw<N>]-seed<N>.json``."""
+    """``OUT/optimize-<study>-<site>-<scenario>-<method>[-nw<N>]-pop<P>-gen<G>-seed<S>.json``.
+
+    The name holds every setting that makes two GA runs differ, so runs never overwrite each other.
+    """
     from pathlib import Path
 
     grid = "" if request.n_omega is None else f"-nw{request.n_omega}"
     return str(
         Path(out_dir) / f"optimize-{request.study}-{request.site}-{request.scenario}-{request.method}"
-        f"{grid}-seed{request.seed}.json"
+        f"{grid}-pop{request.pop_size}-gen{request.n_gen}-seed{request.seed}.json"
     )
 
 
 def _ga_record(args: argparse.Namespace, request) -> tuple[dict, bool]:
-    """Run the study with a progress bar (GA in a worker thread: Ctrl-C stops between generations)."""
+    """Run the study with a progress bar (GA in a worker thread: Ctrl-C or SIGTERM stops between generations)."""
+    import signal
     import threading
 
     from wecviz.optimize.studies import run_study
@@ -202,16 +206,25 @@ def _ga_record(args: argparse.Namespace, request) -> tuple[dict, bool]:
         finally:
             done.set()
 
+    def on_sigterm(signum, frame) -> None:  # SIGTERM (kill, a batch scheduler) stops like Ctrl-C
+        raise KeyboardInterrupt
+
+    in_main = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, on_sigterm) if in_main else None
     thread = threading.Thread(target=work, name="wecviz-optimize", daemon=True)
     thread.start()
     interrupted = False
-    while not done.is_set():  # an Event, not Thread.join: a KeyboardInterrupt inside join can corrupt is_alive
-        try:
-            done.wait(0.2)
-        except KeyboardInterrupt:
-            interrupted = True
-            stop.set()
-            print("\nwecviz optimize: stopping after the current generation...", file=sys.stderr)
+    try:
+        while not done.is_set():  # an Event, not Thread.join: a KeyboardInterrupt inside join can corrupt is_alive
+            try:
+                done.wait(0.2)
+            except KeyboardInterrupt:
+                interrupted = True
+                stop.set()
+                print("\nwecviz optimize: stopping after the current generation...", file=sys.stderr)
+    finally:
+        if in_main:
+            signal.signal(signal.SIGTERM, previous)
     if bar is not None:
         bar.close()
     if "error" in box:
@@ -219,27 +232,46 @@ def _ga_record(args: argparse.Namespace, request) -> tuple[dict, bool]:
     return box["record"], interrupted
 
 
-def _baselines(args: argparse.Namespace, request, record: dict, out_dir: str) -> dict:
+def baseline_options(args: argparse.Namespace, n_devices: int) -> dict | None:
+    """The baseline options, checked before the GA runs (None when no baseline is asked for)."""
+    from wecviz.cli import UsageError
+    from wecviz.commands._args import choice, n_omega
+    from wecviz.hydro.providers import METHODS
+
+    if args.percentile is None and args.sensitivity is None:
+        return None
+    choice(args.baseline_method, "--baseline-method", METHODS)
+    opts: dict = {"n_omega": None if args.baseline_n_omega is None else n_omega(args.baseline_n_omega,
+                                                                               "--baseline-n-omega")}
+    if args.percentile is not None:
+        opts["percentile"] = _int(args.percentile, "--percentile", 1, MAX_LAYOUTS)
+    if args.sensitivity is not None:
+        opts["half_width"] = _positive(args.sens_half_width, "--sens-half-width")
+        opts["grid"] = _int(args.sens_grid, "--sens-grid", 2, MAX_SENS_GRID)
+        devices = [_int(text.strip(), "--sensitivity", 1) for text in str(args.sensitivity).split(",")]
+        for device in devices:
+            if device > n_devices:
+                raise UsageError("--sensitivity", f"device {device} does not exist (the design has {n_devices}; "
+                                 f"give numbers in 1..{n_devices})")
+        opts["devices"] = devices
+    return opts
+
+
+def _baselines(args: argparse.Namespace, opts: dict, request, record: dict, out_dir: str) -> dict:
     """Random-layout percentile and sensitivity maps of the record's design (files in out_dir)."""
     from pathlib import Path
 
-    from wecviz.cli import UsageError
     from wecviz.design import FarmDesign
-    from wecviz.hydro.providers import METHODS
     from wecviz.optimize.baselines import layout_percentile, plot_percentile, plot_sensitivity, sensitivity_map
     from wecviz.optimize.studies import make_evaluator
 
-    if args.baseline_method not in METHODS:
-        raise UsageError(f"--baseline-method: {args.baseline_method!r} is not one of {', '.join(METHODS)}")
     design = FarmDesign.from_dict(record["design"]) if isinstance(record["design"], dict) else record["design"]
-    n_omega = request.n_omega
-    if args.baseline_n_omega is not None:
-        n_omega = _int(args.baseline_n_omega, "--baseline-n-omega", 2)
+    n_omega = request.n_omega if opts["n_omega"] is None else opts["n_omega"]
     evaluator = make_evaluator(request.site, request.scenario, args.baseline_method, n_omega)
     stem = Path(result_path(out_dir, request)).stem + ("" if n_omega is None else f"-bnw{n_omega}")
     out: dict = {"method": args.baseline_method, "n_omega": n_omega}
-    if args.percentile is not None:
-        n = _int(args.percentile, "--percentile", 1)
+    if "percentile" in opts:
+        n = opts["percentile"]
 
         def progress(done: int, total: int) -> None:
             if not args.no_progress:
@@ -260,52 +292,69 @@ def _baselines(args: argparse.Namespace, request, record: dict, out_dir: str) ->
             title=f"Study {request.study} at {request.site}: optimum vs {n} random layouts",
         )
         out["percentile"] = res.to_dict() | {"png": str(png)}
-    if args.sensitivity is not None:
-        half = _positive(args.sens_half_width, "--sens-half-width")
-        grid = _int(args.sens_grid, "--sens-grid", 2)
+    if "devices" in opts:
         maps = []
-        for text in str(args.sensitivity).split(","):
-            device = _int(text.strip(), "--sensitivity", 1)
-            if device > design.n:
-                raise UsageError(f"--sensitivity: device {device} does not exist (the design has {design.n})")
-            smap = sensitivity_map(evaluator, design, device=device - 1, half_width=half, n_grid=grid, batch=50)
+        for device in opts["devices"]:
+            smap = sensitivity_map(evaluator, design, device=device - 1, half_width=opts["half_width"],
+                                   n_grid=opts["grid"], batch=50)
             png = plot_sensitivity(smap, Path(out_dir) / f"{stem}-sensitivity-wec{device}.png")
             maps.append(smap.to_dict() | {"png": str(png)})
         out["sensitivity"] = maps
     return out
 
 
+def _read_from(path: str) -> dict:
+    """The record of ``--from RESULT``, every field the command uses checked (UsageError names it)."""
+    from wecviz.cli import UsageError
+    from wecviz.design import DesignError
+    from wecviz.optimize.results import jsonable, read_result
+
+    try:
+        record = read_result(path)
+    except OSError as exc:
+        raise UsageError(path, f"cannot read the result file: {exc.strerror or exc}") from None
+    except UnicodeDecodeError:
+        raise UsageError(path, "not a UTF-8 text file; expected a wecviz optimize result (JSON)") from None
+    except DesignError as exc:
+        raise UsageError(f"{path}: design", "; ".join(v.message for v in exc.violations[:5])) from None
+    except (ValueError, RecursionError) as exc:
+        raise UsageError(path, str(exc).removeprefix(f"{path}: ")) from None
+    if not isinstance(record.get("settings"), dict):
+        raise UsageError(f"{path}: settings", "missing or not an object; expected a wecviz optimize result")
+    return jsonable(record)
+
+
 def run(args: argparse.Namespace) -> int:
     """Run the study (or load one with --from), then the requested baselines; write the result file."""
     from wecviz.cli import UsageError
-    from wecviz.optimize.results import jsonable, read_result, write_json_atomic
+    from wecviz.commands._args import output_folder
+    from wecviz.design import PRESCRIBED_LAYOUTS
+    from wecviz.optimize.results import jsonable, write_json_atomic
 
     request = request_from_args(args)
-    interrupted = False
-    try:
-        if args.from_result is not None:
-            try:
-                record = read_result(args.from_result)
-            except (OSError, ValueError) as exc:
-                raise UsageError(f"--from: cannot read {args.from_result!r}: {exc}") from None
-            record = jsonable(record)
-            s = record["settings"]
-            keep = ("site", "scenario", "study", "control", "seed", "n_omega") + (() if args.method else ("method",))
+    output_folder(args.out, "--out")
+    record = None
+    if args.from_result is not None:
+        record = _read_from(args.from_result)
+        s = record["settings"]
+        keep = ("site", "scenario", "study", "control", "seed", "n_omega", "pop_size", "n_gen")
+        keep += () if args.method else ("method",)
+        try:
             request = dataclasses.replace(request, **{k: s[k] for k in keep if k in s})
-            if args.refine:
-                from wecviz.optimize.studies import refine_record, single_threaded_torch
+        except (TypeError, ValueError) as exc:
+            raise UsageError(f"{args.from_result}: settings", str(exc)) from None
+    n_devices = len(record["design"]["x"]) if record else len(PRESCRIBED_LAYOUTS["near-symmetrical"][0])
+    baselines = baseline_options(args, n_devices)
+    interrupted = False
+    if record is None:
+        record, interrupted = _ga_record(args, request)
+    elif args.refine:
+        from wecviz.optimize.studies import refine_record, single_threaded_torch
 
-                with single_threaded_torch():
-                    record = refine_record(record, request)
-        else:
-            record, interrupted = _ga_record(args, request)
-        if (args.percentile is not None or args.sensitivity is not None) and not interrupted:
-            record["baselines"] = jsonable(_baselines(args, request, record, args.out))
-    except (RuntimeError, ValueError) as exc:
-        if isinstance(exc, UsageError):
-            raise
-        print(f"wecviz optimize: error: {exc}", file=sys.stderr)
-        return 1
+        with single_threaded_torch():
+            record = refine_record(record, request)
+    if baselines is not None and not interrupted:
+        record["baselines"] = jsonable(_baselines(args, baselines, request, record, args.out))
     path = write_json_atomic(record, result_path(args.out, request))
     if args.json:
         print(json.dumps(record, indent=1))

@@ -249,12 +249,16 @@ def _is_torch(*arrays: Any) -> bool:
 _PROVIDERS: dict[tuple, Any] = {}
 
 
+class ModelsUnavailable(RuntimeError):
+    """The sm-mbe surrogate models cannot be loaded (missing, malformed or incompatible); use ms or ms-mbe."""
+
+
 def get_provider(name: str, env: Environment = Environment(), truncation: Any = None) -> HydroProvider:
     """The shared provider called ``name`` (one of :data:`METHODS`).
 
     Raises:
         ValueError: unknown name.
-        RuntimeError: ``sm-mbe`` when no trained surrogate models are available.
+        ModelsUnavailable: ``sm-mbe`` when no trained surrogate models are available (a RuntimeError).
     """
     if name not in METHODS:
         raise ValueError(f"method: unknown hydrodynamics method {name!r}; choose one of {', '.join(METHODS)}")
@@ -269,20 +273,20 @@ def get_provider(name: str, env: Environment = Environment(), truncation: Any = 
         try:
             from wecviz.hydro import surrogate
         except ImportError as exc:
-            raise RuntimeError("sm-mbe models not available: wecviz.hydro.surrogate is missing "
+            raise ModelsUnavailable("sm-mbe models not available: wecviz.hydro.surrogate is missing "
                                f"({exc}); use --method ms or ms-mbe") from exc
         loader = getattr(surrogate, "load_default_terms", None)
         if loader is None:
-            raise RuntimeError("sm-mbe models not available: wecviz.hydro.surrogate has no load_default_terms(); "
+            raise ModelsUnavailable("sm-mbe models not available: wecviz.hydro.surrogate has no load_default_terms(); "
                                "use --method ms or ms-mbe")
         try:
             terms = loader() if env == Environment() else loader(env=env)
         except (FileNotFoundError, OSError, RuntimeError) as exc:
             hint = "" if "--method" in str(exc) else "; use --method ms or ms-mbe"
-            raise RuntimeError(f"sm-mbe models not available: {exc}{hint}") from exc
+            raise ModelsUnavailable(f"sm-mbe models not available: {exc}{hint}") from exc
         provider = MBEProvider(terms, "sm-mbe", env)
     _PROVIDERS[key] = provider
     return provider
 
 
-__all__ = ["METHODS", "BatchCoefficients", "HydroProvider", "MBEProvider", "MSProvider", "get_provider"]
+__all__ = ["METHODS", "BatchCoefficients", "HydroProvider", "MBEProvider", "MSProvider", "ModelsUnavailable", "get_provider"]

@@ -56,8 +56,11 @@ def write_json_atomic(data: dict[str, Any], path: str | Path, indent: int | None
 def read_result(path: str | Path) -> dict[str, Any]:
     """Read a result file; ``result["design"]`` (and refinement designs) become FarmDesign objects."""
     data = json.loads(Path(path).read_text(encoding="utf-8"))
-    if data.get("schema") != RESULT_SCHEMA:
-        raise ValueError(f"{path}: not a wecviz optimisation result (schema {data.get('schema')!r})")
+    if not isinstance(data, dict) or data.get("schema") != RESULT_SCHEMA:
+        found = data.get("schema") if isinstance(data, dict) else f"a JSON {type(data).__name__}"
+        raise ValueError(f"{path}: not a wecviz optimisation result (schema {found!r}, expected {RESULT_SCHEMA!r})")
+    if not isinstance(data.get("design"), dict):
+        raise ValueError(f"{path}: the result has no design object")
     data["design"] = FarmDesign.from_dict(data["design"])
     if data.get("ga") and isinstance(data["ga"].get("design"), dict):
         data["ga"]["design"] = FarmDesign.from_dict(data["ga"]["design"])
