@@ -283,9 +283,10 @@ class FarmDesign:
             for j in range(i + 1, self.n):
                 dist = float(np.hypot(*(pos[j] - pos[i])))
                 if dist < s_min:
+                    overlap = " (the cylinders overlap: no method evaluates this layout)" if dist <= 2 * self.radius else ""
                     out.append(Violation(f"spacing[{i},{j}]", dist, f">= {s_min:g} m (2R + {bounds.min_gap:g} m)",
                                          f"devices {i} and {j} are {dist:g} m apart, less than 2R + "
-                                         f"{bounds.min_gap:g} = {s_min:g} m"))
+                                         f"{bounds.min_gap:g} = {s_min:g} m{overlap}"))
         return out
 
     def is_feasible(self, bounds: DesignBounds = PAPER_BOUNDS) -> bool:

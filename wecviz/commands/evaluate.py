@@ -86,6 +86,9 @@ def _load_site(args: argparse.Namespace):
 
 def plausibility(metrics) -> tuple[list[str], str | None]:
     """Warnings on results outside linear theory, and why q_factor is undefined (or None)."""
+    if not math.isfinite(metrics.p_v_kw_per_m3):
+        note = "q_factor is null: the design was not evaluated (its cylinders overlap; see violations)"
+        return ["not evaluated: the cylinders overlap, so no method gives a physical answer (metrics are null)"], note
     warnings = []
     ratio = metrics.max_significant_heave_over_draft
     if math.isfinite(ratio) and ratio > 1:
@@ -107,6 +110,8 @@ def _print_text(metrics, index: int | None) -> None:
         print(f"  WARNING: {text}")
     if m.violations:
         print("  INFEASIBLE: " + "; ".join(v.message for v in m.violations))
+    if not math.isfinite(m.p_v_kw_per_m3):
+        return
     print(f"  p_v (delivered)            {m.p_v_kw_per_m3:12.5g} kW/m^3"
           + (f"  (committee std {m.p_v_std_kw_per_m3:.3g})" if m.p_v_std_kw_per_m3 is not None else ""))
     print(f"  farm power absorbed        {m.farm_power_w / 1e3:12.5g} kW")
@@ -146,6 +151,8 @@ def _check_options(args: argparse.Namespace) -> dict:
 
 def run(args: argparse.Namespace) -> int:
     """Evaluate the designs and print the metrics."""
+    import numpy as np
+
     from wecviz.cli import UsageError
     from wecviz.conventions import DEPTH, Environment, default_omega
     from wecviz.evaluate import FarmEvaluator
@@ -177,10 +184,11 @@ def run(args: argparse.Namespace) -> int:
                                   env=Environment(depth=depth), power_limit_w=opts["power_limit"])
     except (RuntimeError, ValueError) as exc:  # models missing or incompatible
         raise UsageError("--method", f"{args.method}: {exc}") from None
-    if opts["regular"] is not None:
-        results = [evaluator.evaluate_regular(d, opts["regular"]) for d in designs]
-    else:
-        results = evaluator.evaluate_designs(designs)
+    with np.errstate(invalid="ignore", divide="ignore"):  # overlapping designs come back as NaN, by design
+        if opts["regular"] is not None:
+            results = [evaluator.evaluate_regular(d, opts["regular"]) for d in designs]
+        else:
+            results = evaluator.evaluate_designs(designs)
     if args.json:
         dicts = []
         for r in results:

@@ -122,6 +122,51 @@ def _population(radius: Array, draft: Array, x: Array, y: Array) -> tuple[np.nda
     return radius, draft, x, y
 
 
+def overlapping(radius: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """(P,) True where two cylinders of a layout overlap or touch (centre distance <= 2R)."""
+    n = x.shape[1]
+    if n < 2:
+        return np.zeros(x.shape[0], dtype=bool)
+    i, j = np.triu_indices(n, 1)
+    dist = np.hypot(x[:, i] - x[:, j], y[:, i] - y[:, j])
+    return np.any(dist <= 2.0 * radius[:, None], axis=1)
+
+
+def _solvable_only(solve, radius: np.ndarray, draft: np.ndarray, x: np.ndarray, y: np.ndarray,
+                   beta: float | Array) -> BatchCoefficients:
+    """``solve`` on the layouts without overlapping cylinders; the others get NaN coefficients.
+
+    Every method treats an overlapping layout the same way (no physical answer: NaN, and the
+    design's violations name the overlap), and one such layout never makes a batch fail.
+    """
+    bad = overlapping(radius, x, y)
+    if not bad.any():
+        return solve(radius, draft, x, y, beta)
+    ok = ~bad
+    betas = np.broadcast_to(np.asarray(beta, dtype=float), radius.shape)
+    if not ok.any():
+        probe = solve(radius[:1], draft[:1], np.zeros((1, 1)), np.zeros((1, 1)), betas[:1])
+        return _scatter(probe, ok, radius.size, x.shape[1])
+    part = solve(radius[ok], draft[ok], x[ok], y[ok], betas[ok])
+    return _scatter(part, ok, radius.size, x.shape[1])
+
+
+def _scatter(part: BatchCoefficients, ok: np.ndarray, P: int, n: int) -> BatchCoefficients:
+    """Coefficients of all P layouts: ``part`` where ``ok``, NaN elsewhere."""
+    nw = part.omega.size
+
+    def fill(values: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
+        out = np.full((P, *shape), np.nan, dtype=np.result_type(values, float))
+        if ok.any():
+            out[ok] = values
+        return out
+
+    members = tuple(_scatter(m, ok, P, n) for m in part.members) if part.members else None
+    return BatchCoefficients(part.omega, fill(part.added_mass, (nw, n, n)), fill(part.radiation_damping, (nw, n, n)),
+                             fill(part.excitation_force, (nw, n)), fill(part.isolated_added_mass, (nw,)),
+                             fill(part.isolated_damping, (nw,)), fill(part.isolated_force, (nw,)), members)
+
+
 class MSProvider(_SingleLayout):
     """Full multiple scattering of every layout (exact; seconds per design).
 
@@ -186,15 +231,20 @@ class MSProvider(_SingleLayout):
 
     def batch(self, radius: Array, draft: Array, x: Array, y: Array, omega: Array,
               beta: float | Array = 0.0) -> BatchCoefficients:
-        """Solve each layout in turn (beta scalar or (P,))."""
+        """Solve each layout in turn (beta scalar or (P,)); overlapping layouts get NaN."""
         radius, draft, x, y = _population(radius, draft, x, y)
         omega = np.asarray(omega, dtype=float)
-        betas = np.broadcast_to(np.asarray(beta, dtype=float), radius.shape)
-        parts = [self.layout(radius[p], draft[p], x[p], y[p], omega, betas[p]) for p in range(radius.size)]
-        iso = [self.isolated(radius[p], draft[p], self.layout_truncation(radius[p], draft[p], x[p], y[p], omega),
-                             omega) for p in range(radius.size)]
-        return BatchCoefficients(omega, *(np.stack([p[i] for p in parts]) for i in range(3)),
-                                 *(np.stack([t[i] for t in iso]) for i in range(3)))
+
+        def solve(radius, draft, x, y, beta) -> BatchCoefficients:
+            betas = np.broadcast_to(np.asarray(beta, dtype=float), radius.shape)
+            parts = [self.layout(radius[p], draft[p], x[p], y[p], omega, betas[p]) for p in range(radius.size)]
+            iso = [self.isolated(radius[p], draft[p],
+                                 self.layout_truncation(radius[p], draft[p], x[p], y[p], omega), omega)
+                   for p in range(radius.size)]
+            return BatchCoefficients(omega, *(np.stack([p[i] for p in parts]) for i in range(3)),
+                                     *(np.stack([t[i] for t in iso]) for i in range(3)))
+
+        return _solvable_only(solve, radius, draft, x, y, beta)
 
     def clear(self) -> None:
         """Drop the cached layouts and isolated terms."""
@@ -228,18 +278,22 @@ class MBEProvider(_SingleLayout):
 
     def batch(self, radius: Array, draft: Array, x: Array, y: Array, omega: Array,
               beta: float | Array = 0.0) -> BatchCoefficients:
-        """MBE coefficients; numpy in -> numpy out, torch tensors stay torch (autograd)."""
+        """MBE coefficients; numpy in -> numpy out (overlapping layouts get NaN), torch stays torch (autograd)."""
         omega = np.asarray(omega, dtype=float)
-        if not _is_torch(radius, draft, x, y):
-            radius, draft, x, y = _population(radius, draft, x, y)
-        main = self._one(self.terms, radius, draft, x, y, omega, beta)
-        members_fn = getattr(self.terms, "members", None)
-        if self.spread and callable(members_fn):
-            members = tuple(self._one(m, radius, draft, x, y, omega, beta) for m in members_fn())
-            main = BatchCoefficients(main.omega, main.added_mass, main.radiation_damping, main.excitation_force,
-                                     main.isolated_added_mass, main.isolated_damping, main.isolated_force,
-                                     members or None)
-        return main
+
+        def solve(radius, draft, x, y, beta) -> BatchCoefficients:
+            main = self._one(self.terms, radius, draft, x, y, omega, beta)
+            members_fn = getattr(self.terms, "members", None)
+            if self.spread and callable(members_fn):
+                members = tuple(self._one(m, radius, draft, x, y, omega, beta) for m in members_fn())
+                main = BatchCoefficients(main.omega, main.added_mass, main.radiation_damping, main.excitation_force,
+                                         main.isolated_added_mass, main.isolated_damping, main.isolated_force,
+                                         members or None)
+            return main
+
+        if _is_torch(radius, draft, x, y):
+            return solve(radius, draft, x, y, beta)
+        return _solvable_only(solve, *_population(radius, draft, x, y), beta)
 
 
 def _is_torch(*arrays: Any) -> bool:
@@ -289,4 +343,13 @@ def get_provider(name: str, env: Environment = Environment(), truncation: Any = 
     return provider
 
 
-__all__ = ["METHODS", "BatchCoefficients", "HydroProvider", "MBEProvider", "MSProvider", "ModelsUnavailable", "get_provider"]
+__all__ = [
+    "METHODS",
+    "BatchCoefficients",
+    "HydroProvider",
+    "MBEProvider",
+    "MSProvider",
+    "ModelsUnavailable",
+    "get_provider",
+    "overlapping",
+]
