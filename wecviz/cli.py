@@ -61,14 +61,22 @@ def _unavailable() -> tuple[type[BaseException], ...]:
     return (ModelsUnavailable,)
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (``wecviz <cmd>: error: ...``, exit 2) instead of usage + error."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """Assemble the top-level parser with every sub-command."""
     from wecviz import __version__
 
-    parser = argparse.ArgumentParser(prog="wecviz", description="Wave energy converter farm design.")
+    parser = _Parser(prog="wecviz", description="Wave energy converter farm design.")
     parser.add_argument("--version", action="version", version=f"wecviz {__version__}")
     parser.add_argument("--debug", action="store_true", help="print the traceback of unexpected errors")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    parser.set_defaults(_parsers={})
     for name in COMMANDS:
         module = importlib.import_module(f"wecviz.commands.{name.replace('-', '_')}")
         cmd = sub.add_parser(name, help=module.HELP, description=module.HELP)
@@ -76,6 +84,7 @@ def build_parser() -> argparse.ArgumentParser:
         cmd.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
                          help="print the traceback of unexpected errors")
         cmd.set_defaults(_run=module.run)
+        parser.get_default("_parsers")[name] = cmd
     return parser
 
 
@@ -95,7 +104,9 @@ def _quiet_stdout() -> None:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``wecviz`` console script."""
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args, unknown = parser.parse_known_args(argv)
+    if unknown:  # reported by the sub-command, so the message names it
+        args._parsers[args.command].error(f"unrecognized arguments: {' '.join(unknown)}")
     prefix = f"wecviz {args.command}"
     try:
         return int(args._run(args) or 0)

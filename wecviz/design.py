@@ -341,13 +341,14 @@ class FarmDesign:
         radius = _json_number("radius", data["radius"])
         if "draft" in data:
             draft = _json_number("draft", data["draft"])
+            if "aspect_ratio" in data and not draft > 0:
+                raise DesignError([Violation("draft", draft, "> 0 m", f"draft must be > 0 m, got {draft:g}")])
             if "aspect_ratio" in data:
                 ar = _json_number("aspect_ratio", data["aspect_ratio"])
-                if not (draft > 0 and math.isclose(radius / draft, ar, rel_tol=1e-9)):
-                    ratio = f"{radius / draft:.12g}" if draft > 0 else "undefined (draft <= 0)"
-                    raise DesignError([Violation("aspect_ratio", ar, f"radius / draft = {ratio}",
-                                                 f"aspect_ratio {ar:g} disagrees with radius / draft = {ratio}; "
-                                                 "give one of draft or aspect_ratio")])
+                if not math.isclose(radius / draft, ar, rel_tol=1e-9):
+                    raise DesignError([Violation("aspect_ratio", ar, f"radius / draft = {radius / draft:.12g}",
+                                                 f"aspect_ratio {ar:g} disagrees with radius / draft = "
+                                                 f"{radius / draft:g}; give one of draft or aspect_ratio")])
         else:
             ar = _json_number("aspect_ratio", data["aspect_ratio"])
             if not ar > 0:

@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import math
 import sys
 
 HELP = "Optimise plant, control and layout at a site (pymoo GA; optional gradient polish and MS check)."

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 
 HELP = "List the packaged sites and scenarios: years, mean Hs/Tp, mean energy flux J (full JONSWAP spectra)."
 
@@ -20,16 +19,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Compute and print the site summaries."""
-    from wecviz.cli import UsageError
+    from wecviz.commands._args import DEPTH_RANGE_M, number
     from wecviz.conventions import Environment
     from wecviz.sites import SCENARIOS, SITE_IDS, load_site
 
-    try:
-        depth = float(args.depth)
-    except ValueError:
-        raise UsageError(f"--depth: expected a number, got {args.depth!r}") from None
-    if not (math.isfinite(depth) and depth > 0):
-        raise UsageError(f"--depth: must be finite and > 0 m, got {args.depth!r}")
+    depth = number(args.depth, "--depth", *DEPTH_RANGE_M, unit="m")
     env = Environment(depth=depth)
     rows = [
         load_site(site, scenario, normalise=args.normalise).summary(env) for site in SITE_IDS for scenario in SCENARIOS
