@@ -574,7 +574,11 @@ def _parse_value(raw: str, column: str, line: int) -> float:
 
 def _parse_csv(text: str) -> tuple[NDArray, NDArray, NDArray | None, list[int]]:
     """Validate and parse; returns hs, tp, times (datetime64[s] or None), file line of each record."""
-    rows = [(i + 1, row) for i, row in enumerate(csv.reader(io.StringIO(text)))]
+    reader = csv.reader(io.StringIO(text))
+    try:
+        rows = [(i + 1, row) for i, row in enumerate(reader)]
+    except csv.Error as exc:  # a stray carriage return, a field over the csv module's size limit
+        raise SiteDataError(f"line {reader.line_num}: not a readable CSV row ({exc})") from None
     rows = [(n, r) for n, r in rows if any(cell.strip() for cell in r)]
     if not rows:
         raise SiteDataError("line 1: the file is empty; expected a header with columns Hs and Tp")
