@@ -31,7 +31,9 @@ def test_any_field_value_is_a_design_or_a_design_error_naming_it(field, value):
     try:
         design = FarmDesign.from_dict(data)
     except DesignError as exc:
-        assert any(v.field.split("[")[0] in (field, "depth", "draft") for v in exc.violations), exc
+        # the field itself, or the one it clashes with (x and y lengths; draft vs depth; radius / aspect ratio)
+        assert any(v.field.split("[")[0] in (field, "depth", "draft") or f"{field} has" in v.message
+                   or f", {field} has" in v.message for v in exc.violations), exc
         return
     numbers = (design.radius, design.draft, design.depth, design.beta, *design.x, *design.y, *design.pto_damping,
                *design.pto_stiffness)
