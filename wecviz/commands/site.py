@@ -36,8 +36,8 @@ def _load(args: argparse.Namespace):
     parts = str(args.bins).split(",")
     if len(parts) != 2:
         raise UsageError("--bins", f"expected two widths HS_M,TP_S, got {args.bins!r}")
-    bins = (number(parts[0], "--bins", 0.01, 30.0, lo_open=False, unit="m (Hs width)"),
-            number(parts[1], "--bins", 0.01, 40.0, lo_open=False, unit="s (Tp width)"))
+    bins = (number(parts[0], "--bins", 0.1, 30.0, lo_open=False, unit="m (Hs width)"),
+            number(parts[1], "--bins", 0.1, 40.0, lo_open=False, unit="s (Tp width)"))
     if args.id in SITE_IDS:
         choice(args.scenario, "--scenario", SCENARIOS)
         return load_site(args.id, args.scenario, args.method, n_gq, bins)
