@@ -69,6 +69,18 @@ def test_debug_after_the_command_also_works(monkeypatch, capsys):
     assert "Traceback" in err and "ZeroDivisionError" in err.splitlines()[-1]
 
 
+def test_a_missing_dependency_is_an_error_naming_it(monkeypatch, capsys, tmp_path):
+    import wecviz.hydro.interaction as interaction
+
+    def no_h5py(coefficients, path):
+        raise ModuleNotFoundError("No module named 'h5py'", name="h5py")
+
+    monkeypatch.setattr(interaction, "export_netcdf", no_h5py)
+    assert main([*HYDRO, "--omega", "1", "--netcdf", str(tmp_path / "a.nc")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == "wecviz hydro: error: missing dependency 'h5py': install it (pip install h5py)"
+
+
 # -- atomic writes ------------------------------------------------------------------------------
 def test_atomic_write_uses_umask_permissions_and_replaces(tmp_path):
     old = os.umask(0o027)

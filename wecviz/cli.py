@@ -6,7 +6,7 @@ import their heavy dependencies inside ``run`` so that ``wecviz --help`` and
 light commands start quickly.
 
 One error path: every expected failure (bad option, bad file, bad design or site
-data, missing optional dependency, resource cap) ends as ONE line on stderr,
+data, missing dependency or trained models, resource cap) ends as ONE line on stderr,
 ``wecviz <cmd>: error: <culprit>: <what is wrong and what is allowed>``, with exit
 code 2. Anything else is a bug: one line saying so, the traceback only with
 ``--debug``, exit code 1. A closed output pipe (``--json | head``) ends quietly.
@@ -109,7 +109,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         args._parsers[args.command].error(f"unrecognized arguments: {' '.join(unknown)}")
     prefix = f"wecviz {args.command}"
     try:
-        return int(args._run(args) or 0)
+        code = int(args._run(args) or 0)
+        sys.stdout.flush()  # a closed pipe shows here, not in the interpreter's exit
+        return code
     except KeyboardInterrupt:
         print(f"{prefix}: interrupted", file=sys.stderr)
         return 130
@@ -121,6 +123,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     except _unavailable() as exc:
         print(f"{prefix}: error: --method: {_one_line(exc)}", file=sys.stderr)
+        return 2
+    except ImportError as exc:
+        missing = exc.name or str(exc)
+        print(f"{prefix}: error: missing dependency {missing!r}: install it (pip install {missing.split('.')[0]})",
+              file=sys.stderr)
         return 2
     except MemoryError:
         print(f"{prefix}: error: out of memory; use fewer frequencies, devices or bins", file=sys.stderr)
