@@ -93,6 +93,7 @@ DESIGNS.update({
                          f"at most {MAX_DEVICES}"),
     "radius-beyond-physics": (_with(radius=1e6, x=[0.0, 3e6]), "radius"),
     "x-beyond-physics": (_with(x=[0.0, 1e11]), "x"),
+    "x-1e300": (_with(x=[0.0, 1e300]), "x[1]"),
     "depth-beyond-physics": (_with(depth=1e5), "depth"),
     "result-without-design": (json.dumps({"schema": RESULT_SCHEMA, "settings": {}}), "design"),
     "result-with-bad-design": (json.dumps({"schema": RESULT_SCHEMA, "design": {**GOOD, "radius": None}}), "radius"),
@@ -161,10 +162,12 @@ def _evaluate_cases() -> list:
         "missing-csv": (["--site", "{d}/nowhere.csv"], "nowhere.csv"),
         "bad-csv": (["--site", "{d}/site-hs-500.csv"], "site-hs-500.csv"),
         "missing-design": (["--regular", "1"], "missing.json"),
+        "x-1e300-allow-infeasible": (["--regular", "1", "--allow-infeasible"], "x[1]"),
         "design-is-folder": (["--regular", "1"], "{d}"),
     }
     for name, (extra, culprit) in options.items():
-        design = {"missing-design": "{d}/missing.json", "design-is-folder": "{d}"}.get(name, OK_DESIGN)
+        design = {"missing-design": "{d}/missing.json", "design-is-folder": "{d}",
+                  "x-1e300-allow-infeasible": "{d}/design-x-1e300.json"}.get(name, OK_DESIGN)
         cases.append(pytest.param(["evaluate", design, *extra], [culprit], id=f"option-{name}"))
     cases.append(pytest.param(["evaluate", "{d}/design-depth-100.json", "--regular", "1", "--method", "sm-mbe"],
                               ["depth"], id="sm-mbe-depth-100"))
@@ -175,7 +178,7 @@ def _site_cases() -> list:
     cases = [pytest.param(["site", f"{{d}}/site-{name}.csv"], [f"site-{name}.csv", culprit], id=f"csv-{name}")
              for name, (_, culprit) in SITES.items()]
     options = {
-        "unknown-id": (["MARS"], "ID"),
+        "unknown-id": (["MARS"], "MARS: unknown site id"),
         "missing-csv": (["{d}/none.csv"], "none.csv"),
         "method": ([OK_SITE, "--method", "magic"], "--method"),
         "n-gq-one": ([OK_SITE, "--n-gq", "1"], "--n-gq"),

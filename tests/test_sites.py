@@ -295,5 +295,5 @@ def test_cli_site(capsys):
     assert matrix.shape == (len(record["hs_nodes_m"]), len(record["tp_nodes_s"]))
     assert matrix.sum() == pytest.approx(1.0, abs=1e-12)
     assert main(["site", "NOPE"]) == 2
-    assert "ID: unknown site" in capsys.readouterr().err
+    assert "wecviz site: error: NOPE: unknown site id" in capsys.readouterr().err
     assert main(["site", "PI14", "--scenario", "rcp99"]) == 2

@@ -47,6 +47,8 @@ def _load(args: argparse.Namespace):
             return load_csv_site(path, name=path.stem, method=args.method, n_gq=n_gq, bins=bins)
         except SiteDataError as exc:
             raise UsageError(str(path), str(exc)) from None
+    if id_option == "ID":  # the site command: the value is the culprit
+        raise UsageError(str(args.id), f"unknown site id; known: {', '.join(SITE_IDS)} (or a CSV file path)")
     raise UsageError(id_option, f"unknown site {args.id!r}; known: {', '.join(SITE_IDS)} (or a CSV file path)")
 
 
