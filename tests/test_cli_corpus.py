@@ -16,8 +16,7 @@ import pytest
 from wecviz.cli import MAX_DEVICES, MAX_OMEGA, main
 from wecviz.optimize.results import RESULT_SCHEMA
 
-GOOD = {"radius": 3.0, "draft": 1.0, "x": [0.0, 40.0], "y": [0.0, 0.0], "pto_damping": 1.0e5,
-        "pto_stiffness": 0.0}
+GOOD = {"radius": 3.0, "draft": 1.0, "x": [0.0, 40.0], "y": [0.0, 0.0], "pto_damping": 1.0e5, "pto_stiffness": 0.0}
 """A feasible two-device design (the base of every design mutation)."""
 
 FIVE_THOUSAND_DIGITS = "9" * 5001
@@ -45,11 +44,23 @@ def _raw(field: str, token: str) -> str:
 # -- design files: name -> (content, culprit) ---------------------------------------------------
 DESIGNS: dict[str, tuple[str | bytes, str]] = {}
 for _field in ("radius", "draft", "pto_damping", "pto_stiffness", "depth", "beta"):
-    for _label, _value in (("true", True), ("false", False), ("null", None), ("text", "3"), ("list", [3.0]),
-                           ("object", {"a": 1}), ("huge", 1e13)):
+    for _label, _value in (
+        ("true", True),
+        ("false", False),
+        ("null", None),
+        ("text", "3"),
+        ("list", [3.0]),
+        ("object", {"a": 1}),
+        ("huge", 1e13),
+    ):
         DESIGNS[f"{_field}-{_label}"] = (_with(**{_field: _value}), _field)
-    for _label, _token in (("nan", "NaN"), ("inf", "Infinity"), ("ninf", "-Infinity"), ("digits", FIVE_THOUSAND_DIGITS),
-                           ("1e400", "1e400")):
+    for _label, _token in (
+        ("nan", "NaN"),
+        ("inf", "Infinity"),
+        ("ninf", "-Infinity"),
+        ("digits", FIVE_THOUSAND_DIGITS),
+        ("1e400", "1e400"),
+    ):
         DESIGNS[f"{_field}-{_label}"] = (_raw(_field, _token), _field)
 for _field in ("x", "y"):
     for _label, _value, _culprit in (
@@ -62,42 +73,50 @@ for _field in ("x", "y"):
         ("object", {"0": 1}, _field),
     ):
         DESIGNS[f"{_field}-{_label}"] = (_with(**{_field: _value}), _culprit)
-    DESIGNS[f"{_field}-nan-item"] = (json.dumps(GOOD).replace(f'"{_field}": [0.0,', f'"{_field}": [NaN,'), f"{_field}[0]")
-DESIGNS.update({
-    "aspect-ratio-bool": (_with(aspect_ratio=True, draft=_DROP), "aspect_ratio"),
-    "aspect-ratio-zero": (_with(aspect_ratio=0, draft=_DROP), "aspect_ratio"),
-    "aspect-ratio-negative": (_with(aspect_ratio=-3, draft=_DROP), "aspect_ratio"),
-    "aspect-ratio-disagrees": (_with(aspect_ratio=7.0), "aspect_ratio"),
-    "draft-zero-with-aspect-ratio": (_with(draft=0, aspect_ratio=3.0), "draft"),
-    "draft-zero": (_with(draft=0), "draft"),
-    "radius-negative": (_with(radius=-1), "radius"),
-    "depth-below-draft": (_with(depth=0.5), "depth"),
-    "unknown-field": (_with(colour="red"), "colour"),
-    "missing-radius": (_with(radius=_DROP), "radius"),
-    "missing-x": (_with(x=_DROP), "'x'"),
-    "missing-draft": (_with(draft=_DROP), "draft (or aspect_ratio)"),
-    "y-too-short": (_with(y=[0.0]), "y has 1 entries"),
-    "damping-too-short": (_with(pto_damping=[1e5]), "pto_damping"),
-    "no-devices": (_with(x=[], y=[], pto_damping=[], pto_stiffness=[]), "at least one device"),
-    "schema-wrong": (_with(schema="other/9"), "schema"),
-    "top-level-text": ('"a design"', "a JSON object"),
-    "top-level-number": ("42", "a JSON object"),
-    "empty-list": ("[]", "empty"),
-    "list-with-number": (f"[{json.dumps(GOOD)}, 7]", "design 1"),
-    "list-second-bad": (f"[{json.dumps(GOOD)}, {_with(radius=None)}]", "radius"),
-    "invalid-json": ('{"radius": 3,', "not valid JSON"),
-    "empty-file": ("", "not valid JSON"),
-    "deep-nesting": ("[" * 100_000 + "]" * 100_000, "nested too deeply"),
-    "not-utf8": (b"\xff\xfe{\x00", "not a UTF-8"),
-    "too-many-devices": (_with(x=[40.0 * i for i in range(MAX_DEVICES + 1)], y=[0.0] * (MAX_DEVICES + 1)),
-                         f"at most {MAX_DEVICES}"),
-    "radius-beyond-physics": (_with(radius=1e6, x=[0.0, 3e6]), "radius"),
-    "x-beyond-physics": (_with(x=[0.0, 1e11]), "x"),
-    "x-1e300": (_with(x=[0.0, 1e300]), "x[1]"),
-    "depth-beyond-physics": (_with(depth=1e5), "depth"),
-    "result-without-design": (json.dumps({"schema": RESULT_SCHEMA, "settings": {}}), "design"),
-    "result-with-bad-design": (json.dumps({"schema": RESULT_SCHEMA, "design": {**GOOD, "radius": None}}), "radius"),
-})
+    DESIGNS[f"{_field}-nan-item"] = (
+        json.dumps(GOOD).replace(f'"{_field}": [0.0,', f'"{_field}": [NaN,'),
+        f"{_field}[0]",
+    )
+DESIGNS.update(
+    {
+        "aspect-ratio-bool": (_with(aspect_ratio=True, draft=_DROP), "aspect_ratio"),
+        "aspect-ratio-zero": (_with(aspect_ratio=0, draft=_DROP), "aspect_ratio"),
+        "aspect-ratio-negative": (_with(aspect_ratio=-3, draft=_DROP), "aspect_ratio"),
+        "aspect-ratio-disagrees": (_with(aspect_ratio=7.0), "aspect_ratio"),
+        "draft-zero-with-aspect-ratio": (_with(draft=0, aspect_ratio=3.0), "draft"),
+        "draft-zero": (_with(draft=0), "draft"),
+        "radius-negative": (_with(radius=-1), "radius"),
+        "depth-below-draft": (_with(depth=0.5), "depth"),
+        "unknown-field": (_with(colour="red"), "colour"),
+        "missing-radius": (_with(radius=_DROP), "radius"),
+        "missing-x": (_with(x=_DROP), "'x'"),
+        "missing-draft": (_with(draft=_DROP), "draft (or aspect_ratio)"),
+        "y-too-short": (_with(y=[0.0]), "y has 1 entries"),
+        "damping-too-short": (_with(pto_damping=[1e5]), "pto_damping"),
+        "no-devices": (_with(x=[], y=[], pto_damping=[], pto_stiffness=[]), "at least one device"),
+        "schema-wrong": (_with(schema="other/9"), "schema"),
+        "top-level-text": ('"a design"', "a JSON object"),
+        "top-level-number": ("42", "a JSON object"),
+        "empty-list": ("[]", "empty"),
+        "list-with-number": (f"[{json.dumps(GOOD)}, 7]", "design 1"),
+        "list-second-bad": (f"[{json.dumps(GOOD)}, {_with(radius=None)}]", "radius"),
+        "invalid-json": ('{"radius": 3,', "not valid JSON"),
+        "empty-file": ("", "not valid JSON"),
+        "deep-nesting": ("[" * 100_000 + "]" * 100_000, "nested too deeply"),
+        "not-utf8": (b"\xff\xfe{\x00", "not a UTF-8"),
+        "too-many-devices": (
+            _with(x=[40.0 * i for i in range(MAX_DEVICES + 1)], y=[0.0] * (MAX_DEVICES + 1)),
+            f"at most {MAX_DEVICES}",
+        ),
+        "radius-beyond-physics": (_with(radius=1e6, x=[0.0, 3e6]), "radius"),
+        "x-beyond-physics": (_with(x=[0.0, 1e11]), "x"),
+        "x-1e300": (_with(x=[0.0, 1e300]), "x[1]"),
+        "depth-beyond-physics": (_with(depth=1e5), "depth"),
+        "result-without-design": (json.dumps({"schema": RESULT_SCHEMA, "settings": {}}), "design"),
+        "result-with-bad-design": (json.dumps({"schema": RESULT_SCHEMA, "design": {**GOOD, "radius": None}}), "radius"),
+    }
+)
+
 
 # -- CSV sites: name -> (content, culprit) --------------------------------------------------------
 def _csv(rows: int = 48, hs: float | str = 1.5, tp: float | str = 8.0, bad_line: int | None = None) -> str:
@@ -125,8 +144,13 @@ SITES: dict[str, tuple[str | bytes, str]] = {
     "few-records": (_csv(rows=5), "at least 24"),
     "short-row": ("Hs,Tp\n" + "1,8\n" * 10 + "1\n" + "1,8\n" * 20, "line 12: expected 2 fields"),
     "not-utf8": (b"Hs,Tp\n\xff\xfe,8\n", "not a UTF-8"),
-    "bad-time": ("time,Hs,Tp\n" + "".join(f"2020-01-01T{h:02d}:00,1,8\n" for h in range(23)) + "soon,1,8\n"
-                 + "2020-01-02T00:00,1,8\n", "line 25: time value"),
+    "bad-time": (
+        "time,Hs,Tp\n"
+        + "".join(f"2020-01-01T{h:02d}:00,1,8\n" for h in range(23))
+        + "soon,1,8\n"
+        + "2020-01-02T00:00,1,8\n",
+        "line 25: time value",
+    ),
 }
 
 OK_DESIGN = "{d}/ok.json"
@@ -134,9 +158,14 @@ OK_SITE = "{d}/site-ok.csv"
 
 
 def _evaluate_cases() -> list:
-    cases = [pytest.param(["evaluate", f"{{d}}/design-{name}.json", "--regular", "1"], [f"design-{name}.json",
-                                                                                          culprit], id=f"file-{name}")
-             for name, (_, culprit) in DESIGNS.items()]
+    cases = [
+        pytest.param(
+            ["evaluate", f"{{d}}/design-{name}.json", "--regular", "1"],
+            [f"design-{name}.json", culprit],
+            id=f"file-{name}",
+        )
+        for name, (_, culprit) in DESIGNS.items()
+    ]
     options = {
         "method": (["--regular", "1", "--method", "bem"], "--method"),
         "probability": (["--site", "NAWC24", "--probability", "magic"], "--probability"),
@@ -166,17 +195,27 @@ def _evaluate_cases() -> list:
         "design-is-folder": (["--regular", "1"], "{d}"),
     }
     for name, (extra, culprit) in options.items():
-        design = {"missing-design": "{d}/missing.json", "design-is-folder": "{d}",
-                  "x-1e300-allow-infeasible": "{d}/design-x-1e300.json"}.get(name, OK_DESIGN)
+        design = {
+            "missing-design": "{d}/missing.json",
+            "design-is-folder": "{d}",
+            "x-1e300-allow-infeasible": "{d}/design-x-1e300.json",
+        }.get(name, OK_DESIGN)
         cases.append(pytest.param(["evaluate", design, *extra], [culprit], id=f"option-{name}"))
-    cases.append(pytest.param(["evaluate", "{d}/design-depth-100.json", "--regular", "1", "--method", "sm-mbe"],
-                              ["depth"], id="sm-mbe-depth-100"))
+    cases.append(
+        pytest.param(
+            ["evaluate", "{d}/design-depth-100.json", "--regular", "1", "--method", "sm-mbe"],
+            ["depth"],
+            id="sm-mbe-depth-100",
+        )
+    )
     return cases
 
 
 def _site_cases() -> list:
-    cases = [pytest.param(["site", f"{{d}}/site-{name}.csv"], [f"site-{name}.csv", culprit], id=f"csv-{name}")
-             for name, (_, culprit) in SITES.items()]
+    cases = [
+        pytest.param(["site", f"{{d}}/site-{name}.csv"], [f"site-{name}.csv", culprit], id=f"csv-{name}")
+        for name, (_, culprit) in SITES.items()
+    ]
     options = {
         "unknown-id": (["MARS"], "MARS: unknown site id"),
         "missing-csv": (["{d}/none.csv"], "none.csv"),
@@ -200,9 +239,13 @@ def _site_cases() -> list:
         "year-missing": ([OK_SITE, "--year", "1999"], "--year"),
         "year-huge": ([OK_SITE, "--year", FIVE_THOUSAND_DIGITS], "--year"),
     }
-    cases += [pytest.param(["site", *argv], [culprit], id=f"option-{name}") for name, (argv, culprit) in options.items()]
-    cases += [pytest.param(["sites", "--depth", value], ["--depth"], id=f"sites-depth-{value}")
-              for value in ("0", "-5", "deep", "inf", "nan", "1e9")]
+    cases += [
+        pytest.param(["site", *argv], [culprit], id=f"option-{name}") for name, (argv, culprit) in options.items()
+    ]
+    cases += [
+        pytest.param(["sites", "--depth", value], ["--depth"], id=f"sites-depth-{value}")
+        for value in ("0", "-5", "deep", "inf", "nan", "1e9")
+    ]
     return cases
 
 
@@ -232,8 +275,13 @@ def _hydro_cases() -> list:
         "y-mismatch": ({"--y": "0"}, "--y"),
         "overlap": ({"--x": "0,3", "--y": "0,0"}, "--x/--y"),
         "coincident": ({"--x": "0,0", "--y": "0,0"}, "--x/--y"),
-        "too-many-devices": ({"--x": ",".join(str(20 * i) for i in range(MAX_DEVICES + 1)),
-                              "--y": ",".join("0" for _ in range(MAX_DEVICES + 1))}, "--x"),
+        "too-many-devices": (
+            {
+                "--x": ",".join(str(20 * i) for i in range(MAX_DEVICES + 1)),
+                "--y": ",".join("0" for _ in range(MAX_DEVICES + 1)),
+            },
+            "--x",
+        ),
         "omega-zero": ({"--omega": "0"}, "--omega"),
         "omega-negative": ({"--omega": "-1"}, "--omega"),
         "omega-huge": ({"--omega": "11"}, "--omega"),
@@ -260,8 +308,11 @@ def _hydro_cases() -> list:
         opts = {k: v for k, v in base.items() if k != "--omega"} | {"--omega-range": text}
         cases.append(pytest.param(["hydro", *[v for kv in opts.items() for v in kv]], [culprit], id=f"range-{name}"))
     flat = [v for kv in base.items() for v in kv]
-    cases.append(pytest.param(["hydro", *flat, "--netcdf", "{d}/no/such/folder/out.nc"], ["--netcdf"],
-                              id="netcdf-missing-folder"))
+    cases.append(
+        pytest.param(
+            ["hydro", *flat, "--netcdf", "{d}/no/such/folder/out.nc"], ["--netcdf"], id="netcdf-missing-folder"
+        )
+    )
     cases.append(pytest.param(["hydro", *flat, "--netcdf", "{d}"], ["--netcdf"], id="netcdf-is-folder"))
     cases.append(pytest.param(["hydro", "--draft", "1", "--x", "0", "--y", "0"], ["--radius"], id="radius-missing"))
     cases.append(pytest.param(["hydro", *flat, "--json", "--netcdf", "{d}/a.nc"], ["--netcdf"], id="json-and-netcdf"))
@@ -316,12 +367,13 @@ def _optimize_cases() -> list:
         "from-deep": (["--from", "{d}/design-deep-nesting.json"], "design-deep-nesting.json"),
         "from-sensitivity-9": (["--from", "{d}/result-ok.json", "--sensitivity", "9"], "--sensitivity"),
     }
-    return [pytest.param(["optimize", "--no-progress", *argv], [culprit], id=name)
-            for name, (argv, culprit) in options.items()]
+    return [
+        pytest.param(["optimize", "--no-progress", *argv], [culprit], id=name)
+        for name, (argv, culprit) in options.items()
+    ]
 
 
-CASES = {"evaluate": _evaluate_cases(), "site": _site_cases(), "hydro": _hydro_cases(),
-         "optimize": _optimize_cases()}
+CASES = {"evaluate": _evaluate_cases(), "site": _site_cases(), "hydro": _hydro_cases(), "optimize": _optimize_cases()}
 
 
 @pytest.fixture(scope="module")
@@ -440,6 +492,6 @@ def test_infeasible_design_names_each_violation(corpus, capsys):
     path = corpus / "close.json"
     path.write_text(_with(x=[0.0, 12.0]))
     assert main(["evaluate", str(path), "--regular", "1"]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert "spacing[0,1]" in err[0] and err[-1].startswith("wecviz evaluate: error: infeasible design")
-    assert not any("Traceback" in line for line in err)
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"wecviz evaluate: error: {path}: infeasible design: spacing[0,1]: devices 0 and 1")
+    assert len(err.splitlines()) == 1 and "Traceback" not in err

@@ -48,9 +48,10 @@ def test_without_allow_infeasible_the_overlap_is_named_and_exit_2(tmp_path, caps
     path = tmp_path / "batch.json"
     path.write_text(json.dumps(BATCH))
     assert main(["evaluate", str(path), "--regular", "1", "--method", "ms-mbe"]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert any("design 0: spacing[0,1]" in line and "overlap" in line for line in err)
-    assert any("design 1: spacing[0,1]" in line for line in err) and not any("design 2" in line for line in err)
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and err.startswith(f"wecviz evaluate: error: {path}: infeasible design: ")
+    assert "design 0: spacing[0,1]" in err and "overlap" in err and "design 1: spacing[0,1]" in err
+    assert "design 2" not in err and "--allow-infeasible" in err
 
 
 @pytest.mark.parametrize("method", ["ms", "ms-mbe"])

@@ -11,7 +11,6 @@ import signal
 import stat
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -29,8 +28,12 @@ def _env() -> dict[str, str]:
 
 
 def test_closed_pipe_ends_quietly():
-    proc = subprocess.Popen([sys.executable, "-m", "wecviz", *HYDRO, "--omega-range", "0.3:2:400", "--json"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=_env())
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "wecviz", *HYDRO, "--omega-range", "0.3:2:400", "--json"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        env=_env(),
+    )
     assert proc.stdout.read(20)  # like `| head -c 20`
     proc.stdout.close()
     err = proc.stderr.read().decode()
@@ -51,7 +54,9 @@ sys.exit(main(sys.argv[1:]))
 @pytest.mark.parametrize("debug", [False, True])
 def test_a_bug_is_one_line_and_the_traceback_needs_debug(debug):
     argv = ["--debug", "sites"] if debug else ["sites"]
-    proc = subprocess.run([sys.executable, "-c", _BUG, *argv], capture_output=True, text=True, env=_env(), timeout=60)
+    proc = subprocess.run(
+        [sys.executable, "-c", _BUG, *argv], capture_output=True, text=True, env=_env(), timeout=60, check=False
+    )
     assert proc.returncode == 1
     lines = proc.stderr.strip().splitlines()
     assert lines[-1].startswith("wecviz sites: bug: unexpected KeyError") and "--debug" in lines[-1]
@@ -61,7 +66,7 @@ def test_a_bug_is_one_line_and_the_traceback_needs_debug(debug):
 
 
 def test_debug_after_the_command_also_works(monkeypatch, capsys):
-    import wecviz.commands.sites as sites
+    from wecviz.commands import sites
 
     monkeypatch.setattr(sites, "run", lambda args: 1 / 0)
     assert main(["sites", "--debug"]) == 1
@@ -70,7 +75,7 @@ def test_debug_after_the_command_also_works(monkeypatch, capsys):
 
 
 def test_a_missing_dependency_is_an_error_naming_it(monkeypatch, capsys, tmp_path):
-    import wecviz.hydro.interaction as interaction
+    from wecviz.hydro import interaction
 
     def no_h5py(coefficients, path):
         raise ModuleNotFoundError("No module named 'h5py'", name="h5py")
@@ -118,8 +123,9 @@ with atomic_path(sys.argv[1]) as tmp:
 def test_sigkill_inside_an_atomic_write_leaves_the_target_and_the_orphan_is_cleaned(tmp_path):
     target = tmp_path / "result.json"
     write_text_atomic(target, "complete")
-    proc = subprocess.Popen([sys.executable, "-c", _KILLED_WRITER, str(target)], stdout=subprocess.PIPE, text=True,
-                            env=_env())
+    proc = subprocess.Popen(
+        [sys.executable, "-c", _KILLED_WRITER, str(target)], stdout=subprocess.PIPE, text=True, env=_env()
+    )
     assert proc.stdout.readline().strip() == "writing"
     proc.send_signal(signal.SIGKILL)
     proc.wait(timeout=30)
@@ -164,9 +170,12 @@ def test_optimize_result_names_hold_pop_gens_and_seed():
 
     from wecviz.commands.optimize import result_path
 
-    req = SimpleNamespace(study="II", site="NAWC24", scenario="hist", method="sm-mbe", n_omega=None, pop_size=40,
-                          n_gen=7, seed=3)
-    names = {Path(result_path("out", req)).name,
-             Path(result_path("out", SimpleNamespace(**{**vars(req), "n_gen": 8}))).name,
-             Path(result_path("out", SimpleNamespace(**{**vars(req), "pop_size": 41}))).name}
+    req = SimpleNamespace(
+        study="II", site="NAWC24", scenario="hist", method="sm-mbe", n_omega=None, pop_size=40, n_gen=7, seed=3
+    )
+    names = {
+        Path(result_path("out", req)).name,
+        Path(result_path("out", SimpleNamespace(**{**vars(req), "n_gen": 8}))).name,
+        Path(result_path("out", SimpleNamespace(**{**vars(req), "pop_size": 41}))).name,
+    }
     assert len(names) == 3 and "optimize-II-NAWC24-hist-sm-mbe-pop40-gen7-seed3.json" in names

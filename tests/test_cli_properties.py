@@ -32,11 +32,23 @@ def test_any_field_value_is_a_design_or_a_design_error_naming_it(field, value):
         design = FarmDesign.from_dict(data)
     except DesignError as exc:
         # the field itself, or the one it clashes with (x and y lengths; draft vs depth; radius / aspect ratio)
-        assert any(v.field.split("[")[0] in (field, "depth", "draft") or f"{field} has" in v.message
-                   or f", {field} has" in v.message for v in exc.violations), exc
+        assert any(
+            v.field.split("[")[0] in (field, "depth", "draft")
+            or f"{field} has" in v.message
+            or f", {field} has" in v.message
+            for v in exc.violations
+        ), exc
         return
-    numbers = (design.radius, design.draft, design.depth, design.beta, *design.x, *design.y, *design.pto_damping,
-               *design.pto_stiffness)
+    numbers = (
+        design.radius,
+        design.draft,
+        design.depth,
+        design.beta,
+        *design.x,
+        *design.y,
+        *design.pto_damping,
+        *design.pto_stiffness,
+    )
     assert all(math.isfinite(v) for v in numbers) and not isinstance(value, bool)
 
 
@@ -53,13 +65,17 @@ def test_any_text_is_designs_or_a_design_error(text):
 @FAST
 @given(radius=st.floats(0.5, 10), draft=st.floats(0.5, 20), x2=st.floats(-1e4, 1e4), b=st.floats(0, 5e5))
 def test_valid_designs_round_trip_through_json(radius, draft, x2, b):
-    design = FarmDesign(radius=radius, draft=draft, x=(0.0, x2), y=(0.0, 0.0), pto_damping=(b, b),
-                        pto_stiffness=(0.0, 0.0))
+    design = FarmDesign(
+        radius=radius, draft=draft, x=(0.0, x2), y=(0.0, 0.0), pto_damping=(b, b), pto_stiffness=(0.0, 0.0)
+    )
     assert designs_from_json(json.dumps(design.to_dict())) == [design]
 
 
-CELL = st.one_of(st.floats(allow_nan=True, allow_infinity=True).map(repr), st.text(max_size=4),
-                 st.floats(0.01, 40).map(lambda v: f"{v:.3f}"))
+CELL = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True).map(repr),
+    st.text(max_size=4),
+    st.floats(0.01, 40).map(lambda v: f"{v:.3f}"),
+)
 
 
 @FAST

@@ -43,7 +43,7 @@ def _pid_alive(pid: int) -> bool:
 def _remove_orphans(target: Path) -> None:
     """Delete temporary files of earlier writers of ``target`` that died before finishing."""
     for tmp in target.parent.glob(f".{target.name}.*.tmp"):
-        pid_text = tmp.name[len(target.name) + 2:].split(".", 1)[0]
+        pid_text = tmp.name[len(target.name) + 2 :].split(".", 1)[0]
         if pid_text.isdigit() and int(pid_text) != os.getpid() and not _pid_alive(int(pid_text)):
             with contextlib.suppress(FileNotFoundError):
                 tmp.unlink()

@@ -29,8 +29,9 @@ def _interval(lo: float | None, hi: float | None, lo_open: bool, unit: str) -> s
     return f"{left}, {right}{' ' + unit if unit else ''}"
 
 
-def number(text: object, name: str, lo: float | None = None, hi: float | None = None, *, lo_open: bool = True,
-           unit: str = "") -> float:
+def number(
+    text: object, name: str, lo: float | None = None, hi: float | None = None, *, lo_open: bool = True, unit: str = ""
+) -> float:
     """A finite float in ``(lo, hi]`` (``[lo, hi]`` with ``lo_open=False``; None: unbounded)."""
     try:
         value = float(str(text))

@@ -84,9 +84,13 @@ def _load_site(args: argparse.Namespace):
     return _load(ns)
 
 
-def plausibility(metrics) -> tuple[list[str], str | None]:
-    """Warnings on results outside linear theory, and why q_factor is undefined (or None)."""
-    if not math.isfinite(metrics.p_v_kw_per_m3):
+def plausibility(metrics, design) -> tuple[list[str], str | None]:
+    """Warnings on results outside linear theory or not evaluated, and why q_factor is undefined (or None)."""
+    import numpy as np
+
+    from wecviz.hydro.providers import overlapping
+
+    if overlapping(np.array([design.radius]), np.array([design.x]), np.array([design.y]))[0]:
         note = "q_factor is null: the design was not evaluated (its cylinders overlap; see violations)"
         return ["not evaluated: the cylinders overlap, so no method gives a physical answer (metrics are null)"], note
     warnings = []
@@ -102,11 +106,11 @@ def plausibility(metrics) -> tuple[list[str], str | None]:
     return warnings, note
 
 
-def _print_text(metrics, index: int | None) -> None:
+def _print_text(metrics, design, index: int | None) -> None:
     head = f"design {index}: " if index is not None else ""
     m = metrics
     print(f"{head}{m.n_devices} devices, {m.method}, {m.climate}")
-    for text in plausibility(m)[0]:
+    for text in plausibility(m, design)[0]:
         print(f"  WARNING: {text}")
     if m.violations:
         print("  INFEASIBLE: " + "; ".join(v.message for v in m.violations))
@@ -171,13 +175,10 @@ def run(args: argparse.Namespace) -> int:
         if args.json:
             report = [{"design": i, "violations": [v.to_dict() for v in vs]} for i, vs in infeasible]
             print(json.dumps(report if is_list else {"violations": report[0]["violations"]}))
-        for i, vs in infeasible:
-            where = f"{label}: design {i}" if is_list else label
-            for v in vs:
-                print(f"wecviz evaluate: {where}: {v.field}: {v.message}", file=sys.stderr)
-        print("wecviz evaluate: error: infeasible design (use --allow-infeasible to evaluate it anyway)",
-              file=sys.stderr)
-        return 2
+        found = [f"{f'design {i}: ' if is_list else ''}{v.field}: {v.message}" for i, vs in infeasible for v in vs]
+        more = f" (+{len(found) - 5} more)" if len(found) > 5 else ""
+        raise UsageError(label, f"infeasible design: {'; '.join(found[:5])}{more} "
+                         "(use --allow-infeasible to evaluate it anyway)")
     site = None if opts["regular"] is not None else _load_site(args)
     try:
         evaluator = FarmEvaluator(site, method=args.method, omega=default_omega(opts["n_omega"]),
@@ -191,11 +192,11 @@ def run(args: argparse.Namespace) -> int:
             results = evaluator.evaluate_designs(designs)
     if args.json:
         dicts = []
-        for r in results:
-            warnings, note = plausibility(r)
+        for r, d in zip(results, designs):
+            warnings, note = plausibility(r, d)
             dicts.append(r.to_dict() | {"warnings": warnings, "q_factor_note": note})
         print(json.dumps(dicts if is_list else dicts[0], allow_nan=False))
     else:
-        for i, r in enumerate(results):
-            _print_text(r, i if is_list else None)
+        for i, (r, d) in enumerate(zip(results, designs)):
+            _print_text(r, d, i if is_list else None)
     return 0
