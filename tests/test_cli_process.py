@@ -86,6 +86,17 @@ def test_a_missing_dependency_is_an_error_naming_it(monkeypatch, capsys, tmp_pat
     assert err == "wecviz hydro: error: missing dependency 'h5py': install it (pip install h5py)"
 
 
+def test_an_import_error_inside_wecviz_is_a_bug_not_a_dependency(monkeypatch, capsys):
+    from wecviz.commands import sites
+
+    def broken(args):
+        raise ImportError("cannot import name 'gone'", name="wecviz.gone")
+
+    monkeypatch.setattr(sites, "run", broken)
+    assert main(["sites"]) == 1
+    assert capsys.readouterr().err.startswith("wecviz sites: bug: unexpected ImportError")
+
+
 # -- atomic writes ------------------------------------------------------------------------------
 def test_atomic_write_uses_umask_permissions_and_replaces(tmp_path):
     old = os.umask(0o027)

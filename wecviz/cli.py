@@ -37,8 +37,12 @@ class UsageError(ValueError):
 
     Args:
         culprit: the option, file or field at fault (e.g. ``"--n-omega"``,
-            ``"design.json: radius"``); when omitted, ``message`` already starts with it.
+            ``"design.json: radius"``); when ``message`` is omitted, the whole message,
+            which then starts with the culprit.
         message: what is wrong and what is allowed.
+
+    Attributes:
+        culprit: the culprit given separately, else None.
     """
 
     def __init__(self, culprit: str, message: str | None = None):
@@ -46,19 +50,22 @@ class UsageError(ValueError):
         super().__init__(culprit if message is None else f"{culprit}: {message}")
 
 
-def _expected_errors() -> tuple[type[BaseException], ...]:
-    """Library exception types that mean bad input (their message names the field)."""
+def _expected_message(exc: BaseException) -> str | None:
+    """``<culprit>: <what is wrong>`` for an expected failure, or None when ``exc`` is a bug."""
     from wecviz.design import DesignError
+    from wecviz.hydro.providers import ModelsUnavailable
     from wecviz.sites import SiteDataError
 
-    return (UsageError, DesignError, SiteDataError)
-
-
-def _unavailable() -> tuple[type[BaseException], ...]:
-    """Missing optional parts (trained models) named by the --method option that asked for them."""
-    from wecviz.hydro.providers import ModelsUnavailable
-
-    return (ModelsUnavailable,)
+    if isinstance(exc, (UsageError, DesignError, SiteDataError)):  # their messages name the field
+        return str(exc)
+    if isinstance(exc, ModelsUnavailable):
+        return f"--method: {exc}"
+    if isinstance(exc, ImportError) and exc.name and exc.name.split(".")[0] != "wecviz":
+        package = exc.name.split(".")[0]
+        return f"missing dependency {package!r}: install it (pip install {package})"
+    if isinstance(exc, MemoryError):
+        return "out of memory; use fewer frequencies, devices or bins"
+    return None
 
 
 class _Parser(argparse.ArgumentParser):
@@ -118,21 +125,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except BrokenPipeError:
         _quiet_stdout()
         return 0
-    except _expected_errors() as exc:
-        print(f"{prefix}: error: {_one_line(exc)}", file=sys.stderr)
-        return 2
-    except _unavailable() as exc:
-        print(f"{prefix}: error: --method: {_one_line(exc)}", file=sys.stderr)
-        return 2
-    except ImportError as exc:
-        missing = exc.name or str(exc)
-        print(f"{prefix}: error: missing dependency {missing!r}: install it (pip install {missing.split('.')[0]})",
-              file=sys.stderr)
-        return 2
-    except MemoryError:
-        print(f"{prefix}: error: out of memory; use fewer frequencies, devices or bins", file=sys.stderr)
-        return 2
-    except Exception as exc:  # noqa: BLE001 -- the one place that reports bugs
+    except Exception as exc:  # noqa: BLE001 -- the one place that reports failures
+        message = _expected_message(exc)
+        if message is not None:
+            print(f"{prefix}: error: {_one_line(message)}", file=sys.stderr)
+            return 2
         if getattr(args, "debug", False):
             traceback.print_exc()
         print(f"{prefix}: bug: unexpected {type(exc).__name__}: {_one_line(exc)} "
