@@ -161,7 +161,8 @@ def _json_number(name: str, value: Any) -> float:
 def _json_numbers(name: str, value: Any) -> tuple[float, ...]:
     """A JSON list of finite numbers (one per device)."""
     if not isinstance(value, (list, tuple)):
-        raise _malformed(name, "a list of numbers", f"expected a list of numbers (one per device), got {_short(value)}")
+        raise _malformed(name, "a list of numbers",
+                         f"expected a list of numbers (one per device), got {_short(value)}")
     return tuple(_json_number(f"{name}[{i}]", v) for i, v in enumerate(value))
 
 
@@ -283,7 +284,9 @@ class FarmDesign:
             for j in range(i + 1, self.n):
                 dist = float(np.hypot(*(pos[j] - pos[i])))
                 if dist < s_min:
-                    overlap = " (the cylinders overlap: no method evaluates this layout)" if dist <= 2 * self.radius else ""
+                    overlap = ""
+                    if dist <= 2 * self.radius:
+                        overlap = " (the cylinders overlap: no method evaluates this layout)"
                     out.append(Violation(f"spacing[{i},{j}]", dist, f">= {s_min:g} m (2R + {bounds.min_gap:g} m)",
                                          f"devices {i} and {j} are {dist:g} m apart, less than 2R + "
                                          f"{bounds.min_gap:g} = {s_min:g} m{overlap}"))
@@ -341,9 +344,9 @@ class FarmDesign:
         radius = _json_number("radius", data["radius"])
         if "draft" in data:
             draft = _json_number("draft", data["draft"])
-            if "aspect_ratio" in data and not draft > 0:
-                raise DesignError([Violation("draft", draft, "> 0 m", f"draft must be > 0 m, got {draft:g}")])
             if "aspect_ratio" in data:
+                if not draft > 0:  # before radius / draft
+                    raise DesignError([Violation("draft", draft, "> 0 m", f"draft must be > 0 m, got {draft:g}")])
                 ar = _json_number("aspect_ratio", data["aspect_ratio"])
                 if not math.isclose(radius / draft, ar, rel_tol=1e-9):
                     raise DesignError([Violation("aspect_ratio", ar, f"radius / draft = {radius / draft:.12g}",
@@ -359,7 +362,9 @@ class FarmDesign:
 
         def per_device(name: str) -> tuple[float, ...]:
             value = data[name]
-            return (_json_number(name, value),) * len(x) if not isinstance(value, (list, tuple)) else _json_numbers(name, value)
+            if isinstance(value, (list, tuple)):
+                return _json_numbers(name, value)
+            return (_json_number(name, value),) * len(x)
 
         return cls(radius=radius, draft=draft, x=x, y=y, pto_damping=per_device("pto_damping"),
                    pto_stiffness=per_device("pto_stiffness"), depth=_json_number("depth", data.get("depth", DEPTH)),
@@ -368,7 +373,7 @@ class FarmDesign:
     @classmethod
     def from_json(cls, text: str) -> FarmDesign:
         """Parse one design from JSON text (see :func:`designs_from_json` for lists)."""
-        return cls.from_dict(json.loads(text))
+        return cls.from_dict(parse_json(text))
 
     @classmethod
     def from_aspect_ratio(cls, radius: float, aspect_ratio: float, **kwargs: Any) -> FarmDesign:
