@@ -63,3 +63,11 @@ def test_provider_batch_fills_nan_only_for_the_overlapping_layout(method):
     one = provider.batch([3.0], [1.0], x[1:], np.zeros((1, 2)), np.array([0.8, 1.2]))
     np.testing.assert_allclose(bc.added_mass[1], one.added_mass[0])
     np.testing.assert_allclose(bc.excitation_force[1], one.excitation_force[0])
+
+
+def test_a_batch_of_only_overlapping_layouts_is_all_nan():
+    provider = get_provider("ms-mbe")
+    x = np.array([[0.0, 0.0], [0.0, 1.0]])
+    bc = provider.batch([3.0, 3.0], [1.0, 1.0], x, np.zeros_like(x), np.array([1.0]))
+    assert bc.added_mass.shape == (2, 1, 2, 2) and np.isnan(bc.added_mass).all()
+    assert np.iscomplexobj(bc.excitation_force) and np.isnan(bc.isolated_damping).all()

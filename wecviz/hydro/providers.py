@@ -132,7 +132,7 @@ def overlapping(radius: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
     return np.any(dist <= 2.0 * radius[:, None], axis=1)
 
 
-def _solvable_only(solve, radius: np.ndarray, draft: np.ndarray, x: np.ndarray, y: np.ndarray,
+def _solvable_only(solve, radius: np.ndarray, draft: np.ndarray, x: np.ndarray, y: np.ndarray, omega: np.ndarray,
                    beta: float | Array) -> BatchCoefficients:
     """``solve`` on the layouts without overlapping cylinders; the others get NaN coefficients.
 
@@ -144,27 +144,24 @@ def _solvable_only(solve, radius: np.ndarray, draft: np.ndarray, x: np.ndarray, 
         return solve(radius, draft, x, y, beta)
     ok = ~bad
     betas = np.broadcast_to(np.asarray(beta, dtype=float), radius.shape)
-    if not ok.any():
-        probe = solve(radius[:1], draft[:1], np.zeros((1, 1)), np.zeros((1, 1)), betas[:1])
-        return _scatter(probe, ok, radius.size, x.shape[1])
-    part = solve(radius[ok], draft[ok], x[ok], y[ok], betas[ok])
-    return _scatter(part, ok, radius.size, x.shape[1])
+    part = solve(radius[ok], draft[ok], x[ok], y[ok], betas[ok]) if ok.any() else None
+    return _scatter(part, ok, omega, x.shape[1])
 
 
-def _scatter(part: BatchCoefficients, ok: np.ndarray, P: int, n: int) -> BatchCoefficients:
-    """Coefficients of all P layouts: ``part`` where ``ok``, NaN elsewhere."""
-    nw = part.omega.size
+def _scatter(part: BatchCoefficients | None, ok: np.ndarray, omega: np.ndarray, n: int) -> BatchCoefficients:
+    """Coefficients of all len(ok) layouts: ``part`` where ``ok``, NaN elsewhere."""
+    P, nw = ok.size, omega.size
 
-    def fill(values: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
-        out = np.full((P, *shape), np.nan, dtype=np.result_type(values, float))
-        if ok.any():
-            out[ok] = values
+    def fill(name: str, shape: tuple[int, ...], dtype: type) -> np.ndarray:
+        out = np.full((P, *shape), np.nan, dtype=dtype)
+        if part is not None:
+            out[ok] = getattr(part, name)
         return out
 
-    members = tuple(_scatter(m, ok, P, n) for m in part.members) if part.members else None
-    return BatchCoefficients(part.omega, fill(part.added_mass, (nw, n, n)), fill(part.radiation_damping, (nw, n, n)),
-                             fill(part.excitation_force, (nw, n)), fill(part.isolated_added_mass, (nw,)),
-                             fill(part.isolated_damping, (nw,)), fill(part.isolated_force, (nw,)), members)
+    members = tuple(_scatter(m, ok, omega, n) for m in part.members) if part is not None and part.members else None
+    return BatchCoefficients(omega, fill("added_mass", (nw, n, n), float), fill("radiation_damping", (nw, n, n), float),
+                             fill("excitation_force", (nw, n), complex), fill("isolated_added_mass", (nw,), float),
+                             fill("isolated_damping", (nw,), float), fill("isolated_force", (nw,), complex), members)
 
 
 class MSProvider(_SingleLayout):
@@ -244,7 +241,7 @@ class MSProvider(_SingleLayout):
             return BatchCoefficients(omega, *(np.stack([p[i] for p in parts]) for i in range(3)),
                                      *(np.stack([t[i] for t in iso]) for i in range(3)))
 
-        return _solvable_only(solve, radius, draft, x, y, beta)
+        return _solvable_only(solve, radius, draft, x, y, omega, beta)
 
     def clear(self) -> None:
         """Drop the cached layouts and isolated terms."""
@@ -293,7 +290,7 @@ class MBEProvider(_SingleLayout):
 
         if _is_torch(radius, draft, x, y):
             return solve(radius, draft, x, y, beta)
-        return _solvable_only(solve, *_population(radius, draft, x, y), beta)
+        return _solvable_only(solve, *_population(radius, draft, x, y), omega, beta)
 
 
 def _is_torch(*arrays: Any) -> bool:
