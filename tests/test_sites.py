@@ -182,6 +182,13 @@ def test_csv_partial_calendar_years_are_dropped_not_counted():
     assert climate.probability_record()["dropped_partial_years"] == [2018, 2020]
 
 
+def test_cli_site_says_which_partial_years_were_dropped(tmp_path, capsys):
+    path = tmp_path / "buoy.csv"
+    path.write_text(_csv(n=12 + 8760 + 30, start="2018-12-31T12:00"))
+    assert main(["site", str(path), "--method", "scatter"]) == 0
+    assert "partial calendar years dropped (not counted as years): 2018, 2020" in capsys.readouterr().out
+
+
 def _replace_line(text: str, line: int, new: str) -> str:
     lines = text.splitlines()
     lines[line - 1] = new

@@ -73,6 +73,9 @@ def run(args: argparse.Namespace) -> int:
         f"{record['site']} ({record['region']}), scenario {record['scenario']}, method {record['method']}, "
         f"{record['years']} year{'s' if record['years'] != 1 else ''}; rows Hs (m), columns Tp (s); each year's probabilities sum to 1"
     )
+    if record["dropped_partial_years"]:
+        print("partial calendar years dropped (not counted as years): "
+              + ", ".join(str(y) for y in record["dropped_partial_years"]))
     corner = "Hs\\Tp"
     tp_head = " ".join(f"{t:>6.2f}" for t in record["tp_nodes_s"])
     for label, matrix in zip(record["year_labels"], record["probability"]):
