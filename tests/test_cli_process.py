@@ -5,6 +5,7 @@ Sub-processes only where the process itself is under test; the rest runs in-proc
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import signal
@@ -176,17 +177,16 @@ def test_hydro_netcdf_engine_is_a_declared_dependency():
     assert '"h5netcdf' in deps and '"h5py' in deps
 
 
-def test_optimize_result_names_hold_pop_gens_and_seed():
-    from types import SimpleNamespace
-
+def test_optimize_result_names_hold_the_settings_that_make_runs_differ():
     from wecviz.commands.optimize import result_path
+    from wecviz.optimize.studies import StudyRequest
 
-    req = SimpleNamespace(
-        study="II", site="NAWC24", scenario="hist", method="sm-mbe", n_omega=None, pop_size=40, n_gen=7, seed=3
-    )
-    names = {
-        Path(result_path("out", req)).name,
-        Path(result_path("out", SimpleNamespace(**{**vars(req), "n_gen": 8}))).name,
-        Path(result_path("out", SimpleNamespace(**{**vars(req), "pop_size": 41}))).name,
-    }
-    assert len(names) == 3 and "optimize-II-NAWC24-hist-sm-mbe-pop40-gen7-seed3.json" in names
+    base = StudyRequest(site="NAWC24", study="II", pop_size=40, n_gen=7, seed=3)
+    variants = [base, *(dataclasses.replace(base, **change) for change in (
+        {"n_gen": 8}, {"pop_size": 41}, {"seed": 4}, {"objective": "aep"}, {"heave_limit": 0.5},
+        {"device_power_limit_w": 3e5}, {"n_omega": 100}, {"study": "PC", "control": "farm"},
+        {"study": "PC", "control": "device"}))]
+    names = [Path(result_path("out", r)).name for r in variants]
+    assert len(set(names)) == len(names)
+    assert names[0] == "optimize-II-NAWC24-hist-sm-mbe-pop40-gen7-seed3.json"
+    assert names[-1] == "optimize-PC-device-NAWC24-hist-sm-mbe-pop40-gen7-seed3.json"

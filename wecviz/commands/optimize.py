@@ -154,16 +154,24 @@ def request_from_args(args: argparse.Namespace):
 
 
 def result_path(out_dir: str, request) -> str:
-    """``OUT/optimize-<study>-<site>-<scenario>-<method>[-nw<N>]-pop<P>-gen<G>-seed<S>.json``.
+    """``OUT/optimize-<study>-<site>-<scenario>-<method>[-nw<N>][-<limits>]-pop<P>-gen<G>-seed<S>.json``.
 
-    The name holds every setting that makes two GA runs differ, so runs never overwrite each other.
+    ``<study>`` carries the control level of toolboxes with C (``PC-device``); a non-default
+    objective and the constraints are added (``-aep``, ``-heave0.5``, ``-pmax300kW``), so runs
+    with different settings never overwrite each other.
     """
     from pathlib import Path
 
-    grid = "" if request.n_omega is None else f"-nw{request.n_omega}"
+    from wecviz.optimize.problems import study_spec
+
+    extra = "" if request.n_omega is None else f"-nw{request.n_omega}"
+    extra += "" if request.objective == "p_v" else f"-{request.objective}"
+    extra += "" if request.heave_limit is None else f"-heave{request.heave_limit:g}"
+    extra += "" if request.device_power_limit_w is None else f"-pmax{request.device_power_limit_w / 1e3:g}kW"
+    study = study_spec(request.study, request.control).name
     return str(
-        Path(out_dir) / f"optimize-{request.study}-{request.site}-{request.scenario}-{request.method}"
-        f"{grid}-pop{request.pop_size}-gen{request.n_gen}-seed{request.seed}.json"
+        Path(out_dir) / f"optimize-{study}-{request.site}-{request.scenario}-{request.method}"
+        f"{extra}-pop{request.pop_size}-gen{request.n_gen}-seed{request.seed}.json"
     )
 
 
