@@ -230,7 +230,10 @@ def run_study(n_samples: int, ms_mbe_samples: int, ms_samples: int, site_id: str
     seconds: dict[str, list[float]] = {"ms-mbe": [], "ms": []}
     if results.exists():
         for line in results.read_text().splitlines():
-            r = json.loads(line)
+            try:
+                r = json.loads(line)
+            except json.JSONDecodeError:  # the torn last record of a killed run: that design is redone
+                continue
             if r["index"] < n_samples:
                 p_v[r["method"]][r["index"]] = r["p_v_kw_per_m3"]
                 seconds[r["method"]].append(r["seconds"])
