@@ -8,7 +8,6 @@ import threading
 import time
 from types import SimpleNamespace
 
-import numpy as np
 import param
 import pytest
 from fakes import CountingEvaluator, evaluator_factory
@@ -17,7 +16,6 @@ from wecviz.dashboard import backend, wavefield
 from wecviz.dashboard.jobs import SessionJobs
 from wecviz.dashboard.model import FarmModel
 from wecviz.dashboard.wavefield import WaveFieldView
-from wecviz.design import FarmDesign
 from wecviz.wavefield import PERIOD_RANGE, farm_wave_field
 
 SMALL_GRID = 21

@@ -25,7 +25,7 @@ LAYERS: dict[str, int] = {
     "wecviz.conventions": 0,
     "wecviz.resources": 0,
     "wecviz.arrays": 0,
-    "wecviz.atomic": 0,
+    "wecviz.files": 0,
     "wecviz.waves": 0,
     "wecviz.sites": 0,
     "wecviz.design": 0,

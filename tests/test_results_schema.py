@@ -40,12 +40,19 @@ def assert_same_json(new, old, where: str = "") -> None:
         assert math.isclose(new, old, rel_tol=1e-12, abs_tol=0.0) or new == old, f"{where}: {new!r} != {old!r}"
 
 
+ADDED_BY_ISSUE_12 = {"warnings", "q_factor_note"}
+"""Keys the CLI's JSON gained after the before files were recorded (plausibility warnings, issue 12)."""
+
+
 @pytest.mark.parametrize("recorded, options", RECORDED, ids=[r[0] for r in RECORDED])
 def test_cli_json_equals_the_recorded_before_file(recorded, options, capsys):
     if "sm-mbe" in options:
         pytest.importorskip("torch")
     assert main(["evaluate", str(DESIGN), *options, "--json"]) == 0
-    assert_same_json(json.loads(capsys.readouterr().out), json.loads((DATA / recorded).read_text()))
+    new = json.loads(capsys.readouterr().out)
+    assert ADDED_BY_ISSUE_12 <= set(new) and isinstance(new["warnings"], list)
+    assert_same_json({k: v for k, v in new.items() if k not in ADDED_BY_ISSUE_12},
+                     json.loads((DATA / recorded).read_text()))
 
 
 def test_the_comparison_catches_a_changed_number_or_key():
@@ -167,4 +174,4 @@ def test_cli_table_shows_every_scalar_metric_in_its_display_unit(tmp_path, capsy
 def test_cli_netcdf_into_a_missing_folder_is_a_usage_error(tmp_path, capsys):
     assert main(["evaluate", str(DESIGN), "--regular", "0.8", "--method", "ms-mbe",
                  "--netcdf", str(tmp_path / "no" / "x.nc")]) == 2
-    assert "--netcdf: cannot write" in capsys.readouterr().err
+    assert "--netcdf: the folder" in capsys.readouterr().err  # checked before anything is computed

@@ -20,11 +20,12 @@ functions broadcast over leading batch dimensions (designs, committee members).
 from __future__ import annotations
 
 import math
+from types import ModuleType
 from typing import Any
 
 import numpy as np
 
-from wecviz.arrays import Array, array_namespace, as_array, to_numpy
+from wecviz.arrays import Array, array_namespace, as_array
 from wecviz.conventions import Environment
 
 

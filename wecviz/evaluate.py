@@ -32,19 +32,11 @@ from typing import Any
 
 import numpy as np
 
+from wecviz.arrays import array_namespace, as_array, to_numpy
 from wecviz.bookkeeping import PHYSICAL, Bookkeeping, BookkeptClimate, bookkept_objective, get_bookkeeping
 from wecviz.conventions import HOURS_PER_YEAR, Environment, convention_attrs, default_omega
 from wecviz.design import PAPER_BOUNDS, DesignBounds, FarmDesign, Violation
-from wecviz.dynamics import (
-    absorbed_power,
-    array_namespace,
-    as_array,
-    body_mass,
-    hydrostatic_stiffness,
-    isolated_motion,
-    solve_motion,
-    to_numpy,
-)
+from wecviz.dynamics import absorbed_power, body_mass, hydrostatic_stiffness, isolated_motion, solve_motion
 from wecviz.hydro.mbe import POPULATION_CHUNK_BYTES, population_chunk
 from wecviz.hydro.providers import BatchCoefficients, HydroProvider, get_provider
 from wecviz.metrics import (

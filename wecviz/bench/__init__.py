@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from wecviz.bench import dashboard, evaluate, hydro, optimize, surrogate
+from wecviz.files import write_text_atomic
 
 DOCS_PATH = Path(__file__).resolve().parents[2] / "docs" / "benchmarks.md"
 """docs/benchmarks.md of the source checkout (what ``--write-docs`` rewrites)."""
@@ -123,7 +124,7 @@ def write_docs(path: Path, section: Section, body: str) -> None:
         text = pattern.sub(lambda _: body + "\n", text, count=1)
     else:
         text = text.rstrip("\n") + "\n\n" + body
-    path.write_text(text.rstrip("\n") + "\n")
+    write_text_atomic(path, text.rstrip("\n") + "\n")
 
 
 def run(names: list[str] | None = None, as_json: bool = False, docs: bool = False,

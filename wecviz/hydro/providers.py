@@ -122,6 +122,48 @@ def _population(radius: Array, draft: Array, x: Array, y: Array) -> tuple[np.nda
     return radius, draft, x, y
 
 
+def overlapping(radius: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """(P,) True where two cylinders of a layout overlap or touch (centre distance <= 2R)."""
+    n = x.shape[1]
+    if n < 2:
+        return np.zeros(x.shape[0], dtype=bool)
+    i, j = np.triu_indices(n, 1)
+    dist = np.hypot(x[:, i] - x[:, j], y[:, i] - y[:, j])
+    return np.any(dist <= 2.0 * radius[:, None], axis=1)
+
+
+def _solvable_only(solve, radius: np.ndarray, draft: np.ndarray, x: np.ndarray, y: np.ndarray, omega: np.ndarray,
+                   beta: float | Array) -> BatchCoefficients:
+    """``solve`` on the layouts without overlapping cylinders; the others get NaN coefficients.
+
+    Every method treats an overlapping layout the same way (no physical answer: NaN, and the
+    design's violations name the overlap), and one such layout never makes a batch fail.
+    """
+    bad = overlapping(radius, x, y)
+    if not bad.any():
+        return solve(radius, draft, x, y, beta)
+    ok = ~bad
+    betas = np.broadcast_to(np.asarray(beta, dtype=float), radius.shape)
+    part = solve(radius[ok], draft[ok], x[ok], y[ok], betas[ok]) if ok.any() else None
+    return _scatter(part, ok, omega, x.shape[1])
+
+
+def _scatter(part: BatchCoefficients | None, ok: np.ndarray, omega: np.ndarray, n: int) -> BatchCoefficients:
+    """Coefficients of all len(ok) layouts: ``part`` where ``ok``, NaN elsewhere."""
+    P, nw = ok.size, omega.size
+
+    def fill(name: str, shape: tuple[int, ...], dtype: type) -> np.ndarray:
+        out = np.full((P, *shape), np.nan, dtype=dtype)
+        if part is not None:
+            out[ok] = getattr(part, name)
+        return out
+
+    members = tuple(_scatter(m, ok, omega, n) for m in part.members) if part is not None and part.members else None
+    return BatchCoefficients(omega, fill("added_mass", (nw, n, n), float), fill("radiation_damping", (nw, n, n), float),
+                             fill("excitation_force", (nw, n), complex), fill("isolated_added_mass", (nw,), float),
+                             fill("isolated_damping", (nw,), float), fill("isolated_force", (nw,), complex), members)
+
+
 class MSProvider(_SingleLayout):
     """Full multiple scattering of every layout (exact; seconds per design).
 
@@ -186,15 +228,20 @@ class MSProvider(_SingleLayout):
 
     def batch(self, radius: Array, draft: Array, x: Array, y: Array, omega: Array,
               beta: float | Array = 0.0) -> BatchCoefficients:
-        """Solve each layout in turn (beta scalar or (P,))."""
+        """Solve each layout in turn (beta scalar or (P,)); overlapping layouts get NaN."""
         radius, draft, x, y = _population(radius, draft, x, y)
         omega = np.asarray(omega, dtype=float)
-        betas = np.broadcast_to(np.asarray(beta, dtype=float), radius.shape)
-        parts = [self.layout(radius[p], draft[p], x[p], y[p], omega, betas[p]) for p in range(radius.size)]
-        iso = [self.isolated(radius[p], draft[p], self.layout_truncation(radius[p], draft[p], x[p], y[p], omega),
-                             omega) for p in range(radius.size)]
-        return BatchCoefficients(omega, *(np.stack([p[i] for p in parts]) for i in range(3)),
-                                 *(np.stack([t[i] for t in iso]) for i in range(3)))
+
+        def solve(radius, draft, x, y, beta) -> BatchCoefficients:
+            betas = np.broadcast_to(np.asarray(beta, dtype=float), radius.shape)
+            parts = [self.layout(radius[p], draft[p], x[p], y[p], omega, betas[p]) for p in range(radius.size)]
+            iso = [self.isolated(radius[p], draft[p],
+                                 self.layout_truncation(radius[p], draft[p], x[p], y[p], omega), omega)
+                   for p in range(radius.size)]
+            return BatchCoefficients(omega, *(np.stack([p[i] for p in parts]) for i in range(3)),
+                                     *(np.stack([t[i] for t in iso]) for i in range(3)))
+
+        return _solvable_only(solve, radius, draft, x, y, omega, beta)
 
     def clear(self) -> None:
         """Drop the cached layouts and isolated terms."""
@@ -228,18 +275,22 @@ class MBEProvider(_SingleLayout):
 
     def batch(self, radius: Array, draft: Array, x: Array, y: Array, omega: Array,
               beta: float | Array = 0.0) -> BatchCoefficients:
-        """MBE coefficients; numpy in -> numpy out, torch tensors stay torch (autograd)."""
+        """MBE coefficients; numpy in -> numpy out (overlapping layouts get NaN), torch stays torch (autograd)."""
         omega = np.asarray(omega, dtype=float)
-        if not _is_torch(radius, draft, x, y):
-            radius, draft, x, y = _population(radius, draft, x, y)
-        main = self._one(self.terms, radius, draft, x, y, omega, beta)
-        members_fn = getattr(self.terms, "members", None)
-        if self.spread and callable(members_fn):
-            members = tuple(self._one(m, radius, draft, x, y, omega, beta) for m in members_fn())
-            main = BatchCoefficients(main.omega, main.added_mass, main.radiation_damping, main.excitation_force,
-                                     main.isolated_added_mass, main.isolated_damping, main.isolated_force,
-                                     members or None)
-        return main
+
+        def solve(radius, draft, x, y, beta) -> BatchCoefficients:
+            main = self._one(self.terms, radius, draft, x, y, omega, beta)
+            members_fn = getattr(self.terms, "members", None)
+            if self.spread and callable(members_fn):
+                members = tuple(self._one(m, radius, draft, x, y, omega, beta) for m in members_fn())
+                main = BatchCoefficients(main.omega, main.added_mass, main.radiation_damping, main.excitation_force,
+                                         main.isolated_added_mass, main.isolated_damping, main.isolated_force,
+                                         members or None)
+            return main
+
+        if _is_torch(radius, draft, x, y):
+            return solve(radius, draft, x, y, beta)
+        return _solvable_only(solve, *_population(radius, draft, x, y), omega, beta)
 
 
 def _is_torch(*arrays: Any) -> bool:
@@ -249,12 +300,16 @@ def _is_torch(*arrays: Any) -> bool:
 _PROVIDERS: dict[tuple, Any] = {}
 
 
+class ModelsUnavailable(RuntimeError):
+    """The sm-mbe surrogate models cannot be loaded (missing, malformed or incompatible); use ms or ms-mbe."""
+
+
 def get_provider(name: str, env: Environment = Environment(), truncation: Any = None) -> HydroProvider:
     """The shared provider called ``name`` (one of :data:`METHODS`).
 
     Raises:
         ValueError: unknown name.
-        RuntimeError: ``sm-mbe`` when no trained surrogate models are available.
+        ModelsUnavailable: ``sm-mbe`` when no trained surrogate models are available (a RuntimeError).
     """
     if name not in METHODS:
         raise ValueError(f"method: unknown hydrodynamics method {name!r}; choose one of {', '.join(METHODS)}")
@@ -269,20 +324,29 @@ def get_provider(name: str, env: Environment = Environment(), truncation: Any = 
         try:
             from wecviz.hydro import surrogate
         except ImportError as exc:
-            raise RuntimeError("sm-mbe models not available: wecviz.hydro.surrogate is missing "
+            raise ModelsUnavailable("sm-mbe models not available: wecviz.hydro.surrogate is missing "
                                f"({exc}); use --method ms or ms-mbe") from exc
         loader = getattr(surrogate, "load_default_terms", None)
         if loader is None:
-            raise RuntimeError("sm-mbe models not available: wecviz.hydro.surrogate has no load_default_terms(); "
+            raise ModelsUnavailable("sm-mbe models not available: wecviz.hydro.surrogate has no load_default_terms(); "
                                "use --method ms or ms-mbe")
         try:
             terms = loader() if env == Environment() else loader(env=env)
         except (FileNotFoundError, OSError, RuntimeError) as exc:
             hint = "" if "--method" in str(exc) else "; use --method ms or ms-mbe"
-            raise RuntimeError(f"sm-mbe models not available: {exc}{hint}") from exc
+            raise ModelsUnavailable(f"sm-mbe models not available: {exc}{hint}") from exc
         provider = MBEProvider(terms, "sm-mbe", env)
     _PROVIDERS[key] = provider
     return provider
 
 
-__all__ = ["METHODS", "BatchCoefficients", "HydroProvider", "MBEProvider", "MSProvider", "get_provider"]
+__all__ = [
+    "METHODS",
+    "BatchCoefficients",
+    "HydroProvider",
+    "MBEProvider",
+    "MSProvider",
+    "ModelsUnavailable",
+    "get_provider",
+    "overlapping",
+]

@@ -29,6 +29,7 @@ from numpy.typing import NDArray
 
 from wecviz.conventions import Environment
 from wecviz.design import PAPER_BOUNDS, DesignBounds, FarmDesign
+from wecviz.files import atomic_path, save_figure, write_text_atomic
 from wecviz.learn.space import DOMAIN
 from wecviz.learn.training_data import OMEGA_TRAIN, PlantTask, solve_task
 from wecviz.resources import data_path
@@ -233,7 +234,10 @@ def run_validation(n_samples: int, ms_mbe_samples: int, ms_samples: int, site_id
     seconds: dict[str, list[float]] = {"ms-mbe": [], "ms": []}
     if results.exists():
         for line in results.read_text().splitlines():
-            r = json.loads(line)
+            try:
+                r = json.loads(line)
+            except json.JSONDecodeError:  # the torn last record of a killed run: that design is redone
+                continue
             if r["index"] < n_samples:
                 p_v[r["method"]][r["index"]] = r["p_v_kw_per_m3"]
                 seconds[r["method"]].append(r["seconds"])
@@ -324,8 +328,8 @@ def run_validation(n_samples: int, ms_mbe_samples: int, ms_samples: int, site_id
     if out is not None:
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)
-        (out / "summary.json").write_text(json.dumps(summary, indent=2, default=_json_default) + "\n")
-        with open(out / "designs.csv", "w", newline="") as fh:
+        write_text_atomic(out / "summary.json", json.dumps(summary, indent=2, default=_json_default) + "\n")
+        with atomic_path(out / "designs.csv") as tmp, open(tmp, "w", newline="") as fh:
             wr = csv.DictWriter(fh, fieldnames=list(rows[0]))
             wr.writeheader()
             for r in rows:
@@ -338,7 +342,7 @@ def run_validation(n_samples: int, ms_mbe_samples: int, ms_samples: int, site_id
                                "min_spacing_m": float(feats["min_spacing"][i]), "k0R": float(feats["k0R"][i]),
                                "sm-mbe": float(p_v["sm-mbe"][i]), "ms-mbe": float(p_v["ms-mbe"][i]),
                                "ms": float(p_v["ms"][i])} for i in full]}
-        (out / "pv_by_design.json").write_text(json.dumps(record, indent=1) + "\n")
+        write_text_atomic(out / "pv_by_design.json", json.dumps(record, indent=1) + "\n")
     if plots is not None:
         write_plots(p_v, Path(plots))
     return summary
@@ -390,7 +394,7 @@ def write_plots(p_v: dict[str, NDArray], directory: Path) -> list[Path]:
     axes[1].legend(fontsize=8)
     fig.tight_layout()
     png = directory / "validation.png"
-    fig.savefig(png, dpi=120)
+    save_figure(fig, png, dpi=120)
     plt.close(fig)
     written.append(png)
     try:

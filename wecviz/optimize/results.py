@@ -16,15 +16,14 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import platform
-import tempfile
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from wecviz import files
 from wecviz.design import FarmDesign
 
 __all__ = [
@@ -65,23 +64,8 @@ def jsonable(value: Any) -> Any:
 
 
 def write_json_atomic(data: dict[str, Any], path: str | Path, indent: int | None = 1) -> Path:
-    """Write ``data`` as JSON to ``path`` atomically (temporary file + ``os.replace``)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            json.dump(jsonable(data), fh, indent=indent, allow_nan=False)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
-    return path
+    """Write ``data`` (numpy values converted by :func:`jsonable`) as JSON to ``path`` atomically."""
+    return files.write_json_atomic(path, jsonable(data), indent=indent)
 
 
 def _checked_keys(data: Any, cls: type, where: str, optional: tuple[str, ...] = ()) -> dict[str, Any]:
@@ -212,9 +196,14 @@ class StudyResult:
             schema = data.get("schema") if isinstance(data, dict) else None
             raise ValueError(f"schema: not a wecviz optimisation result (schema {schema!r}, "
                              f"expected {RESULT_SCHEMA!r})")
+        if not isinstance(data.get("design"), dict):
+            raise ValueError("design: the result has no design object")
+        design = FarmDesign.from_dict(data["design"])  # a bad value raises DesignError naming the field
+        if not isinstance(data.get("settings"), dict):
+            raise ValueError("settings: missing or not an object")
         body = _checked_keys({k: v for k, v in data.items() if k != "schema"}, cls, "result", ("baselines",))
         return cls(**(body | {
-            "design": FarmDesign.from_dict(body["design"]),
+            "design": design,
             "ga": GAOutcome.from_dict(body["ga"]),
             "check": None if body["check"] is None else CheckOutcome.from_dict(body["check"]),
             "timings": StudyTimings.from_dict(body["timings"]),

@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from wecviz.files import write_text_atomic
 from wecviz.hydro._threads import single_threaded_torch
 from wecviz.optimize.pipeline import optimise
 from wecviz.optimize.problems import OBJECTIVES, FarmProblem, PopulationEvaluator, study_spec
@@ -441,13 +442,9 @@ def write_tables(records: Sequence[StudyResult], out_dir: str | Path) -> list[Pa
     for study, df in study_tables(records).items():
         name = _TABLE_NAMES.get(study, f"table_study_{study}")
         csv = out / f"{name}.csv"
-        tmp = csv.with_suffix(".csv.tmp")
-        df.to_csv(tmp, index=False)
-        tmp.replace(csv)
+        write_text_atomic(csv, df.to_csv(index=False))
         md = out / f"{name}.md"
-        tmp = md.with_suffix(".md.tmp")
-        tmp.write_text(f"### Study {study}\n\n" + _markdown(df), encoding="utf-8")
-        tmp.replace(md)
+        write_text_atomic(md, f"### Study {study}\n\n" + _markdown(df))
         files += [csv, md]
     return files
 
