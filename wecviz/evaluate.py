@@ -57,7 +57,7 @@ from wecviz.metrics import (
     yearly_mean_power,
 )
 from wecviz.schema import DIMENSIONS, METRICS, Metric, get_metric, population_metrics_names
-from wecviz.waves import frequency_weights
+from wecviz.waves import frequency_weights, placed_grid
 
 Array = Any
 
@@ -141,6 +141,23 @@ class ClimateGrid:
         return cls(omega, weights, prob, np.asarray(ss.hs, float), np.asarray(ss.tp, float), years,
                    np.asarray(site.yearly_weights(omega), dtype=float),
                    np.asarray(site.lifetime_weights(omega), dtype=float), label.strip())
+
+
+ADAPTIVE_NODES: int = 60
+"""Nodes of the ``omega="adaptive"`` grid (accuracy against the 200-point grid: docs/validation.md)."""
+
+
+def adaptive_omega(site: Any, n: int = ADAPTIVE_NODES, exponent: float = 0.5, floor: float = 0.5) -> np.ndarray:
+    """A frequency grid (rad/s) on the default range placed by the site's lifetime weights W(omega).
+
+    :func:`wecviz.waves.placed_grid` of the site's
+    :meth:`~wecviz.sites.SiteClimate.lifetime_weights` on a 2001-point uniform grid: denser where
+    the sea carries energy, never sparser than ``floor`` allows (device resonances away from the peak).
+    """
+    if not callable(getattr(site, "lifetime_weights", None)):
+        raise ValueError("omega: the 'adaptive' grid needs a site climate (SiteClimate) to place its nodes")
+    fine = default_omega(2001)
+    return placed_grid(fine, site.lifetime_weights(fine), n, exponent, floor)
 
 
 # ----------------------------------------------------------------------------- results
@@ -428,7 +445,8 @@ class FarmEvaluator:
         site: a :class:`wecviz.sites.SiteClimate` (or a :class:`ClimateGrid`), or None for
             regular-wave use only.
         method: ``"ms"``, ``"ms-mbe"`` or ``"sm-mbe"`` (ignored when ``provider`` is given).
-        omega: frequency grid (rad/s), default 200 points in [0.3, 2.0].
+        omega: frequency grid (rad/s), default 200 points in [0.3, 2.0]; ``"adaptive"``:
+            :func:`adaptive_omega` of the site (fewer nodes, placed by its lifetime weights).
         efficiencies: power-chain efficiencies (paper: 0.8, 0.95, 0.98).
         env: fluid and depth (the designs' depth must match it).
         power_limit_w: optional per-device power limit per sea state (W).
@@ -437,10 +455,14 @@ class FarmEvaluator:
         bounds: design bounds for the violations reported by :meth:`evaluate`.
     """
 
-    def __init__(self, site: Any = None, method: str = "sm-mbe", omega: Array | None = None,
+    def __init__(self, site: Any = None, method: str = "sm-mbe", omega: Array | str | None = None,
                  efficiencies: Efficiencies = Efficiencies(), env: Environment = Environment(),
                  power_limit_w: float | None = None, beta: float = 0.0, provider: HydroProvider | None = None,
                  bounds: DesignBounds = PAPER_BOUNDS):
+        if isinstance(omega, str):
+            if omega != "adaptive":
+                raise ValueError(f"omega: a named grid must be 'adaptive', got {omega!r}")
+            omega = adaptive_omega(site)
         self.omega = default_omega() if omega is None else np.asarray(omega, dtype=float)
         frequency_weights(self.omega)  # validates the grid
         self.efficiencies = efficiencies
@@ -610,6 +632,6 @@ class FarmEvaluator:
         return self._farm_metrics([design], climate, climate.omega)[0]
 
 
-__all__ = ["ClimateGrid", "FarmEvaluator", "FarmMetrics", "PopulationMetrics", "batch_to_xarray", "json_value",
-           "metrics_dataset", "population_metrics", "write_netcdf"]
+__all__ = ["ADAPTIVE_NODES", "ClimateGrid", "FarmEvaluator", "FarmMetrics", "PopulationMetrics", "adaptive_omega",
+           "batch_to_xarray", "json_value", "metrics_dataset", "population_metrics", "write_netcdf"]
 

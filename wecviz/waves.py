@@ -300,6 +300,39 @@ def frequency_weights(omega: ArrayLike) -> NDArray:
     return widths
 
 
+def placed_grid(omega: ArrayLike, weights: ArrayLike, n: int, exponent: float = 0.5, floor: float = 0.5) -> NDArray:
+    """``n`` frequencies (rad/s) on [omega[0], omega[-1]] placed where the lifetime weights are large.
+
+    The node density is proportional to (w / max w)^exponent + floor, with w = ``weights`` / d_omega
+    the weight density (m^2 s/rad) on the fine grid ``omega``: nodes sit at equal steps of its
+    cumulative integral (trapezoid, linear interpolation), the two ends included. ``floor`` keeps
+    a minimum density where the sea carries little energy but a device may resonate; ``exponent``
+    < 1 spreads the nodes beyond the spectral peak. Quadrature: the trapezoid widths of the new
+    grid (:func:`frequency_weights`), as for any grid.
+
+    Args:
+        omega: (nf,) fine grid, strictly increasing (rad/s).
+        weights: (nf,) lifetime weights W(omega) (m^2) on that grid, >= 0 and not all zero.
+        n: number of nodes, >= 2.
+        exponent, floor: density shape, exponent > 0, floor > 0 (so the nodes strictly increase).
+    """
+    omega_arr = np.asarray(omega, dtype=float)
+    widths = frequency_weights(omega_arr)
+    w = np.asarray(weights, dtype=float)
+    if w.shape != omega_arr.shape or not np.all(np.isfinite(w)) or np.any(w < 0) or not np.any(w > 0):
+        raise ValueError(f"weights: must be finite, >= 0, not all zero and shaped like omega {omega_arr.shape}")
+    if int(n) != n or n < 2:
+        raise ValueError(f"n: the number of nodes must be an integer >= 2, got {n!r}")
+    if not (np.isfinite(exponent) and exponent > 0 and np.isfinite(floor) and floor > 0):
+        raise ValueError(f"exponent and floor must be > 0, got exponent={exponent!r}, floor={floor!r}")
+    density = w / widths
+    density = (density / density.max()) ** exponent + floor
+    cumulative = np.concatenate([[0.0], np.cumsum(0.5 * (density[1:] + density[:-1]) * np.diff(omega_arr))])
+    nodes = np.interp(np.linspace(0.0, cumulative[-1], int(n)), cumulative, omega_arr)
+    nodes[0], nodes[-1] = omega_arr[0], omega_arr[-1]
+    return nodes
+
+
 def spectral_moment(omega: ArrayLike, spectrum: ArrayLike, n: int = 0) -> NDArray:
     """Spectral moment m_n = integral of omega^n S(omega) d omega on the grid (trapezoid weights).
 

@@ -194,22 +194,51 @@ class Committee:
     def members(self) -> int:
         return int(self.weights[0].shape[0])
 
-    def standardised(self, x: Any, member: int | None = None) -> Any:
-        """Network output in standardised units, (K, N, n_out) (or (1, N, n_out) for one member)."""
+    def standardised(self, x: Any, member: int | slice | None = None) -> Any:
+        """Network output in standardised units, (K, N, n_out) (or (k, N, n_out) for the members selected).
+
+        ``member``: one member (int), a slice of members, or None for all.
+        """
+        import torch
+
+        Ws, bs = self._layers(member)
+        return torch.baddbmm(bs[-1], self.hidden(x, member), Ws[-1])
+
+    def _layers(self, member: int | slice | None) -> tuple[list[Any], list[Any]]:
+        if member is None:
+            return self.weights, self.biases
+        sel = slice(member, member + 1) if isinstance(member, int) else member
+        return [W[sel] for W in self.weights], [b[sel] for b in self.biases]
+
+    def hidden(self, x: Any, member: int | slice | None = None) -> Any:
+        """(k, N, H) activations that feed the last (linear) layer of the members selected."""
         import torch
 
         act = torch.nn.functional.silu if self.activation == "silu" else torch.tanh
+        Ws, bs = self._layers(member)
         h = scale_inputs(x, self.x_lo, self.x_hi)
-        Ws, bs = self.weights, self.biases
-        if member is not None:
-            Ws = [W[member:member + 1] for W in Ws]
-            bs = [b[member:member + 1] for b in bs]
+        if len(Ws) == 1:
+            return h.expand(Ws[0].shape[0], *h.shape)
         h = torch.einsum("ni,kio->kno", h, Ws[0]) + bs[0]
-        for W, b in zip(Ws[1:], bs[1:]):
+        for W, b in zip(Ws[1:-1], bs[1:-1]):
             h = torch.baddbmm(b, act(h), W)
-        return h
+        return act(h)
 
-    def __call__(self, x: Any, member: int | None = None) -> Any:
+    def folded_mean(self, S: Any, member: int | slice | None = None) -> tuple[Any, Any]:
+        """The last layer, output scaling, member mean and a linear map S (n_src, nw) in one.
+
+        Returns (W (k H, parts nw), b (parts nw,)) with mean-over-members targets times S equal to
+        ``hidden`` arranged (N, k H) times W plus b; parts = 2 for complex families (Re, Im blocks).
+        """
+        Ws, bs = self._layers(member)
+        k, H, n_out = Ws[-1].shape
+        n_src, nw = S.shape
+        parts = n_out // n_src
+        W = ((Ws[-1] * self.y_scale).reshape(k, H, parts, n_src) @ S).reshape(k * H, parts * nw) / k
+        b = ((bs[-1].mean(0)[0] * self.y_scale + self.y_mean).reshape(parts, n_src) @ S).reshape(-1)
+        return W, b
+
+    def __call__(self, x: Any, member: int | slice | None = None) -> Any:
         """Targets (K, N, n_out) in physical target units."""
         return self.standardised(x, member) * self.y_scale + self.y_mean
 
@@ -389,6 +418,16 @@ def _unordered_columns(L: Any) -> tuple[Any, Any]:
     return first, back
 
 
+@dataclass
+class _Grid:
+    """A caller's frequency grid: spline matrix (n_src, nw) from the training grid, wavenumbers (nw,)
+    rad/m, and the committees' folded last layers on it (:meth:`Committee.folded_mean`)."""
+
+    spline: Any
+    wavenumber: NDArray
+    folded: dict[tuple, tuple[Any, Any]] = field(default_factory=dict)
+
+
 class SurrogateTerms:
     """SM-MBE one- and two-body terms from the committees (an :class:`~wecviz.hydro.mbe.MBETerms`).
 
@@ -397,24 +436,30 @@ class SurrogateTerms:
     reused for the same plants) or as differentiable torch tensors (float64/complex128) for
     torch inputs. ``members()`` returns one
     terms object per committee member (for uncertainty propagation); ``spread(...)`` gives the
-    committee standard deviation of every term.
+    committee standard deviation of every term. Both always use the whole committee.
 
     Args:
         models: loaded committees (:func:`load_models`).
         env: fluid and depth; ``g`` and ``depth`` must be the training ones (rho scales out).
         member: restrict to one committee member (used by :meth:`members`).
+        mean_members: the mean of ``single`` / ``pair`` over the first ``mean_members`` members
+            only (1 to K; None = all K): a cheaper mean for the optimiser (:meth:`with_mean_members`).
     """
 
     name = "sm-mbe"
 
-    def __init__(self, models: SurrogateModels, env: Environment = Environment(), member: int | None = None):
+    def __init__(self, models: SurrogateModels, env: Environment = Environment(), member: int | None = None,
+                 mean_members: int | None = None):
         if not (math.isclose(env.depth, models.env.depth) and math.isclose(env.g, models.env.g)):
             raise ValueError(f"the surrogates were trained for depth = {models.env.depth} m and g = {models.env.g} "
                              f"m/s^2; got depth = {env.depth} m, g = {env.g} m/s^2 (use method 'ms-mbe')")
+        if mean_members is not None and not (int(mean_members) == mean_members and 1 <= mean_members <= models.members):
+            raise ValueError(f"mean_members: must be an integer in [1, {models.members}] or None, got {mean_members!r}")
         self.models = models
         self.env = env
         self.member = member
-        self._grid: dict[bytes, tuple[Any, NDArray]] = {}
+        self.mean_members = None if mean_members is None else int(mean_members)
+        self._grid: dict[bytes, _Grid] = {}
         self._last_single: tuple[tuple, tuple[NDArray, NDArray, NDArray]] | None = None
 
     def clear_single_cache(self) -> None:
@@ -424,6 +469,12 @@ class SurrogateTerms:
         grid only).
         """
         self._last_single = None
+
+    def with_mean_members(self, count: int | None) -> SurrogateTerms:
+        """The same terms whose mean uses the first ``count`` committee members (None: all); spread unchanged."""
+        out = SurrogateTerms(self.models, self.env, member=self.member, mean_members=count)
+        out._grid = self._grid
+        return out
 
     # helpers
     def members(self) -> list[SurrogateTerms]:
@@ -435,7 +486,7 @@ class SurrogateTerms:
             out.append(t)
         return out
 
-    def _interp(self, omega: NDArray) -> tuple[Any, NDArray]:
+    def _interp(self, omega: NDArray) -> _Grid:
         import torch
 
         w = np.asarray(omega, dtype=float)
@@ -448,21 +499,44 @@ class SurrogateTerms:
                 raise ValueError(f"omega must be a 1-D grid inside the surrogates' training range "
                                  f"[{src[0]:g}, {src[-1]:g}] rad/s; got [{w.min():g}, {w.max():g}]")
             S = torch.as_tensor(spline_matrix(src, np.clip(w, src[0], src[-1])).T, dtype=torch.float32)
-            hit = (S, wavenumber(w, self.env.depth, self.env.g))
+            hit = _Grid(S, wavenumber(w, self.env.depth, self.env.g))
             if len(self._grid) > 16:
                 self._grid.clear()
             self._grid[key] = hit
         return hit
 
-    def _predict(self, family: str, x: Any, S: Any, per_member: bool = False) -> Any:
-        """Targets on the caller's grid: (N, [2,] nw) float32, mean (or (K, N, ...) per member)."""
-        y = self.models.committees[family](x, self.member)  # (K, N, n_out) float32
+    def _predict(self, family: str, x: Any, grid: _Grid, per_member: bool = False) -> Any:
+        """Targets on the caller's grid: (N, [2,] nw) float32, mean (or (K, N, ...) per member).
+
+        For the mean, when the caller's grid is coarse enough the spline is folded into the last
+        layer (:meth:`Committee.folded_mean`, cached per grid): fewer flops than the training-grid
+        outputs followed by the spline.
+        """
+        import torch
+
+        if per_member or self.member is not None or self.mean_members is None:
+            select: int | slice | None = self.member
+        else:
+            select = slice(0, self.mean_members)
+        committee = self.models.committees[family]
+        S = grid.spline
+        n_src, nw = S.shape
+        parts = (2,) if COMPLEX[family] else ()
+        count = 1 if isinstance(select, int) else len(range(committee.members)[select or slice(None)])
+        hidden_units = committee.weights[-1].shape[1]
+        if not per_member and nw * (count * hidden_units - n_src) < count * hidden_units * n_src:
+            key = (family, select if isinstance(select, int) else (None if select is None else select.stop))
+            if key not in grid.folded:
+                grid.folded[key] = committee.folded_mean(S, select)
+            W, b = grid.folded[key]
+            h = committee.hidden(x, select)  # (k, N, H)
+            y = torch.addmm(b, h.transpose(0, 1).reshape(h.shape[1], -1), W)
+            return y.reshape(-1, *parts, nw)
+        y = committee.standardised(x, select)  # (K, N, n_out) float32
         if not per_member:
-            y = y.mean(0)
-        nw_src = S.shape[0]
-        if COMPLEX[family]:
-            y = y.reshape(*y.shape[:-1], 2, nw_src)
-        return y @ S
+            y = y.mean(0)  # the output scaling is affine: average first, scale once
+        y = y * committee.y_scale + committee.y_mean
+        return (y.reshape(-1, n_src) @ S).reshape(*y.shape[:-1], *parts, nw)  # one GEMM over every row
 
     @staticmethod
     def _to_torch(*arrays: Any) -> tuple[bool, list[Any]]:
@@ -487,7 +561,7 @@ class SurrogateTerms:
             key = (R.numpy().tobytes(), D.numpy().tobytes(), np.asarray(omega, float).tobytes(), per_member)
             if self._last_single is not None and self._last_single[0] == key:
                 return self._last_single[1]
-        S, _ = self._interp(omega)
+        grid = self._interp(omega)
         w = torch.as_tensor(np.asarray(omega, float)).float()
         ctx = torch.enable_grad() if is_torch else torch.no_grad()
         with ctx:
@@ -495,9 +569,9 @@ class SurrogateTerms:
             R32 = R.float()
             sa = (self.env.rho * math.pi * R32**3)[:, None]
             sf = (self.env.rho * self.env.g * math.pi * R32**2)[:, None]
-            ta = self._predict("single_a", x, S, per_member)
-            tb = self._predict("single_b", x, S, per_member)
-            tf = self._predict("single_f", x, S, per_member)
+            ta = self._predict("single_a", x, grid, per_member)
+            tb = self._predict("single_b", x, grid, per_member)
+            tf = self._predict("single_f", x, grid, per_member)
             A1, B1, F1 = ta * sa, tb * w * sa, torch.complex(tf[..., 0, :], tf[..., 1, :]) * sf
         if is_torch:
             return A1.double(), B1.double(), F1.to(torch.complex128)
@@ -518,7 +592,8 @@ class SurrogateTerms:
         R, D = torch.atleast_1d(R).double(), torch.atleast_1d(D).double()
         L, ps = torch.atleast_2d(L).double(), torch.atleast_2d(ps).double()
         P, K = L.shape
-        S, k_np = self._interp(omega)
+        grid = self._interp(omega)
+        k_np = grid.wavenumber
         # float32 from the networks to the physical terms (phases kL <= 300 rad: 2e-5 rad error), float64 out
         w = torch.as_tensor(np.asarray(omega, float)).float()
         k = torch.as_tensor(k_np).float()
@@ -547,11 +622,11 @@ class SurrogateTerms:
             Lu = L32[:, cols]
             out = {}
             for fam in ("pair_self", "pair_cross"):
-                t = self._predict(fam, x3, S, per_member)  # ([K,] N, 2, nw)
+                t = self._predict(fam, x3, grid, per_member)  # ([K,] N, 2, nw)
                 a, b = radiation_from_targets(fam, t[..., 0, :].reshape(shape_u), t[..., 1, :].reshape(shape_u),
                                               k, Lu[..., None], w, sa, torch)
                 out[fam] = (a, b) if back is None else (a[..., back, :], b[..., back, :])
-            t = self._predict("pair_exc", x4, S, per_member)
+            t = self._predict("pair_exc", x4, grid, per_member)
             f = F1[..., None, :] + excitation_from_targets(t[..., 0, :].reshape(shape), t[..., 1, :].reshape(shape),
                                                            k, L32[..., None], torch.cos(ps).float()[..., None], sf,
                                                            torch)
