@@ -143,7 +143,7 @@ class ClimateGrid:
                    np.asarray(site.lifetime_weights(omega), dtype=float), label.strip())
 
 
-ADAPTIVE_NODES: int = 60
+ADAPTIVE_NODES: int = 80
 """Nodes of the ``omega="adaptive"`` grid (accuracy against the 200-point grid: docs/validation.md)."""
 
 

@@ -4,16 +4,21 @@ Keys (in the section result and as row names): ``sm_mbe_population_200_s`` (p_v 
 5-WEC designs at once by sm-mbe, 200 frequencies, full site climate, models loaded, no caches
 shared between designs: every design has its own plant and layout), ``ms_design_s`` (one such
 design by ms), their per-design speed-up, and the split of the sm-mbe time (surrogate terms,
-MBE assembly + dynamics without and with the committee spread of p_v).
+MBE assembly + dynamics without and with the committee spread of p_v), and the fast population
+path (:func:`fast_path_study`: each lever alone and combined, its p_v change against the
+200-point grid and the full committee, and its time measured side by side with the baseline).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from wecviz.bench.timing import median_time
+from dataclasses import dataclass
+from typing import Any
+
+from wecviz.bench.timing import best_of_wall_cpu, median_time
 from wecviz.conventions import default_omega
-from wecviz.evaluate import FarmEvaluator
+from wecviz.evaluate import ADAPTIVE_NODES, FarmEvaluator, adaptive_omega
 from wecviz.hydro._threads import single_threaded_torch
 from wecviz.hydro.mbe import pair_geometry
 from wecviz.hydro.providers import MBEProvider
@@ -22,6 +27,82 @@ from wecviz.learn.validation import design_arrays, random_designs
 from wecviz.sites import load_site
 
 SITE = "N46229"
+
+
+@dataclass(frozen=True)
+class Lever:
+    """One configuration of the population path: frequency grid and committee size of the mean.
+
+    ``nodes``: None = the default 200-point uniform grid; ``grid`` "uniform" or "adaptive"
+    (:func:`wecviz.evaluate.adaptive_omega`); ``mean_members``: None = the whole committee.
+    """
+
+    name: str
+    grid: str = "uniform"
+    nodes: int | None = None
+    mean_members: int | None = None
+
+    def omega(self, site: Any) -> Any:
+        if self.nodes is None:
+            return default_omega()
+        return adaptive_omega(site, self.nodes) if self.grid == "adaptive" else default_omega(self.nodes)
+
+
+LEVERS: tuple[Lever, ...] = (
+    Lever("baseline (200 uniform, 5 members)"),
+    Lever("uniform 100", nodes=100),
+    Lever("adaptive 60", "adaptive", 60),
+    Lever(f"adaptive {ADAPTIVE_NODES} (omega='adaptive', the GA default)", "adaptive", ADAPTIVE_NODES),
+    Lever("mean of 3 members", mean_members=3),
+    Lever("mean of 1 member", mean_members=1),
+    Lever(f"adaptive {ADAPTIVE_NODES} + mean of 3 members", "adaptive", ADAPTIVE_NODES, 3),
+    Lever("adaptive 60 + mean of 1 member", "adaptive", 60, 1),
+)
+"""The levers of issue 14 (Deliver 6), alone and combined; the first is the reference."""
+
+
+def fast_path_study(n_designs: int = 200, seed: int = 11, site_id: str = SITE, levers: tuple[Lever, ...] = LEVERS,
+                    repeat: int = 7, terms: Any = None) -> list[dict[str, Any]]:
+    """p_v change and time of each lever on ``n_designs`` random 5-WEC designs (sm-mbe, GA hot path).
+
+    The reference is ``levers[0]``. Changes are |p_v / p_v_ref - 1| in percent (p99 and worst over
+    the designs); times are the best of ``repeat`` calls (wall and process CPU, one torch thread,
+    models loaded and grids built before timing). Returns one dict per lever: name, nodes,
+    mean_members, p99_percent, worst_percent, wall_s, cpu_s.
+    """
+    import numpy as np
+
+    site = load_site(site_id)
+    arrays = design_arrays(random_designs(n_designs, seed=seed))
+    terms = terms or load_default_terms()
+    out = []
+    reference = None
+    with single_threaded_torch():
+        for lever in levers:
+            provider = MBEProvider(terms.with_mean_members(lever.mean_members), "sm-mbe", spread=False)
+            ev = FarmEvaluator(site, omega=lever.omega(site), provider=provider)
+            pv = ev.evaluate_population(*arrays).p_v_kw_per_m3  # also the warm-up
+            reference = pv if reference is None else reference
+            change = 100 * np.abs(pv / reference - 1)
+            wall, cpu = best_of_wall_cpu(lambda: ev.evaluate_population(*arrays), repeat)
+            out.append({"name": lever.name, "nodes": ev.omega.size,
+                        "mean_members": lever.mean_members or terms.models.members,
+                        "p99_percent": float(np.percentile(change, 99)), "worst_percent": float(change.max()),
+                        "wall_s": wall, "cpu_s": cpu})
+    return out
+
+
+def study_markdown(study: list[dict[str, Any]], n_designs: int, seed: int) -> str:
+    """Markdown table of :func:`fast_path_study` (its rows in the order given)."""
+    base = study[0]
+    lines = ["| lever | nodes | members in the mean | p_v change p99 | worst | CPU (ms) | wall (ms) | CPU vs baseline |",
+             "|---|---|---|---|---|---|---|---|"]
+    for r in study:
+        lines.append(f"| {r['name']} | {r['nodes']} | {r['mean_members']} | {r['p99_percent']:.3f} % | "
+                     f"{r['worst_percent']:.3f} % | {1e3 * r['cpu_s']:.1f} | {1e3 * r['wall_s']:.1f} | "
+                     f"{r['cpu_s'] / base['cpu_s']:.2f}x |")
+    return (f"{n_designs} random designs (seed {seed}), site {SITE}, sm-mbe committee mean, best of the repeats; "
+            "changes against the first row.\n\n" + "\n".join(lines))
 
 
 def bench_surrogate(quick: bool = False, repeat: int = 7, ms_repeat: int = 1) -> dict:
@@ -77,6 +158,8 @@ def bench_surrogate(quick: bool = False, repeat: int = 7, ms_repeat: int = 1) ->
     t_ms = median_time(lambda: (ev_ms.provider.clear() if hasattr(ev_ms.provider, "clear") else None,
                                  ev_ms.evaluate_population(*one)), ms_repeat)
     speedup = t_ms / (t_mean / n_designs)
+    study = fast_path_study(n_designs, repeat=1 if quick else repeat, terms=terms)
+    fast = next(r for r in study if "GA default" in r["name"])
     table = [
         {"name": "sm_mbe_population_200_s", "value": t_mean, "unit": "s",
          "note": f"p_v of {n_designs} designs, {n_omega} omega, site {SITE}, committee mean (median of {repeat})"},
@@ -90,6 +173,14 @@ def bench_surrogate(quick: bool = False, repeat: int = 7, ms_repeat: int = 1) ->
         {"name": "ms_design_s", "value": t_ms, "unit": "s",
          "note": f"one design by ms, {n_omega} omega, cold caches (median of {ms_repeat})"},
         {"name": "speedup_per_design", "value": speedup, "unit": "x", "note": f"ms_design_s / (sm_mbe_population_200_s / {n_designs})"},
+        {"name": "sm_mbe_population_200_best_s", "value": study[0]["wall_s"], "unit": "s",
+         "note": f"baseline again, best of {repeat}; CPU {study[0]['cpu_s']:.4f} s (fast_path_study)"},
+        {"name": "sm_mbe_population_200_fast_s", "value": fast["wall_s"], "unit": "s",
+         "note": f"omega='adaptive' ({fast['nodes']} nodes), full committee, best of {repeat}, same run; "
+                 f"CPU {fast['cpu_s']:.4f} s; p_v change p99 {fast['p99_percent']:.3f} %, worst "
+                 f"{fast['worst_percent']:.3f} %"},
+        {"name": "sm_mbe_population_200_fast_cpu_ratio", "value": fast["cpu_s"] / study[0]["cpu_s"], "unit": "x",
+         "note": "CPU time of the fast path / the baseline's, same run"},
     ]
     text = ("200 random feasible designs (`learn.validation.random_designs`, seed 11): every design has its own "
             "R, D, layout and per-device control, so nothing is shared between designs; models loaded and the "
@@ -100,6 +191,9 @@ def bench_surrogate(quick: bool = False, repeat: int = 7, ms_repeat: int = 1) ->
             "forward passes alone (`sm_mbe_networks_200_s`: 5 members x 3 layers of 64 SiLU units over "
             "~8,600 input rows, ~1 GFLOP in float32) already take longer on one core of this machine; the "
             "rest is the spline to 200 frequencies, the phase/decay transforms, the MBE assembly and "
-            "40,000 5x5 complex solves (see docs/surrogates.md, Speed).")
-    return {"rows": table, "text": text, "sm_mbe_population_200_s": t_mean, "ms_design_s": t_ms,
+            "40,000 5x5 complex solves (see docs/surrogates.md, Speed).\n\n"
+            "**Fast population path** (`wecviz.bench.surrogate.fast_path_study`, each lever alone and "
+            "combined, measured side by side in this run; accuracy budget p99 <= 0.1 % of p_v, "
+            "docs/validation.md): " + study_markdown(study, n_designs, 11))
+    return {"rows": table, "text": text, "study": study, "sm_mbe_population_200_s": t_mean, "ms_design_s": t_ms,
             "sm_mbe_population_200_with_spread_s": t_full, "speedup_per_design": speedup}

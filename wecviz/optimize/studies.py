@@ -103,7 +103,8 @@ def make_evaluator(
     For ``sm-mbe`` with ``spread=False`` (the optimiser's hot path) the provider skips the
     committee members (``MBEProvider(spread=False)``), so each call evaluates the committee mean
     only instead of the mean plus every member (the spread is reported for final designs with
-    ``spread=True``).
+    ``spread=True``), and, unless ``n_omega`` is given, on the site-placed ``omega="adaptive"``
+    grid (p_v within the 0.1 % p99 budget of the 200-point grid: docs/validation.md).
     """
     from wecviz.conventions import default_omega
     from wecviz.evaluate import FarmEvaluator
@@ -116,7 +117,8 @@ def make_evaluator(
 
         base = get_provider("sm-mbe")
         if callable(getattr(getattr(base, "terms", None), "members", None)):
-            return FarmEvaluator(climate, omega=omega, provider=MBEProvider(base.terms, "sm-mbe", spread=False))
+            return FarmEvaluator(climate, omega="adaptive" if omega is None else omega,
+                                 provider=MBEProvider(base.terms, "sm-mbe", spread=False))
     return FarmEvaluator(climate, method=method, omega=omega)
 
 
