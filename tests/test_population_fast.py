@@ -1,0 +1,100 @@
+"""The fast population path: the site-placed frequency grid, the smaller committee mean, the folded spline."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from wecviz.conventions import default_omega
+from wecviz.evaluate import ADAPTIVE_NODES, FarmEvaluator, adaptive_omega
+from wecviz.hydro.providers import MBEProvider
+from wecviz.hydro.surrogate import load_default_terms
+from wecviz.learn.validation import design_arrays, random_designs
+from wecviz.sites import load_site
+from wecviz.waves import frequency_weights, placed_grid
+
+BUDGET = 1e-3  # docs/validation.md: p_v within 0.1 % of the 200-point grid and the full committee
+
+
+@pytest.fixture(scope="module")
+def site():
+    return load_site("N46229")
+
+
+@pytest.fixture(scope="module")
+def terms():
+    return load_default_terms()
+
+
+def test_placed_grid_follows_the_weights_and_integrates_them(site):
+    fine = default_omega(2001)
+    weights = site.lifetime_weights(fine)
+    nodes = placed_grid(fine, weights, 80)
+    assert nodes.shape == (80,) and nodes[0] == fine[0] and nodes[-1] == fine[-1]
+    assert np.all(np.diff(nodes) > 0)
+    widths = frequency_weights(nodes)
+    assert widths.sum() == pytest.approx(fine[-1] - fine[0], rel=1e-12)
+    # denser where W carries energy: the smallest step sits near the peak of the weight density
+    density = weights / frequency_weights(fine)
+    peak = fine[np.argmax(density)]
+    steps = np.diff(nodes)
+    assert abs(nodes[np.argmin(steps)] - peak) < 0.15
+    assert steps.max() > 1.5 * steps.min()
+    # the site's own weights on the placed grid integrate W like the fine grid does
+    assert site.lifetime_weights(nodes).sum() == pytest.approx(weights.sum(), rel=2e-3)
+    # a flat weight density (W = const x d_omega) gives the uniform grid
+    np.testing.assert_allclose(placed_grid(fine, 3.0 * frequency_weights(fine), 11), default_omega(11), atol=1e-12)
+
+
+@pytest.mark.parametrize("kwargs, field", [({"n": 1}, "n"), ({"floor": 0.0}, "floor"), ({"exponent": -1.0}, "exponent"),
+                                           ({"weights": -1.0}, "weights")])
+def test_placed_grid_rejects_bad_input(kwargs, field):
+    fine = default_omega(50)
+    args = {"weights": np.ones(50), "n": 10} | kwargs
+    args["weights"] = np.broadcast_to(args["weights"], fine.shape)
+    with pytest.raises(ValueError, match=field):
+        placed_grid(fine, args.pop("weights"), **args)
+
+
+def test_adaptive_evaluator_matches_the_reference_within_budget(site, terms):
+    arrays = design_arrays(random_designs(8, seed=11))
+    provider = MBEProvider(terms, "sm-mbe", spread=False)
+    reference = FarmEvaluator(site, provider=provider).evaluate_population(*arrays).p_v_kw_per_m3
+    fast = FarmEvaluator(site, omega="adaptive", provider=provider)
+    assert fast.omega.size == ADAPTIVE_NODES
+    np.testing.assert_array_equal(fast.omega, adaptive_omega(site))
+    pv = fast.evaluate_population(*arrays).p_v_kw_per_m3
+    assert np.all(np.abs(pv / reference - 1) <= BUDGET)
+
+
+def test_adaptive_needs_a_site_and_names_are_checked(site):
+    with pytest.raises(ValueError, match="omega"):
+        FarmEvaluator(None, method="ms", omega="adaptive")
+    with pytest.raises(ValueError, match="omega"):
+        FarmEvaluator(site, method="ms", omega="coarse")
+
+
+def test_folded_spline_equals_network_then_spline(terms):
+    grid = terms._interp(default_omega(40))
+    committee = terms.models.committees["pair_exc"]
+    x = torch.rand(50, 4) * (committee.x_hi - committee.x_lo) + committee.x_lo
+    with torch.no_grad():
+        for select in (None, slice(0, 3), 2):
+            expected = committee(x, select).mean(0).reshape(50, 2, -1) @ grid.spline
+            W, b = committee.folded_mean(grid.spline, select)
+            h = committee.hidden(x, select)
+            folded = (h.transpose(0, 1).reshape(50, -1) @ W + b).reshape(50, 2, -1)
+            torch.testing.assert_close(folded, expected, rtol=1e-4, atol=1e-5 * float(expected.abs().max()))
+
+
+def test_mean_members_is_a_cheaper_mean_with_the_full_spread(terms):
+    R, D = np.array([3.0, 5.0]), np.array([1.0, 2.0])
+    omega = default_omega(30)
+    three = terms.with_mean_members(3)
+    assert len(three.members()) == terms.models.members
+    np.testing.assert_array_equal(terms.with_mean_members(None).single(R, D, omega)[0], terms.single(R, D, omega)[0])
+    by_hand = np.mean([m.single(R, D, omega)[0] for m in terms.members()[:3]], axis=0)
+    np.testing.assert_allclose(three.single(R, D, omega)[0], by_hand, rtol=1e-5)
+    with pytest.raises(ValueError, match="mean_members"):
+        terms.with_mean_members(terms.models.members + 1)
