@@ -76,13 +76,13 @@ def test_adaptive_needs_a_site_and_names_are_checked(site):
 
 
 def test_folded_spline_equals_network_then_spline(terms):
-    grid = terms._interp(default_omega(40))
+    spline, _ = terms._interp(default_omega(40))
     committee = terms.models.committees["pair_exc"]
     x = torch.rand(50, 4) * (committee.x_hi - committee.x_lo) + committee.x_lo
     with torch.no_grad():
         for select in (None, slice(0, 3), 2):
-            expected = committee(x, select).mean(0).reshape(50, 2, -1) @ grid.spline
-            W, b = committee.folded_mean(grid.spline, select)
+            expected = committee(x, select).mean(0).reshape(50, 2, -1) @ spline
+            W, b = committee.folded_mean(spline, select)
             h = committee.hidden(x, select)
             folded = (h.transpose(0, 1).reshape(50, -1) @ W + b).reshape(50, 2, -1)
             torch.testing.assert_close(folded, expected, rtol=1e-4, atol=1e-5 * float(expected.abs().max()))

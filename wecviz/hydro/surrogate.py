@@ -418,16 +418,6 @@ def _unordered_columns(L: Any) -> tuple[Any, Any]:
     return first, back
 
 
-@dataclass
-class _Grid:
-    """A caller's frequency grid: spline matrix (n_src, nw) from the training grid, wavenumbers (nw,)
-    rad/m, and the committees' folded last layers on it (:meth:`Committee.folded_mean`)."""
-
-    spline: Any
-    wavenumber: NDArray
-    folded: dict[tuple, tuple[Any, Any]] = field(default_factory=dict)
-
-
 class SurrogateTerms:
     """SM-MBE one- and two-body terms from the committees (an :class:`~wecviz.hydro.mbe.MBETerms`).
 
@@ -459,7 +449,8 @@ class SurrogateTerms:
         self.env = env
         self.member = member
         self.mean_members = None if mean_members is None else int(mean_members)
-        self._grid: dict[bytes, _Grid] = {}
+        self._grid: dict[bytes, tuple[Any, NDArray]] = {}
+        self._folded: dict[tuple, tuple[Any, Any, Any]] = {}  # (family, members, id(S)) -> (S, W, b)
         self._last_single: tuple[tuple, tuple[NDArray, NDArray, NDArray]] | None = None
 
     def clear_single_cache(self) -> None:
@@ -473,7 +464,7 @@ class SurrogateTerms:
     def with_mean_members(self, count: int | None) -> SurrogateTerms:
         """The same terms whose mean uses the first ``count`` committee members (None: all); spread unchanged."""
         out = SurrogateTerms(self.models, self.env, member=self.member, mean_members=count)
-        out._grid = self._grid
+        out._grid, out._folded = self._grid, self._folded
         return out
 
     # helpers
@@ -482,11 +473,11 @@ class SurrogateTerms:
         out = []
         for k in range(self.models.members):
             t = SurrogateTerms(self.models, self.env, member=k)
-            t._grid = self._grid
+            t._grid, t._folded = self._grid, self._folded
             out.append(t)
         return out
 
-    def _interp(self, omega: NDArray) -> _Grid:
+    def _interp(self, omega: NDArray) -> tuple[Any, NDArray]:
         import torch
 
         w = np.asarray(omega, dtype=float)
@@ -499,17 +490,17 @@ class SurrogateTerms:
                 raise ValueError(f"omega must be a 1-D grid inside the surrogates' training range "
                                  f"[{src[0]:g}, {src[-1]:g}] rad/s; got [{w.min():g}, {w.max():g}]")
             S = torch.as_tensor(spline_matrix(src, np.clip(w, src[0], src[-1])).T, dtype=torch.float32)
-            hit = _Grid(S, wavenumber(w, self.env.depth, self.env.g))
+            hit = (S, wavenumber(w, self.env.depth, self.env.g))
             if len(self._grid) > 16:
                 self._grid.clear()
             self._grid[key] = hit
         return hit
 
-    def _predict(self, family: str, x: Any, grid: _Grid, per_member: bool = False) -> Any:
+    def _predict(self, family: str, x: Any, S: Any, per_member: bool = False) -> Any:
         """Targets on the caller's grid: (N, [2,] nw) float32, mean (or (K, N, ...) per member).
 
-        For the mean, when the caller's grid is coarse enough the spline is folded into the last
-        layer (:meth:`Committee.folded_mean`, cached per grid): fewer flops than the training-grid
+        For the mean, when the caller's grid is coarse enough the spline S is folded into the last
+        layer (:meth:`Committee.folded_mean`, cached per S): fewer flops than the training-grid
         outputs followed by the spline.
         """
         import torch
@@ -519,16 +510,18 @@ class SurrogateTerms:
         else:
             select = slice(0, self.mean_members)
         committee = self.models.committees[family]
-        S = grid.spline
         n_src, nw = S.shape
         parts = (2,) if COMPLEX[family] else ()
         count = 1 if isinstance(select, int) else len(range(committee.members)[select or slice(None)])
         hidden_units = committee.weights[-1].shape[1]
         if not per_member and nw * (count * hidden_units - n_src) < count * hidden_units * n_src:
-            key = (family, select if isinstance(select, int) else (None if select is None else select.stop))
-            if key not in grid.folded:
-                grid.folded[key] = committee.folded_mean(S, select)
-            W, b = grid.folded[key]
+            key = (family, select if isinstance(select, int) else (None if select is None else select.stop), id(S))
+            hit = self._folded.get(key)
+            if hit is None or hit[0] is not S:  # the entry holds S, so its id cannot be reused meanwhile
+                if len(self._folded) > 96:
+                    self._folded.clear()
+                hit = self._folded[key] = (S, *committee.folded_mean(S, select))
+            _, W, b = hit
             h = committee.hidden(x, select)  # (k, N, H)
             y = torch.addmm(b, h.transpose(0, 1).reshape(h.shape[1], -1), W)
             return y.reshape(-1, *parts, nw)
@@ -561,7 +554,7 @@ class SurrogateTerms:
             key = (R.numpy().tobytes(), D.numpy().tobytes(), np.asarray(omega, float).tobytes(), per_member)
             if self._last_single is not None and self._last_single[0] == key:
                 return self._last_single[1]
-        grid = self._interp(omega)
+        S, _ = self._interp(omega)
         w = torch.as_tensor(np.asarray(omega, float)).float()
         ctx = torch.enable_grad() if is_torch else torch.no_grad()
         with ctx:
@@ -569,9 +562,9 @@ class SurrogateTerms:
             R32 = R.float()
             sa = (self.env.rho * math.pi * R32**3)[:, None]
             sf = (self.env.rho * self.env.g * math.pi * R32**2)[:, None]
-            ta = self._predict("single_a", x, grid, per_member)
-            tb = self._predict("single_b", x, grid, per_member)
-            tf = self._predict("single_f", x, grid, per_member)
+            ta = self._predict("single_a", x, S, per_member)
+            tb = self._predict("single_b", x, S, per_member)
+            tf = self._predict("single_f", x, S, per_member)
             A1, B1, F1 = ta * sa, tb * w * sa, torch.complex(tf[..., 0, :], tf[..., 1, :]) * sf
         if is_torch:
             return A1.double(), B1.double(), F1.to(torch.complex128)
@@ -592,8 +585,7 @@ class SurrogateTerms:
         R, D = torch.atleast_1d(R).double(), torch.atleast_1d(D).double()
         L, ps = torch.atleast_2d(L).double(), torch.atleast_2d(ps).double()
         P, K = L.shape
-        grid = self._interp(omega)
-        k_np = grid.wavenumber
+        S, k_np = self._interp(omega)
         # float32 from the networks to the physical terms (phases kL <= 300 rad: 2e-5 rad error), float64 out
         w = torch.as_tensor(np.asarray(omega, float)).float()
         k = torch.as_tensor(k_np).float()
@@ -622,11 +614,11 @@ class SurrogateTerms:
             Lu = L32[:, cols]
             out = {}
             for fam in ("pair_self", "pair_cross"):
-                t = self._predict(fam, x3, grid, per_member)  # ([K,] N, 2, nw)
+                t = self._predict(fam, x3, S, per_member)  # ([K,] N, 2, nw)
                 a, b = radiation_from_targets(fam, t[..., 0, :].reshape(shape_u), t[..., 1, :].reshape(shape_u),
                                               k, Lu[..., None], w, sa, torch)
                 out[fam] = (a, b) if back is None else (a[..., back, :], b[..., back, :])
-            t = self._predict("pair_exc", x4, grid, per_member)
+            t = self._predict("pair_exc", x4, S, per_member)
             f = F1[..., None, :] + excitation_from_targets(t[..., 0, :].reshape(shape), t[..., 1, :].reshape(shape),
                                                            k, L32[..., None], torch.cos(ps).float()[..., None], sf,
                                                            torch)
