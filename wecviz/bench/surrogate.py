@@ -92,6 +92,41 @@ def fast_path_study(n_designs: int = 200, seed: int = 11, site_id: str = SITE, l
     return out
 
 
+def stage_split(lever: Lever, site: Any, arrays: tuple, terms: Any, repeat: int = 7) -> dict[str, float]:
+    """Best-of-``repeat`` process CPU time (s) of each stage of one lever's population path.
+
+    Keys: ``terms`` (surrogate one- and two-body terms: networks, spline, transforms),
+    ``assembly`` (MBE assembly = provider call minus terms), ``dynamics`` (coupled solves and
+    metrics = evaluation minus provider call), ``total``. Call inside :func:`single_threaded_torch`.
+    """
+    R, D, x, y, B, K = arrays
+    lever_terms = terms.with_mean_members(lever.mean_members)
+    provider = MBEProvider(lever_terms, "sm-mbe", spread=False)
+    ev = FarmEvaluator(site, omega=lever.omega(site), provider=provider)
+    omega = ev.omega
+    _, _, L, psi = pair_geometry(x, y, 0.0)
+
+    def terms_only() -> None:
+        lever_terms.clear_single_cache()
+        lever_terms.single(R, D, omega)
+        lever_terms.pair(R, D, L, psi, omega)
+
+    def coefficients() -> None:
+        lever_terms.clear_single_cache()
+        ev.hydrodynamics(R, D, x, y)
+
+    def total() -> None:
+        lever_terms.clear_single_cache()
+        ev.evaluate_population(*arrays)
+
+    times = {}
+    for name, func in (("terms", terms_only), ("coefficients", coefficients), ("total", total)):
+        func()
+        times[name] = best_of_wall_cpu(func, repeat)[1]
+    return {"terms": times["terms"], "assembly": times["coefficients"] - times["terms"],
+            "dynamics": times["total"] - times["coefficients"], "total": times["total"]}
+
+
 def study_markdown(study: list[dict[str, Any]], n_designs: int, seed: int) -> str:
     """Markdown table of :func:`fast_path_study` (its rows in the order given)."""
     base = study[0]
@@ -159,7 +194,16 @@ def bench_surrogate(quick: bool = False, repeat: int = 7, ms_repeat: int = 1) ->
                                  ev_ms.evaluate_population(*one)), ms_repeat)
     speedup = t_ms / (t_mean / n_designs)
     study = fast_path_study(n_designs, repeat=1 if quick else repeat, terms=terms)
-    fast = next(r for r in study if "GA default" in r["name"])
+    fast_lever = next(lv for lv in LEVERS if "GA default" in lv.name)
+    fast = next(r for r in study if r["name"] == fast_lever.name)
+    with single_threaded_torch():
+        networks_cpu = best_of_wall_cpu(networks_only, repeat)[1]
+        split = {lv.name: stage_split(lv, site, (R, D, x, y, B, K), terms, repeat) for lv in (LEVERS[0], fast_lever)}
+    split_lines = ["| stage (CPU ms, best of the repeats) | " + " | ".join(split) + " |",
+                   "|---|" + "---|" * len(split)]
+    for stage in ("terms", "assembly", "dynamics", "total"):
+        split_lines.append(f"| {stage} | " + " | ".join(f"{1e3 * v[stage]:.1f}" for v in split.values()) + " |")
+    split_lines.append(f"| of the terms: committee forward passes (5 members, training grid) | {1e3 * networks_cpu:.1f} | |")
     table = [
         {"name": "sm_mbe_population_200_s", "value": t_mean, "unit": "s",
          "note": f"p_v of {n_designs} designs, {n_omega} omega, site {SITE}, committee mean (median of {repeat})"},
@@ -194,6 +238,8 @@ def bench_surrogate(quick: bool = False, repeat: int = 7, ms_repeat: int = 1) ->
             "40,000 5x5 complex solves (see docs/surrogates.md, Speed).\n\n"
             "**Fast population path** (`wecviz.bench.surrogate.fast_path_study`, each lever alone and "
             "combined, measured side by side in this run; accuracy budget p99 <= 0.1 % of p_v, "
-            "docs/validation.md): " + study_markdown(study, n_designs, 11))
+            "docs/validation.md): " + study_markdown(study, n_designs, 11)
+            + "\n\nWhere the CPU time goes (`stage_split`; terms = networks + spline + phase/decay transforms):\n\n"
+            + "\n".join(split_lines))
     return {"rows": table, "text": text, "study": study, "sm_mbe_population_200_s": t_mean, "ms_design_s": t_ms,
             "sm_mbe_population_200_with_spread_s": t_full, "speedup_per_design": speedup}
