@@ -102,8 +102,8 @@ def solve_motion(omega: Array, mass: Array, hydrostatic: Array, added_mass: Arra
 
     Shapes as in :func:`impedance_matrix`; ``excitation_force`` is (..., nw, n)
     complex (N per m). Returns (..., nw, n) complex. numpy inputs are solved by batched
-    Gaussian elimination (:func:`_solve_motion_numpy`), torch inputs by ``torch.linalg.solve``
-    (differentiable).
+    Gaussian elimination (:func:`_solve_motion_numpy`; complex64 when A and B are float32, as the
+    surrogates' are, else complex128), torch inputs by ``torch.linalg.solve`` (differentiable).
     """
     xp = array_namespace(omega, added_mass, excitation_force, pto_damping, pto_stiffness)
     if xp is np:
@@ -131,11 +131,15 @@ def _solve_motion_numpy(omega: Array, mass: Array, hydrostatic: Array, added_mas
     bpto = np.asarray(pto_damping, dtype=float)
     n = A.shape[-1]
     lead = np.broadcast_shapes(A.shape[:-2], B.shape[:-2], F.shape[:-1], bpto.shape[:-1] + omega.shape)
+    # single-precision coefficients (the surrogates' float32 / complex64) are solved in complex64: half the
+    # memory traffic, and round-off (1e-6) far below the networks' error; anything else in complex128
+    single = A.dtype == B.dtype == np.float32
+    dtype = np.complex64 if single else complex
     # Z and F batch-last: (n, n, *lead) and (n, *lead); Z is filled through a (*lead, n, n) view
-    Z = np.empty((n, n) + lead, dtype=complex)
+    Z = np.empty((n, n) + lead, dtype=dtype)
     impedance_matrix(omega, mass, hydrostatic, A, B, bpto, pto_stiffness, out=np.moveaxis(Z, (0, 1), (-2, -1)))
-    rhs = np.array(np.moveaxis(np.broadcast_to(F, lead + (n,)), -1, 0), dtype=complex)
-    product = np.empty(lead, dtype=complex)
+    rhs = np.array(np.moveaxis(np.broadcast_to(F, lead + (n,)), -1, 0), dtype=dtype)
+    product = np.empty(lead, dtype=dtype)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         for k in range(n - 1):
             inverse_pivot = 1.0 / Z[k, k]
