@@ -96,5 +96,11 @@ def test_mean_members_is_a_cheaper_mean_with_the_full_spread(terms):
     np.testing.assert_array_equal(terms.with_mean_members(None).single(R, D, omega)[0], terms.single(R, D, omega)[0])
     by_hand = np.mean([m.single(R, D, omega)[0] for m in terms.members()[:3]], axis=0)
     np.testing.assert_allclose(three.single(R, D, omega)[0], by_hand, rtol=1e-5)
+    # folded last layers are cached per selection: one member and "the first one" must not collide
+    D_pair, psi = np.array([[30.0], [40.0]]), np.array([[0.3], [1.0]])
+    member_one = terms.members()[1].pair(R, D, D_pair, psi, omega).f_self
+    np.testing.assert_array_equal(terms.with_mean_members(1).pair(R, D, D_pair, psi, omega).f_self,
+                                  terms.members()[0].pair(R, D, D_pair, psi, omega).f_self)
+    assert not np.allclose(member_one, terms.members()[0].pair(R, D, D_pair, psi, omega).f_self)
     with pytest.raises(ValueError, match="mean_members"):
         terms.with_mean_members(terms.models.members + 1)

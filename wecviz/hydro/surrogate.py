@@ -515,7 +515,8 @@ class SurrogateTerms:
         count = 1 if isinstance(select, int) else len(range(committee.members)[select or slice(None)])
         hidden_units = committee.weights[-1].shape[1]
         if not per_member and nw * (count * hidden_units - n_src) < count * hidden_units * n_src:
-            key = (family, select if isinstance(select, int) else (None if select is None else select.stop), id(S))
+            members = ("member", select) if isinstance(select, int) else ("first", count)
+            key = (family, members, id(S))
             hit = self._folded.get(key)
             if hit is None or hit[0] is not S:  # the entry holds S, so its id cannot be reused meanwhile
                 if len(self._folded) > 96:
