@@ -104,3 +104,14 @@ def test_mean_members_is_a_cheaper_mean_with_the_full_spread(terms):
     assert not np.allclose(member_one, terms.members()[0].pair(R, D, D_pair, psi, omega).f_self)
     with pytest.raises(ValueError, match="mean_members"):
         terms.with_mean_members(terms.models.members + 1)
+
+
+def test_fast_path_study_reports_each_lever_against_the_reference(terms):
+    from wecviz.bench.surrogate import Lever, fast_path_study
+
+    levers = (Lever("reference"), Lever("adaptive 20", "adaptive", 20), Lever("adaptive 80", "adaptive", 80))
+    study = fast_path_study(4, seed=11, levers=levers, repeat=1, terms=terms)
+    assert [r["name"] for r in study] == ["reference", "adaptive 20", "adaptive 80"]
+    assert [r["nodes"] for r in study] == [200, 20, 80]
+    assert study[0]["p99_percent"] == 0.0 and study[0]["cpu_s"] > 0
+    assert study[1]["worst_percent"] > study[2]["worst_percent"] > 0  # coarser grid, larger change
