@@ -238,8 +238,13 @@ def bench_surrogate(quick: bool = False, repeat: int = 7, ms_repeat: int = 1) ->
             "40,000 5x5 complex solves (see docs/surrogates.md, Speed).\n\n"
             "**Fast population path** (`wecviz.bench.surrogate.fast_path_study`, each lever alone and "
             "combined, measured side by side in this run; accuracy budget p99 <= 0.1 % of p_v, "
-            "docs/validation.md): " + study_markdown(study, n_designs, 11)
+            "docs/validation.md, with hold-out design sets): " + study_markdown(study, n_designs, 11)
             + "\n\nWhere the CPU time goes (`stage_split`; terms = networks + spline + phase/decay transforms):\n\n"
-            + "\n".join(split_lines))
+            + "\n".join(split_lines)
+            + "\n\nThe 20 ms goal is not reached within the accuracy budget: the committee forward passes "
+            "(5 members on ~8,600 rows, whatever the grid) take about as long by themselves, and the fastest "
+            "combination measured (60 nodes, one member in the mean) is about 4x faster than the baseline but "
+            "changes p_v by 0.39 % at p99. What remains after the networks on the 80-node grid is the spline "
+            "and phase/decay transforms of the terms (~half of `terms`), the assembly and the complex64 solves.")
     return {"rows": table, "text": text, "study": study, "sm_mbe_population_200_s": t_mean, "ms_design_s": t_ms,
             "sm_mbe_population_200_with_spread_s": t_full, "speedup_per_design": speedup}
