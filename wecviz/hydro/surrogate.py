@@ -499,38 +499,31 @@ class SurrogateTerms:
     def _predict(self, family: str, x: Any, S: Any, per_member: bool = False) -> Any:
         """Targets on the caller's grid: (N, [2,] nw) float32, mean (or (K, N, ...) per member).
 
-        For the mean, when the caller's grid is coarse enough the spline S is folded into the last
-        layer (:meth:`Committee.folded_mean`, cached per S): fewer flops than the training-grid
-        outputs followed by the spline.
+        The mean folds the output scaling, the member average and the spline S into the last layer
+        (:meth:`Committee.folded_mean`, cached per S): one GEMM from the members' hidden units to the
+        caller's grid. On this CPU it measured faster than per-member outputs, mean and spline on both the
+        80- and the 200-point grids (on the latter despite more flops: fewer passes over memory).
         """
         import torch
 
-        if per_member or self.member is not None or self.mean_members is None:
-            select: int | slice | None = self.member
-        else:
-            select = slice(0, self.mean_members)
         committee = self.models.committees[family]
         n_src, nw = S.shape
         parts = (2,) if COMPLEX[family] else ()
-        count = 1 if isinstance(select, int) else len(range(committee.members)[select or slice(None)])
-        hidden_units = committee.weights[-1].shape[1]
-        if not per_member and nw * (count * hidden_units - n_src) < count * hidden_units * n_src:
-            members = ("member", select) if isinstance(select, int) else ("first", count)
-            key = (family, members, id(S))
-            hit = self._folded.get(key)
-            if hit is None or hit[0] is not S:  # the entry holds S, so its id cannot be reused meanwhile
-                if len(self._folded) > 96:
-                    self._folded.clear()
-                hit = self._folded[key] = (S, *committee.folded_mean(S, select))
-            _, W, b = hit
-            h = committee.hidden(x, select)  # (k, N, H)
-            y = torch.addmm(b, h.transpose(0, 1).reshape(h.shape[1], -1), W)
-            return y.reshape(-1, *parts, nw)
-        y = committee.standardised(x, select)  # (K, N, n_out) float32
-        if not per_member:
-            y = y.mean(0)  # the output scaling is affine: average first, scale once
-        y = y * committee.y_scale + committee.y_mean
-        return (y.reshape(-1, n_src) @ S).reshape(*y.shape[:-1], *parts, nw)  # one GEMM over every row
+        if per_member:
+            y = committee(x, self.member)  # (K, N, n_out) float32
+            return (y.reshape(-1, n_src) @ S).reshape(*y.shape[:-1], *parts, nw)
+        select: int | slice | None = self.member
+        if select is None and self.mean_members is not None:
+            select = slice(0, self.mean_members)
+        key = (family, ("member", select) if isinstance(select, int) else ("first", self.mean_members), id(S))
+        hit = self._folded.get(key)
+        if hit is None or hit[0] is not S:  # the entry holds S, so its id cannot be reused meanwhile
+            if len(self._folded) > 96:
+                self._folded.clear()
+            hit = self._folded[key] = (S, *committee.folded_mean(S, select))
+        _, W, b = hit
+        h = committee.hidden(x, select)  # (k, N, H)
+        return torch.addmm(b, h.transpose(0, 1).reshape(h.shape[1], -1), W).reshape(-1, *parts, nw)
 
     @staticmethod
     def _to_torch(*arrays: Any) -> tuple[bool, list[Any]]:
