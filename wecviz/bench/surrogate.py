@@ -244,7 +244,7 @@ def bench_surrogate(quick: bool = False, repeat: int = 7, ms_repeat: int = 1) ->
             + "\n\nThe 20 ms goal is not reached within the accuracy budget: the committee forward passes "
             "(5 members on ~8,600 rows, whatever the grid) take about as long by themselves, and the fastest "
             "combination measured (60 nodes, one member in the mean) is about 4x faster than the baseline but "
-            "changes p_v by 0.39 % at p99. What remains after the networks on the 80-node grid is the spline "
-            "and phase/decay transforms of the terms (~half of `terms`), the assembly and the complex64 solves.")
+            "changes p_v by 0.39 % at p99. Beyond the networks, `terms` holds the phase/decay transforms of the "
+            "pair terms; then come the MBE assembly and the complex64 solves with the metrics (`dynamics`).")
     return {"rows": table, "text": text, "study": study, "sm_mbe_population_200_s": t_mean, "ms_design_s": t_ms,
             "sm_mbe_population_200_with_spread_s": t_full, "speedup_per_design": speedup}
