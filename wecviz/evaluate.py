@@ -154,10 +154,11 @@ def adaptive_omega(site: Any, n: int = ADAPTIVE_NODES, exponent: float = 0.5, fl
     :meth:`~wecviz.sites.SiteClimate.lifetime_weights` on a 2001-point uniform grid: denser where
     the sea carries energy, never sparser than ``floor`` allows (device resonances away from the peak).
     """
-    if not callable(getattr(site, "lifetime_weights", None)):
+    lifetime_weights = getattr(site, "lifetime_weights", None)
+    if lifetime_weights is None:
         raise ValueError("omega: the 'adaptive' grid needs a site climate (SiteClimate) to place its nodes")
     fine = default_omega(2001)
-    return placed_grid(fine, site.lifetime_weights(fine), n, exponent, floor)
+    return placed_grid(fine, lifetime_weights(fine), n, exponent, floor)
 
 
 # ----------------------------------------------------------------------------- results

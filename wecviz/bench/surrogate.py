@@ -11,10 +11,10 @@ path (:func:`fast_path_study`: each lever alone and combined, its p_v change aga
 
 from __future__ import annotations
 
-import numpy as np
-
 from dataclasses import dataclass
 from typing import Any
+
+import numpy as np
 
 from wecviz.bench.timing import best_of_wall_cpu, median_time
 from wecviz.conventions import default_omega
@@ -70,8 +70,6 @@ def fast_path_study(n_designs: int = 200, seed: int = 11, site_id: str = SITE, l
     models loaded and grids built before timing). Returns one dict per lever: name, nodes,
     mean_members, p99_percent, worst_percent, wall_s, cpu_s.
     """
-    import numpy as np
-
     site = load_site(site_id)
     arrays = design_arrays(random_designs(n_designs, seed=seed))
     terms = terms or load_default_terms()
@@ -84,7 +82,7 @@ def fast_path_study(n_designs: int = 200, seed: int = 11, site_id: str = SITE, l
             pv = ev.evaluate_population(*arrays).p_v_kw_per_m3  # also the warm-up
             reference = pv if reference is None else reference
             change = 100 * np.abs(pv / reference - 1)
-            wall, cpu = best_of_wall_cpu(lambda: ev.evaluate_population(*arrays), repeat)
+            wall, cpu = best_of_wall_cpu(lambda ev=ev: ev.evaluate_population(*arrays), repeat)
             out.append({"name": lever.name, "nodes": ev.omega.size,
                         "mean_members": lever.mean_members or terms.models.members,
                         "p99_percent": float(np.percentile(change, 99)), "worst_percent": float(change.max()),
@@ -99,7 +97,7 @@ def stage_split(lever: Lever, site: Any, arrays: tuple, terms: Any, repeat: int 
     ``assembly`` (MBE assembly = provider call minus terms), ``dynamics`` (coupled solves and
     metrics = evaluation minus provider call), ``total``. Call inside :func:`single_threaded_torch`.
     """
-    R, D, x, y, B, K = arrays
+    R, D, x, y = arrays[:4]
     lever_terms = terms.with_mean_members(lever.mean_members)
     provider = MBEProvider(lever_terms, "sm-mbe", spread=False)
     ev = FarmEvaluator(site, omega=lever.omega(site), provider=provider)
