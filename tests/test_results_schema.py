@@ -15,44 +15,49 @@ from wecviz.schema import METRICS, get_metric
 DATA = Path(__file__).parent / "data"
 DESIGN = DATA / "design_near_symmetrical.json"
 RECORDED = [
-    ("evaluate_before_ms-mbe_NAWC24.json", ["--site", "NAWC24", "--method", "ms-mbe", "--n-omega", "40"]),
-    ("evaluate_before_sm-mbe_NAWC24.json", ["--site", "NAWC24", "--method", "sm-mbe", "--n-omega", "40"]),
-    ("evaluate_before_ms-mbe_regular.json", ["--regular", "0.8", "--method", "ms-mbe"]),
+    ("evaluate_before_ms-mbe_NAWC24.json", ["--site", "NAWC24", "--method", "ms-mbe", "--n-omega", "40"], 1e-12),
+    ("evaluate_before_sm-mbe_NAWC24.json", ["--site", "NAWC24", "--method", "sm-mbe", "--n-omega", "40"], 2e-6),
+    ("evaluate_before_ms-mbe_regular.json", ["--regular", "0.8", "--method", "ms-mbe"], 1e-12),
 ]
+"""(before file, options, relative tolerance). Issue 11's refactor matched all three to 1e-12. The sm-mbe
+numbers then moved by up to ~1e-7 relative when issue 14 folded the committee mean into the networks'
+last layer (float32 networks: another summation order, float32 epsilon 6e-8); 2e-6 relative (and 1e-6
+absolute, for the committee spread, a small difference of large numbers) is float32 round-off of the
+surrogate terms carried through the solve, four orders of magnitude below the surrogates' own error."""
 
 
-def assert_same_json(new, old, where: str = "") -> None:
-    """Same nesting, same key sets, same strings and None, numbers to 1e-12 relative."""
+def assert_same_json(new, old, where: str = "", rel_tol: float = 1e-12) -> None:
+    """Same nesting, same key sets, same strings and None, numbers to ``rel_tol`` relative."""
     if isinstance(old, dict):
         assert isinstance(new, dict), where
         assert set(new) == set(old), f"{where}: keys differ: {set(new) ^ set(old)}"
         for k in old:
-            assert_same_json(new[k], old[k], f"{where}.{k}")
+            assert_same_json(new[k], old[k], f"{where}.{k}", rel_tol)
     elif isinstance(old, list):
         assert isinstance(new, list) and len(new) == len(old), f"{where}: list length"
         for i, (a, b) in enumerate(zip(new, old)):
-            assert_same_json(a, b, f"{where}[{i}]")
+            assert_same_json(a, b, f"{where}[{i}]", rel_tol)
     elif isinstance(old, bool) or old is None or isinstance(old, str):
         assert new == old, f"{where}: {new!r} != {old!r}"
     else:
         assert isinstance(new, (int, float)) and not isinstance(new, bool), where
         assert type(new) is type(old), f"{where}: {type(new).__name__} != {type(old).__name__}"
-        assert math.isclose(new, old, rel_tol=1e-12, abs_tol=0.0) or new == old, f"{where}: {new!r} != {old!r}"
+        assert math.isclose(new, old, rel_tol=rel_tol, abs_tol=0.0 if rel_tol <= 1e-12 else 1e-6) or new == old, f"{where}: {new!r} != {old!r}"
 
 
 ADDED_BY_ISSUE_12 = {"warnings", "q_factor_note"}
 """Keys the CLI's JSON gained after the before files were recorded (plausibility warnings, issue 12)."""
 
 
-@pytest.mark.parametrize("recorded, options", RECORDED, ids=[r[0] for r in RECORDED])
-def test_cli_json_equals_the_recorded_before_file(recorded, options, capsys):
+@pytest.mark.parametrize("recorded, options, rel_tol", RECORDED, ids=[r[0] for r in RECORDED])
+def test_cli_json_equals_the_recorded_before_file(recorded, options, rel_tol, capsys):
     if "sm-mbe" in options:
         pytest.importorskip("torch")
     assert main(["evaluate", str(DESIGN), *options, "--json"]) == 0
     new = json.loads(capsys.readouterr().out)
     assert ADDED_BY_ISSUE_12 <= set(new) and isinstance(new["warnings"], list)
     assert_same_json({k: v for k, v in new.items() if k not in ADDED_BY_ISSUE_12},
-                     json.loads((DATA / recorded).read_text()))
+                     json.loads((DATA / recorded).read_text()), rel_tol=rel_tol)
 
 
 def test_the_comparison_catches_a_changed_number_or_key():

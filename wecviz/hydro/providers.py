@@ -69,6 +69,22 @@ class BatchCoefficients:
                                  self.isolated_force[sl], members)
 
 
+    def as_double(self) -> BatchCoefficients:
+        """The same coefficients in float64 / complex128 (numpy; the surrogates return single precision).
+
+        The GA's hot path solves single-precision coefficients in complex64 (:func:`wecviz.dynamics.solve_motion`);
+        reported evaluations use this double-precision copy, so their numbers do not depend on that speed choice.
+        """
+        def double(a: Array) -> Array:
+            a = np.asarray(a)
+            return a.astype(np.complex128 if np.iscomplexobj(a) else np.float64, copy=False)
+
+        members = tuple(m.as_double() for m in self.members) if self.members else None
+        return BatchCoefficients(self.omega, *(double(a) for a in (
+            self.added_mass, self.radiation_damping, self.excitation_force, self.isolated_added_mass,
+            self.isolated_damping, self.isolated_force)), members)
+
+
 class HydroProvider(Protocol):
     """What the evaluator needs from a hydrodynamics provider."""
 

@@ -207,22 +207,51 @@ class Committee:
     def members(self) -> int:
         return int(self.weights[0].shape[0])
 
-    def standardised(self, x: Any, member: int | None = None) -> Any:
-        """Network output in standardised units, (K, N, n_out) (or (1, N, n_out) for one member)."""
+    def standardised(self, x: Any, member: int | slice | None = None) -> Any:
+        """Network output in standardised units, (K, N, n_out) (or (k, N, n_out) for the members selected).
+
+        ``member``: one member (int), a slice of members, or None for all.
+        """
+        import torch
+
+        Ws, bs = self._layers(member)
+        return torch.baddbmm(bs[-1], self.hidden(x, member), Ws[-1])
+
+    def _layers(self, member: int | slice | None) -> tuple[list[Any], list[Any]]:
+        if member is None:
+            return self.weights, self.biases
+        sel = slice(member, member + 1) if isinstance(member, int) else member
+        return [W[sel] for W in self.weights], [b[sel] for b in self.biases]
+
+    def hidden(self, x: Any, member: int | slice | None = None) -> Any:
+        """(k, N, H) activations that feed the last (linear) layer of the members selected."""
         import torch
 
         act = torch.nn.functional.silu if self.activation == "silu" else torch.tanh
+        Ws, bs = self._layers(member)
         h = scale_inputs(x, self.x_lo, self.x_hi)
-        Ws, bs = self.weights, self.biases
-        if member is not None:
-            Ws = [W[member:member + 1] for W in Ws]
-            bs = [b[member:member + 1] for b in bs]
+        if len(Ws) == 1:
+            return h.expand(Ws[0].shape[0], *h.shape)
         h = torch.einsum("ni,kio->kno", h, Ws[0]) + bs[0]
-        for W, b in zip(Ws[1:], bs[1:]):
+        for W, b in zip(Ws[1:-1], bs[1:-1]):
             h = torch.baddbmm(b, act(h), W)
-        return h
+        return act(h)
 
-    def __call__(self, x: Any, member: int | None = None) -> Any:
+    def folded_mean(self, S: Any, member: int | slice | None = None) -> tuple[Any, Any]:
+        """The last layer, output scaling, member mean and a linear map S (n_src, nw) in one.
+
+        Returns (W (k H, parts nw), b (parts nw,)) with mean-over-members targets times S equal to
+        ``hidden`` arranged (N, k H) times W plus b; parts = 2 for complex families (Re, Im blocks).
+        """
+        Ws, bs = self._layers(member)
+        k, H, n_out = Ws[-1].shape
+        n_src, nw = S.shape
+        parts = n_out // n_src
+        W = ((Ws[-1] * self.y_scale).reshape(k, H, parts, n_src) @ S).reshape(k * H, parts * nw) / k
+        b = ((bs[-1].mean(0)[0] * self.y_scale + self.y_mean).reshape(parts, n_src) @ S).reshape(-1)
+        return W, b
+
+    def __call__(self, x: Any, member: int | slice | None = None) -> Any:
         """Targets (K, N, n_out) in physical target units."""
         return self.standardised(x, member) * self.y_scale + self.y_mean
 
@@ -418,12 +447,14 @@ class SurrogateTerms:
     reused for the same plants) or as differentiable torch tensors (float64/complex128) for
     torch inputs. ``members()`` returns one
     terms object per committee member (for uncertainty propagation); ``spread(...)`` gives the
-    committee standard deviation of every term.
+    committee standard deviation of every term. Both always use the whole committee.
 
     Args:
         models: loaded committees (:func:`load_models`).
         env: fluid and depth; ``g`` and ``depth`` must be the training ones (rho scales out).
         member: restrict to one committee member (used by :meth:`members`).
+        mean_members: the mean of ``single`` / ``pair`` over the first ``mean_members`` members
+            only (1 to K; None = all K): a cheaper mean for the optimiser (:meth:`with_mean_members`).
 
     Attributes:
         chunk_bytes: working-memory budget of one chunk of pair terms (bytes, default
@@ -432,14 +463,19 @@ class SurrogateTerms:
 
     name = "sm-mbe"
 
-    def __init__(self, models: SurrogateModels, env: Environment = Environment(), member: int | None = None):
+    def __init__(self, models: SurrogateModels, env: Environment = Environment(), member: int | None = None,
+                 mean_members: int | None = None):
         if not (math.isclose(env.depth, models.env.depth) and math.isclose(env.g, models.env.g)):
             raise ValueError(f"the surrogates were trained for depth = {models.env.depth} m and g = {models.env.g} "
                              f"m/s^2; got depth = {env.depth} m, g = {env.g} m/s^2 (use method 'ms-mbe')")
+        if mean_members is not None and not (int(mean_members) == mean_members and 1 <= mean_members <= models.members):
+            raise ValueError(f"mean_members: must be an integer in [1, {models.members}] or None, got {mean_members!r}")
         self.models = models
         self.env = env
         self.member = member
+        self.mean_members = None if mean_members is None else int(mean_members)
         self._grid: dict[bytes, tuple[Any, NDArray]] = {}
+        self._folded: dict[tuple, tuple[Any, Any, Any]] = {}  # (family, members, id(S)) -> (S, W, b)
         self._last_single: tuple[tuple, tuple[NDArray, NDArray, NDArray]] | None = None
         self.chunk_bytes = PAIR_CHUNK_BYTES
 
@@ -451,13 +487,20 @@ class SurrogateTerms:
         """
         self._last_single = None
 
+    def with_mean_members(self, count: int | None) -> SurrogateTerms:
+        """The same terms whose mean uses the first ``count`` committee members (None: all); spread unchanged."""
+        out = SurrogateTerms(self.models, self.env, member=self.member, mean_members=count)
+        out._grid, out._folded = self._grid, self._folded
+        out.chunk_bytes = self.chunk_bytes
+        return out
+
     # helpers
     def members(self) -> list[SurrogateTerms]:
         """One terms object per committee member (same models, no copies)."""
         out = []
         for k in range(self.models.members):
             t = SurrogateTerms(self.models, self.env, member=k)
-            t._grid = self._grid
+            t._grid, t._folded = self._grid, self._folded
             t.chunk_bytes = self.chunk_bytes
             out.append(t)
         return out
@@ -482,14 +525,33 @@ class SurrogateTerms:
         return hit
 
     def _predict(self, family: str, x: Any, S: Any, per_member: bool = False) -> Any:
-        """Targets on the caller's grid: (N, [2,] nw) float32, mean (or (K, N, ...) per member)."""
-        y = self.models.committees[family](x, self.member)  # (K, N, n_out) float32
-        if not per_member:
-            y = y.mean(0)
-        nw_src = S.shape[0]
-        if COMPLEX[family]:
-            y = y.reshape(*y.shape[:-1], 2, nw_src)
-        return y @ S
+        """Targets on the caller's grid: (N, [2,] nw) float32, mean (or (K, N, ...) per member).
+
+        The mean folds the output scaling, the member average and the spline S into the last layer
+        (:meth:`Committee.folded_mean`, cached per S): one GEMM from the members' hidden units to the
+        caller's grid. On this CPU it measured faster than per-member outputs, mean and spline on both the
+        80- and the 200-point grids (on the latter despite more flops: fewer passes over memory).
+        """
+        import torch
+
+        committee = self.models.committees[family]
+        n_src, nw = S.shape
+        parts = (2,) if COMPLEX[family] else ()
+        if per_member:
+            y = committee(x, self.member)  # (K, N, n_out) float32
+            return (y.reshape(-1, n_src) @ S).reshape(*y.shape[:-1], *parts, nw)
+        select: int | slice | None = self.member
+        if select is None and self.mean_members is not None:
+            select = slice(0, self.mean_members)
+        key = (family, ("member", select) if isinstance(select, int) else ("first", self.mean_members), id(S))
+        hit = self._folded.get(key)
+        if hit is None or hit[0] is not S:  # the entry holds S, so its id cannot be reused meanwhile
+            if len(self._folded) > 96:
+                self._folded.clear()
+            hit = self._folded[key] = (S, *committee.folded_mean(S, select))
+        _, W, b = hit
+        h = committee.hidden(x, select)  # (k, N, H)
+        return torch.addmm(b, h.transpose(0, 1).reshape(h.shape[1], -1), W).reshape(-1, *parts, nw)
 
     @staticmethod
     def _to_torch(*arrays: Any) -> tuple[bool, list[Any]]:
