@@ -26,8 +26,12 @@ from wecviz.hydro.cylinder import (
     _validate_omega,
     single_body_operators,
 )
+from wecviz.hydro.graf import pair_transfer
+from wecviz.hydro.krylov import GMRES_TOL, iterative_forces
 
 _CHUNK_BYTES = 4 * 2**20  # memory budget of one batch of system matrices (cache-sized)
+ITERATIVE_MIN_BODIES = 10
+"""``solver="auto"`` uses GMRES from this many bodies (faster from about here; docs/benchmarks.md)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -42,6 +46,8 @@ class HydroCoefficients:
             (nw, n) when ``beta`` is a float, (nw, nb, n) when ``beta`` is a 1-D array.
         beta: wave direction(s) (rad), float or (nb,) array.
         x, y: (n,) body centres (m).  radius, draft: (m).  depth, rho, g: environment.
+        iterations: (nw,) GMRES products with the system matrix per frequency (iterative
+            solver), ``None`` for the direct solve.
     """
 
     omega: NDArray
@@ -54,6 +60,7 @@ class HydroCoefficients:
     radius: float | None = None
     draft: float | None = None
     env: Environment = Environment()
+    iterations: NDArray | None = None
 
     def to_xarray(self):
         """Capytaine-layout :class:`xarray.Dataset`.
@@ -121,51 +128,22 @@ def _validate_layout(radius: float, x: ArrayLike, y: ArrayLike) -> tuple[NDArray
     return xa, ya, dist
 
 
+def _validate_solver(solver: str, tol: float, n_body: int) -> str:
+    """The solver to run ("direct" or "iterative") for ``solver`` in direct | iterative | auto."""
+    if solver not in ("direct", "iterative", "auto"):
+        raise ValueError(f"solver must be 'direct', 'iterative' or 'auto', got {solver!r}")
+    if not (isinstance(tol, (float, int)) and 0.0 < tol < 1.0):
+        raise ValueError(f"tol must be a float with 0 < tol < 1 (relative GMRES residual), got {tol!r}")
+    if solver == "auto":
+        return "iterative" if n_body >= ITERATIVE_MIN_BODIES else "direct"
+    return solver
+
+
 def _validate_beta(beta: float | ArrayLike) -> tuple[NDArray, bool]:
     arr = np.asarray(beta, dtype=float)
     if arr.ndim > 1 or not np.all(np.isfinite(arr)) or arr.size == 0:
         raise ValueError("beta must be a finite float or a non-empty 1-D array (rad)")
     return np.atleast_1d(arr), arr.ndim == 1
-
-
-# --- Graf transfer ------------------------------------------------------------------------
-
-
-def _pair_transfer(ops: SingleBodyOperators, dist: NDArray, angle: NDArray) -> NDArray:
-    """Transfer matrices t[w, pair, l, m, n] for the given pairs (emitter q -> receiver p).
-
-    ``angle`` is the direction of x_p - x_q; entries map the normalised scattered
-    coefficient (m, n) of q onto the incident coefficient (l, n) of p.
-    """
-    mmax, nx = ops.truncation.n_angular, ops.truncation.n_exchange
-    a = ops.radius
-    orders = np.arange(-mmax, mmax + 1)
-    nu = orders[None, :] - orders[:, None]  # nu[l, m] = m - l
-    nu_abs = np.arange(2 * mmax + 1)
-    k0 = ops.k0[:, None]  # (nw, 1)
-    L = dist[None, :]  # (1, npair)
-    phase = np.exp(1j * nu[None, None] * angle[None, :, None, None])  # (1, np, l, m)
-    # propagating: H_{m-l}(k0 L) / H_m(k0 a), with H_{-v} = (-1)^v H_v
-    h_l = special.hankel1e(nu_abs[None, None, :], (k0 * L)[:, :, None])  # (nw, np, 2M+1)
-    sgn_nu = np.where(nu < 0, (-1.0) ** np.abs(nu), 1.0)
-    h_nu = h_l[:, :, np.abs(nu)] * sgn_nu  # (nw, np, l, m), scaled by exp(-i k0 L)
-    h_a = special.hankel1e(np.abs(orders)[None, :], k0 * a) * np.where(orders < 0, (-1.0) ** np.abs(orders), 1.0)
-    # H_m(k0 a) scaled by exp(-i k0 a); restore exp(i k0 (L - a))
-    t = np.empty((ops.omega.size, dist.size, orders.size, orders.size, nx + 1), dtype=complex)
-    t[..., 0] = h_nu / h_a[:, None, None, :] * np.exp(1j * k0 * (L - a))[:, :, None, None] * phase
-    if nx:
-        kn = ops.kn[:, :nx]  # (nw, nx)
-        k_l = special.kve(nu_abs[None, None, None, :], (kn[:, None, :] * L[:, :, None])[..., None])  # (nw,np,nx,2M+1)
-        i_a = special.ive(np.abs(orders)[None, None, :], (kn * a)[:, :, None])  # (nw, nx, 2M+1)
-        k_a = special.kve(np.abs(orders)[None, None, :], (kn * a)[:, :, None])
-        decay = np.exp(-kn[:, None, :] * (L[:, :, None] - 2.0 * a))  # (nw, np, nx)
-        sign_l = (-1.0) ** np.abs(orders)  # (-1)^l
-        # (nw, np, l, m, n)
-        ev = k_l[:, :, :, np.abs(nu)]  # (nw, np, nx, l, m)
-        ev = ev * (sign_l[:, None] * 1.0)[None, None, None]
-        ev = ev * i_a[:, None, :, :, None] / k_a[:, None, :, None, :] * decay[..., None, None]
-        t[..., 1:] = np.moveaxis(ev, 2, -1) * phase[..., None]
-    return t
 
 
 # --- array solve --------------------------------------------------------------------------
@@ -181,6 +159,7 @@ class _ArraySolution:
     added_mass: NDArray
     radiation_damping: NDArray
     excitation_force: NDArray  # (nw, nbeta, n)
+    iterations: NDArray | None = None  # (nw,) GMRES products per frequency (iterative solver)
 
 
 def _solve(
@@ -194,7 +173,10 @@ def _solve(
     env: Environment,
     truncation: Truncation | None,
     keep_fields: bool = False,
+    solver: str = "direct",
+    tol: float = GMRES_TOL,
 ) -> _ArraySolution:
+    """Array solution by the dense LU (``solver="direct"``) or GMRES (``"iterative"``; forces only)."""
     n = x.size
     iu = np.triu_indices(n, 1)
     min_gap = float(np.min(dist[iu]) - 2 * radius) if n > 1 else None
@@ -217,12 +199,16 @@ def _solve(
     ang = (1j ** orders)[None, :] * np.exp(-1j * orders[None, :] * betas[:, None])  # (nbeta, m)
     amb = ops.wave_coefficient[:, None, None, None] * ph[..., None] * ang[None, :, None, :]  # (nw,nb,n,m)
 
-    # transfer matrices for p < q (receiver p, emitter q) and the reverse by symmetry
     nbeta = betas.size
+    if solver == "iterative" and n > 1 and not keep_fields:
+        f_all, iterations = iterative_forces(ops, bdiag, amb, x, y, dist, tol)
+        return _array_coefficients(ops, omega, f_all, nbeta, iterations=iterations)
+
+    # transfer matrices for p < q (receiver p, emitter q) and the reverse by symmetry
     if n > 1:
         p_idx, q_idx = iu
         angle = np.arctan2(y[p_idx] - y[q_idx], x[p_idx] - x[q_idx])
-        t_pq = _pair_transfer(ops, dist[p_idx, q_idx], angle)  # (nw, npair, l, m, n)
+        t_pq = pair_transfer(ops.k0, ops.kn[:, :nx], ops.radius, mmax, dist[p_idx, q_idx], angle)  # (nw, npair, l, m, n)
         parity = (-1.0) ** np.abs(orders[None, :] - orders[:, None])  # (l, m)
         t_qp = t_pq * parity[None, None, :, :, None]
     a_scat = np.zeros((nw, nbeta + n, n, nm, nv), dtype=complex)
@@ -262,6 +248,16 @@ def _solve(
 
     g_vec = ops.force  # (nw, nv), order m = 0
     f_all = np.einsum("wn,wrpn->wrp", g_vec, a_inc[:, :, :, mmax, :])  # (nw, nbeta+n, n)
+    if not keep_fields:
+        return _array_coefficients(ops, omega, f_all, nbeta)
+    return _array_coefficients(ops, omega, f_all, nbeta, a_scat[:, :nbeta], a_scat[:, nbeta:], a_inc[:, :nbeta],
+                               a_inc[:, nbeta:])
+
+
+def _array_coefficients(ops: SingleBodyOperators, omega: NDArray, f_all: NDArray, nbeta: int, *fields: NDArray,
+                        iterations: NDArray | None = None) -> _ArraySolution:
+    """A, B, F from the forces f_all (nw, nbeta + n, n) of the incident waves (G . a_I at each body)."""
+    n = f_all.shape[-1]
     exc = f_all[:, :nbeta]
     f_rad = f_all[:, nbeta:].copy()  # (nw, q, p): force on p due to q
     f_iso = 1j * omega * ops.added_mass - ops.radiation_damping
@@ -269,15 +265,17 @@ def _solve(
     f_rad = np.swapaxes(f_rad, 1, 2)  # (nw, p, q)
     added = f_rad.imag / omega[:, None, None]
     damping = -f_rad.real
+    a_scat_diff, a_scat_rad, a_inc_diff, a_inc_rad = fields or (None,) * 4
     return _ArraySolution(
         ops=ops,
-        a_scat_diff=a_scat[:, :nbeta] if keep_fields else None,
-        a_scat_rad=a_scat[:, nbeta:] if keep_fields else None,
-        a_inc_diff=a_inc[:, :nbeta] if keep_fields else None,
-        a_inc_rad=a_inc[:, nbeta:] if keep_fields else None,
+        a_scat_diff=a_scat_diff,
+        a_scat_rad=a_scat_rad,
+        a_inc_diff=a_inc_diff,
+        a_inc_rad=a_inc_rad,
         added_mass=added,
         radiation_damping=damping,
         excitation_force=exc,
+        iterations=iterations,
     )
 
 
@@ -290,6 +288,8 @@ def solve_array(
     beta: float | ArrayLike = 0.0,
     env: Environment = Environment(),
     truncation: Truncation | None = None,
+    solver: str = "auto",
+    tol: float = GMRES_TOL,
 ) -> HydroCoefficients:
     """Heave A (kg), B (N s/m) and excitation forces (N/m, phase at the global origin) of an array.
 
@@ -298,13 +298,17 @@ def solve_array(
         x, y: (n,) centres (m); centre distances must exceed 2a.
         omega: (nw,) rad/s.  beta: wave direction (rad), float or 1-D array.
         env: fluid and depth.  truncation: orders (automatic where ``None``).
+        solver: "direct" (dense LU per frequency, the reference), "iterative" (GMRES,
+            :mod:`wecviz.hydro.krylov`) or "auto" (iterative from ``ITERATIVE_MIN_BODIES`` bodies).
+        tol: GMRES relative residual per right-hand side, 0 < tol < 1 (iterative solver only).
     """
     _validate_body(radius, draft, env)
     w = _validate_omega(omega)
     xa, ya, dist = _validate_layout(radius, x, y)
     betas, is_array = _validate_beta(beta)
+    method = _validate_solver(solver, tol, xa.size)
     with blas_threads():
-        sol = _solve(float(radius), float(draft), xa, ya, dist, w, betas, env, truncation)
+        sol = _solve(float(radius), float(draft), xa, ya, dist, w, betas, env, truncation, solver=method, tol=tol)
     exc = sol.excitation_force if is_array else sol.excitation_force[:, 0]
     return HydroCoefficients(
         omega=w.copy(),
@@ -317,6 +321,7 @@ def solve_array(
         radius=float(radius),
         draft=float(draft),
         env=env,
+        iterations=sol.iterations,
     )
 
 

@@ -1,0 +1,272 @@
+"""Iterative MS solve for large arrays: GMRES on the Kagemoto-Yue system, matrix-free per mode.
+
+The array system ``(I - B T) a_S = rhs`` (scattered coefficients, normalised bases of
+:mod:`wecviz.hydro.cylinder`) is already preconditioned by the isolated-body diffraction
+operators ``B`` (block diagonal): its spectrum clusters about 1 with the spread of the
+inter-body coupling ``B T``, so restarted GMRES converges in a number of iterations that
+hardly grows with the number of bodies (docs/hydrodynamics.md, "Iterative solver").
+
+Per frequency the operator is applied without assembling ``B T``:
+
+* the Graf matrices ``T_pq`` are diagonal in the vertical mode n, so ``T`` is applied as one
+  (n_body (2M+1))-square product per exchanged mode, on all right-hand sides at once;
+* evanescent mode n of a pair is dropped where ``max|B[:, n]| max|t_pq[:, :, n]| <
+  EVANESCENT_CUTOFF`` (``t`` decays like K_nu(k_n L)); the kept modes of far-reaching pairs
+  are block-sparse (BSR) products;
+* ``B`` is applied per angular order as an (N_int+1)-square product.
+
+The diffraction and the n_body radiation problems are one block of right-hand sides (one
+Krylov space per column, advanced together so that every step is a matrix-matrix product);
+frequencies run on worker threads (:func:`wecviz.hydro._threads.parallel_map`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy import sparse
+
+from wecviz.hydro._threads import parallel_map
+from wecviz.hydro.cylinder import SingleBodyOperators
+from wecviz.hydro.graf import pair_transfer
+
+GMRES_TOL = 1e-5
+"""Default relative residual ||b - A x|| / ||b|| per right-hand side."""
+GMRES_RESTART = 40
+GMRES_MAX_RESTARTS = 10
+EVANESCENT_CUTOFF = 1e-6
+"""An exchanged evanescent mode n of a pair is dropped where every entry of its block of B T is
+below this; each dropped entry is below it, so the dropped operator has an infinity norm below
+EVANESCENT_CUTOFF (2M+1) N_int n_body (docs/hydrodynamics.md)."""
+DENSE_FRACTION = 0.3
+"""A mode whose kept pairs exceed this fraction of all pairs is applied as a dense product."""
+REORTHOGONALISE = 0.7
+"""A second Gram-Schmidt pass runs when the projection removed more than 30 % of the norm."""
+BASIS_BYTES = 64 * 2**20
+"""Memory of one Krylov basis, (restart+1) x unknowns x right-hand sides per block (complex)."""
+_REACH_POINTS = 64
+
+
+class GmresNotConverged(RuntimeError):
+    """Raised when GMRES does not reach its tolerance within its restarts."""
+
+
+def batched_gmres(
+    apply: Callable[[NDArray], NDArray],
+    b: NDArray,
+    tol: float = GMRES_TOL,
+    restart: int = GMRES_RESTART,
+    max_restarts: int = GMRES_MAX_RESTARTS,
+) -> tuple[NDArray, int]:
+    """Solve ``A x_i = b_i`` for every row b_i of b (r, n) by restarted GMRES.
+
+    Each system has its own Krylov space; they advance together, so ``apply`` (A applied to
+    every row, (r, n) -> (r, n)) is called once per step and the Gram-Schmidt projections
+    (classical, with a second pass where needed) are batched products. Stops when every relative residual
+    ``||b_i - A x_i|| / ||b_i||`` is <= ``tol``. Returns (x, number of calls of ``apply``).
+
+    Raises:
+        GmresNotConverged: a residual still exceeds ``tol`` after the restarts.
+    """
+    r, n = b.shape
+    x = np.zeros_like(b)
+    b_norm = np.linalg.norm(b, axis=1)
+    target = tol * np.where(b_norm > 0, b_norm, 1.0)
+    products = 0
+    for cycle in range(max_restarts):
+        res = b - apply(x) if cycle else b.copy()
+        products += bool(cycle)
+        beta = np.linalg.norm(res, axis=1)
+        if np.all(beta <= target):
+            return x, products
+        basis = np.zeros((r, restart + 1, n), dtype=complex)
+        basis[:, 0] = res / np.where(beta > 0, beta, 1.0)[:, None]
+        hess = np.zeros((r, restart + 1, restart), dtype=complex)
+        cos = np.zeros((r, restart), dtype=complex)
+        sin = np.zeros((r, restart), dtype=complex)
+        g = np.zeros((r, restart + 1), dtype=complex)
+        g[:, 0] = beta
+        steps = restart
+        for j in range(restart):
+            w = apply(basis[:, j])
+            products += 1
+            v = basis[:, : j + 1]  # (r, j+1, n), orthonormal per system
+            w_norm = np.linalg.norm(w, axis=1)
+            for _ in range(2):  # classical Gram-Schmidt h = V^H w, w -= V h; repeated if w shrank
+                h = np.matmul(v, w.conj()[:, :, None])[:, :, 0].conj()
+                w -= np.matmul(h[:, None, :], v)[:, 0]
+                hess[:, : j + 1, j] += h
+                h_next = np.linalg.norm(w, axis=1)
+                if np.all(h_next > REORTHOGONALISE * w_norm):  # "twice is enough" (Kahan-Parlett)
+                    break
+                w_norm = h_next
+            hess[:, j + 1, j] = h_next
+            basis[:, j + 1] = w / np.where(h_next > 0, h_next, 1.0)[:, None]
+            for i in range(j):  # previous Givens rotations on the new column
+                hi, hk = hess[:, i, j].copy(), hess[:, i + 1, j].copy()
+                hess[:, i, j] = cos[:, i].conj() * hi + sin[:, i].conj() * hk
+                hess[:, i + 1, j] = -sin[:, i] * hi + cos[:, i] * hk
+            diag, below = hess[:, j, j].copy(), hess[:, j + 1, j].copy()
+            denom = np.sqrt(np.abs(diag) ** 2 + np.abs(below) ** 2)
+            safe = np.where(denom > 0, denom, 1.0)
+            cos[:, j] = np.where(denom > 0, diag / safe, 1.0)
+            sin[:, j] = below / safe
+            hess[:, j, j] = denom
+            hess[:, j + 1, j] = 0.0
+            g[:, j + 1] = -sin[:, j] * g[:, j]
+            g[:, j] = cos[:, j].conj() * g[:, j]
+            if np.all(np.abs(g[:, j + 1]) <= target):
+                steps = j + 1
+                break
+        y = np.zeros((r, steps), dtype=complex)  # back substitution, every system at once
+        for i in range(steps - 1, -1, -1):
+            acc = g[:, i] - np.einsum("rk,rk->r", hess[:, i, i + 1 : steps], y[:, i + 1 : steps])
+            diag = hess[:, i, i]
+            y[:, i] = np.where(diag != 0, acc / np.where(diag != 0, diag, 1.0), 0.0)
+        x = x + np.matmul(y[:, None, :], basis[:, :steps])[:, 0]
+    res = np.linalg.norm(b - apply(x), axis=1)
+    if np.all(res <= target):
+        return x, products + 1
+    raise GmresNotConverged(
+        f"GMRES: relative residual {float(np.max(res / np.where(b_norm > 0, b_norm, 1.0))):.3g} > tol = {tol:.3g} "
+        f"after {max_restarts} restarts of {restart} steps"
+    )
+
+
+@dataclass(frozen=True)
+class _Exchange:
+    """The Graf operator T of one frequency, per exchanged vertical mode: (n_body (2M+1))-square."""
+
+    modes: list  # per mode n: dense ndarray or scipy BSR matrix
+    n_body: int
+    n_orders: int
+
+    def apply(self, coeff: NDArray) -> NDArray:
+        """(T a) for a of shape (nv, n_body (2M+1), r): incident coefficients from the other bodies."""
+        out = np.empty_like(coeff)
+        for n, mat in enumerate(self.modes):
+            out[n] = mat @ coeff[n]
+        return out
+
+
+def _exchange(
+    ops: SingleBodyOperators, w: int, bdiag: NDArray, x: NDArray, y: NDArray, dist: NDArray
+) -> _Exchange:
+    """Build T at frequency index ``w``, dropping the negligible evanescent pair blocks."""
+    n_body = x.size
+    mmax, nx = ops.truncation.n_angular, ops.truncation.n_exchange
+    nm = 2 * mmax + 1
+    k0, kn = ops.k0[w : w + 1], ops.kn[w : w + 1, :nx]
+    p_idx, q_idx = np.triu_indices(n_body, 1)
+    pair_dist = dist[p_idx, q_idx]
+    angle = np.arctan2(y[p_idx] - y[q_idx], x[p_idx] - x[q_idx])
+    orders = np.arange(-mmax, mmax + 1)
+    parity = (-1.0) ** np.abs(orders[None, :] - orders[:, None])  # (l, m): t_qp = parity t_pq
+
+    # reach of each evanescent mode: |t| decreases with L (K_nu is decreasing), so sample it
+    grid = np.geomspace(pair_dist.min(), max(pair_dist.max(), pair_dist.min() * 1.001), _REACH_POINTS)
+    tau = np.abs(pair_transfer(k0, kn, ops.radius, mmax, grid, np.zeros_like(grid))[0, ..., 1:]).max(axis=(1, 2))
+    weight = np.abs(bdiag[:, :, 1:]).max(axis=(0, 1))  # (nx,): largest response to mode n
+    small = weight[None, :] * tau < EVANESCENT_CUTOFF  # (grid, nx), monotone in the grid
+    reach = np.where(small.any(axis=0), grid[np.argmax(small, axis=0)], np.inf)  # keep L < reach
+    reach = np.where(small[0], 0.0, reach)
+
+    near = pair_dist < (reach.max() if nx else 0.0)
+    t_near = pair_transfer(k0, kn, ops.radius, mmax, pair_dist[near], angle[near])[0]  # (np_near, l, m, nv)
+    t_far = pair_transfer(k0, kn[:, :0], ops.radius, mmax, pair_dist[~near], angle[~near])[0]
+
+    prop = np.zeros((n_body, nm, n_body, nm), dtype=complex)
+    for sel, t in ((near, t_near), (~near, t_far)):
+        prop[p_idx[sel], :, q_idx[sel], :] = t[..., 0]
+        prop[q_idx[sel], :, p_idx[sel], :] = t[..., 0] * parity
+    modes: list = [prop.reshape(n_body * nm, n_body * nm)]
+    p_near, q_near, d_near = p_idx[near], q_idx[near], pair_dist[near]
+    for n in range(1, nx + 1):
+        keep = d_near < reach[n - 1]
+        blocks = t_near[keep, :, :, n]
+        rows = np.concatenate([p_near[keep], q_near[keep]])
+        cols = np.concatenate([q_near[keep], p_near[keep]])
+        data = np.concatenate([blocks, blocks * parity])
+        if keep.sum() > DENSE_FRACTION * p_idx.size:
+            dense = np.zeros((n_body, nm, n_body, nm), dtype=complex)
+            dense[rows, :, cols, :] = data
+            modes.append(dense.reshape(n_body * nm, n_body * nm))
+        else:
+            order = np.lexsort((cols, rows))
+            indptr = np.concatenate([[0], np.cumsum(np.bincount(rows, minlength=n_body))])
+            modes.append(sparse.bsr_matrix((data[order], cols[order], indptr), shape=(n_body * nm, n_body * nm),
+                                           blocksize=(nm, nm)))
+    return _Exchange(modes=modes, n_body=n_body, n_orders=nm)
+
+
+def iterative_forces(
+    ops: SingleBodyOperators,
+    bdiag: NDArray,
+    amb: NDArray,
+    x: NDArray,
+    y: NDArray,
+    dist: NDArray,
+    tol: float = GMRES_TOL,
+) -> tuple[NDArray, NDArray]:
+    """Forces from the incident waves of every diffraction and radiation problem, by GMRES.
+
+    Args:
+        ops: single-body operators on the frequency grid.
+        bdiag: (nw, 2M+1, N_int+1, N_int+1) diffraction blocks for orders -M..M.
+        amb: (nw, nbeta, n_body, 2M+1) ambient-wave incident coefficients (propagating mode).
+        x, y: (n_body,) centres (m), n_body >= 2.  dist: (n_body, n_body) centre distances (m).
+        tol: GMRES relative residual per right-hand side.
+
+    Returns:
+        f_all: (nw, nbeta + n_body, n_body) complex: G . a_I at each body, problems in the order
+            of :func:`wecviz.hydro.interaction._solve` (directions, then radiating body q;
+            the radiation part excludes the isolated-body force).
+        iterations: (nw,) GMRES products with the system matrix (all blocks of right-hand sides).
+    """
+    n_body = x.size
+    mmax, nx = ops.truncation.n_angular, ops.truncation.n_exchange
+    nm, nv = 2 * mmax + 1, nx + 1
+    nw, nbeta = amb.shape[0], amb.shape[1]
+    n_rhs = nbeta + n_body
+    f_all = np.empty((nw, n_rhs, n_body), dtype=complex)
+    iterations = np.zeros(nw, dtype=int)
+
+    def one_frequency(w: int) -> None:
+        bd = bdiag[w]  # (m, n, l)
+        exch = _exchange(ops, w, bd, x, y, dist)
+
+        def b_times(coeff: NDArray) -> NDArray:  # (nv, n_body, nm, r) -> same: B per order
+            r = coeff.shape[-1]
+            by_order = coeff.transpose(2, 0, 1, 3).reshape(nm, nv, n_body * r)
+            out = np.matmul(bd, by_order).reshape(nm, nv, n_body, r)
+            return out.transpose(1, 2, 0, 3)
+
+        def system(rows: NDArray) -> NDArray:  # (I - B T) on rows flattened as (nv, n_body, nm)
+            vec = rows.T
+            r = vec.shape[-1]
+            incident = exch.apply(vec.reshape(nv, n_body * nm, r)).reshape(nv, n_body, nm, r)
+            return (vec - b_times(incident).reshape(vec.shape)).T
+
+        rhs = np.zeros((nv, n_body, nm, n_rhs), dtype=complex)
+        rhs[0, :, :, :nbeta] = np.moveaxis(amb[w], 0, -1)  # ambient incident waves, B applied below
+        rhs[:, :, :, :nbeta] = b_times(rhs[:, :, :, :nbeta])
+        rhs[:, np.arange(n_body), mmax, nbeta + np.arange(n_body)] = ops.radiation[w, :nv][:, None]
+        rhs = rhs.reshape(nv * n_body * nm, n_rhs)
+        scat = np.empty_like(rhs)
+        per_block = max(1, BASIS_BYTES // (16 * (GMRES_RESTART + 1) * rhs.shape[0]))
+        n_blocks = -(-n_rhs // per_block)
+        bounds = np.linspace(0, n_rhs, n_blocks + 1).round().astype(int)
+        for start, stop in zip(bounds[:-1], bounds[1:]):
+            cols = slice(start, stop)
+            solution, count = batched_gmres(system, np.ascontiguousarray(rhs[:, cols].T), tol)
+            scat[:, cols] = solution.T
+            iterations[w] += count
+        incident = exch.apply(scat.reshape(nv, n_body * nm, n_rhs)).reshape(nv, n_body, nm, n_rhs)
+        incident[0, :, :, :nbeta] += np.moveaxis(amb[w], 0, -1)
+        f_all[w] = np.einsum("n,npr->rp", ops.force[w], incident[:, :, mmax, :])
+
+    parallel_map(one_frequency, range(nw))
+    return f_all, iterations
