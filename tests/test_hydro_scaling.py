@@ -99,13 +99,13 @@ def test_far_pairs_drop_their_evanescent_exchange():
 def test_batched_gmres_solves_each_system_and_reports_failure():
     rng = np.random.default_rng(3)
     n, r = 60, 4
-    mat = np.eye(n) + 0.3 * (rng.standard_normal((n, n)) + 1j * rng.standard_normal((n, n))) / np.sqrt(n)
+    k = 0.3 * (rng.standard_normal((n, n)) + 1j * rng.standard_normal((n, n))) / np.sqrt(n)
     b = rng.standard_normal((r, n)) + 1j * rng.standard_normal((r, n))
-    x, products = krylov.batched_gmres(lambda v: v @ mat.T, b, tol=1e-10)
+    x, products = krylov.batched_gmres(lambda v: v @ k.T, b, tol=1e-10)
     assert products < n
-    assert np.allclose(x, np.linalg.solve(mat, b.T).T, rtol=0, atol=1e-8)
+    assert np.allclose(x, np.linalg.solve(np.eye(n) - k, b.T).T, rtol=0, atol=1e-8)
     with pytest.raises(krylov.GmresNotConverged, match="residual"):
-        krylov.batched_gmres(lambda v: v @ mat.T, b, tol=1e-12, restart=2, max_restarts=2)
+        krylov.batched_gmres(lambda v: v @ k.T, b, tol=1e-12, restart=2, max_restarts=2)
 
 
 @pytest.mark.parametrize("kwargs, field", [({"solver": "lu"}, "solver"), ({"tol": 0.0}, "tol"),

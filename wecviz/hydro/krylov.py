@@ -55,18 +55,20 @@ class GmresNotConverged(RuntimeError):
 
 
 def batched_gmres(
-    apply: Callable[[NDArray], NDArray],
+    apply_k: Callable[[NDArray], NDArray],
     b: NDArray,
     tol: float = GMRES_TOL,
     restart: int = GMRES_RESTART,
     max_restarts: int = GMRES_MAX_RESTARTS,
 ) -> tuple[NDArray, int]:
-    """Solve ``A x_i = b_i`` for every row b_i of b (r, n) by restarted GMRES.
+    """Solve ``(I - K) x_i = b_i`` for every row b_i of b (r, n) by restarted GMRES.
 
-    Each system has its own Krylov space; they advance together, so ``apply`` (A applied to
+    Each system has its own Krylov space; they advance together, so ``apply_k`` (K applied to
     every row, (r, n) -> (r, n)) is called once per step and the Gram-Schmidt projections
-    (classical, with a second pass where needed) are batched products. Stops when every relative residual
-    ``||b_i - A x_i|| / ||b_i||`` is <= ``tol``. Returns (x, number of calls of ``apply``).
+    (classical, with a second pass where needed) are batched products. The Arnoldi process
+    runs on K (the same Krylov space as I - K; the Hessenberg matrix of I - K is [I; 0] - H_K),
+    so the projections do not cancel the identity part. Stops when every relative residual
+    ``||b_i - (I - K) x_i|| / ||b_i||`` is <= ``tol``. Returns (x, number of calls of ``apply_k``).
 
     Raises:
         GmresNotConverged: a residual still exceeds ``tol`` after the restarts.
@@ -77,7 +79,7 @@ def batched_gmres(
     target = tol * np.where(b_norm > 0, b_norm, 1.0)
     products = 0
     for cycle in range(max_restarts):
-        res = b - apply(x) if cycle else b.copy()
+        res = b - x + apply_k(x) if cycle else b.copy()
         products += bool(cycle)
         beta = np.linalg.norm(res, axis=1)
         if np.all(beta <= target):
@@ -91,19 +93,20 @@ def batched_gmres(
         g[:, 0] = beta
         steps = restart
         for j in range(restart):
-            w = apply(basis[:, j])
+            w = apply_k(basis[:, j])
             products += 1
             v = basis[:, : j + 1]  # (r, j+1, n), orthonormal per system
             w_norm = np.linalg.norm(w, axis=1)
             for _ in range(2):  # classical Gram-Schmidt h = V^H w, w -= V h; repeated if w shrank
                 h = np.matmul(v, w.conj()[:, :, None])[:, :, 0].conj()
                 w -= np.matmul(h[:, None, :], v)[:, 0]
-                hess[:, : j + 1, j] += h
+                hess[:, : j + 1, j] -= h
                 h_next = np.linalg.norm(w, axis=1)
                 if np.all(h_next > REORTHOGONALISE * w_norm):  # "twice is enough" (Kahan-Parlett)
                     break
                 w_norm = h_next
-            hess[:, j + 1, j] = h_next
+            hess[:, j, j] += 1.0
+            hess[:, j + 1, j] = -h_next
             basis[:, j + 1] = w / np.where(h_next > 0, h_next, 1.0)[:, None]
             for i in range(j):  # previous Givens rotations on the new column
                 hi, hk = hess[:, i, j].copy(), hess[:, i + 1, j].copy()
@@ -127,7 +130,7 @@ def batched_gmres(
             diag = hess[:, i, i]
             y[:, i] = np.where(diag != 0, acc / np.where(diag != 0, diag, 1.0), 0.0)
         x = x + np.matmul(y[:, None, :], basis[:, :steps])[:, 0]
-    res = np.linalg.norm(b - apply(x), axis=1)
+    res = np.linalg.norm(b - x + apply_k(x), axis=1)
     if np.all(res <= target):
         return x, products + 1
     raise GmresNotConverged(
@@ -244,11 +247,11 @@ def iterative_forces(
             out = np.matmul(bd, by_order).reshape(nm, nv, n_body, r)
             return out.transpose(1, 2, 0, 3)
 
-        def system(rows: NDArray) -> NDArray:  # (I - B T) on rows flattened as (nv, n_body, nm)
+        def coupling(rows: NDArray) -> NDArray:  # K = B T on rows flattened as (nv, n_body, nm)
             vec = rows.T
             r = vec.shape[-1]
             incident = exch.apply(vec.reshape(nv, n_body * nm, r)).reshape(nv, n_body, nm, r)
-            return (vec - b_times(incident).reshape(vec.shape)).T
+            return b_times(incident).reshape(vec.shape).T
 
         rhs = np.zeros((nv, n_body, nm, n_rhs), dtype=complex)
         rhs[0, :, :, :nbeta] = np.moveaxis(amb[w], 0, -1)  # ambient incident waves, B applied below
@@ -261,7 +264,7 @@ def iterative_forces(
         bounds = np.linspace(0, n_rhs, n_blocks + 1).round().astype(int)
         for start, stop in zip(bounds[:-1], bounds[1:]):
             cols = slice(start, stop)
-            solution, count = batched_gmres(system, np.ascontiguousarray(rhs[:, cols].T), tol)
+            solution, count = batched_gmres(coupling, np.ascontiguousarray(rhs[:, cols].T), tol)
             scat[:, cols] = solution.T
             iterations[w] += count
         incident = exch.apply(scat.reshape(nv, n_body * nm, n_rhs)).reshape(nv, n_body, nm, n_rhs)
