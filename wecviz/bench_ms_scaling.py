@@ -12,6 +12,7 @@ import argparse
 import os
 import time
 from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
@@ -113,11 +114,11 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--dense-max", type=int, default=40, help="largest N timed with the dense solve")
     args = parser.parse_args(argv)
     ns = tuple(int(v) for v in args.ns.split(","))
-    print(f"load at start: {open('/proc/loadavg').read().strip()}", flush=True)
+    print(f"load at start: {Path('/proc/loadavg').read_text().strip()}", flush=True)
     ms_scaling_benchmark(ns, args.n_omega, args.dense_max,
                          lambda row: print(f"{row['name']:<58} {row['value']:12.4g} {row['unit']:<3} {row['note']}",
                                            flush=True))
-    print(f"load at end: {open('/proc/loadavg').read().strip()}", flush=True)
+    print(f"load at end: {Path('/proc/loadavg').read_text().strip()}", flush=True)
 
 
 if __name__ == "__main__":

@@ -1,11 +1,12 @@
-"""Multiple scattering between identical heaving cylinders (Kagemoto & Yue direct matrix method).
+"""Multiple scattering between identical heaving cylinders (Kagemoto & Yue interaction method).
 
 Each body's field is expanded in its own partial waves (angular orders -M..M, the
 propagating mode and N_int evanescent modes, normalised as in
-:mod:`wecviz.hydro.cylinder`). Graf's addition theorem maps the waves scattered by
-body q onto the incident waves of body p (overflow-safe scaled Bessel ratios); the
-array system ``(I - B T) a_S = rhs`` is solved with one LU per frequency for every
-radiation and diffraction right-hand side. Conventions: :mod:`wecviz.conventions`.
+:mod:`wecviz.hydro.cylinder`). Graf's addition theorem (:mod:`wecviz.hydro.graf`) maps the
+waves scattered by body q onto the incident waves of body p; the array system
+``(I - B T) a_S = rhs`` is solved for every radiation and diffraction right-hand side with one
+dense LU per frequency (the reference) or, for large arrays, by GMRES
+(:mod:`wecviz.hydro.krylov`). Conventions: :mod:`wecviz.conventions`.
 """
 
 from __future__ import annotations

@@ -22,6 +22,7 @@ frequencies run on worker threads (:func:`wecviz.hydro._threads.parallel_map`).
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -262,7 +263,7 @@ def iterative_forces(
         per_block = max(1, BASIS_BYTES // (16 * (GMRES_RESTART + 1) * rhs.shape[0]))
         n_blocks = -(-n_rhs // per_block)
         bounds = np.linspace(0, n_rhs, n_blocks + 1).round().astype(int)
-        for start, stop in zip(bounds[:-1], bounds[1:]):
+        for start, stop in itertools.pairwise(bounds):
             cols = slice(start, stop)
             solution, count = batched_gmres(coupling, np.ascontiguousarray(rhs[:, cols].T), tol)
             scat[:, cols] = solution.T
