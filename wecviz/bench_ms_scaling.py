@@ -70,7 +70,8 @@ def ms_scaling_benchmark(
         if progress is not None:
             progress(row)
 
-    timed: dict[str, tuple[list[int], list[float]]] = {"direct": ([], []), "iterative": ([], [])}
+    timed: dict[str, tuple[list[int], list[float], list[float]]] = {"direct": ([], [], []),
+                                                                     "iterative": ([], [], [])}
     for n in ns:
         x, y = grid_farm(n)
         results = {}
@@ -82,6 +83,7 @@ def ms_scaling_benchmark(
             wall, cpu = time.perf_counter() - t0, time.process_time() - c0
             timed[solver][0].append(n)
             timed[solver][1].append(wall)
+            timed[solver][2].append(cpu)
             load = os.getloadavg()[0]
             add({"name": f"MS {solver}, N = {n}, {omega.size} omega: wall", "value": wall, "unit": "s",
                          "note": f"1-min load {load:.1f} at the end"})
@@ -95,14 +97,16 @@ def ms_scaling_benchmark(
                    for k in ("added_mass", "radiation_damping", "excitation_force")]
             add({"name": f"iterative vs dense, N = {n}: max deviation", "value": max(dev), "unit": "",
                          "note": "A {:.1e}, B {:.1e}, F {:.1e} (per-frequency max-entry relative)".format(*dev)})
-    for solver, (n_list, secs) in timed.items():
-        if len(n_list) >= 2:
+    for solver, (n_list, walls, cpus) in timed.items():
+        if len(n_list) < 2:
+            continue
+        for kind, secs in (("wall", walls), ("CPU", cpus)):
             p, c = _fit_exponent(n_list, secs)
-            add({"name": f"MS {solver}: fitted exponent p (wall = c N^p)", "value": p, "unit": "",
-                         "note": f"N = {', '.join(map(str, n_list))}; c = {c:.3g} s"})
+            add({"name": f"MS {solver}: fitted exponent p ({kind} = c N^p)", "value": p, "unit": "",
+                 "note": f"N = {', '.join(map(str, n_list))}; c = {c:.3g} s"})
             if solver == "direct" and max(ns) > max(n_list):
-                add({"name": f"MS direct, N = {max(ns)}: extrapolated wall", "value": c * max(ns) ** p,
-                             "unit": "s", "note": "from the fitted exponent (not run)"})
+                add({"name": f"MS direct, N = {max(ns)}: extrapolated {kind}", "value": c * max(ns) ** p,
+                     "unit": "s", "note": "from the fitted exponent (not run)"})
     return rows
 
 
