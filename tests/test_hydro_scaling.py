@@ -113,3 +113,17 @@ def test_batched_gmres_solves_each_system_and_reports_failure():
 def test_bad_solver_arguments_name_the_field(kwargs, field):
     with pytest.raises(ValueError, match=field):
         solve_array(2.0, 1.0, [0.0, 10.0], [0.0, 0.0], [1.0], **kwargs)
+
+
+def test_scaling_benchmark_rows():
+    from wecviz.bench_ms_scaling import grid_farm, ms_scaling_benchmark
+
+    x, y = grid_farm(5)
+    assert np.allclose(x, [0, 20, 40, 0, 20]) and np.allclose(y, [0, 0, 0, 20, 20])
+    seen = []
+    rows = ms_scaling_benchmark(ns=(2, 3, 4), n_omega=2, dense_max=3, progress=seen.append)
+    assert seen == rows and all(set(r) == {"name", "value", "unit", "note"} for r in rows)
+    names = {r["name"]: r["value"] for r in rows}
+    assert names["iterative vs dense, N = 3: max deviation"] < 1e-3
+    assert "MS direct, N = 4, 2 omega: wall" not in names and "MS direct, N = 4: extrapolated wall" in names
+    assert np.isfinite(names["MS iterative: fitted exponent p (CPU = c N^p)"])
