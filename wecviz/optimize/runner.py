@@ -34,7 +34,7 @@ class GASettings:
     """GA settings (pymoo ``GA``): real-coded, binary tournament by (constraint violation, fitness).
 
     Attributes:
-        pop_size: population size (the issue's 200).
+        pop_size: population size (default 200; the paper gives none: its n_r = 200 counts regular waves).
         n_gen: number of generations (100).
         seed: seed of the algorithm's random generator (``None``: not reproducible).
         crossover_prob: SBX crossover probability per mating.
