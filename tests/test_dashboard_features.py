@@ -202,7 +202,8 @@ def test_refine_keeps_or_improves_pv_and_feasibility_and_apply_uses_it():
     assert buttons(tab)["refine"] is False and buttons(tab)["start"] is False
     tab.apply.clicks += 1
     assert same_design(model.design, r.refined_design)
-    assert model.metrics.p_v_kw_per_m3 == pytest.approx(r.p_v_refined, rel=1e-9)
+    # the layout path evaluates in double precision, the optimiser's in single (complex64 solve, <= 1.3e-7 on p_v)
+    assert model.metrics.p_v_kw_per_m3 == pytest.approx(r.p_v_refined, rel=1e-6)
     model.jobs.shutdown()
 
 

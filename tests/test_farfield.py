@@ -139,19 +139,22 @@ def test_chunk_sizes_follow_the_budget(terms):
 
 
 MEMORY_SCRIPT = """
-import resource, sys, numpy as np
+import sys, tracemalloc, numpy as np
 from wecviz.evaluate import FarmEvaluator
 from wecviz.learn.truncation import grid_layout
 from wecviz.sites import load_site
 ev = FarmEvaluator(load_site("N46229"), method="sm-mbe")
-ev.memory_bytes = int(sys.argv[1])
-def run(n, P):
+def peak_mb(n, P, budget):
+    ev.memory_bytes = budget
     x, y = grid_layout(n, 20.0)
+    tracemalloc.reset_peak()
+    base = tracemalloc.get_traced_memory()[0]
     ev.evaluate_population(np.full(P, 3.0), np.full(P, 0.5), np.repeat(x[None], P, 0), np.repeat(y[None], P, 0),
                            np.full((P, n), 5e5), np.full((P, n), -5e3))
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-base = run(30, 2)  # models loaded, caches warm: the peak of one capped chunk (2 designs)
-print(run(30, 8) - base)
+    return (tracemalloc.get_traced_memory()[1] - base) / 2**20
+tracemalloc.start()
+peak_mb(30, 1, 2**40)  # models loaded, caches warm
+print(peak_mb(30, 8, 64 * 2**20), peak_mb(30, 8, 2**40))
 """
 
 
@@ -159,19 +162,15 @@ def test_population_memory_is_capped():
     """Eight 30-device designs (spread on, 200 frequencies) within a 64 MB population budget.
 
     The budget gives chunks of 2 designs; the same population in one chunk (no cap) needs
-    several times more. Measured: 25 MB against 115 MB. At N = 100 with the default
-    0.5 GB budget: 3 designs grow the peak RSS by 345 MB (608 MB in one chunk).
+    several times more. The peak is that of the traced (numpy and Python) allocations, which,
+    unlike the process's peak RSS, does not depend on what ran before. RSS, measured by hand: at
+    N = 100 with the default 0.5 GB budget, 3 designs grow the peak RSS by 345 MB (608 MB in one chunk).
     """
-    budgets = {"capped": 64 * 2**20, "uncapped": 2**40}
-    procs = {k: subprocess.Popen([sys.executable, "-c", MEMORY_SCRIPT, str(b)], stdout=subprocess.PIPE, text=True,
-                                 cwd=REPO) for k, b in budgets.items()}  # one fresh process each: peaks independent
-    growth = {}
-    for k, proc in procs.items():
-        out, _ = proc.communicate(timeout=300)
-        assert proc.returncode == 0, k
-        growth[k] = float(out.split()[-1])
-    assert growth["capped"] < 64, growth
-    assert growth["uncapped"] > 2 * max(growth["capped"], 10.0), growth
+    out = subprocess.run([sys.executable, "-c", MEMORY_SCRIPT], capture_output=True, text=True, cwd=REPO,
+                         timeout=300, check=True)
+    capped, uncapped = (float(v) for v in out.stdout.split())  # peak numpy/Python allocations (tracemalloc), MB
+    assert capped < 64, (capped, uncapped)
+    assert uncapped > 2 * capped, (capped, uncapped)
 
 
 def test_trust_rule_covers_the_measurements():
