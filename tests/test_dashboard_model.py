@@ -204,10 +204,10 @@ def test_dashboard_session_builds_without_a_browser(factory):
     assert all(isinstance(v.__panel__(), pn.viewable.Viewable) for v in views)
     html0 = s.layout.cards.object
     assert 'data-key="p_v"' in html0 and "kW/m³" in html0
-    # a simulated drop on the map goes through the PointDraw stream into the model
+    # a simulated drop on the map goes through the map's data source into the model
     xs, ys = list(s.model.x), list(s.model.y)
     xs[4], ys[4] = 110.0, -95.0
-    s.layout.draw.event(data={"x": xs, "y": ys, "wec": list(range(5)), "status": ["ok"] * 5})
+    s.layout.layout_map.drop(xs, ys)
     assert s.model.design.x[4] == 110.0 and s.layout.cards.object != html0
     assert s.layout.table.value["x (m)"].iloc[4] == 110.0
     s.compare.run_current()

@@ -46,9 +46,8 @@ def drag_times(n: int = 9) -> dict[str, float]:
     for k in range(n):
         xs, ys = list(m.x), list(m.y)
         xs[4], ys[4] = 70.0 + 4.0 * k, -40.0 - 3.0 * k
-        data = {"x": xs, "y": ys, "wec": list(range(5)), "status": ["ok"] * 5}
         t0 = time.perf_counter()
-        s.layout.draw.event(data=data)  # PointDraw -> model -> metrics -> every Layout-tab view
+        s.layout.layout_map.drop(xs, ys)  # map source -> model -> metrics -> every Layout-tab view
         full.append(time.perf_counter() - t0)
         xs[4] += 1.0
         t0 = time.perf_counter()

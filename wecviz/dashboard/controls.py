@@ -40,11 +40,20 @@ class Controls(pn.viewable.Viewer):
             model, parameters=["pto_damping", "pto_stiffness"], show_name=False, sizing_mode="stretch_width",
             widgets={"pto_damping": {**slider, "label": "PTO damping B (N s/m)", "format": "0,0"},
                      "pto_stiffness": {**slider, "label": "PTO stiffness K (N/m)", "format": "0,0"}})
-        self.farm_pto.visible = model.control == "farm"
+        self.pto_inputs = pn.Row(
+            pn.widgets.FloatInput.from_param(model.param.pto_damping, name="B (N s/m)", step=5e3,
+                                             sizing_mode="stretch_width"),
+            pn.widgets.FloatInput.from_param(model.param.pto_stiffness, name="K (N/m)", step=1e3,
+                                             sizing_mode="stretch_width"),
+            sizing_mode="stretch_width", css_classes=["wv-pto-inputs"])
+        self.farm_pto.visible = self.pto_inputs.visible = model.control == "farm"
         self.device_note = pn.pane.Markdown("Edit each WEC's B and K in the Layout tab's table.",
                                             visible=model.control == "device", css_classes=["wv-help"])
-        self.n_wecs = pn.widgets.IntSlider.from_param(model.param.n_wecs, name=f"Number of WECs (1–{backend.MAX_WECS})")
-        self.beta = pn.widgets.FloatSlider.from_param(model.param.beta_deg, label="Wave direction β (deg, 0 = +x)")
+        self.farm = pn.Param(  # applied on release: the model (and the status, table, cards) follows the slider
+            model, parameters=["n_wecs", "beta_deg"], show_name=False, sizing_mode="stretch_width",
+            widgets={"n_wecs": {"type": pn.widgets.IntSlider, "throttled": True,
+                                "name": f"Number of WECs (1–{backend.MAX_WECS})"},
+                     "beta_deg": {**slider, "label": "Wave direction β (deg, 0 = +x)"}})
         self.layout = pn.widgets.Select(label="Prescribed layout (5 WECs)", options=backend.prescribed_layouts(),
                                         value="near-symmetrical")
         self.apply_layout = pn.widgets.Button(label="Apply layout", on_click=self._on_apply_layout)
@@ -63,7 +72,7 @@ class Controls(pn.viewable.Viewer):
 
     def _on_model(self, *events: Any) -> None:
         self.draft.object = self._draft_html()
-        self.farm_pto.visible = self.model.control == "farm"
+        self.farm_pto.visible = self.pto_inputs.visible = self.model.control == "farm"
         self.device_note.visible = self.model.control == "device"
 
     def _on_apply_layout(self, _: Any = None) -> None:
@@ -79,6 +88,6 @@ class Controls(pn.viewable.Viewer):
         return pn.Column(
             h("Site and method"), self.site, self.scenario, self.method, self.auto_exact,
             h("Plant"), self.plant, self.draft,
-            h("Control"), self.control, self.farm_pto, self.device_note,
-            h("Farm"), self.n_wecs, self.beta, self.layout, self.apply_layout,
+            h("Control"), self.control, self.farm_pto, self.pto_inputs, self.device_note,
+            h("Farm"), self.farm, self.layout, self.apply_layout,
             sizing_mode="stretch_width")

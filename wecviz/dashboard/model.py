@@ -25,6 +25,7 @@ import param
 from wecviz.dashboard import backend
 from wecviz.dashboard.jobs import JobResult, SessionJobs
 from wecviz.design import PAPER_BOUNDS, FIXED_PTO_DAMPING, FIXED_PTO_STIFFNESS, PRESCRIBED_LAYOUTS, FarmDesign
+from wecviz.schema import get_metric
 
 DESIGN_INPUTS = (
     "radius", "aspect_ratio", "control", "pto_damping", "pto_stiffness", "device_damping",
@@ -33,6 +34,21 @@ DESIGN_INPUTS = (
 CONTEXT_INPUTS = ("site", "scenario", "method")
 
 _INDEX_RE = re.compile(r"\d+")
+_REVERTED_FIELD = re.compile(r"pto_(damping|stiffness)\[\d+\]$")
+"""Violations of these fields are values outside their own range: refused and reverted, not kept."""
+
+
+CARD_METRICS: dict[str, str] = {
+    "p_v": "p_v_kw_per_m3", "power_kw": "farm_power_w", "power_delivered_kw": "farm_power_delivered_w",
+    "aep": "aep_mwh", "q": "q_factor", "heave": "max_significant_heave_over_draft",
+}
+"""Card key (the page's ``data-key``) -> metric of :mod:`wecviz.schema` shown on it."""
+
+
+def _shown(metrics: Any, name: str) -> float | None:
+    """A scalar metric in its display unit (:meth:`wecviz.schema.Metric.display`), None when absent."""
+    value = getattr(metrics, name, None)
+    return None if value is None else get_metric(name).display(float(value))
 
 
 def _violators(violations: list[Any], n: int) -> list[int]:
@@ -90,13 +106,16 @@ class FarmModel(param.Parameterized):
 
     # ---- derived (read by views; set only by the model)
     design = param.Parameter(None, doc="last good FarmDesign")
-    metrics = param.Parameter(None, doc="FarmMetrics of `design` with `method`")
+    metrics = param.Parameter(None, doc="FarmMetrics of `design` with `metrics_method`")
+    metrics_method = param.String("", doc="the method `metrics` was computed with (may lag `method` while "
+                                          "a background evaluation runs)")
     exact = param.Parameter(None, doc="FarmMetrics of `design` with MS, once the background check is done")
     exact_status = param.String("", doc="'', 'running', 'done', 'failed: ...'")
     violations = param.List(default=[], doc="violations of the candidate design")
     violators = param.List(default=[], item_type=int, doc="0-based indices of devices that violate a constraint")
-    message = param.String("", doc="why the shown metrics are not those of the entered design, or errors")
-    eval_ms = param.Number(0.0, doc="wall time of the last evaluation (ms)")
+    message = param.String("", doc="every message that applies, one per line: why the shown metrics are not "
+                                   "those of the entered design, errors, and notices about the last input")
+    eval_ms = param.Number(0.0, doc="wall time of the evaluation of the shown metrics (ms)")
     evaluating = param.Boolean(False, doc="a background evaluation of the entered design is running")
     revision = param.Integer(0, doc="incremented after every recompute")
     layout_reset = param.Event(doc="fired when a drag was rejected and the map must show the model's positions")
@@ -111,6 +130,10 @@ class FarmModel(param.Parameterized):
         self.result_handlers: dict[str, Callable[[JobResult], None]] = {}
         """Job key -> handler (event loop) for background results of views that share ``jobs``."""
         self._verify_next = False
+        self._notices: list[str] = []
+        """One-shot notices about the last input (snapped WEC 0, reverted values), shown with the problems."""
+        self._problem = ""
+        """Why the entered design is not the shown one (violations, failed evaluation); '' when it is."""
         if not self.x:
             self.apply_layout("near-symmetrical", recompute=False)
         self._sync_device_lists()
@@ -147,38 +170,55 @@ class FarmModel(param.Parameterized):
     def set_positions(self, xs: list[float], ys: list[float]) -> bool:
         """Positions from a drag or the table (m). Returns False (and explains) when rejected.
 
-        The first WEC is fixed at the origin; the number of WECs changes only through ``n_wecs``.
+        The first WEC (WEC 0) is fixed at the origin; the number of WECs changes only through ``n_wecs``.
         """
         xs = [float(v) for v in xs]
         ys = [float(v) for v in ys]
         if len(xs) != self.n_wecs or len(ys) != self.n_wecs:
-            self.message = (f"Layout needs exactly {self.n_wecs} WECs (got {len(xs)}); use 'Number of WECs' "
-                            "to add or remove devices. Previous layout kept.")
+            self._notify(f"Layout needs exactly {self.n_wecs} WECs (got {len(xs)}); use 'Number of WECs' "
+                         "to add or remove devices. Previous layout kept.")
             self.param.trigger("layout_reset")
             return False
         if not all(math.isfinite(v) for v in xs + ys):
-            self.message = "Positions must be finite numbers (m). Previous layout kept."
+            self._notify("Positions must be finite numbers (m). Previous layout kept.")
             self.param.trigger("layout_reset")
             return False
         snapped = abs(xs[0]) > 1e-9 or abs(ys[0]) > 1e-9
         xs[0], ys[0] = 0.0, 0.0
+        if snapped:
+            self._notices.append("WEC 0 is fixed at the origin (0, 0) m.")
         if xs == list(self.x) and ys == list(self.y):
             if snapped:
-                self.message = "WEC 1 is fixed at the origin (0, 0) m."
+                self._publish_message()
                 self.param.trigger("layout_reset")
             return not snapped
         self.param.update(x=xs, y=ys)
-        if snapped:
-            self.message = "WEC 1 is fixed at the origin (0, 0) m; " + self.message if self.message else \
-                "WEC 1 is fixed at the origin (0, 0) m."
         return True
+
+    def refuse(self, reason: str) -> None:
+        """Refuse an input the views could not even enter (e.g. a typed value outside a slider's range):
+        say why and make the views show the model's state again."""
+        self._notify(f"Refused: {reason}. Previous values kept.")
+        self.param.trigger("layout_reset")
+
+    def _notify(self, notice: str) -> None:
+        """Show a notice now, beside the problems that still apply."""
+        self._notices.append(notice)
+        self._publish_message()
+
+    def _publish_message(self) -> None:
+        """``message`` = the pending notices and the current problem, one per line; the notices are consumed."""
+        lines = [*dict.fromkeys(self._notices), *([self._problem] if self._problem else [])]
+        self._notices = []
+        self.message = "\n".join(lines)
 
     def apply_layout(self, name: str, recompute: bool = True) -> None:
         """Start from a prescribed layout of :data:`wecviz.design.PRESCRIBED_LAYOUTS`."""
         n_layout = len(PRESCRIBED_LAYOUTS[name][0])
         if self.n_wecs != n_layout:
             if recompute:
-                self.message = f"Prescribed layouts are defined for {n_layout} WECs; set 'Number of WECs' to {n_layout}."
+                self._notify(f"Prescribed layouts are defined for {n_layout} WECs; set 'Number of WECs' to "
+                             f"{n_layout}.")
                 return
             with param.discard_events(self):
                 self.n_wecs = n_layout
@@ -282,31 +322,43 @@ class FarmModel(param.Parameterized):
         self.recompute()
 
     def recompute(self) -> None:
-        """Check the candidate design, evaluate it if feasible, and queue the exact check."""
+        """Check the candidate design, evaluate it if feasible, and queue the exact check.
+
+        A per-device PTO value outside its allowed range (e.g. B < 0 typed into the table) is
+        reverted to the shown design's value and named; a layout or a plant combination that
+        breaks a constraint stays entered (its devices red) with the last good metrics shown.
+        """
         t0 = time.perf_counter()
         self._sync_device_lists()
         try:
             cand = self.candidate()
             violations = list(cand.violations())
         except (ValueError, TypeError) as exc:
-            self.param.update(message=f"Invalid input: {exc}. Showing the last valid design.",
-                              revision=self.revision + 1)
+            self._problem = f"Invalid input: {exc}. Showing the last valid design."
+            self._publish_message()
+            self.param.update(revision=self.revision + 1)
             return
         if violations or not self.synchronous():
             self.jobs.cancel("eval")
             self._pending = None
+        rejected = [v for v in violations if _REVERTED_FIELD.match(str(getattr(v, "field", "")))]
+        if rejected and self.design is not None:
+            self._revert_pto(rejected)
+            return
         if violations:
             self._verify_next = False
             listed = "; ".join(str(getattr(v, "message", v)) for v in violations[:4])
             more = f" (+{len(violations) - 4} more)" if len(violations) > 4 else ""
-            self.param.update(
-                violations=violations, violators=_violators(violations, len(cand.x)),
-                message=f"Constraint violated: {listed}{more}. Metrics are those of the last valid design.",
-                evaluating=False, eval_ms=(time.perf_counter() - t0) * 1e3, revision=self.revision + 1)
+            self._problem = f"Constraint violated: {listed}{more}. Metrics are those of the last valid design."
+            self._publish_message()
+            self.param.update(violations=violations, violators=_violators(violations, len(cand.x)),
+                              evaluating=False, revision=self.revision + 1)
             return
         if not self.synchronous():
             self._pending = cand
-            self.param.update(violations=[], violators=[], message="", evaluating=True, revision=self.revision + 1)
+            self._problem = ""
+            self._publish_message()
+            self.param.update(violations=[], violators=[], evaluating=True, revision=self.revision + 1)
             self._submit("eval", self.method, cand)
             return
         try:
@@ -316,6 +368,20 @@ class FarmModel(param.Parameterized):
             return
         self._accept(cand, metrics, (time.perf_counter() - t0) * 1e3)
 
+    def _revert_pto(self, rejected: list[Any]) -> None:
+        """Put the shown design's B and K back into the inputs and say which values were refused."""
+        d = self.design
+        listed = "; ".join(str(getattr(v, "message", v)) for v in rejected[:4])
+        self._notices.append(f"Refused: {listed}. Reverted to the last valid values.")
+        b, k = [float(v) for v in d.pto_damping], [float(v) for v in d.pto_stiffness]
+        n = len(self.x)
+        b, k = (b + [b[-1]] * n)[:n], (k + [k[-1]] * n)[:n]
+        with param.discard_events(self):
+            self.param.update(device_damping=b, device_stiffness=k)
+            if self.control == "farm":
+                self.param.update(pto_damping=b[0], pto_stiffness=k[0])
+        self.recompute()
+
     def synchronous(self) -> bool:
         """Whether evaluations run inside the callback (fast sm-mbe) or in the background."""
         return self.evaluation == "sync" or (self.evaluation == "auto" and self.method == "sm-mbe")
@@ -323,15 +389,19 @@ class FarmModel(param.Parameterized):
     def _failed(self, exc: BaseException | str) -> None:
         text = exc if isinstance(exc, str) else f"{type(exc).__name__}: {exc}"
         self._verify_next = False
-        self.param.update(violations=[], violators=[], evaluating=False,
-                          message=f"Evaluation failed ({text}). Showing the last valid design.",
-                          revision=self.revision + 1)
+        self._problem = f"Evaluation failed ({text}). Showing the last valid design."
+        self._publish_message()
+        self.param.update(violations=[], violators=[], evaluating=False, revision=self.revision + 1)
 
     def _accept(self, cand: Any, metrics: Any, elapsed_ms: float) -> None:
-        self.param.update(design=cand, metrics=metrics, exact=None, violations=[], violators=[], evaluating=False,
-                          message="", eval_ms=elapsed_ms, exact_status="", revision=self.revision + 1)
+        self._problem = ""
+        self._publish_message()
+        method = str(getattr(metrics, "method", "") or self.method)
+        self.param.update(design=cand, metrics=metrics, metrics_method=method, exact=None, violations=[],
+                          violators=[], evaluating=False, eval_ms=elapsed_ms, exact_status="",
+                          revision=self.revision + 1)
         verify, self._verify_next = self.auto_exact or self._verify_next, False
-        if verify and self.method != backend.EXACT_METHOD:
+        if verify and self.metrics_method != backend.EXACT_METHOD:
             self.verify_exact()
 
     # ------------------------------------------------------------------ exact check
@@ -378,21 +448,15 @@ class FarmModel(param.Parameterized):
 
     # ------------------------------------------------------------------ helpers for views
     def summary(self) -> dict[str, float | None]:
-        """Display numbers (kW, MWh/yr, kW/m^3) of the shown metrics, with the exact ones when known."""
+        """Display numbers of the shown metrics (:data:`CARD_METRICS` keys, in the schema's display units),
+        ``p_v_std``, and ``<key>_exact`` for the exact ones when known."""
         m = self.metrics
         if m is None:
             return {}
-        out = {
-            "p_v": float(m.p_v_kw_per_m3), "power_kw": float(m.farm_power_w) / 1e3,
-            "aep": float(m.aep_mwh), "q": float(m.q_factor),
-            "heave": float(m.max_significant_heave_over_draft),
-            "p_v_std": None if m.p_v_std_kw_per_m3 is None else float(m.p_v_std_kw_per_m3),
-        }
-        e = self.exact
-        if e is not None:
-            out.update(p_v_exact=float(e.p_v_kw_per_m3), power_kw_exact=float(e.farm_power_w) / 1e3,
-                       aep_exact=float(e.aep_mwh), q_exact=float(e.q_factor),
-                       heave_exact=float(e.max_significant_heave_over_draft))
+        out: dict[str, float | None] = {key: _shown(m, name) for key, name in CARD_METRICS.items()}
+        out["p_v_std"] = _shown(m, "p_v_std_kw_per_m3")
+        if self.exact is not None:
+            out.update({f"{key}_exact": _shown(self.exact, name) for key, name in CARD_METRICS.items()})
         return out
 
     def positions_frame(self) -> dict[str, np.ndarray]:

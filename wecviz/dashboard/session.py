@@ -16,7 +16,9 @@ from bokeh.document import Document
 from bokeh.settings import settings as bokeh_settings
 from panel.io.resources import CDN_DIST, LOCAL_DIST
 
-from wecviz.dashboard import backend, compare_tab, site_tab
+from panel.io.callbacks import PeriodicCallback
+
+from wecviz.dashboard import backend, compare_tab, export, site_tab
 from wecviz.dashboard.compare_tab import CompareTab
 from wecviz.dashboard.controls import Controls
 from wecviz.dashboard.ga import GASession
@@ -84,10 +86,41 @@ class DashboardSession:
             self.ga.drain()
 
     def start(self) -> None:
-        """Start the periodic pump and register clean-up (inside a server session)."""
-        if pn.state.curdoc is not None:
-            self._pcb = pn.state.add_periodic_callback(self.pump, period=PUMP_PERIOD_MS)
+        """Start the periodic pump, follow the URL and register clean-up (inside a server session).
+
+        The pump is a *background* periodic callback: it does not count as busy, so the header's
+        busy indicator spins only while a user action is processed, not five times a second.
+        """
+        if pn.state.curdoc is not None and pn.state.curdoc.session_context is not None:
+            self._pcb = PeriodicCallback(callback=self.pump, period=PUMP_PERIOD_MS, background=True)
+            self._pcb.start()
             pn.state.on_session_destroyed(lambda ctx: self.close())
+            self.open_query(pn.state.session_args)
+            self.model.param.watch(self._to_url, ["design", "site", "scenario", "method"])
+
+    def open_query(self, args: dict[str, Any]) -> None:
+        """Apply a shared link's site, scenario, method and design (:mod:`wecviz.dashboard.export`)."""
+        context, design, problem = export.design_from_query(args)
+        m = self.model
+        context = {k: v for k, v in context.items() if v in m.param[k].objects}
+        method = context.pop("method", None)
+        if method is not None and method in backend.available_methods():
+            m.method = method
+        if design is not None:
+            m.apply_design(design, **context)
+        elif context:
+            m.param.update(**context)
+        if problem:
+            m.refuse(f"the link's design was not opened ({problem})")
+
+    def query(self) -> dict[str, str]:
+        """The URL query parameters of the shown farm."""
+        m = self.model
+        return export.query_state(m.site, m.scenario, m.method, m.design)
+
+    def _to_url(self, *_: Any) -> None:
+        if pn.state.location is not None and not self.model.site.startswith("csv:"):
+            pn.state.location.update_query(**self.query())
 
     def close(self) -> None:
         """Stop the GA and drop pending jobs."""
@@ -113,6 +146,7 @@ class DashboardSession:
             title=TITLE, logo=str(logo) if logo.exists() else "", favicon=str(logo) if logo.exists() else None,
             sidebar=[self.controls], main=[tabs], accent="#0b6e99", header_background="#0b3c5d",
             sidebar_width=300, raw_css=[css], theme_toggle=False, main_layout=None, design=Fast,
+            busy_indicator=pn.indicators.LoadingSpinner(width=20, height=20, css_classes=["wv-busy"]),
             font="system-ui, 'Liberation Sans', sans-serif")
 
 

@@ -67,7 +67,7 @@ class WaveFieldView(pn.viewable.Viewer):
         self.period.param.watch(lambda _: self.request(), "value_throttled")
         self.quantity.param.watch(lambda _: self._render(), "value")
         model.param.watch(lambda _: self.request(), ["design"])
-        model.param.watch(lambda _: self._refresh_status(), ["site", "scenario"])
+        model.param.watch(self._on_site, ["site", "scenario"])
 
     # ------------------------------------------------------------ state
     @property
@@ -96,8 +96,15 @@ class WaveFieldView(pn.viewable.Viewer):
         return round(min(max(te, PERIOD_RANGE[0]), PERIOD_RANGE[1]), 1)
 
     # ------------------------------------------------------------ events
+    def _on_site(self, _: Any = None) -> None:
+        """A new site or scenario: the period follows its energy period Te (and a shown map, its period)."""
+        self.period.value = self._default_period()
+        self.request()
+        self._refresh_status()
+
     def _on_show(self, event: Any) -> None:
         self.map.visible = bool(event.new)
+        self.toggle.label = "Hide wave field" if event.new else "Show wave field"
         if event.new:
             self.request()
         else:
