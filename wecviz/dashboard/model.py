@@ -315,7 +315,7 @@ class FarmModel(param.Parameterized):
 
     def _on_change(self, *events: param.parameterized.Event) -> None:
         names = {e.name for e in events}
-        if "control" in names and self.control == "device":
+        if "control" in names and self.control == "device" and not names & {"device_damping", "device_stiffness"}:
             with param.discard_events(self):
                 self.param.update(device_damping=[float(self.pto_damping)] * self.n_wecs,
                                   device_stiffness=[float(self.pto_stiffness)] * self.n_wecs)

@@ -96,7 +96,7 @@ class WaveFieldView(pn.viewable.Viewer):
         return round(min(max(te, PERIOD_RANGE[0]), PERIOD_RANGE[1]), 1)
 
     # ------------------------------------------------------------ events
-    def _on_site(self, _: Any = None) -> None:
+    def _on_site(self, *_: Any) -> None:
         """A new site or scenario: the period follows its energy period Te (and a shown map, its period)."""
         self.period.value = self._default_period()
         self.request()

@@ -1,0 +1,188 @@
+"""The Layout tab, sidebar and save/load/share (issue 13), against the dashboard's test double."""
+
+from __future__ import annotations
+
+import json
+import time
+
+import pytest
+from types import SimpleNamespace
+
+from fakes import analytic_evaluator, evaluator_factory
+
+from wecviz.dashboard import export
+from wecviz.dashboard.layout_map import fit_aspect
+from wecviz.dashboard.layout_tab import cards_html, status_html
+from wecviz.dashboard.session import DashboardSession
+from wecviz.design import FarmDesign
+
+
+@pytest.fixture
+def session():
+    s = DashboardSession(evaluator_factory=evaluator_factory(), method="sm-mbe", auto_exact=False, evaluation="auto")
+    s.template()
+    yield s
+    s.close()
+
+
+def settle(m, timeout: float = 10.0) -> None:
+    deadline = time.time() + timeout
+    while m.evaluating and time.time() < deadline:
+        m.pump()
+        time.sleep(0.02)
+
+
+def test_cards_are_labelled_with_the_method_that_computed_them(session):
+    m = session.model
+    assert "SM-MBE: " in cards_html(m) and "committee spread" in cards_html(m)
+    m.method = "ms"  # background: the shown numbers are still sm-mbe's
+    assert m.evaluating and m.metrics_method == "sm-mbe"
+    cards, status = cards_html(m), status_html(m)
+    assert "SM-MBE: " in cards and "MS: " not in cards and "Computing with MS" in cards
+    assert "metrics are exact" not in status
+    settle(m)
+    cards, status = cards_html(m), status_html(m)
+    assert m.metrics_method == "ms" and "MS: " in cards and "committee spread" not in cards
+    assert "metrics are exact (MS)" in status
+
+
+def test_one_numbering_and_every_message_that_applies(session):
+    m = session.model
+    xs, ys = list(m.x), list(m.y)
+    xs[2], ys[2] = xs[1] + 3.0, ys[1]  # devices 1 and 2 too close
+    m.set_positions(xs, ys)
+    assert "devices 1 and 2" in m.message
+    xs[0] = 7.0  # and WEC 0 moved: both messages apply
+    m.set_positions(xs, ys)
+    lines = m.message.splitlines()
+    assert any("WEC 0 is fixed at the origin" in line for line in lines)
+    assert any("devices 1 and 2" in line for line in lines)
+    assert "WEC 1 is fixed" not in m.message
+    assert list(session.layout.layout_map.source.data["label"]) == ["0", "1", "2", "3", "4"]
+    assert status_html(m).count('class="wv-alert"') == 2
+
+
+def test_rejected_design_shows_no_evaluation_time(session):
+    m = session.model
+    xs, ys = list(m.x), list(m.y)
+    xs[2], ys[2] = xs[1] + 3.0, ys[1]
+    m.set_positions(xs, ys)
+    assert "evaluation 0 ms" not in status_html(m)
+    assert f"last valid design evaluated in {m.eval_ms:.0f} ms" in status_html(m) and m.eval_ms > 0
+
+
+def test_out_of_range_pto_from_the_table_is_reverted(session):
+    m, tab = session.model, session.layout
+    good = m.design
+    df = tab.table.value.copy()
+    df.loc[2, "B (kN s/m)"] = -50.0
+    tab.table.value = df
+    tab._on_table_edit(type("E", (), {"column": "B (kN s/m)"})())
+    assert "pto_damping[2]" in m.message and "Reverted" in m.message
+    assert m.design.pto_damping == good.pto_damping and min(m.damping_per_device()) > 0
+    assert (tab.table.value["B (kN s/m)"] > 0).all()
+    df = tab.table.value.copy()
+    df["B (kN s/m)"] = -50.0  # all equal, farm level: outside the slider's range, refused
+    tab.table.value = df
+    tab._on_table_edit(type("E", (), {"column": "B (kN s/m)"})())
+    assert "Refused" in m.message and (tab.table.value["B (kN s/m)"] > 0).all()
+
+
+def test_map_patches_positions_and_follows_devices_outside_the_box(session):
+    m, lm = session.model, session.layout.layout_map
+    n = len(lm.source.data["x"])
+    whole = lm.fig.x_range.end - lm.fig.x_range.start
+    session.layout.zoom.value = True  # R = 3 m bodies: zoom to the farm's keep-out circles
+    assert lm.fig.x_range.end - lm.fig.x_range.start < whole and session.layout.zoom.label == "Show whole area"
+    session.layout.zoom.value = False
+    xs, ys = list(m.x), list(m.y)
+    xs[4], ys[4] = 400.0, -20.0  # outside the allowed box: kept (red) and in view
+    lm.drop(xs, ys)
+    assert m.violators == [4] and lm.source.data["status"][4] == "violates"
+    assert lm.fig.x_range.end >= 400.0 + lm.keep_out.glyph.radius
+    x0, x1, y0, y1 = lm.fig.x_range.start, lm.fig.x_range.end, lm.fig.y_range.start, lm.fig.y_range.end
+    assert (x1 - x0) / lm.frame_width == pytest.approx((y1 - y0) / lm.fig.frame_height)  # true scale
+    assert len(lm.source.data["x"]) == n
+    m.radius = 3.5
+    assert lm.bodies.glyph.radius == 3.5 and lm.keep_out.glyph.radius == pytest.approx(8.5)
+
+
+def test_fit_aspect_keeps_equal_metres_per_pixel():
+    x0, x1, y0, y1 = fit_aspect((0.0, 100.0, -10.0, 10.0), 200, 400)
+    assert (x1 - x0) / 200 == pytest.approx((y1 - y0) / 400) and x1 - x0 == pytest.approx(100.0)
+
+
+def test_heave_card_warns_above_the_linear_range(session):
+    m = session.model
+    assert m.summary()["heave"] < 1.0 and "Above the linear-theory range" not in cards_html(m)
+    m.param.update(metrics=SimpleNamespace(**{**vars(m.metrics), "max_significant_heave_over_draft": 14.6}))
+    assert "Above the linear-theory range: significant heave is 14.6 × the draft" in cards_html(m)
+
+
+def test_absorbed_and_delivered_power_are_labelled(session):
+    cards = cards_html(session.model)
+    assert "Farm power absorbed" in cards and "Farm power delivered" in cards and "p<sub>v</sub> (delivered)" in cards
+
+
+def test_wave_period_follows_the_site_and_the_toggle_says_hide(session):
+    wf = session.layout.wavefield
+    te0 = wf.period.value
+    session.model.site = "NAEC8"
+    assert wf.period.value == wf._default_period() != te0
+    wf.toggle.value = True
+    assert wf.toggle.label == "Hide wave field"
+    wf.toggle.value = False
+    assert wf.toggle.label == "Show wave field"
+
+
+def test_design_and_metrics_download_and_design_upload():
+    session = DashboardSession(evaluator_factory=lambda site, scenario, method: analytic_evaluator(site),
+                               method="ms-mbe", auto_exact=False, evaluation="sync")
+    session.template()
+    m, tab = session.model, session.layout
+    text = tab._design_file().getvalue()
+    assert FarmDesign.from_json(text) == m.design
+    assert json.loads(tab._metrics_json().getvalue())["p_v_kw_per_m3"] == pytest.approx(m.metrics.p_v_kw_per_m3)
+    rows = tab._metrics_csv().getvalue().splitlines()
+    assert rows[0] == "metric,unit,device,value" and any(r.startswith("p_v_kw_per_m3,kW/m^3,,") for r in rows)
+    moved = FarmDesign.from_json(text).replace(x=(0.0, 60.0, 60.0, 120.0, 120.0), y=(0.0, 40.0, -40.0, 40.0, -40.0))
+    tab.upload.filename = "mine.json"
+    tab.upload.value = moved.to_json().encode()
+    session.jobs.wait("design-upload", 10)
+    session.pump()
+    assert m.design.x == moved.x and "Loaded mine.json" in tab.upload_msg.object
+    tab.upload.filename = "<img src=x onerror=alert(1)>.json"
+    tab.upload.value = b'{"schema": '
+    session.jobs.wait("design-upload", 10)
+    session.pump()
+    assert "malformed JSON" in tab.upload_msg.object and "<img" not in tab.upload_msg.object
+    assert m.design.x == moved.x  # the last good design stays
+    session.close()
+
+
+def test_upload_is_size_capped_and_validated():
+    with pytest.raises(ValueError, match="more than the"):
+        export.parse_design_upload(b" " * (export.MAX_DESIGN_BYTES + 1))
+    with pytest.raises(ValueError, match="UTF-8"):
+        export.parse_design_upload(b"\x89PNG\r\n")
+    bad = FarmDesign.from_layout("row").replace(radius=50.0).to_json().encode()
+    with pytest.raises(ValueError, match="radius"):
+        export.parse_design_upload(bad)
+
+
+def test_a_shared_link_opens_the_same_farm(session):
+    m = session.model
+    xs, ys = list(m.x), list(m.y)
+    xs[3], ys[3] = 100.0, 45.0
+    m.set_positions(xs, ys)
+    m.param.update(site="PI14", scenario="rcp45")
+    query = session.query()
+    args = {k: [v.encode()] for k, v in query.items()}  # as Tornado gives the request's arguments
+    other = DashboardSession(evaluator_factory=evaluator_factory(), method="ms-mbe", auto_exact=False,
+                             evaluation="sync")
+    other.open_query(args)
+    assert other.model.design == m.design
+    assert (other.model.site, other.model.scenario, other.model.method) == ("PI14", "rcp45", "sm-mbe")
+    other.open_query({"design": [b"{broken"]})
+    assert "link's design was not opened" in other.model.message and other.model.design == m.design
+    other.close()
