@@ -166,8 +166,8 @@ class LayoutTab(pn.viewable.Viewer):
         frame = model.positions_frame()
         self.layout_map = LayoutMap(list(model.x), list(model.y), list(frame["status"]), model.radius,
                                     model.beta_deg, on_drop=self._on_drop)
-        self.map = pn.pane.Bokeh(self.layout_map.fig, css_classes=["wv-map"], sizing_mode="fixed")
-        self.zoom = pn.widgets.Toggle(label="Zoom to farm", value=False, width=130, sizing_mode="fixed",
+        self.map = pn.pane.Bokeh(self.layout_map.fig, css_classes=["wv-map"], sizing_mode=None)
+        self.zoom = pn.widgets.Toggle(label="Zoom to farm", value=False, width=130, sizing_mode=None,
                                       css_classes=["wv-zoom"])
         self.zoom.param.watch(self._on_zoom, "value")
         self.cards = html(cards_html(model), sizing_mode="stretch_width", css_classes=["wv-cards-pane"])
@@ -190,16 +190,16 @@ class LayoutTab(pn.viewable.Viewer):
         self._weights_for = self._weights_key()
         self.verify = pn.widgets.Button(label="Verify with MS", color="primary", on_click=self._on_verify,
                                         description="Run the exact multiple-scattering solver for this design",
-                                        width=160, sizing_mode="fixed")
+                                        width=160, sizing_mode=None)
         self.save_design = pn.widgets.FileDownload(
             callback=self._design_file, filename="design.json", label="Design (JSON)", width=150,
-            sizing_mode="fixed", css_classes=["wv-save-design"])
+            sizing_mode=None, css_classes=["wv-save-design"])
         self.save_metrics = pn.widgets.FileDownload(
             callback=self._metrics_json, filename="metrics.json", label="Metrics (JSON)", width=150,
-            sizing_mode="fixed", css_classes=["wv-save-metrics"])
+            sizing_mode=None, css_classes=["wv-save-metrics"])
         self.save_csv = pn.widgets.FileDownload(
             callback=self._metrics_csv, filename="metrics.csv", label="Metrics (CSV)", width=150,
-            sizing_mode="fixed", css_classes=["wv-save-csv"])
+            sizing_mode=None, css_classes=["wv-save-csv"])
         self.upload = pn.widgets.FileInput(accept=".json", multiple=False, css_classes=["wv-design-upload"],
                                            sizing_mode="stretch_width")
         self.upload.param.watch(self._on_upload, "value")
@@ -340,8 +340,8 @@ class LayoutTab(pn.viewable.Viewer):
         help_md = html(
             '<div class="wv-help">Drag a WEC and drop it to update. WEC 0 stays at the origin. Red: the device '
             "breaks a constraint (dotted keep-out circles of diameter 2R + 10 m must not overlap; stay inside "
-            f"the dashed area). 1 to {backend.MAX_WECS} WECs.</div>", width=MAP_WIDTH, sizing_mode="fixed")
-        left = pn.Column(self.map, self.zoom, help_md, width=MAP_WIDTH + 10, sizing_mode="fixed")
+            f"the dashed area). 1 to {backend.MAX_WECS} WECs.</div>", width=MAP_WIDTH, sizing_mode=None)
+        left = pn.Column(self.map, self.zoom, help_md, width=MAP_WIDTH + 10, sizing_mode=None)
         files = pn.Column(
             html('<div class="wv-section">Save and load</div>'),
             pn.Row(self.save_design, self.save_metrics, self.save_csv, sizing_mode="stretch_width"),

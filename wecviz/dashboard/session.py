@@ -119,8 +119,9 @@ class DashboardSession:
         return export.query_state(m.site, m.scenario, m.method, m.design)
 
     def _to_url(self, *_: Any) -> None:
+        """Put the shown farm into the page's address, after the cards have gone out (next tick)."""
         if pn.state.location is not None and not self.model.site.startswith("csv:"):
-            pn.state.location.update_query(**self.query())
+            pn.state.execute(lambda: pn.state.location.update_query(**self.query()), schedule=True)
 
     def close(self) -> None:
         """Stop the GA and drop pending jobs."""
@@ -146,7 +147,6 @@ class DashboardSession:
             title=TITLE, logo=str(logo) if logo.exists() else "", favicon=str(logo) if logo.exists() else None,
             sidebar=[self.controls], main=[tabs], accent="#0b6e99", header_background="#0b3c5d",
             sidebar_width=300, raw_css=[css], theme_toggle=False, main_layout=None, design=Fast,
-            busy_indicator=pn.indicators.LoadingSpinner(width=20, height=20, css_classes=["wv-busy"]),
             font="system-ui, 'Liberation Sans', sans-serif")
 
 

@@ -55,7 +55,7 @@ class WaveFieldView(pn.viewable.Viewer):
         self.field_design: FarmDesign | None = None
         self._requested: tuple[Any, float] | None = None
         self.toggle = pn.widgets.Toggle(label="Show wave field", value=False, color="primary",
-                                        width=160, sizing_mode="fixed", css_classes=["wv-field-toggle"])
+                                        width=160, sizing_mode=None, css_classes=["wv-field-toggle"])
         start, end = PERIOD_RANGE
         self.period = pn.widgets.FloatSlider(label="Wave period T (s)", start=start, end=end, step=0.1,
                                              value=self._default_period(), sizing_mode="stretch_width")
@@ -179,5 +179,5 @@ class WaveFieldView(pn.viewable.Viewer):
             html('<div class="wv-help">Free-surface elevation of one regular wave of unit amplitude A around '
                  "the shown design (exact MS: incident + scattered + radiated, with the devices' PTO). While "
                  "shown it follows each accepted design; white: inside the bodies.</div>"),
-            width=320, sizing_mode="fixed")
+            width=320, sizing_mode=None)
         return pn.Row(controls, self.map, sizing_mode="stretch_width")
