@@ -4,15 +4,15 @@ from __future__ import annotations
 
 import json
 import time
-
-import pytest
 from types import SimpleNamespace
 
+import param
+import pytest
 from fakes import analytic_evaluator, evaluator_factory
 
 from wecviz.dashboard import export
-from wecviz.dashboard.layout_map import fit_aspect
 from wecviz.dashboard.layout_tab import cards_html, status_html
+from wecviz.dashboard.plots import fit_aspect, layout_thumbnail
 from wecviz.dashboard.session import DashboardSession
 from wecviz.design import FarmDesign
 
@@ -186,3 +186,35 @@ def test_a_shared_link_opens_the_same_farm(session):
     other.open_query({"design": [b"{broken"]})
     assert "link's design was not opened" in other.model.message and other.model.design == m.design
     other.close()
+
+
+def test_thumbnail_is_true_scale_shows_every_wec_and_warns_nothing(caplog):
+    import holoviews as hv
+
+    hv.extension("bokeh", logo=False)
+    d = FarmDesign.from_layout("row").replace(x=(0.0, 40.0, 80.0, 120.0, 400.0))  # one far outside the box
+    with caplog.at_level("WARNING"):
+        fig = hv.renderer("bokeh").get_plot(layout_thumbnail(d, "Best layout so far (true scale, m)", 290)).state
+    assert not [r for r in caplog.records if "aspect" in r.getMessage() or "responsive" in r.getMessage()]
+    xr, yr = fig.x_range, fig.y_range
+    assert xr.start <= min(d.x) and xr.end >= max(d.x) and yr.start <= min(d.y) and yr.end >= max(d.y)
+    assert (xr.end - xr.start) / fig.frame_width == pytest.approx((yr.end - yr.start) / fig.frame_height)
+    assert fig.frame_width >= 200
+
+
+def test_n_and_beta_sliders_apply_on_release(session):
+    """The slider, status, table and cards show one n: nothing changes while the knob moves."""
+    m, farm = session.model, session.controls.farm
+    n_slider, beta_slider = farm._widgets["n_wecs"], farm._widgets["beta_deg"]
+    n_slider.value = 7  # dragging the knob
+    assert m.n_wecs == 5 and m.design.n == 5
+    with param.edit_constant(n_slider):
+        n_slider.value_throttled = 7  # released
+    assert m.n_wecs == 7 and m.design.n == 7 and len(session.layout.table.value) == 7
+    assert "7 WECs" in status_html(m) and len(session.layout.layout_map.source.data["x"]) == 7
+    beta_slider.value = 40.0
+    assert m.beta_deg == 0.0
+    with param.edit_constant(beta_slider):
+        beta_slider.value_throttled = 40.0
+    assert m.beta_deg == 40.0 and session.layout.layout_map.arrow_label.text == "waves 40°"
+

@@ -17,44 +17,38 @@ from collections.abc import Callable
 from typing import Any
 
 import numpy as np
-from bokeh.models import (Arrow, BoxAnnotation, ColumnDataSource, HoverTool, Label, LabelSet, PanTool,
-                          PointDrawTool, Range1d, ResetTool, VeeHead, WheelZoomTool)
+from bokeh.models import (
+    Arrow,
+    BoxAnnotation,
+    ColumnDataSource,
+    HoverTool,
+    Label,
+    LabelSet,
+    PanTool,
+    PointDrawTool,
+    Range1d,
+    ResetTool,
+    VeeHead,
+    WheelZoomTool,
+)
 from bokeh.plotting import figure
 
 from wecviz.dashboard import backend
-from wecviz.dashboard.plots import ACCENT, STATUS_COLORS, map_extent
+from wecviz.dashboard.plots import (
+    ACCENT,
+    STATUS_COLORS,
+    Extent,
+    area_and_farm_extent,
+    farm_extent,
+    fit_aspect,
+    map_extent,
+)
 
 TITLE = "Farm layout (true scale, m)"
 FRAME_HEIGHT = 470
 """Plot frame height (px); the width follows the allowed area's aspect ratio."""
 ZOOM_MARGIN = 0.15
 """Margin around the farm's keep-out circles when zoomed to the farm (fraction of the span)."""
-
-Extent = tuple[float, float, float, float]
-"""(x0, x1, y0, y1) in m."""
-
-
-def fit_aspect(extent: Extent, frame_width: int, frame_height: int) -> Extent:
-    """Grow the shorter side of ``extent`` (m) about its centre so both axes have equal m per px."""
-    x0, x1, y0, y1 = extent
-    per_px = max((x1 - x0) / frame_width, (y1 - y0) / frame_height)
-    cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
-    hw, hh = per_px * frame_width / 2, per_px * frame_height / 2
-    return cx - hw, cx + hw, cy - hh, cy + hh
-
-
-def union(a: Extent, b: Extent) -> Extent:
-    """Smallest extent holding both (m)."""
-    return min(a[0], b[0]), max(a[1], b[1]), min(a[2], b[2]), max(a[3], b[3])
-
-
-def farm_extent(x: list[float], y: list[float], reach: float, margin: float = 0.0) -> Extent:
-    """Extent (m) of circles of radius ``reach`` around the devices, plus ``margin`` of the span."""
-    x0, x1 = min(x) - reach, max(x) + reach
-    y0, y1 = min(y) - reach, max(y) + reach
-    pad = margin * max(x1 - x0, y1 - y0)
-    return x0 - pad, x1 + pad, y0 - pad, y1 + pad
-
 
 def device_columns(x: list[float], y: list[float], status: list[str]) -> dict[str, list]:
     """The WEC source's columns: x, y (m), 0-based number, its label, status and colour."""
@@ -115,12 +109,10 @@ class LayoutMap:
     # ------------------------------------------------------------ server -> browser
     def view_extent(self, x: list[float], y: list[float], radius: float) -> Extent:
         """Equal-scale extent (m): the farm's keep-out circles if zoomed, else the allowed area and every WEC."""
-        reach = backend.min_spacing(radius) / 2
         if self.zoomed:
-            wanted = farm_extent(x, y, reach, ZOOM_MARGIN)
+            wanted = farm_extent(x, y, backend.min_spacing(radius) / 2, ZOOM_MARGIN)
         else:
-            (bx0, bx1), (by0, by1) = map_extent(len(x))
-            wanted = union((bx0, bx1, by0, by1), farm_extent(x, y, reach, 0.03))
+            wanted = area_and_farm_extent(x, y, radius)
         return fit_aspect(wanted, self.frame_width, FRAME_HEIGHT)
 
     def update(self, x: list[float], y: list[float], status: list[str], radius: float, beta_deg: float) -> None:

@@ -9,10 +9,9 @@ the four plots follow on the next tick of the event loop, in a second message.
 
 from __future__ import annotations
 
-from typing import Any
-
 import html as html_text
 import io
+from typing import Any
 
 import holoviews as hv
 import numpy as np
@@ -140,7 +139,7 @@ def status_html(model: FarmModel) -> str:
         ex = "metrics are exact (MS)"
     elif st == "running":
         ex = "exact MS check running in the background…"
-    elif st.startswith("done") or st.startswith("failed"):
+    elif st.startswith(("done", "failed")):
         ex = f"exact MS check {st}"
     else:
         ex = "exact MS check off" if not model.auto_exact else ""

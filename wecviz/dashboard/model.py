@@ -24,7 +24,7 @@ import param
 
 from wecviz.dashboard import backend
 from wecviz.dashboard.jobs import JobResult, SessionJobs
-from wecviz.design import PAPER_BOUNDS, FIXED_PTO_DAMPING, FIXED_PTO_STIFFNESS, PRESCRIBED_LAYOUTS, FarmDesign
+from wecviz.design import FIXED_PTO_DAMPING, FIXED_PTO_STIFFNESS, PAPER_BOUNDS, PRESCRIBED_LAYOUTS, FarmDesign
 from wecviz.schema import get_metric
 
 DESIGN_INPUTS = (

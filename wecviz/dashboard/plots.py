@@ -28,6 +28,38 @@ def map_extent(n: int) -> tuple[tuple[float, float], tuple[float, float]]:
     return (-0.32 * half, 1.12 * half), (-1.12 * half, 1.12 * half)
 
 
+Extent = tuple[float, float, float, float]
+"""(x0, x1, y0, y1) in m."""
+
+
+def fit_aspect(extent: Extent, frame_width: int, frame_height: int) -> Extent:
+    """Grow the shorter side of ``extent`` (m) about its centre so both axes have equal m per px."""
+    x0, x1, y0, y1 = extent
+    per_px = max((x1 - x0) / frame_width, (y1 - y0) / frame_height)
+    cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
+    hw, hh = per_px * frame_width / 2, per_px * frame_height / 2
+    return cx - hw, cx + hw, cy - hh, cy + hh
+
+
+def union(a: Extent, b: Extent) -> Extent:
+    """Smallest extent holding both (m)."""
+    return min(a[0], b[0]), max(a[1], b[1]), min(a[2], b[2]), max(a[3], b[3])
+
+
+def farm_extent(x: list[float], y: list[float], reach: float, margin: float = 0.0) -> Extent:
+    """Extent (m) of circles of radius ``reach`` around the devices, plus ``margin`` of the span."""
+    x0, x1 = min(x) - reach, max(x) + reach
+    y0, y1 = min(y) - reach, max(y) + reach
+    pad = margin * max(x1 - x0, y1 - y0)
+    return x0 - pad, x1 + pad, y0 - pad, y1 + pad
+
+
+def area_and_farm_extent(x: list[float], y: list[float], radius: float) -> Extent:
+    """The map's extent (m): the allowed area with its arrow margin, and every device's keep-out circle."""
+    (bx0, bx1), (by0, by1) = map_extent(len(x))
+    return union((bx0, bx1, by0, by1), farm_extent(x, y, backend.min_spacing(radius) / 2, 0.03))
+
+
 def layout_decor(x: list[float], y: list[float], radius: float, status: list[str], beta_deg: float,
                  n: int, small: bool = False) -> hv.Overlay:
     """True-scale bodies (radius R), keep-out circles (diameter 2R + s_d), the allowed box and the wave arrow."""
@@ -59,16 +91,27 @@ def layout_decor(x: list[float], y: list[float], radius: float, status: list[str
     return overlay
 
 
+THUMB_MIN_FRAME_WIDTH = 200
+"""Narrowest frame (px) of a layout thumbnail, so its title and ticks fit."""
+
+
 def layout_thumbnail(design: Any, title: str, height: int = 230) -> hv.Overlay:
-    """A small non-interactive layout map of a FarmDesign (m)."""
+    """A small non-interactive true-scale layout map of a FarmDesign (m), showing every device.
+
+    Fixed frame (no responsive sizing, no aspect option: HoloViews warns when those meet a height);
+    both axes have the same metres per pixel.
+    """
     n = len(design.x)
     status = ["fixed"] + ["ok"] * (n - 1)
     pts = hv.Points({"x": list(design.x), "y": list(design.y)}, ["x", "y"]).opts(color="#1565c0", size=5)
-    (x0, x1), (y0, y1) = map_extent(n)
+    wanted = area_and_farm_extent(list(design.x), list(design.y), design.radius)
+    fh = max(height - 70, 80)
+    fw = max(THUMB_MIN_FRAME_WIDTH, round(fh * (wanted[1] - wanted[0]) / (wanted[3] - wanted[2])))
+    x0, x1, y0, y1 = fit_aspect(wanted, fw, fh)
     return (layout_decor(list(design.x), list(design.y), design.radius, status,
                          math.degrees(design.beta), n, small=True) * pts).opts(
-        hv.opts.Overlay(title=title, xlim=(x0, x1), ylim=(y0, y1), data_aspect=1, height=height,
-                        responsive=True, xlabel="x (m)", ylabel="y (m)", toolbar=None, show_legend=False,
+        hv.opts.Overlay(title=title, xlim=(x0, x1), ylim=(y0, y1), frame_width=fw, frame_height=fh,
+                        xlabel="x (m)", ylabel="y (m)", toolbar=None, show_legend=False,
                         fontsize={"title": "10pt"}))
 
 

@@ -14,9 +14,8 @@ import holoviews as hv
 import panel as pn
 from bokeh.document import Document
 from bokeh.settings import settings as bokeh_settings
-from panel.io.resources import CDN_DIST, LOCAL_DIST
-
 from panel.io.callbacks import PeriodicCallback
+from panel.io.resources import CDN_DIST, LOCAL_DIST
 
 from wecviz.dashboard import backend, compare_tab, export, site_tab
 from wecviz.dashboard.compare_tab import CompareTab
