@@ -103,6 +103,8 @@ def test_map_patches_positions_and_follows_devices_outside_the_box(session):
     x0, x1, y0, y1 = lm.fig.x_range.start, lm.fig.x_range.end, lm.fig.y_range.start, lm.fig.y_range.end
     assert (x1 - x0) / lm.frame_width == pytest.approx((y1 - y0) / lm.fig.frame_height)  # true scale
     assert len(lm.source.data["x"]) == n
+    lm.drop(xs[:4], ys[:4])  # Backspace deleted a point in the browser: refused, the source gets all back
+    assert len(lm.source.data["x"]) == n and "exactly 5 WECs" in m.message
     m.radius = 3.5
     assert lm.bodies.glyph.radius == 3.5 and lm.keep_out.glyph.radius == pytest.approx(8.5)
 

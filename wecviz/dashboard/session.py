@@ -96,6 +96,7 @@ class DashboardSession:
             pn.state.on_session_destroyed(lambda ctx: self.close())
             self.open_query(pn.state.session_args)
             self.model.param.watch(self._to_url, ["design", "site", "scenario", "method"])
+            self._to_url()  # a link copied before any change opens this farm too
 
     def open_query(self, args: dict[str, Any]) -> None:
         """Apply a shared link's site, scenario, method and design (:mod:`wecviz.dashboard.export`)."""
