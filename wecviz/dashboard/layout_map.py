@@ -154,7 +154,9 @@ class LayoutMap:
 
     def drop(self, xs: list[float], ys: list[float]) -> None:
         """Simulate a drop in the browser (tests, benchmarks): the source's positions change, as BokehJS sends."""
-        self.source.data = {**dict(self.source.data), "x": [float(v) for v in xs], "y": [float(v) for v in ys]}
+        n = len(xs)  # fewer points: a deleted row (Backspace), every column shortened
+        self.source.data = {**{k: list(v)[:n] for k, v in self.source.data.items()},
+                            "x": [float(v) for v in xs], "y": [float(v) for v in ys]}
 
     def browser_positions(self) -> tuple[np.ndarray, np.ndarray]:
         """The positions (m) the source holds now (what the browser shows)."""
