@@ -16,7 +16,6 @@ import math
 from collections.abc import Callable
 from typing import Any
 
-import numpy as np
 from bokeh.models import (
     Arrow,
     BoxAnnotation,
@@ -157,7 +156,3 @@ class LayoutMap:
         n = len(xs)  # fewer points: a deleted row (Backspace), every column shortened
         self.source.data = {**{k: list(v)[:n] for k, v in self.source.data.items()},
                             "x": [float(v) for v in xs], "y": [float(v) for v in ys]}
-
-    def browser_positions(self) -> tuple[np.ndarray, np.ndarray]:
-        """The positions (m) the source holds now (what the browser shows)."""
-        return np.asarray(self.source.data["x"], float), np.asarray(self.source.data["y"], float)
