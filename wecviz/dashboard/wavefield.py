@@ -55,7 +55,7 @@ class WaveFieldView(pn.viewable.Viewer):
         self.field_design: FarmDesign | None = None
         self._requested: tuple[Any, float] | None = None
         self.toggle = pn.widgets.Toggle(label="Show wave field", value=False, color="primary",
-                                        width=160, sizing_mode="fixed", css_classes=["wv-field-toggle"])
+                                        width=160, sizing_mode=None, css_classes=["wv-field-toggle"])
         start, end = PERIOD_RANGE
         self.period = pn.widgets.FloatSlider(label="Wave period T (s)", start=start, end=end, step=0.1,
                                              value=self._default_period(), sizing_mode="stretch_width")
@@ -67,7 +67,7 @@ class WaveFieldView(pn.viewable.Viewer):
         self.period.param.watch(lambda _: self.request(), "value_throttled")
         self.quantity.param.watch(lambda _: self._render(), "value")
         model.param.watch(lambda _: self.request(), ["design"])
-        model.param.watch(lambda _: self._refresh_status(), ["site", "scenario"])
+        model.param.watch(self._on_site, ["site", "scenario"])
 
     # ------------------------------------------------------------ state
     @property
@@ -96,8 +96,15 @@ class WaveFieldView(pn.viewable.Viewer):
         return round(min(max(te, PERIOD_RANGE[0]), PERIOD_RANGE[1]), 1)
 
     # ------------------------------------------------------------ events
+    def _on_site(self, *_: Any) -> None:
+        """A new site or scenario: the period follows its energy period Te (and a shown map, its period)."""
+        self.period.value = self._default_period()
+        self.request()
+        self._refresh_status()
+
     def _on_show(self, event: Any) -> None:
         self.map.visible = bool(event.new)
+        self.toggle.label = "Hide wave field" if event.new else "Show wave field"
         if event.new:
             self.request()
         else:
@@ -172,5 +179,5 @@ class WaveFieldView(pn.viewable.Viewer):
             html('<div class="wv-help">Free-surface elevation of one regular wave of unit amplitude A around '
                  "the shown design (exact MS: incident + scattered + radiated, with the devices' PTO). While "
                  "shown it follows each accepted design; white: inside the bodies.</div>"),
-            width=320, sizing_mode="fixed")
+            width=320, sizing_mode=None)
         return pn.Row(controls, self.map, sizing_mode="stretch_width")
