@@ -55,7 +55,16 @@ MAX_RESULT_BYTES = 20_000_000
 """Largest result file accepted (bytes); the GA history makes real ones 0.1-2 MB."""
 
 THUMB_PX = 220
-"""Height of one layout thumbnail (px)."""
+"""Frame size (px, square) of one layout thumbnail."""
+THUMB_CELL_PX = THUMB_PX + 80
+"""Height (px) of one thumbnail with its title and axes."""
+TITLE_CHARS = 26
+"""Longest file name shown in a thumbnail title (the table shows it in full)."""
+
+
+def short_name(name: str, limit: int = TITLE_CHARS) -> str:
+    """``name`` cut to ``limit`` characters with an ellipsis, so a plot title fits its frame."""
+    return name if len(name) <= limit else name[: limit - 1] + "…"
 
 SESSION_SOURCE = "this session"
 """Source label of the optima found by this session's GA runs."""
@@ -330,7 +339,7 @@ class CompareTab(pn.viewable.Viewer):
         for s in backend.SITES:
             self._names[s] = html(self._name_html(s), css_classes=["wv-site-name"])
             self._heats[s] = pn.pane.HoloViews(self._heat(s), height=220, sizing_mode="stretch_width", linked_axes=False)
-            self._thumbs[s] = pn.pane.HoloViews(height=THUMB_PX + 10, sizing_mode="stretch_width", linked_axes=False)
+            self._thumbs[s] = pn.pane.HoloViews(height=THUMB_CELL_PX, sizing_mode="stretch_width", linked_axes=False)
             self._thumbs[s].object = self._thumb(s)
             cells.append(pn.Column(self._names[s], self._heats[s], self._thumbs[s], sizing_mode="stretch_width",
                                    css_classes=["wv-site-cell"]))
@@ -357,11 +366,10 @@ class CompareTab(pn.viewable.Viewer):
         r = self.ga.results.get(key)
         design = r.best_design if r is not None and r.best_design is not None else self.model.design
         loaded = [o for o in self.loaded if (o.study, o.site, o.scenario) == key]
-        maps = [] if design is None else [layout_thumbnail(
-            design, f"Layout: {'optimised (' + self.study.value + '), ' + SESSION_SOURCE if r is not None else 'current design'} (m)",
-            height=THUMB_PX)]
-        maps += [layout_thumbnail(o.design, f"Layout: {o.source} ({o.method}) (m)", height=THUMB_PX) for o in loaded]
-        self._thumbs[s].height = (THUMB_PX + 10) * max(len(maps), 1)
+        session_title = f"This session, Study {self.study.value}" if r is not None else "Current design"
+        maps = [] if design is None else [layout_thumbnail(design, f"{session_title} (m)", THUMB_PX)]
+        maps += [layout_thumbnail(o.design, f"{short_name(o.source)}, {o.method} (m)", THUMB_PX) for o in loaded]
+        self._thumbs[s].height = THUMB_CELL_PX * max(len(maps), 1)
         if not maps:
             return hv.Text(0, 0, "no valid design yet")
         return maps[0] if len(maps) == 1 else hv.Layout(maps).cols(1)

@@ -134,6 +134,7 @@ class GASession(param.Parameterized):
     def stop(self, _: Any = None) -> None:
         """Ask the running GA to stop after the current generation (and drop any queued batch)."""
         self._batch, self._batch_due = [], False
+        log.info("session %x: stop requested (running=%s)", id(self), self.running)
         if self.running:
             self._stop.set()
             self.status = "Stopping after the current generation…"

@@ -8,6 +8,8 @@ the GA's. "Apply" and "Apply + MS check" then use the refined design.
 
 from __future__ import annotations
 
+import math
+from html import escape
 from typing import Any
 
 import holoviews as hv
@@ -33,6 +35,27 @@ REFINE_MAXITER = 50
 """SLSQP iterations of a refinement (about 4 s for Study I, 5 WECs, sm-mbe, on the idle 2-core machine)."""
 RUN_SETTINGS = ("study", "site", "scenario", "method", "heave_limit")
 """GASession settings that define the problem a run solved (recorded when the run starts)."""
+NUMBER_SETTINGS = {"pop_size": ("Population", pn.widgets.IntInput), "n_gen": ("Generations", pn.widgets.IntInput),
+                   "seed": ("Seed", pn.widgets.IntInput),
+                   "heave_limit": ("Heave limit, max Hs-amplitude / D", pn.widgets.FloatInput)}
+"""GASession numbers typed in the tab: label and widget (bounds from the GASession parameter)."""
+BEST_TITLE = "Best layout so far (true scale, m)"
+BEST_FRAME_PX = 300
+"""Frame size (px, square) of the best-layout map."""
+
+
+def setting_error(ga: GASession, name: str, value: Any) -> str | None:
+    """Why ``value`` cannot become ``ga.<name>`` (bounds named), or None when it can."""
+    p = ga.param[name]
+    label = NUMBER_SETTINGS[name][0]
+    lo, hi = p.bounds
+    allowed = f"{lo:g}–{hi:g}" + (" or blank (off)" if p.allow_None else "")
+    if value is None:
+        return None if p.allow_None else f"{label}: enter a number ({allowed})"
+    v = float(value)
+    if not math.isfinite(v) or not lo <= v <= hi:
+        return f"{label} must be {allowed}, got {value:g}; kept {getattr(ga, name)}"
+    return None
 
 
 def same_design(a: Any, b: Any) -> bool:
@@ -75,9 +98,8 @@ class OptimiseTab(pn.viewable.Viewer):
     def __init__(self, ga: GASession, model: FarmModel, defer: TabDeferrer | None = None) -> None:
         super().__init__(ga=ga, model=model)
         self.defer = defer or TabDeferrer()
-        self.settings = pn.Param(
-            ga, parameters=["study", "site", "scenario", "method", "pop_size", "n_gen", "seed", "heave_limit"],
-            show_name=False, sizing_mode="stretch_width", css_classes=["wv-ga-settings"],
+        self.selects = pn.Param(
+            ga, parameters=["study", "site", "scenario", "method"], show_name=False, sizing_mode="stretch_width",
             widgets={
                 "study": {"type": pn.widgets.Select, "label": "Study", "options": {v: k for k, v in STUDY_LABELS.items()}},
                 "site": {"type": pn.widgets.Select, "label": "Site"},
@@ -85,11 +107,18 @@ class OptimiseTab(pn.viewable.Viewer):
                              "options": {v: k for k, v in backend.SCENARIOS.items()}},
                 "method": {"type": pn.widgets.Select, "label": "Hydrodynamics",
                            "options": {backend.METHODS[k]: k for k in backend.available_methods()}},
-                "pop_size": {"type": pn.widgets.IntInput, "label": "Population (-)"},
-                "n_gen": {"type": pn.widgets.IntInput, "label": "Generations (-)"},
-                "seed": {"type": pn.widgets.IntInput, "label": "Seed"},
-                "heave_limit": {"type": pn.widgets.FloatInput, "label": "Heave limit Hs-amp./D (-), blank = off"},
             })
+        self.numbers: dict[str, pn.widgets.Widget] = {}
+        for name, (label, widget) in NUMBER_SETTINGS.items():
+            lo, hi = ga.param[name].bounds
+            blank = ", blank = off" if ga.param[name].allow_None else ""
+            self.numbers[name] = w = widget(label=f"{label} ({lo:g}–{hi:g}{blank})", value=getattr(ga, name),
+                                            sizing_mode="stretch_width")
+            w.param.watch(lambda e, name=name: self._on_number(name, e.new), "value")
+        self.settings_msg = html("", css_classes=["wv-settings-msg"], sizing_mode="stretch_width")
+        self.uses = html(self._uses_html(), css_classes=["wv-ga-uses"], sizing_mode="stretch_width")
+        self.settings = pn.Column(self.selects, *self.numbers.values(), sizing_mode="stretch_width",
+                                  css_classes=["wv-ga-settings"])
         self.run_settings = {k: getattr(ga, k) for k in RUN_SETTINGS}
         self.refined: Any = None  # RefineResult of the current best design, if refined
         self.refining = False
@@ -109,11 +138,14 @@ class OptimiseTab(pn.viewable.Viewer):
         self.pipe = hv.streams.Pipe(data=history_frame(ga))
         self.plot = pn.pane.HoloViews(hv.DynamicMap(convergence, streams=[self.pipe]), sizing_mode="stretch_width",
                                       height=330, css_classes=["wv-convergence"])
-        self.best = pn.pane.HoloViews(self._best_plot(), sizing_mode="stretch_width", height=300)
+        self._best_pipe: hv.streams.Pipe | None = None
+        self._best_n: int | None = None
+        self.best = pn.pane.HoloViews(self._best_placeholder(), sizing_mode="fixed", css_classes=["wv-best-map"])
         self.best_md = html(self._best_html(), sizing_mode="stretch_width")
         ga.param.watch(self._on_ga, ["history", "status", "best_design", "running"])
         model.result_handlers[REFINE_KEY] = self._on_refined
         model.param.watch(self._on_model, ["design", "exact", "exact_status", "message", "evaluating"])
+        ga.param.watch(self._show_uses, ["heave_limit"])
 
     # ------------------------------------------------------------ state
     def chosen_design(self) -> Any:
@@ -129,6 +161,34 @@ class OptimiseTab(pn.viewable.Viewer):
         self.stop.disabled = not self.ga.running
         self.refine.disabled = busy or none
         self.apply.disabled = self.check.disabled = none or self.refining
+
+    def _on_number(self, name: str, value: Any) -> None:
+        """A typed GA number: taken when inside its bounds, else refused with the bounds and the box reset."""
+        if value == getattr(self.ga, name):
+            return
+        error = setting_error(self.ga, name, value)
+        if error is None:
+            setattr(self.ga, name, value)
+            self.settings_msg.object = ""
+        else:
+            self.settings_msg.object = f'<div class="wv-alert">{escape(error)}</div>'
+            self.numbers[name].value = getattr(self.ga, name)
+
+    def _uses_html(self) -> str:
+        """The n, beta and heave limit the next run takes (n and beta from the Layout tab's design)."""
+        d = self.model.design
+        if d is None:
+            farm = "the Layout tab's design (none valid yet)"
+        else:
+            farm = (f"n = <b>{len(d.x)}</b> WECs, waves towards β = <b>{math.degrees(d.beta):.0f}°</b> "
+                    "(from the Layout tab's design)")
+        hl = self.ga.heave_limit
+        heave = ("no heave limit" if hl is None else
+                 f"heave limit max H<sub>s</sub>-amplitude / D ≤ <b>{hl:g}</b> (a constraint of the GA)")
+        return f'<div class="wv-help">The GA optimises {farm}; {heave}.</div>'
+
+    def _show_uses(self, *_: Any) -> None:
+        self.defer.set(self.uses, self._uses_html(), TAB)
 
     # ------------------------------------------------------------ actions
     def _on_start(self, _: Any = None) -> None:
@@ -186,7 +246,7 @@ class OptimiseTab(pn.viewable.Viewer):
     # ------------------------------------------------------------ views
     def _refine_html(self) -> str:
         if self.refine_error:
-            return f'<div class="wv-alert">{self.refine_error}</div>'
+            return f'<div class="wv-alert">{escape(self.refine_error)}</div>'
         if self.refining:
             return (f'<div class="wv-status wv-running">Refining the best design (SLSQP, autograd through sm-mbe, '
                     f"up to {REFINE_MAXITER} iterations)…</div>")
@@ -195,10 +255,12 @@ class OptimiseTab(pn.viewable.Viewer):
             return ""
         gain = 100.0 * (r.p_v_refined - r.p_v_ga) / r.p_v_ga if r.p_v_ga else float("nan")
         verdict = (f"improved by {gain:+.2f}%" if r.improved else "no better feasible design found: the GA's design is kept")
+        capped = (f' <span class="wv-warn">Stopped at the {REFINE_MAXITER}-iteration cap before SLSQP converged '
+                  f"({escape(r.message)}); the design may improve further.</span>" if r.n_iter >= REFINE_MAXITER else "")
         return (f'<div class="wv-best wv-refined">Refined ({r.method}): p<sub>v</sub> before '
                 f'<b class="before">{r.p_v_ga:.4g}</b> → after <b class="after">{r.p_v_refined:.4g}</b> kW/m³, '
                 f'{verdict} · {"feasible" if r.feasible else "infeasible"} · {r.n_iter} SLSQP iterations, '
-                f"{r.n_evaluations} evaluations, {r.elapsed_s:.1f} s. Apply uses the refined design.</div>")
+                f"{r.n_evaluations} evaluations, {r.elapsed_s:.1f} s. Apply uses the refined design.{capped}</div>")
 
     def _show_refine(self) -> None:
         self.defer.set(self.refine_md, self._refine_html(), TAB)
@@ -211,7 +273,7 @@ class OptimiseTab(pn.viewable.Viewer):
         if m.evaluating:
             return f'<div class="wv-status wv-running">Evaluating the applied design with {m.method}…</div>'
         if m.design is None or not same_design(m.design, d):
-            return f'<div class="wv-alert">Not applied: {m.message}</div>' if m.message else ""
+            return f'<div class="wv-alert">Not applied: {escape(m.message)}</div>' if m.message else ""
         st = m.exact_status
         if m.method == backend.EXACT_METHOD:
             return '<div class="wv-status">The layout evaluates with exact MS already.</div>'
@@ -223,18 +285,20 @@ class OptimiseTab(pn.viewable.Viewer):
             return (f'<div class="wv-best wv-checked">Exact MS check ({st}): p<sub>v</sub> = '
                     f'<b class="exact">{s["p_v_exact"]:.4g}</b> kW/m³; {m.method}: {s["p_v"]:.4g} kW/m³ '
                     f"(Δ {diff:+.2f}%).</div>")
-        return f'<div class="wv-alert">Exact MS check {st}</div>' if st else ""
+        return f'<div class="wv-alert">Exact MS check {escape(st)}</div>' if st else ""
 
     def _show_check(self) -> None:
         self.defer.set(self.check_md, self._check_html(), TAB)
 
-    def _on_model(self, *_: Any) -> None:
+    def _on_model(self, *events: Any) -> None:
+        if any(e.name == "design" for e in events):
+            self._show_uses()
         if self._checking:
             self._show_check()
 
     def _status_html(self) -> str:
         cls = "wv-running" if self.ga.running else "wv-idle"
-        return f'<div class="wv-status {cls}"><span class="gen">{self.ga.status}</span></div>'
+        return f'<div class="wv-status {cls}"><span class="gen">{escape(self.ga.status)}</span></div>'
 
     def _best_html(self) -> str:
         d = self.ga.best_design
@@ -247,12 +311,28 @@ class OptimiseTab(pn.viewable.Viewer):
         return (f'<div class="wv-best">Best so far: <b>p<sub>v</sub> = {self.ga.best_p_v:.4g} kW/m³</b> · '
                 f'R = {d.radius:.2f} m, AR = {d.aspect_ratio:.2f} (D = {d.draft:.3f} m) · {ctrl}</div>')
 
-    def _best_plot(self) -> hv.Element:
+    @staticmethod
+    def _best_placeholder() -> hv.Element:
+        return hv.Points([], ["x", "y"]).opts(title="Best layout so far (m): none yet", xlabel="x (m)", ylabel="y (m)",
+                                              frame_width=BEST_FRAME_PX, frame_height=BEST_FRAME_PX, toolbar=None)
+
+    def _show_best(self) -> None:
+        """Show the GA's best layout: a new map when the number of WECs changes, else patch the shown one.
+
+        Patching (``Pipe.send``) keeps the figure and sends only its data; a new figure per
+        generation made the browser send its layout back each time, and the server queued the
+        page's Stop click behind those messages until the run ended.
+        """
         d = self.ga.best_design
         if d is None:
-            return hv.Points([], ["x", "y"]).opts(title="Best layout so far (m)", xlabel="x (m)", ylabel="y (m)",
-                                                  responsive=True, height=290)
-        return layout_thumbnail(d, "Best layout so far (true scale, m)", height=290)
+            self._best_pipe, self._best_n = None, None
+            self.defer.set(self.best, self._best_placeholder(), TAB)
+        elif self._best_pipe is not None and self._best_n == len(d.x):
+            self._best_pipe.send(d)
+        else:
+            self._best_pipe, self._best_n = hv.streams.Pipe(data=d), len(d.x)
+            self.defer.set(self.best, hv.DynamicMap(lambda data: layout_thumbnail(data, BEST_TITLE, BEST_FRAME_PX),
+                                                    streams=[self._best_pipe]), TAB)
 
     def _on_ga(self, *events: Any) -> None:
         names = {e.name for e in events}
@@ -266,15 +346,15 @@ class OptimiseTab(pn.viewable.Viewer):
             if "history" in names:
                 self.pipe.send(history_frame(self.ga))
             if "best_design" in names:
-                self.defer.set(self.best, self._best_plot(), TAB)
+                self._show_best()
                 self.defer.set(self.best_md, self._best_html(), TAB)
             self.defer.set(self.status, self._status_html(), TAB)
 
     def __panel__(self) -> pn.viewable.Viewable:
         """The tab's layout."""
         buttons = pn.Row(self.start, self.stop, self.refine, self.apply, self.check, sizing_mode="stretch_width")
-        left = pn.Column(html('<div class="wv-section">GA settings</div>'), self.settings,
+        left = pn.Column(html('<div class="wv-section">GA settings</div>'), self.settings, self.settings_msg,
                          width=320, sizing_mode="fixed")
-        right = pn.Column(buttons, self.status, self.refine_md, self.check_md, self.plot, self.best_md, self.best,
+        right = pn.Column(buttons, self.uses, self.status, self.refine_md, self.check_md, self.plot, self.best_md, self.best,
                           sizing_mode="stretch_width")
         return pn.Row(left, right, sizing_mode="stretch_width")

@@ -59,16 +59,35 @@ def layout_decor(x: list[float], y: list[float], radius: float, status: list[str
     return overlay
 
 
-def layout_thumbnail(design: Any, title: str, height: int = 230) -> hv.Overlay:
-    """A small non-interactive layout map of a FarmDesign (m)."""
+THUMBNAIL_PX = 220
+"""Default frame size (px, square) of a layout thumbnail."""
+
+
+def thumbnail_extent(design: Any) -> tuple[tuple[float, float], tuple[float, float]]:
+    """Square x and y limits (m) holding the allowed box, the arrow margin and every body of ``design``."""
+    (x0, x1), (y0, y1) = map_extent(len(design.x))
+    r = float(design.radius)
+    x0, x1 = min(x0, min(design.x) - 2 * r), max(x1, max(design.x) + 2 * r)
+    y0, y1 = min(y0, min(design.y) - 2 * r), max(y1, max(design.y) + 2 * r)
+    half = max(x1 - x0, y1 - y0) / 2.0
+    cx, cy = (x0 + x1) / 2.0, (y0 + y1) / 2.0
+    return (cx - half, cx + half), (cy - half, cy + half)
+
+
+def layout_thumbnail(design: Any, title: str, frame_px: int = THUMBNAIL_PX) -> hv.Overlay:
+    """A small non-interactive layout map of a FarmDesign (m), true scale.
+
+    The frame is ``frame_px`` x ``frame_px`` px over square limits (:func:`thumbnail_extent`), so
+    both axes have the same metres per pixel and every device is inside the view.
+    """
     n = len(design.x)
     status = ["fixed"] + ["ok"] * (n - 1)
     pts = hv.Points({"x": list(design.x), "y": list(design.y)}, ["x", "y"]).opts(color="#1565c0", size=5)
-    (x0, x1), (y0, y1) = map_extent(n)
+    xlim, ylim = thumbnail_extent(design)
     return (layout_decor(list(design.x), list(design.y), design.radius, status,
                          math.degrees(design.beta), n, small=True) * pts).opts(
-        hv.opts.Overlay(title=title, xlim=(x0, x1), ylim=(y0, y1), data_aspect=1, height=height,
-                        responsive=True, xlabel="x (m)", ylabel="y (m)", toolbar=None, show_legend=False,
+        hv.opts.Overlay(title=title, xlim=xlim, ylim=ylim, frame_width=frame_px, frame_height=frame_px,
+                        framewise=True, xlabel="x (m)", ylabel="y (m)", toolbar=None, show_legend=False,
                         fontsize={"title": "10pt"}))
 
 
