@@ -54,7 +54,8 @@ def setting_error(ga: GASession, name: str, value: Any) -> str | None:
         return None if p.allow_None else f"{label}: enter a number ({allowed})"
     v = float(value)
     if not math.isfinite(v) or not lo <= v <= hi:
-        return f"{label} must be {allowed}, got {value:g}; kept {getattr(ga, name)}"
+        current = getattr(ga, name)
+        return f"{label} must be {allowed}, got {value:g}; kept {'off' if current is None else current}"
     return None
 
 

@@ -1,8 +1,15 @@
-"""Site tab: site and scenario, joint (Hs, Tp) probability, energy flux per year, CSV upload."""
+"""Site tab: site and scenario, joint (Hs, Tp) probability, energy flux per year, CSV upload.
+
+An uploaded CSV is size-checked, decoded and parsed by the library (:func:`wecviz.sites.load_csv_site`,
+the bounds the CLI applies) in the session's worker, never on the server's event loop; the result
+comes back through the session pump. Every user string shown (file name, messages quoting cells)
+is HTML-escaped.
+"""
 
 from __future__ import annotations
 
 import io
+from html import escape
 from pathlib import PurePath
 from typing import Any
 
@@ -15,11 +22,35 @@ from wecviz.dashboard import backend
 from wecviz.dashboard.style import html
 from wecviz.dashboard.tabs import TabDeferrer
 
-TAB = 1
-"""Index of this tab in the page's Tabs."""
+from wecviz.dashboard.jobs import JobResult
 from wecviz.dashboard.model import FarmModel
 from wecviz.dashboard.plots import probability_map
 from wecviz.sites import SiteDataError, load_csv_site
+
+TAB = 1
+"""Index of this tab in the page's Tabs."""
+CSV_KEY = "site-csv"
+"""Job key of an upload being parsed."""
+MAX_CSV_BYTES = 16_000_000
+"""Largest site CSV accepted (bytes): 30 years of hourly records with ISO times are about 8 MB."""
+
+
+def parse_site_csv(filename: str, data: bytes | str) -> tuple[Any, str | None]:
+    """Worker: ``(SiteClimate, None)`` for a valid upload, else ``(None, why)`` naming the line or the limit."""
+    if len(data) > MAX_CSV_BYTES:
+        return None, f"the file is {len(data) / 1e6:.1f} MB, more than the {MAX_CSV_BYTES / 1e6:.0f} MB allowed"
+    try:
+        text = data.decode("utf-8-sig") if isinstance(data, bytes) else str(data)
+    except UnicodeDecodeError as exc:
+        return None, (f"not a UTF-8 text CSV file (byte {exc.start} is 0x{data[exc.start]:02x}); "
+                      "save it as CSV (UTF-8) with columns Hs (m) and Tp (s)")
+    name = PurePath(filename or "custom.csv").stem or "custom"
+    try:
+        climate = load_csv_site(io.StringIO(text), name=name)
+        _ = climate.sea_states  # the probabilities, computed here rather than on the event loop
+    except (SiteDataError, ValueError) as exc:
+        return None, str(exc)
+    return climate, None
 
 
 def summary_html(summary: dict[str, Any]) -> str:
@@ -61,6 +92,8 @@ class SiteTab(pn.viewable.Viewer):
         self.title = html(sizing_mode="stretch_width")
         self.upload = pn.widgets.FileInput(accept=".csv", multiple=False, label="Upload a site CSV")
         self.upload.param.watch(self._on_upload, "value")
+        self._upload_name = ""
+        model.result_handlers[CSV_KEY] = self._on_parsed
         self.upload_msg = html("", sizing_mode="stretch_width", css_classes=["wv-upload-msg"])
         model.param.watch(self._refresh, ["site", "scenario"])
         self._refresh()
@@ -69,14 +102,14 @@ class SiteTab(pn.viewable.Viewer):
         m = self.model
         label = backend.SITE_LABELS.get(m.site, m.site)
         scen = backend.SCENARIOS.get(m.scenario, m.scenario) if m.site not in m.custom_sites else "uploaded CSV"
-        self.defer.set(self.title, f'<div class="wv-section big">{label} · {scen}</div>', TAB)
+        self.defer.set(self.title, f'<div class="wv-section big">{escape(label)} · {escape(scen)}</div>', TAB)
         try:
             climate = m.site_climate()
             self.defer.set(self.heatmap, probability_map(
                 climate, title="Mean annual probability of (Tp, Hs), percent per node", height=330), TAB)
         except Exception as exc:
             self.defer.set(self.heatmap, None, TAB)
-            self.defer.set(self.cards, f'<div class="wv-alert">Site data unavailable: {exc}</div>', TAB)
+            self.defer.set(self.cards, f'<div class="wv-alert">Site data unavailable: {escape(str(exc))}</div>', TAB)
             return
         self.defer.set(self.cards, '<div class="wv-help">Computing site statistics…</div>', TAB)
         if m.site in m.custom_sites:
@@ -90,20 +123,25 @@ class SiteTab(pn.viewable.Viewer):
         self.defer.set(self.flux, flux_bars(summary), TAB)
 
     def _on_upload(self, event: Any) -> None:
-        data = event.new
-        if not data:
+        """Parse the new upload in the session's worker (an empty file is an upload too)."""
+        if event.new is None:
             return
-        name = PurePath(self.upload.filename or "custom.csv").stem or "custom"
-        try:
-            text = data.decode("utf-8-sig") if isinstance(data, bytes) else str(data)
-            climate = load_csv_site(io.StringIO(text), name=name)
-            _ = climate.sea_states
-        except (SiteDataError, UnicodeDecodeError, ValueError) as exc:
-            self.defer.set(self.upload_msg, f'<div class="wv-alert">{self.upload.filename}: {exc}</div>', TAB)
+        filename = self.upload.filename or "custom.csv"
+        self.upload_msg.object = f'<div class="wv-help">Checking {escape(filename)}…</div>'
+        self._upload_name = filename
+        self.model.jobs.submit(CSV_KEY, parse_site_csv, filename, event.new, heavy=False)
+
+    def _on_parsed(self, res: JobResult) -> None:
+        """A parsed upload (event loop, via FarmModel.pump): select it, or say why not."""
+        filename = escape(self._upload_name)
+        climate, error = res.value if res.error is None else (None, res.error)
+        if climate is None:
+            self.upload_msg.object = f'<div class="wv-alert">Not loaded: {filename}: {escape(error)}</div>'
             return
+        name = PurePath(self._upload_name).stem or "custom"
         key = self.model.add_custom_site(name, climate)
-        self.upload_msg.object = (f'<div class="wv-ok">Loaded {self.upload.filename}: {climate.years} year(s), '
-                                  f'{climate.hs_hourly.size:,} records. Selected as site "{key}" '
+        self.upload_msg.object = (f'<div class="wv-ok">Loaded {filename}: {climate.years} year(s), '
+                                  f'{climate.hs_hourly.size:,} records. Selected as site "{escape(key)}" '
                                   "(this session only).</div>")
         if self._on_upload_cb is not None:
             self._on_upload_cb()
@@ -114,7 +152,8 @@ class SiteTab(pn.viewable.Viewer):
             pn.widgets.Select.from_param(self.model.param.site, label="Site", width=260),
             pn.widgets.Select.from_param(self.model.param.scenario, label="Scenario", width=180,
                                          options={v: k for k, v in backend.SCENARIOS.items()}),
-            pn.Column(html("<b>Bring your own site</b> (CSV with Hs (m), Tp (s), optional ISO time)",
+            pn.Column(html("<b>Bring your own site</b> (CSV with Hs (m), Tp (s), optional ISO time; "
+                           f"UTF-8, at most {MAX_CSV_BYTES / 1e6:.0f} MB)",
                                    margin=(0, 10)), self.upload, self.upload_msg, width=420))
         return pn.Column(self.title, pickers, self.cards, pn.Row(self.heatmap, self.flux, sizing_mode="stretch_width"),
                          sizing_mode="stretch_width")
