@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from wecviz.dashboard import backend
@@ -56,19 +57,32 @@ def test_sessions_are_isolated_and_sites_differ():
     assert b.design == FarmModel.candidate(b)
 
 
-def test_validation_tab_reads_the_shipped_record(tmp_path):
+def test_validation_tab_shows_the_shipped_2000_design_study(tmp_path):
+    import json
+
     import holoviews as hv
     import panel as pn
 
-    from wecviz.dashboard.validation_tab import find_record, validation_view
+    from wecviz.dashboard import backend
+    from wecviz.dashboard.validation_tab import load_study, relative_error_pct, validation_view
 
     hv.extension("bokeh", logo=False)
 
-    path, pv = find_record()
-    if path is None:
-        pytest.skip("no data/validation record with per-design p_v")
-    assert {"sm-mbe", "ms-mbe"} <= set(pv) and len(pv["sm-mbe"]) == len(pv["ms-mbe"]) > 10
+    summary, designs = load_study()
+    assert summary == json.loads((backend.VALIDATION_DIR / "summary.json").read_text())
+    e = summary["errors"]["sm-mbe_vs_ms-mbe"]
+    assert e["n"] == 2000
+    _, _, err = relative_error_pct(designs, "sm-mbe", "ms-mbe")  # the plotted designs are the summary's
+    assert err.size == e["n"] and np.isclose(np.percentile(np.abs(err), 99), 100 * e["p99"], rtol=1e-3)
     view = validation_view()
-    assert isinstance(view, pn.Column) and "99th" in view[0].object
+    table = view[0].object
+    assert isinstance(view, pn.Column) and "99th" in table and "<td>2000</td>" in table
+    assert f"<td>{100 * e['p99']:.3g}</td>" in table  # 0.998 %: the README's 1.0 %
+    parity = [p.object for p in view[1] if isinstance(p.object, hv.Overlay)]
+    assert len(parity) == 3
+    for overlay in parity:
+        line = overlay.get(1)
+        (x0, y0), (x1, y1) = line.array()[[0, -1]]
+        assert x0 == y0 and x1 == y1 and x1 > x0  # the y = x line spans the data
     missing = validation_view(tmp_path)  # an empty folder: a clear message, no plots
     assert "not available yet" in missing.object
