@@ -14,7 +14,8 @@ import holoviews as hv
 import pytest
 from fakes import evaluator_factory
 
-from wecviz.dashboard.compare_tab import SESSION_SOURCE, CompareTab, ResultFileError, parse_result_file
+from wecviz.dashboard.compare_tab import (CHECKING, RECHECK_KEY, SESSION_SOURCE, CompareTab, ResultFileError,
+                                          parse_result_file)
 from wecviz.dashboard.ga import GASession
 from wecviz.dashboard.jobs import SessionJobs
 from wecviz.dashboard.model import FarmModel
@@ -51,15 +52,26 @@ def rows(tab: CompareTab, site: str):
     return df[df["Site"] == site]
 
 
+def recheck(tab: CompareTab) -> None:
+    """Let the worker re-evaluate the loaded designs and deliver the result (the session pump's part)."""
+    tab.model.jobs.wait(RECHECK_KEY, 60)
+    tab.model.pump()
+
+
 def test_good_file_appears_in_the_table_and_maps(tab):
     record = good_record()
     tab.load_files([(GOOD.name, GOOD.read_bytes())])
     row = rows(tab, "NAWC24")
-    assert list(row["Source"]) == [GOOD.name] and list(row["Method"]) == ["ms"]
-    assert row["p_v (kW/m³)"].iloc[0] == round(record["p_v_kw_per_m3"], 4)
+    assert list(row["Source"]) == [GOOD.name] and list(row["p_v (kW/m³)"]) == [CHECKING]
+    assert row["p_v claimed in file (kW/m³)"].iloc[0] == f"{record['p_v_kw_per_m3']:.4f} (ms)"
     assert row["R (m)"].iloc[0] == round(record["design"]["radius"], 2)
     assert row["generations"].iloc[0] == record["ga"]["n_gen"]
-    assert list(rows(tab, "PI14")["Source"]) == [""]  # other sites: still empty
+    other = rows(tab, "PI14")  # other sites: a "no run" row, no NaN
+    assert list(other["Source"]) == ["no run"] and set(other.drop(columns=["Site", "Source"]).iloc[0]) == {"-"}
+    recheck(tab)
+    row = rows(tab, "NAWC24")
+    own = tab.model.evaluator("ms-mbe", "NAWC24", "hist").evaluate(parse_result_file("x", GOOD.read_bytes()).design)
+    assert list(row["Method"]) == ["ms-mbe"] and row["p_v (kW/m³)"].iloc[0] == round(own.p_v_kw_per_m3, 4)
     assert f"Loaded {GOOD.name}" in message(tab) and "wv-alert" not in tab.load_msg.object
     thumbs = tab._thumbs["NAWC24"].object  # current design + the loaded optimum
     assert isinstance(thumbs, hv.Layout) and len(thumbs) == 2
@@ -74,7 +86,7 @@ def test_loaded_optimum_sits_beside_this_sessions_run(tab):
     tab.load_files([(GOOD.name, encode(record))])
     row = rows(tab, "NAWC24")
     assert list(row["Source"]) == [SESSION_SOURCE, GOOD.name]
-    assert list(row["p_v (kW/m³)"]) == [1.234, round(record["p_v_kw_per_m3"], 4)]
+    assert list(row["p_v (kW/m³)"]) == [1.234, CHECKING]
     assert len(tab._thumbs["NAWC24"].object) == 2
 
 
@@ -82,7 +94,7 @@ def test_file_of_another_study_is_loaded_but_says_where_it_is(tab):
     record = good_record()
     record["settings"]["study"] = "II"
     tab.load_files([("study-II.json", encode(record))])
-    assert list(rows(tab, "NAWC24")["Source"]) == [""]
+    assert list(rows(tab, "NAWC24")["Source"]) == ["no run"]
     assert "select Study II" in message(tab)
     tab.study.value = "II"
     assert list(rows(tab, "NAWC24")["Source"]) == ["study-II.json"]
@@ -170,7 +182,46 @@ def test_reloading_a_file_replaces_its_row(tab):
     tab.load_files([(GOOD.name, encode(record))])
     record["p_v_kw_per_m3"] = 9.5
     tab.load_files([(GOOD.name, encode(record))])
-    assert list(rows(tab, "NAWC24")["p_v (kW/m³)"]) == [9.5]
+    assert list(rows(tab, "NAWC24")["p_v claimed in file (kW/m³)"]) == ["9.5000 (ms)"]
+
+
+def test_a_fake_p_v_is_shown_as_claimed_beside_this_sessions_number(tab):
+    record = good_record()
+    record["p_v_kw_per_m3"] = 999.0
+    tab.load_files([("fake.json", encode(record))])
+    assert "as claimed in the file" in message(tab)
+    recheck(tab)
+    row = rows(tab, "NAWC24")
+    p_v = row["p_v (kW/m³)"].iloc[0]
+    assert isinstance(p_v, float) and p_v < 100  # the table's number is this session's, not the file's 999
+    assert row["p_v claimed in file (kW/m³)"].iloc[0].startswith("999.0000 (ms), Δ +")
+
+
+def test_current_design_results_are_marked_stale_after_the_design_changes(tab):
+    tab.run_current()
+    tab.model.jobs.wait("compare", 60)
+    res = [r for r in tab.model.pump() if r.key == "compare"][0]
+    tab.apply(res.value, res.elapsed_s)
+    assert set(tab.current.value["Design"]) == {"current"} and not tab.stale
+    tab.model.beta_deg = 30.0
+    assert tab.stale and set(tab.current.value["Design"]) == {"stale (changed since)"}
+    assert "stale" in tab.msg.object and "stale" in tab._names["NAWC24"].object
+
+
+def test_a_newer_worse_run_does_not_replace_a_better_one():
+    from wecviz.dashboard.ga import GASession
+
+    ga = GASession(method="ms-mbe")
+    key = ("I", "NAWC24", "hist")
+    good = SimpleNamespace(best_design=None, best_p_v=2.0, feasible=True, stopped=False, n_gen=3, n_evals=9,
+                           elapsed_s=1.0)
+    worse = SimpleNamespace(**{**vars(good), "best_p_v": 1.0})
+    ga.param.update(**ga._finished(good, None, key))
+    ga.param.update(**ga._finished(worse, None, key))
+    assert ga.results[key] is good and "keeps this session's earlier, better run" in ga.status
+    better = SimpleNamespace(**{**vars(good), "best_p_v": 3.0})
+    ga.param.update(**ga._finished(better, None, key))
+    assert ga.results[key] is better
 
 
 # --------------------------------------------------------------------------- the shared GA slots

@@ -208,7 +208,7 @@ def test_site_comparison_loads_a_result_file(dash: Page, tmp_path: Path) -> None
     expect(page.locator(".wv-load-msg")).to_contain_text(f"Loaded {good.name}", timeout=60_000)
     expect(page.locator(".wv-load-msg")).to_contain_text("Not loaded: broken.json: malformed JSON")
     expect(page.locator(".wv-optima")).to_contain_text(good.name, timeout=30_000)
-    page.wait_for_function(f"() => ({PLOT_JS.strip()})(['Layout: {good.name}']) !== null", timeout=60_000)
+    page.wait_for_function(f"() => ({PLOT_JS.strip()})(['{good.name}']) !== null", timeout=60_000)
     assert page.problems == []
 
 

@@ -18,6 +18,7 @@ import param
 
 from wecviz.dashboard import backend
 from wecviz.dashboard.style import html
+from wecviz.dashboard.jobs import JobResult
 from wecviz.dashboard.tabs import TabDeferrer
 
 TAB = 3
@@ -54,6 +55,10 @@ def evaluate_at_sites(method: str, scenario: str, design: Any, evaluator_factory
 MAX_RESULT_BYTES = 20_000_000
 """Largest result file accepted (bytes); the GA history makes real ones 0.1-2 MB."""
 
+HEAT_PX = 260
+"""Height (px) of a site's small probability map (with its colour bar, %)."""
+BARS_PX = 250
+"""Height (px) of the current-design bar charts (their pane is 40 px taller, for the axis label)."""
 THUMB_PX = 220
 """Frame size (px, square) of one layout thumbnail."""
 THUMB_CELL_PX = THUMB_PX + 80
@@ -68,6 +73,8 @@ def short_name(name: str, limit: int = TITLE_CHARS) -> str:
 
 SESSION_SOURCE = "this session"
 """Source label of the optima found by this session's GA runs."""
+RECHECK_KEY = "compare-recheck"
+"""Job key of the re-evaluation of loaded result files."""
 
 
 class ResultFileError(ValueError):
@@ -166,47 +173,76 @@ def parse_result_file(name: str, content: bytes) -> LoadedOptimum:
         raise ResultFileError(f"{name}: {exc}") from None
 
 
-def metrics_table(results: dict[str, Any]) -> pd.DataFrame:
-    """Display table (kW/m^3, kW, MWh/yr, -) of per-site metrics."""
+def metrics_table(results: dict[str, Any], stale: bool = False) -> pd.DataFrame:
+    """Display table (kW/m^3, kW, MWh/yr, -) of per-site metrics; ``stale``: the design changed since."""
     rows = []
     for s, m in results.items():
-        rows.append({"Site": s, "p_v (kW/m³)": round(float(m.p_v_kw_per_m3), 4),
+        rows.append({"Site": s, "Design": "stale (changed since)" if stale else "current", "p_v (kW/m³)": round(float(m.p_v_kw_per_m3), 4),
                      "Farm power (kW)": round(float(m.farm_power_w) / 1e3, 2),
                      "AEP (MWh/yr)": round(float(m.aep_mwh), 1), "q-factor (-)": round(float(m.q_factor), 4),
                      "Max heave/D (-)": round(float(m.max_significant_heave_over_draft), 3)})
     return pd.DataFrame(rows)
 
 
-def _optimum_row(site: str, source: str, method: str, design: Any, p_v: float, n_gen: int | None,
-                 per_gen_s: float) -> dict[str, Any]:
+NO_VALUE = "-"
+"""Shown in a table cell that has no value (a site without a run, a number a row does not have)."""
+CHECKING = "checking…"
+"""Shown as a loaded file's p_v until this session has re-evaluated its design."""
+
+
+def _optimum_row(site: str, source: str, method: str, design: Any, p_v: float | str, claimed: str,
+                 n_gen: int | None, per_gen_s: float) -> dict[str, Any]:
     b, k = np.asarray(design.pto_damping) / 1e3, np.asarray(design.pto_stiffness) / 1e3
     uniform = np.ptp(b) == 0 and np.ptp(k) == 0
-    return {"Site": site, "Source": source, "Method": method, "R (m)": round(design.radius, 2),
-            "AR (-)": round(design.aspect_ratio, 2), "B (kN s/m)": f"{b[0]:.2f}" if uniform else "per device",
-            "K (kN/m)": f"{k[0]:.2f}" if uniform else "per device", "p_v (kW/m³)": round(p_v, 4),
-            "generations": n_gen, "time/gen (s)": None if math.isnan(per_gen_s) else round(per_gen_s, 2)}
+    return {"Site": site, "Source": source, "Method": method,
+            "p_v (kW/m³)": round(p_v, 4) if isinstance(p_v, float) else p_v, "p_v claimed in file (kW/m³)": claimed,
+            "R (m)": round(design.radius, 2), "AR (-)": round(design.aspect_ratio, 2),
+            "B (kN s/m)": f"{b[0]:.2f}" if uniform else "per device",
+            "K (kN/m)": f"{k[0]:.2f}" if uniform else "per device",
+            "generations": NO_VALUE if n_gen is None else n_gen,
+            "time/gen (s)": NO_VALUE if math.isnan(per_gen_s) else round(per_gen_s, 2)}
 
 
-def optimum_table(ga: GASession, study: str, scenario: str, loaded: list[LoadedOptimum] | None = None) -> pd.DataFrame:
+def claimed_text(opt: LoadedOptimum, checked: float | None) -> str:
+    """The file's own p_v (kW/m^3) and method, with its difference from this session's re-evaluation."""
+    text = f"{opt.p_v:.4f} ({opt.method})"
+    if checked is not None and checked != 0:
+        text += f", Δ {100 * (opt.p_v - checked) / abs(checked):+.1f}%"
+    return text
+
+
+def optimum_table(ga: GASession, study: str, scenario: str, loaded: list[LoadedOptimum] | None = None,
+                  checked: dict[str, tuple[str, float]] | None = None) -> pd.DataFrame:
     """Seed Tables 2-4 style: the optimised design per site for one study.
 
-    One row per source: this session's GA run and each loaded result file of that study and
-    scenario; a site without any gets one empty row.
+    One row per source: this session's GA run (the best of its runs there) and each loaded result
+    file of that study and scenario; a site without any gets one "no run" row. A file's p_v is
+    the one this session computed for its design (``checked``: source -> (method, p_v)); the
+    file's own number is shown beside it as claimed.
     """
-    rows = []
+    rows, checked = [], checked or {}
     for s in backend.SITES:
         start = len(rows)
         r = ga.results.get((study, s, scenario))
         if r is not None and r.best_design is not None:
             rows.append(_optimum_row(s, SESSION_SOURCE, ga.result_method(study, s, scenario), r.best_design,
-                                     r.best_p_v, r.n_gen, r.elapsed_s / max(r.n_gen, 1)))
+                                     float(r.best_p_v), NO_VALUE, r.n_gen, r.elapsed_s / max(r.n_gen, 1)))
         for opt in loaded or []:
             if (opt.study, opt.site, opt.scenario) == (study, s, scenario):
-                rows.append(_optimum_row(s, opt.source, opt.method, opt.design, opt.p_v, opt.n_gen, opt.per_gen_s))
+                method, p_v = checked.get(opt.source, (NO_VALUE, None))
+                rows.append(_optimum_row(s, opt.source, method, opt.design, CHECKING if p_v is None else float(p_v),
+                                         claimed_text(opt, p_v), opt.n_gen, opt.per_gen_s))
         if len(rows) == start:
-            rows.append({"Site": s, "Source": "", "Method": "", "R (m)": None, "AR (-)": None, "B (kN s/m)": "",
-                         "K (kN/m)": "", "p_v (kW/m³)": None, "generations": None, "time/gen (s)": None})
+            rows.append({"Site": s, "Source": "no run", "Method": NO_VALUE, "p_v (kW/m³)": NO_VALUE,
+                         "p_v claimed in file (kW/m³)": NO_VALUE, "R (m)": NO_VALUE, "AR (-)": NO_VALUE,
+                         "B (kN s/m)": NO_VALUE, "K (kN/m)": NO_VALUE, "generations": NO_VALUE,
+                         "time/gen (s)": NO_VALUE})
     return pd.DataFrame(rows)
+
+
+def recheck_p_v(evaluate: Any, optima: list[LoadedOptimum]) -> dict[str, float]:
+    """Worker: p_v (kW/m^3) of each loaded design by this session's evaluators (``evaluate(opt) -> metrics``)."""
+    return {o.source: float(evaluate(o).p_v_kw_per_m3) for o in optima}
 
 
 class CompareTab(pn.viewable.Viewer):
@@ -226,7 +262,8 @@ class CompareTab(pn.viewable.Viewer):
                                        disabled=ga.param.running)
         self.msg = html("", sizing_mode="stretch_width", css_classes=["wv-compare-msg"])
         self.current = pn.widgets.Tabulator(pd.DataFrame(), show_index=False, disabled=True, height=170,
-                                            sizing_mode="stretch_width", layout="fit_columns")
+                                            sizing_mode="stretch_width", layout="fit_data_table",
+                                            css_classes=["wv-current"])
         self.loaded: list[LoadedOptimum] = []
         self.files = pn.widgets.FileInput(accept=".json", multiple=True, css_classes=["wv-result-files"])
         self.files.param.watch(self._on_files, "value")
@@ -234,11 +271,16 @@ class CompareTab(pn.viewable.Viewer):
                              '<code>wecviz study</code> to compare their optima with this session\'s runs.</div>',
                              sizing_mode="stretch_width", css_classes=["wv-load-msg"])
         self.optima = pn.widgets.Tabulator(optimum_table(ga, "I", model.scenario), show_index=False, disabled=True,
-                                           height=200, sizing_mode="stretch_width", layout="fit_columns",
+                                           height=200, sizing_mode="stretch_width", layout="fit_data_table",
                                            css_classes=["wv-optima"])
-        self.bars = pn.pane.HoloViews(sizing_mode="stretch_width", height=260)
-        self.grid = pn.GridBox(ncols=4, sizing_mode="stretch_width", css_classes=["wv-site-grid"])
+        self.bars = pn.pane.HoloViews(sizing_mode="stretch_width", height=BARS_PX + 40)
+        self.grid = pn.GridBox(ncols=2, sizing_mode="stretch_width", css_classes=["wv-site-grid"])
         self.results: dict[str, Any] = {}
+        self.checked: dict[str, tuple[str, float]] = {}  # loaded file -> (method, p_v) by this session
+        self._submitted: Any = None  # the design of the running current-design evaluation
+        self._evaluated: Any = None  # the design the shown current-design results are for
+        model.result_handlers[RECHECK_KEY] = self._on_rechecked
+        model.param.watch(self._on_design, ["design"])
         self._tables_due: dict[int, tuple[pn.widgets.Tabulator, pd.DataFrame]] = {}
         self._watching_tabs = False
         self.study.param.watch(self._refresh_optima, "value")
@@ -252,22 +294,59 @@ class CompareTab(pn.viewable.Viewer):
             self.defer.set(self.msg, '<div class="wv-alert">No valid design to evaluate.</div>', TAB)
             return
         self.defer.set(self.msg, f'<div class="wv-help">Evaluating the current design at 4 sites ({self.model.method})…</div>', TAB)
+        self._submitted = d
         self.model.jobs.submit("compare", evaluate_at_sites, self.model.method, self.model.scenario, d,
                                self.model._evaluator_factory, heavy=self.model.method == "ms")
 
     def apply(self, results: dict[str, Any], elapsed_s: float) -> None:
         """Show finished results (session pump)."""
-        self.results = results
+        self.results, self._evaluated = results, self._submitted
         df = metrics_table(results)
         self.current.value = df  # asked for from this tab, so normally shown (the GA's optima are deferred)
         self.defer.set(self.bars, (
             hv.Bars(df, "Site", "p_v (kW/m³)").opts(title="Current design: p_v at each site (kW/m³)",
-                                                    color="#1565c0", responsive=True, height=250, tools=["hover"])
+                                                    color="#1565c0", responsive=True, height=BARS_PX, tools=["hover"])
             + hv.Bars(df, "Site", "AEP (MWh/yr)").opts(title="Current design: AEP at each site (MWh/yr)",
-                                                       color="#00897b", responsive=True, height=250, tools=["hover"])
+                                                       color="#00897b", responsive=True, height=BARS_PX,
+                                                       tools=["hover"])
         ).opts(shared_axes=False), TAB)
         self.defer.set(self.msg, f'<div class="wv-ok">Current design evaluated at 4 sites in {elapsed_s:.2f} s.</div>', TAB)
         self._update_cells(names=True, thumbs=True)
+
+    @property
+    def stale(self) -> bool:
+        """Whether the shown current-design results are for an earlier design than the layout's."""
+        return bool(self.results) and self.model.design != self._evaluated
+
+    def _on_design(self, *_: Any) -> None:
+        """Mark the current-design results stale once the layout's design changed."""
+        if not self.results:
+            return
+        stale = self.stale
+        self._set_table(self.current, metrics_table(self.results, stale=stale))
+        if stale:
+            self.defer.set(self.msg, '<div class="wv-alert wv-stale">The design changed after this evaluation: the '
+                                     'current-design numbers below are stale. Evaluate again to update them.</div>', TAB)
+        self._update_cells(names=True, thumbs=True)
+
+    def _recheck(self, optima: list[LoadedOptimum]) -> None:
+        """Re-evaluate loaded designs with this session's method in the worker (the table says "checking…")."""
+        method = self.model.method
+
+        def evaluate(o: LoadedOptimum) -> Any:
+            return self.model.evaluator(method, o.site, o.scenario).evaluate(o.design)
+
+        self._recheck_method = method
+        self.model.jobs.submit(RECHECK_KEY, recheck_p_v, evaluate, list(optima), heavy=method == backend.EXACT_METHOD)
+
+    def _on_rechecked(self, res: JobResult) -> None:
+        """Re-evaluated loaded designs (event loop, via FarmModel.pump)."""
+        if res.error:
+            self.defer.set(self.load_msg, f'<div class="wv-alert">Re-evaluating the loaded designs failed: '
+                                          f"{escape(res.error)}; their p_v is only as claimed in the files.</div>", TAB)
+            return
+        self.checked.update({src: (self._recheck_method, p_v) for src, p_v in res.value.items()})
+        self._refresh_optima()
 
     def _on_batch(self, _: Any = None) -> None:
         self.ga.study = self.study.value
@@ -294,7 +373,10 @@ class CompareTab(pn.viewable.Viewer):
         if good:
             names = {g.source for g in good}
             self.loaded = [o for o in self.loaded if o.source not in names] + good
+            for n in names:
+                self.checked.pop(n, None)
             self._refresh_optima()
+            self._recheck(self.loaded)
         lines = [f'<div class="wv-alert">Not loaded: {escape(e)}</div>' for e in errors]
         for g in good:
             shown = (g.study, g.scenario) == (self.study.value, self.model.scenario)
@@ -303,7 +385,8 @@ class CompareTab(pn.viewable.Viewer):
                                       " to see it)")
             lines.append(f'<div class="wv-ok">Loaded {escape(g.source)}: Study {g.study} at {g.site} ({g.scenario}, '
                          f'{escape(g.method)}), '
-                         f'p<sub>v</sub> = {g.p_v:.4g} kW/m³{where}.</div>')
+                         f'p<sub>v</sub> = {g.p_v:.4g} kW/m³ as claimed in the file{where}; '
+                         f"re-evaluating its design with {escape(self.model.method)}.</div>")
         self.defer.set(self.load_msg, "".join(lines), TAB)
 
     def _set_table(self, table: pn.widgets.Tabulator, df: pd.DataFrame) -> None:
@@ -329,7 +412,8 @@ class CompareTab(pn.viewable.Viewer):
             self._tables_due.clear()
 
     def _refresh_optima(self, *_: Any) -> None:
-        self._set_table(self.optima, optimum_table(self.ga, self.study.value, self.model.scenario, self.loaded))
+        self._set_table(self.optima, optimum_table(self.ga, self.study.value, self.model.scenario, self.loaded,
+                                                   self.checked))
         self._update_cells(thumbs=True)
 
     def _build_grid(self) -> None:
@@ -338,7 +422,7 @@ class CompareTab(pn.viewable.Viewer):
         cells = []
         for s in backend.SITES:
             self._names[s] = html(self._name_html(s), css_classes=["wv-site-name"])
-            self._heats[s] = pn.pane.HoloViews(self._heat(s), height=220, sizing_mode="stretch_width", linked_axes=False)
+            self._heats[s] = pn.pane.HoloViews(self._heat(s), height=HEAT_PX + 10, sizing_mode="stretch_width", linked_axes=False)
             self._thumbs[s] = pn.pane.HoloViews(height=THUMB_CELL_PX, sizing_mode="stretch_width", linked_axes=False)
             self._thumbs[s].object = self._thumb(s)
             cells.append(pn.Column(self._names[s], self._heats[s], self._thumbs[s], sizing_mode="stretch_width",
@@ -348,15 +432,16 @@ class CompareTab(pn.viewable.Viewer):
 
     def _name_html(self, s: str) -> str:
         m = self.results.get(s)
+        stale = ' <span class="wv-stale">(stale: the design changed since)</span>' if self.stale else ""
         card = ('<div class="wv-mini">current design: not evaluated yet</div>' if m is None else
                 f'<div class="wv-mini">current design: p<sub>v</sub> {m.p_v_kw_per_m3:.4g} kW/m³ · '
-                f'{m.farm_power_w / 1e3:.1f} kW · q {m.q_factor:.3f}</div>')
+                f'{m.farm_power_w / 1e3:.1f} kW · q {m.q_factor:.3f}{stale}</div>')
         return f'<div class="wv-section">{backend.SITE_LABELS[s]}</div>{card}'
 
     def _heat(self, s: str) -> hv.Element:
         try:
             return probability_map(backend.site(s, self.model.scenario), title=f"{s}: P(Tp, Hs) (%)",
-                                   height=210, colorbar=False)
+                                   height=HEAT_PX, colorbar=True)
         except Exception as exc:  # shown in place of the map
             return hv.Text(0, 0, f"site data unavailable: {exc}")
 
@@ -390,9 +475,8 @@ class CompareTab(pn.viewable.Viewer):
         """The tab's layout."""
         return pn.Column(
             pn.Row(self.evaluate, self.study, self.batch, sizing_mode="stretch_width"), self.msg,
-            pn.Row(pn.Column(html('<div class="wv-section">Current design at each site</div>'),
-                             self.current, sizing_mode="stretch_width"),
-                   pn.Column(html('<div class="wv-section">Optimised design per site (this session and loaded files)</div>'),
-                             self.optima, pn.Row(self.files, self.load_msg, sizing_mode="stretch_width"),
-                             sizing_mode="stretch_width"), sizing_mode="stretch_width"),
+            html('<div class="wv-section">Current design at each site</div>'), self.current,
+            html('<div class="wv-section">Optimised design per site (this session and loaded files; a file\'s '
+                 "p<sub>v</sub> is re-evaluated with this session's method, its own number shown as claimed)</div>"),
+            self.optima, pn.Row(self.files, self.load_msg, sizing_mode="stretch_width"),
             self.bars, self.grid, sizing_mode="stretch_width")

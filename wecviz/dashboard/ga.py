@@ -50,6 +50,11 @@ STUDY_LABELS: dict[str, str] = {
 _DONE = object()
 
 
+def better_run(a: Any, b: Any) -> bool:
+    """Whether GA result ``a`` beats ``b``: feasible first, then the higher best p_v (kW/m^3)."""
+    return (bool(a.feasible), float(a.best_p_v)) > (bool(b.feasible), float(b.best_p_v))
+
+
 class GASession(param.Parameterized):
     """Settings, state and streamed history of this session's GA run."""
 
@@ -69,7 +74,7 @@ class GASession(param.Parameterized):
     best_p_v = param.Number(None, allow_None=True, doc="best p_v so far (kW/m^3)")
     status = param.String("Idle.", doc="human-readable status")
     result = param.Parameter(None, doc="GAResult of the last finished run")
-    results = param.Dict(default={}, doc="(study, site, scenario) -> GAResult of runs made in this session")
+    results = param.Dict(default={}, doc="(study, site, scenario) -> best GAResult of the runs made in this session")
 
     def __init__(self, evaluator_factory=None, baseline_factory=None, **params: Any) -> None:
         params.setdefault("method", backend.default_method())
@@ -225,13 +230,18 @@ class GASession(param.Parameterized):
         self._batch_due = bool(self._batch) and not result.stopped
         if not self._batch_due:
             self._batch = []
-        self._result_methods[key] = self._run_method
+        kept = self.results.get(key)
+        keep_earlier = kept is not None and better_run(kept, result)
+        if not keep_earlier:
+            self._result_methods[key] = self._run_method
         what = "Stopped" if result.stopped else "Finished"
+        note = (f"; the comparison keeps this session's earlier, better run here (p_v = {kept.best_p_v:.4g} kW/m³)"
+                if keep_earlier else "")
         return {"running": False, "result": result, "best_design": result.best_design, "best_p_v": result.best_p_v,
-                "results": {**self.results, key: result},
+                "results": self.results if keep_earlier else {**self.results, key: result},
                 "status": (f"{what} after {result.n_gen} generations ({result.n_evals} evaluations, "
                            f"{result.elapsed_s:.1f} s): best p_v = {result.best_p_v:.4g} kW/m³"
-                           f"{'' if result.feasible else ' (infeasible)'}")}
+                           f"{'' if result.feasible else ' (infeasible)'}{note}")}
 
     def result_method(self, study: str, site: str, scenario: str) -> str:
         """The hydrodynamics method of this session's run for ``results[(study, site, scenario)]``."""
