@@ -423,7 +423,7 @@ class CompareTab(pn.viewable.Viewer):
         for s in backend.SITES:
             self._names[s] = html(self._name_html(s), css_classes=["wv-site-name"])
             self._heats[s] = pn.pane.HoloViews(self._heat(s), height=HEAT_PX + 10, sizing_mode="stretch_width", linked_axes=False)
-            self._thumbs[s] = pn.pane.HoloViews(height=THUMB_CELL_PX, sizing_mode="stretch_width", linked_axes=False)
+            self._thumbs[s] = pn.pane.HoloViews(height=THUMB_CELL_PX, sizing_mode="fixed", linked_axes=False)
             self._thumbs[s].object = self._thumb(s)
             cells.append(pn.Column(self._names[s], self._heats[s], self._thumbs[s], sizing_mode="stretch_width",
                                    css_classes=["wv-site-cell"]))
