@@ -138,3 +138,37 @@ def test_best_layout_is_patched_not_rebuilt_and_true_scale(opt):
     assert o["frame_width"] == o["frame_height"] >= 250
     assert math.isclose(x1 - x0, y1 - y0, rel_tol=1e-9)  # equal metres per pixel on both axes
     assert all(x0 < x < x1 for x in moved.x) and all(y0 < y < y1 for y in moved.y)
+
+
+def test_the_shown_optimise_tab_ends_in_the_final_state():
+    from wecviz.dashboard import optimise_tab
+    from wecviz.dashboard.session import DashboardSession
+
+    s = DashboardSession(evaluator_factory=evaluator_factory(), method="ms-mbe", auto_exact=False, evaluation="sync")
+    s.template()
+    s.tabs.active = optimise_tab.TAB
+    tab = s.optimise
+    s.ga.param.update(pop_size=6, n_gen=3, seed=4)
+    tab.start.clicks += 1
+    assert tab.start.disabled and not tab.stop.disabled
+    s.ga.join(60)
+    s.pump()  # the session's periodic callback
+    assert "Finished after 3 generations" in tab.status.object and "wv-idle" in tab.status.object
+    assert not tab.start.disabled and tab.stop.disabled
+    assert isinstance(tab.best.object, hv.DynamicMap)
+    s.close()
+
+
+def test_validation_view_escapes_the_records_strings(tmp_path):
+    import json
+    import shutil
+
+    from wecviz.dashboard import backend
+    from wecviz.dashboard.validation_tab import validation_view
+
+    summary = json.loads((backend.VALIDATION_DIR / "summary.json").read_text())
+    summary["site"] = "<b>x</b>"
+    (tmp_path / "summary.json").write_text(json.dumps(summary))
+    shutil.copy(backend.VALIDATION_DIR / "designs.csv", tmp_path / "designs.csv")
+    head = validation_view(tmp_path)[0].object
+    assert "<b>x</b>" not in head and "&lt;b&gt;x&lt;/b&gt;" in head

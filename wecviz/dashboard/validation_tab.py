@@ -10,6 +10,7 @@ per-design p_v of the same study (``designs.csv``: every design by sm-mbe and ms
 from __future__ import annotations
 
 import json
+from html import escape
 from pathlib import Path
 
 import holoviews as hv
@@ -97,7 +98,7 @@ def validation_view(directory: Path = backend.VALIDATION_DIR) -> pn.viewable.Vie
                                   vdims=["designs (-)"]).opts(
             title=f"{meaning}: {a} vs {b} (%), {err.size} designs", color="#1565c0", responsive=True, height=260))
         plots.append(parity_plot(ref, est, a, b))
-    site, when = summary.get("site", "?"), summary.get("date", "?")
+    site, when = escape(str(summary.get("site", "?"))), escape(str(summary.get("date", "?")))
     head = html(f'<div class="wv-section">Surrogate validation: relative p<sub>v</sub> error on random designs '
                 f"(site {site}, {when})</div>{summary_table(summary)}", sizing_mode="stretch_width")
     return pn.Column(head, pn.GridBox(*[pn.pane.HoloViews(p, sizing_mode="stretch_width", height=270)
