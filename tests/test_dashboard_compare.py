@@ -14,8 +14,14 @@ import holoviews as hv
 import pytest
 from fakes import evaluator_factory
 
-from wecviz.dashboard.compare_tab import (CHECKING, RECHECK_KEY, SESSION_SOURCE, CompareTab, ResultFileError,
-                                          parse_result_file)
+from wecviz.dashboard.compare_tab import (
+    CHECKING,
+    RECHECK_KEY,
+    SESSION_SOURCE,
+    CompareTab,
+    ResultFileError,
+    parse_result_file,
+)
 from wecviz.dashboard.ga import GASession
 from wecviz.dashboard.jobs import SessionJobs
 from wecviz.dashboard.model import FarmModel
@@ -200,7 +206,7 @@ def test_a_fake_p_v_is_shown_as_claimed_beside_this_sessions_number(tab):
 def test_current_design_results_are_marked_stale_after_the_design_changes(tab):
     tab.run_current()
     tab.model.jobs.wait("compare", 60)
-    res = [r for r in tab.model.pump() if r.key == "compare"][0]
+    res = next(r for r in tab.model.pump() if r.key == "compare")
     tab.apply(res.value, res.elapsed_s)
     assert set(tab.current.value["Design"]) == {"current"} and not tab.stale
     tab.model.beta_deg = 30.0

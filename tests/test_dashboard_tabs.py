@@ -3,11 +3,9 @@
 from __future__ import annotations
 
 import html
-import io
 import math
 
 import holoviews as hv
-import numpy as np
 import pytest
 from fakes import evaluator_factory
 

@@ -17,17 +17,17 @@ import panel as pn
 import param
 
 from wecviz.dashboard import backend
-from wecviz.dashboard.style import html
 from wecviz.dashboard.jobs import JobResult
-from wecviz.dashboard.tabs import TabDeferrer
-
-TAB = 3
-"""Index of this tab in the page's Tabs."""
+from wecviz.dashboard.style import html
 from wecviz.dashboard.ga import STUDY_LABELS, GASession
 from wecviz.dashboard.model import FarmModel
 from wecviz.dashboard.plots import layout_thumbnail, probability_map
+from wecviz.dashboard.tabs import TabDeferrer
 from wecviz.design import DesignError, FarmDesign
 from wecviz.optimize.results import RESULT_SCHEMA
+
+TAB = 3
+"""Index of this tab in the page's Tabs."""
 
 
 def evaluate_at_sites(method: str, scenario: str, design: Any, evaluator_factory=None) -> dict[str, Any]:

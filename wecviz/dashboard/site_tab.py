@@ -19,12 +19,11 @@ import panel as pn
 import param
 
 from wecviz.dashboard import backend
-from wecviz.dashboard.style import html
-from wecviz.dashboard.tabs import TabDeferrer
-
 from wecviz.dashboard.jobs import JobResult
 from wecviz.dashboard.model import FarmModel
 from wecviz.dashboard.plots import probability_map
+from wecviz.dashboard.style import html
+from wecviz.dashboard.tabs import TabDeferrer
 from wecviz.sites import SiteDataError, load_csv_site
 
 TAB = 1
