@@ -110,6 +110,8 @@ def test_good_ga_numbers_are_taken_and_the_heave_limit_is_shown(opt):
     assert "≤ <b>1.5</b>" in opt.uses.object
     opt.numbers["heave_limit"].value = None
     assert opt.ga.heave_limit is None and "no heave limit" in opt.uses.object
+    opt.ga.n_gen = 7  # set elsewhere: the box follows
+    assert opt.numbers["n_gen"].value == 7
 
 
 def test_the_tab_shows_the_n_and_beta_the_ga_takes(opt, model):

@@ -147,6 +147,7 @@ class OptimiseTab(pn.viewable.Viewer):
         model.result_handlers[REFINE_KEY] = self._on_refined
         model.param.watch(self._on_model, ["design", "exact", "exact_status", "message", "evaluating"])
         ga.param.watch(self._show_uses, ["heave_limit"])
+        ga.param.watch(self._on_ga_number, list(NUMBER_SETTINGS))
 
     # ------------------------------------------------------------ state
     def chosen_design(self) -> Any:
@@ -174,6 +175,11 @@ class OptimiseTab(pn.viewable.Viewer):
         else:
             self.settings_msg.object = f'<div class="wv-alert">{escape(error)}</div>'
             self.numbers[name].value = getattr(self.ga, name)
+
+    def _on_ga_number(self, *events: Any) -> None:
+        """Show GA numbers set elsewhere (scripts, tests) in their boxes."""
+        for e in events:
+            self.numbers[e.name].value = e.new
 
     def _uses_html(self) -> str:
         """The n, beta and heave limit the next run takes (n and beta from the Layout tab's design)."""
