@@ -382,7 +382,6 @@ CASES = {"evaluate": _evaluate_cases(), "site": _site_cases(), "hydro": _hydro_c
 @pytest.fixture(scope="module")
 def corpus(tmp_path_factory) -> Path:
     """The corpus folder: design files, CSV sites and result files named in the cases."""
-    from wecviz.design import FarmDesign
 
     d = tmp_path_factory.mktemp("corpus")
     (d / "ok.json").write_text(json.dumps(GOOD))

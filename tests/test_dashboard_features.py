@@ -144,7 +144,7 @@ def test_field_error_is_shown_and_the_last_field_kept(factory, monkeypatch):
     monkeypatch.setattr(wavefield, "farm_wave_field", broken)
     moved(m, 4.0)
     settle(m, lambda: not view.computing)
-    assert view.field is good and "Wave field failed: ValueError: wave period" in view.status.object
+    assert view.field is good and "Wave field failed: wave period" in view.status.object
     m.jobs.shutdown()
 
 

@@ -157,7 +157,8 @@ def test_design_and_metrics_download_and_design_upload():
     tab.upload.value = b'{"schema": '
     session.jobs.wait("design-upload", 10)
     session.pump()
-    assert "malformed JSON" in tab.upload_msg.object and "<img" not in tab.upload_msg.object
+    assert "not valid JSON" in tab.upload_msg.object and "<img" not in tab.upload_msg.object
+    assert "ValueError" not in tab.upload_msg.object  # an expected failure reads as a message, not a bug
     assert m.design.x == moved.x  # the last good design stays
     session.close()
 

@@ -62,9 +62,7 @@ def parse_design_upload(data: bytes, filename: str = "design.json") -> FarmDesig
     except UnicodeDecodeError:
         raise ValueError(f"{filename}: not a UTF-8 text file (a design is JSON text)") from None
     try:
-        return FarmDesign.from_json(text).validate()
-    except json.JSONDecodeError as exc:
-        raise ValueError(f"{filename}: malformed JSON at line {exc.lineno}, column {exc.colno}: {exc.msg}") from None
+        return FarmDesign.from_json(text).validate()  # malformed JSON is a DesignError naming line and column
     except DesignError as exc:
         raise ValueError(f"{filename}: {exc}") from None
 

@@ -78,6 +78,8 @@ class SessionJobs:
             if not self.is_current(key, token):
                 return
             value, error = fn(*args), None
+        except ValueError as exc:  # an expected failure (bad input): its message names the culprit
+            value, error = None, str(exc)
         except Exception as exc:  # reported in the page, never raised into the loop
             value, error = None, f"{type(exc).__name__}: {exc}"
         finally:
