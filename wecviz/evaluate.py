@@ -5,7 +5,8 @@ and sea states): hydrodynamics provider (``ms``, ``ms-mbe``, ``sm-mbe``) ->
 coupled equation of motion (one batched complex LU per design and frequency,
 :mod:`wecviz.dynamics`) -> absorbed power and heave per frequency -> sea-state
 means, power limit, per-year and lifetime means, efficiencies, p_v, q-factor,
-worst significant heave / draft (:mod:`wecviz.metrics`).
+worst significant heave, relative heave (to the incident wave at the device) / draft and
+PTO stroke (:mod:`wecviz.metrics`).
 
 A single design is a population of one through the same code, so batched and
 single results agree to round-off. The core (:func:`population_metrics`) runs
@@ -57,7 +58,7 @@ from wecviz.metrics import (
     yearly_mean_power,
 )
 from wecviz.schema import DIMENSIONS, METRICS, Metric, get_metric, population_metrics_names
-from wecviz.waves import frequency_weights
+from wecviz.waves import frequency_weights, incident_elevation
 
 Array = Any
 
@@ -348,22 +349,32 @@ def population_metrics(coeffs: BatchCoefficients, radius: Array, draft: Array, p
         climate: the discretised climate (or the regular-wave pseudo-climate).
         efficiencies: power-chain efficiencies.  env: fluid (mass and hydrostatics).
         power_limit_w: optional per-device limit on each sea state's mean absorbed power (W).
-        detail: also return the per-sea-state arrays ``sea_state_power_w`` and
-            ``significant_heave_m``. Without them (the GA's hot path) the yearly means
+        detail: also return the per-sea-state arrays ``sea_state_power_w``, ``significant_heave_m``
+            and ``significant_relative_heave_m``. Without them (the GA's hot path) the yearly means
             use the yearly weights directly when there is no power limit (the same sums,
             reassociated) and the worst heave is taken over the counted sea states only.
+
+    The relative heave is xi - eta_I with eta_I the incident wave at each device centre
+    (``coeffs.incident_elevation``, attached by :meth:`FarmEvaluator.hydrodynamics`); the PTO
+    stroke is that of a heave PTO against a fixed (sea-bed) reference, i.e. the heave itself.
 
     Returns:
         dict of arrays: ``xi`` (P, nw, n), ``power_unit`` (P, nw, n) W/m^2, ``device_power_w`` (P, n),
         ``device_power_delivered_w`` (P, n), ``isolated_device_power_w`` (P, n),
         ``device_power_by_year_w`` (P, ny, n), ``farm_power_w`` (P,), ``farm_power_delivered_w``, ``p_v_kw_per_m3``, ``q_factor`` (P,), ``device_q_factor`` (P, n),
         ``aep_mwh`` (P,), ``aep_mwh_by_year`` (P, ny), ``sea_state_power_w`` (P, ns, n) (absorbed, after
-        the limit), ``significant_heave_m`` (P, ns, n),
+        the limit), ``significant_heave_m`` and ``significant_relative_heave_m`` (P, ns, n),
         ``device_max_significant_heave_m`` (P, n), ``max_significant_heave_over_draft`` (P,),
+        ``device_max_significant_relative_heave_m`` (P, n), ``max_significant_relative_heave_over_draft`` (P,),
+        ``max_significant_pto_stroke_m`` (P,),
         ``power_spectrum_w`` (P, nw, n) (lifetime power density per frequency bin, before any limit).
     """
     omega = climate.omega
     A, B, F = coeffs.added_mass, coeffs.radiation_damping, coeffs.excitation_force
+    if coeffs.incident_elevation is None:
+        raise ValueError("coeffs: incident_elevation is missing (the relative heave needs the incident wave at "
+                         "the bodies); build the coefficients with FarmEvaluator.hydrodynamics or "
+                         "BatchCoefficients.with_incident_elevation")
     xp = array_namespace(A, F, radius, draft, pto_damping, pto_stiffness)
     radius, draft = as_array(xp, radius), as_array(xp, draft)
     bpto, kpto = as_array(xp, pto_damping), as_array(xp, pto_stiffness)
@@ -393,13 +404,19 @@ def population_metrics(coeffs: BatchCoefficients, radius: Array, draft: Array, p
     farm = xp.sum(device, -1)
     eta = efficiencies.total
     q, q_dev = q_factor(device, device_iso)
-    if detail:
-        heave = significant_heave(xi, W)  # (P, ns, n)
-        device_heave = xp.amax(heave * as_array(xp, climate.heave_mask)[:, None], -2)
-    else:
-        device_heave = xp.amax(significant_heave(xi, climate.heave_weights), -2)
+
+    def worst_motion(motion: Array) -> tuple[Array | None, Array]:
+        """Significant height per sea state (detail only, (P, ns, n)) and its worst over the counted ones (P, n)."""
+        if detail:
+            height = significant_heave(motion, W)
+            return height, xp.amax(height * as_array(xp, climate.heave_mask)[:, None], -2)
+        return None, xp.amax(significant_heave(motion, climate.heave_weights), -2)
+
+    heave, device_heave = worst_motion(xi)
+    relative, device_relative = worst_motion(xi - as_array(xp, coeffs.incident_elevation))
     farm_by_year = xp.sum(device_by_year, -1)
-    details = {"sea_state_power_w": per_state, "significant_heave_m": heave} if detail else {}
+    details = {"sea_state_power_w": per_state, "significant_heave_m": heave,
+               "significant_relative_heave_m": relative} if detail else {}
     return details | {
         "xi": xi,
         "power_unit": p_unit,
@@ -416,6 +433,9 @@ def population_metrics(coeffs: BatchCoefficients, radius: Array, draft: Array, p
         "aep_mwh_by_year": annual_energy_mwh(eta * farm_by_year),
         "device_max_significant_heave_m": device_heave,
         "max_significant_heave_over_draft": xp.amax(device_heave, -1) / draft,
+        "device_max_significant_relative_heave_m": device_relative,
+        "max_significant_relative_heave_over_draft": xp.amax(device_relative, -1) / draft,
+        "max_significant_pto_stroke_m": xp.amax(device_heave, -1),  # fixed reference: stroke = heave
         "power_spectrum_w": p_unit * as_array(xp, climate.lifetime_weights)[:, None],
     }
 
@@ -465,9 +485,13 @@ class FarmEvaluator:
     # ------------------------------------------------------------------ hydrodynamics
     def hydrodynamics(self, radius: Array, draft: Array, x: Array, y: Array, beta: float | Array | None = None,
                       omega: Array | None = None) -> BatchCoefficients:
-        """Batched coefficients of P layouts from the provider."""
-        return self.provider.batch(radius, draft, x, y, self.omega if omega is None else omega,
-                                   self.beta if beta is None else beta)
+        """Batched coefficients of P layouts from the provider, with the incident wave at the bodies."""
+        omega = self.omega if omega is None else omega
+        beta = self.beta if beta is None else beta
+        coeffs = self.provider.batch(radius, draft, x, y, omega, beta)
+        if array_namespace(x, y) is np:
+            x, y = np.atleast_2d(np.asarray(x, dtype=float)), np.atleast_2d(np.asarray(y, dtype=float))
+        return coeffs.with_incident_elevation(incident_elevation(omega, x, y, beta, self.env.depth, self.env.g))
 
     def _climate(self, climate: ClimateGrid | None) -> ClimateGrid:
         c = climate or self.climate

@@ -10,6 +10,7 @@ of amplitude^2 = 2 S_s(omega_j) d omega_j, so with the *spectral weights*
     mean power of device i in sea state s   P_is = sum_j p_i(omega_j) W_s(omega_j)    (the paper's Eq. 5)
     heave variance                           m0_is = sum_j 1/2 |xi_i(omega_j)|^2 W_s(omega_j)
     significant heave (height)               H_is = 4 sqrt(m0_is)                       (m)
+    relative heave                           the same with xi_i - eta_I,i (eta_I: incident wave at the device)
 
 Year y has sea-state probabilities p_ys (each year summing to 1); the
 mean power of year y is sum_s p_ys min(P_is, P_limit) and the lifetime mean is
@@ -99,6 +100,25 @@ def significant_heave(xi: Array, spectral_weights: Array) -> Array:
     return 4.0 * xp.sqrt(m0)
 
 
+RELATIVE_HEAVE_LIMIT: float = 1.0
+"""Plausibility limit on the worst significant relative heave height over the draft (-): at 1 the
+bottom of the float leaves the water in exp(-8) = 3.4e-4 of the wave cycles
+(:func:`emergence_probability`) of the worst counted sea state; above it linear theory fails."""
+
+
+def emergence_probability(relative_heave_over_draft: Array) -> Array:
+    """Share of wave cycles whose relative-motion crest exceeds the draft (the bottom emerges).
+
+    For a narrow-band Gaussian relative motion of variance m0 the crests are Rayleigh-distributed,
+    P(crest > D) = exp(-D^2 / (2 m0)); with the significant height H = 4 sqrt(m0) and L = H / D this
+    is exp(-8 / L^2) (0 for L = 0). The same share submerges a top with freeboard equal to the draft.
+    """
+    xp = array_namespace(relative_heave_over_draft)
+    ratio = as_array(xp, relative_heave_over_draft)
+    with np.errstate(divide="ignore"):
+        return xp.exp(-8.0 / ratio**2)
+
+
 def limit_power(sea_state_power_w: Array, limit_w: float | None) -> Array:
     """Clip each sea state's mean power at the per-device limit (W); ``None`` = no limit."""
     if limit_w is None:
@@ -161,8 +181,10 @@ def interannual_std(by_year: np.ndarray) -> np.ndarray:
 
 
 __all__ = [
+    "RELATIVE_HEAVE_LIMIT",
     "Efficiencies",
     "annual_energy_mwh",
+    "emergence_probability",
     "interannual_std",
     "limit_power",
     "power_per_volume_kw",

@@ -135,6 +135,17 @@ METRICS: tuple[Metric, ...] = (
            ">= 1 h/yr, over the draft", "worst significant heave/D", population=True, study=True),
     Metric("device_max_significant_heave_m", "m", ("device",),
            "worst significant heave height of each device over the counted sea states", "max Hs heave"),
+    Metric("max_significant_relative_heave_over_draft", "1", (),
+           "worst significant height 4 sqrt(m0) of the heave relative to the incident wave at the device centre, "
+           "xi - eta_I, over the devices and the counted sea states, over the draft",
+           "worst relative heave/D", population=True, study=True),
+    Metric("device_max_significant_relative_heave_m", "m", ("device",),
+           "worst significant relative heave height (xi - eta_I) of each device over the counted sea states",
+           "max Hs rel. heave"),
+    Metric("max_significant_pto_stroke_m", "m", (),
+           "worst significant PTO stroke 4 sqrt(m0) (crest-to-trough travel of a heave PTO against a fixed "
+           "reference, equal to the heave) over the devices and the counted sea states", "worst significant stroke",
+           population=True, study=True),
     Metric("efficiency", "1", (), "power-chain efficiency eta_pcc eta_oa eta_t", "efficiency", role="setting"),
     Metric("power_limit_w", "W", (), "per-device limit on each sea state's mean absorbed power",
            "power limit", "kW", 1e-3, role="setting", optional=True),
@@ -155,6 +166,9 @@ METRICS: tuple[Metric, ...] = (
            1e-3),
     Metric("significant_heave_m", "m", ("sea_state", "device"),
            "significant heave height 4 sqrt(m0) of each device in each sea state", "significant heave"),
+    Metric("significant_relative_heave_m", "m", ("sea_state", "device"),
+           "significant height 4 sqrt(m0) of the relative heave xi - eta_I of each device in each sea state",
+           "significant relative heave"),
 )
 """Every quantity of an evaluation, in the order of its JSON."""
 

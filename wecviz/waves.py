@@ -1,4 +1,4 @@
-"""Linear water waves: the finite-depth dispersion relation and group velocity.
+"""Linear water waves: the finite-depth dispersion relation, group velocity and the incident wave.
 
 This is the project's single dispersion solver (used by the site climate, the
 spectra and the hydrodynamics). Conventions: see :mod:`wecviz.conventions`.
@@ -20,7 +20,8 @@ from collections.abc import Callable
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from wecviz.conventions import GRAVITY
+from wecviz.arrays import Array, array_namespace, as_array
+from wecviz.conventions import DEPTH, GRAVITY
 
 _MAX_ITERATIONS = 200
 _RTOL = 4.0 * np.finfo(float).eps
@@ -90,6 +91,32 @@ def wavenumber(omega: ArrayLike, depth: ArrayLike, g: float = GRAVITY) -> NDArra
     guess = y / np.sqrt(-np.expm1(-(y ** 1.25))) ** 0.8  # Guo (2002) explicit approximation
     x = _bracketed_newton(func, lo * (1 - 1e-15), hi * (1 + 1e-15), guess)
     return x / depth_arr
+
+
+def incident_elevation(omega: ArrayLike, x: Array, y: Array, beta: float | Array = 0.0, depth: float = DEPTH,
+                       g: float = GRAVITY) -> Array:
+    """Complex elevation of the unit-amplitude incident wave at points (x, y), phased at the origin.
+
+    eta_I = exp(i k0 (x cos beta + y sin beta)) (m per m of wave amplitude; docs/conventions.md).
+    numpy or torch: the array library is taken from ``x``, ``y`` and ``beta``.
+
+    Args:
+        omega: (nw,) rad/s.
+        x, y: (P, n) point coordinates (m), e.g. the device centres of P layouts.
+        beta: wave direction (rad), scalar or (P,).
+        depth: water depth (m); g: gravity (m/s^2).
+
+    Returns:
+        (P, nw, n) complex.
+    """
+    xp = array_namespace(x, y, beta)
+    k = as_array(xp, wavenumber(omega, depth, g))
+    x, y, beta = as_array(xp, x), as_array(xp, y), as_array(xp, beta)
+    cb, sb = xp.cos(beta), xp.sin(beta)
+    if beta.ndim:
+        cb, sb = cb[:, None], sb[:, None]
+    travel = x * cb + y * sb  # (P, n) distance along the direction of travel
+    return xp.exp(1j * k[:, None] * travel[..., None, :])
 
 
 def evanescent_wavenumbers(omega: ArrayLike, depth: float, n_modes: int, g: float = GRAVITY) -> NDArray:

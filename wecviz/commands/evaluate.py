@@ -3,7 +3,8 @@
 Exit codes: 0 success; 1 runtime failure (e.g. sm-mbe models missing); 2 bad
 arguments or an infeasible design (its violations are printed; evaluate anyway
 with ``--allow-infeasible``). A JSON list of designs is evaluated as one batch
-and prints a list. JSON field names: docs/dynamics.md.
+and prints a list. Motions outside linear theory (worst significant relative heave / draft > 1)
+add a line to ``warnings`` (JSON) and a WARNING line (text). JSON field names: docs/dynamics.md.
 """
 
 from __future__ import annotations
@@ -79,6 +80,19 @@ def _load_site(args: argparse.Namespace):
     return _load(ns)
 
 
+def motion_warnings(metrics) -> list[str]:
+    """Warnings on motions outside linear theory: worst significant relative heave / draft above the limit."""
+    from wecviz.metrics import RELATIVE_HEAVE_LIMIT, emergence_probability
+
+    ratio = metrics.max_significant_relative_heave_over_draft
+    if not (math.isfinite(ratio) and ratio > RELATIVE_HEAVE_LIMIT):
+        return []
+    share = float(emergence_probability(ratio))
+    return [f"worst significant relative heave / draft = {ratio:.3g} > {RELATIVE_HEAVE_LIMIT:g}: the float's bottom "
+            f"leaves the water in about {100 * share:.2g} % of the wave cycles of the worst sea state; the motion "
+            "is outside linear theory and the power is not physical"]
+
+
 def _print_text(metrics, index: int | None) -> None:
     """The schema's scalar metrics (display units), then one row per device of its per-device metrics."""
     from wecviz.schema import METRICS
@@ -88,6 +102,8 @@ def _print_text(metrics, index: int | None) -> None:
     print(f"{head}{m.n_devices} devices, {m.method}, {m.climate}")
     if m.violations:
         print("  INFEASIBLE: " + "; ".join(v.message for v in m.violations))
+    for warning in motion_warnings(m):
+        print(f"  WARNING: {warning}")
     for metric in METRICS:
         value = getattr(m, metric.name)
         if metric.dims or value is None:
@@ -150,7 +166,7 @@ def run(args: argparse.Namespace) -> int:
         except OSError as exc:
             raise UsageError(f"--netcdf: cannot write {args.netcdf}: {exc.strerror or exc}") from None
     if args.json:
-        dicts = [r.to_dict() for r in results]
+        dicts = [r.to_dict() | {"warnings": motion_warnings(r)} for r in results]
         print(json.dumps(dicts if is_list else dicts[0]))
     else:
         for i, r in enumerate(results):

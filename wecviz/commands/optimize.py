@@ -48,6 +48,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--heave-limit", default=None, help="constraint: max significant heave amplitude / draft <= this (optional)"
     )
     parser.add_argument(
+        "--relative-heave-limit",
+        default=None,
+        help="constraint: max significant heave relative to the incident wave / draft <= this (optional)",
+    )
+    parser.add_argument(
         "--power-limit-kw",
         default=None,
         help="constraint: each device's delivered mean power <= this many kW (optional)",
@@ -152,6 +157,7 @@ def request_from_args(args: argparse.Namespace):
         refine_maxiter=_int(args.refine_iter, "--refine-iter", 0),
         objective=args.objective,
         heave_limit=_positive(args.heave_limit, "--heave-limit"),
+        relative_heave_limit=_positive(args.relative_heave_limit, "--relative-heave-limit"),
         device_power_limit_w=None if limit_kw is None else 1e3 * limit_kw,
         n_omega=None if args.n_omega is None else _int(args.n_omega, "--n-omega", 2),
     )

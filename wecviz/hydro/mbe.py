@@ -36,7 +36,7 @@ import numpy as np
 
 from wecviz.arrays import array_namespace, as_array, to_numpy
 from wecviz.conventions import Environment
-from wecviz.waves import wavenumber
+from wecviz.waves import incident_elevation, wavenumber
 
 Array = Any
 
@@ -131,14 +131,8 @@ def assemble(terms: MBETerms, radius: Array, draft: Array, x: Array, y: Array, b
     x, y = as_array(xp, x), as_array(xp, y)
     P, n = x.shape
     nw = omega_np.shape[0]
-    k = as_array(xp, wavenumber(omega_np, env.depth, env.g))
-    beta_arr = as_array(xp, beta)
-    cb = xp.cos(beta_arr)
-    sb = xp.sin(beta_arr)
-    if beta_arr.ndim:
-        cb, sb = cb[:, None], sb[:, None]
     # incident-wave phase at each body, stored device-first (n, P, nw) like every output below
-    phase = xp.exp(1j * k * xp.swapaxes(x * cb + y * sb, 0, 1)[:, :, None])
+    phase = xp.moveaxis(incident_elevation(omega_np, x, y, beta, env.depth, env.g), -1, 0)
 
     if n == 1:
         A, B = A1[:, :, None, None], B1[:, :, None, None]

@@ -23,7 +23,7 @@ truncation), so caches persist across evaluators in a process.
 from __future__ import annotations
 
 from collections import OrderedDict
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Protocol
 
 import numpy as np
@@ -49,6 +49,9 @@ class BatchCoefficients:
         isolated_added_mass, isolated_damping: (P, nw) A33, B33 of one body alone.
         isolated_force: (P, nw) complex F3 of one body alone (phase irrelevant here).
         members: committee members' coefficients (same shapes) or None.
+        incident_elevation: (P, nw, n) complex unit-amplitude incident wave at each body centre,
+            phased at the global origin (:func:`wecviz.waves.incident_elevation`; the evaluator's
+            ``hydrodynamics`` attaches it, :meth:`with_incident_elevation`), or None.
     """
 
     omega: np.ndarray
@@ -59,14 +62,21 @@ class BatchCoefficients:
     isolated_damping: Array
     isolated_force: Array
     members: tuple[BatchCoefficients, ...] | None = None
+    incident_elevation: Array | None = None
 
     def take(self, index: int) -> BatchCoefficients:
         """The coefficients of design ``index`` as a population of one."""
         sl = slice(index, index + 1)
         members = tuple(m.take(index) for m in self.members) if self.members else None
+        eta = None if self.incident_elevation is None else self.incident_elevation[sl]
         return BatchCoefficients(self.omega, self.added_mass[sl], self.radiation_damping[sl],
                                  self.excitation_force[sl], self.isolated_added_mass[sl], self.isolated_damping[sl],
-                                 self.isolated_force[sl], members)
+                                 self.isolated_force[sl], members, eta)
+
+    def with_incident_elevation(self, incident_elevation: Array) -> BatchCoefficients:
+        """These coefficients (and their members') with the incident wave at the bodies (P, nw, n)."""
+        members = tuple(m.with_incident_elevation(incident_elevation) for m in self.members) if self.members else None
+        return replace(self, members=members, incident_elevation=incident_elevation)
 
 
 class HydroProvider(Protocol):

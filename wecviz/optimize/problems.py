@@ -13,6 +13,8 @@ constraints ``G <= 0`` (in this column order):
 * draft: ``D_min - R/AR`` and ``R/AR - D_max`` (m);
 * spacing for every pair p < q: ``2R + s_d - l_pq`` (m);
 * optional heave: ``max_i Hs-amplitude_i / D - limit`` (-), from the evaluator;
+* optional relative heave: ``max_i Hs(xi_i - eta_I,i) / D - limit`` (-), the motion relative to the
+  incident wave at the device (submergence and emergence), from the evaluator;
 * optional per-device power: ``P_i / P_limit - 1`` (-) for each device.
 
 The objective is maximised (pymoo minimises ``F = -objective``): p_v (kW/m^3), the
@@ -218,6 +220,7 @@ class FarmProblem(Problem):
             spec's control (Study I's fixed control if the spec names none).
         objective: one of :data:`OBJECTIVES`.
         heave_limit: optional limit on max significant heave amplitude / draft (-).
+        relative_heave_limit: optional limit on max significant relative heave / draft (-).
         device_power_limit_w: optional limit on each device's delivered mean power (W).
         bounds: variable bounds (default: the paper's Table 1).
     """
@@ -231,12 +234,15 @@ class FarmProblem(Problem):
         heave_limit: float | None = None,
         device_power_limit_w: float | None = None,
         bounds: DesignBounds = PAPER_BOUNDS,
+        relative_heave_limit: float | None = None,
     ) -> None:
         spec = study_spec(spec) if isinstance(spec, str) else spec
         if objective not in OBJECTIVES:
             raise ValueError(f"objective: {objective!r} is not one of {', '.join(OBJECTIVES)}")
         if heave_limit is not None and not heave_limit > 0:
             raise ValueError(f"heave_limit: must be > 0, got {heave_limit!r}")
+        if relative_heave_limit is not None and not relative_heave_limit > 0:
+            raise ValueError(f"relative_heave_limit: must be > 0, got {relative_heave_limit!r}")
         if device_power_limit_w is not None and not device_power_limit_w > 0:
             raise ValueError(f"device_power_limit_w: must be > 0 W, got {device_power_limit_w!r}")
         if baseline is None:
@@ -256,6 +262,7 @@ class FarmProblem(Problem):
         self.baseline = baseline
         self.objective = objective
         self.heave_limit = heave_limit
+        self.relative_heave_limit = relative_heave_limit
         self.device_power_limit_w = device_power_limit_w
         self.design_bounds = bounds
         self.n_devices = n = baseline.n
@@ -295,6 +302,7 @@ class FarmProblem(Problem):
             "draft_max",
             *(f"spacing[{p},{q}]" for p, q in zip(*np.triu_indices(n, k=1))),
             *(("heave_over_draft",) if heave_limit is not None else ()),
+            *(("relative_heave_over_draft",) if relative_heave_limit is not None else ()),
             *((f"device_power[{i}]" for i in range(n)) if device_power_limit_w is not None else ()),
         )
         super().__init__(
@@ -402,24 +410,30 @@ class FarmProblem(Problem):
         objective = np.full(P, np.nan)
         p_v = np.full(P, np.nan)
         extra: list[np.ndarray] = []
-        heave = np.full(P, np.nan)
+        motion = {name: np.full(P, np.nan) for name, _ in self._motion_limits()}
         device_power = np.full((P, self.n_devices), np.nan)
         if np.any(ok):
             metrics = self.evaluator.evaluate_population(**pop.take(ok).as_kwargs())
             p_v[ok] = np.asarray(metrics.p_v_kw_per_m3, dtype=float)
             objective[ok] = self._objective_of(metrics)
-            if self.heave_limit is not None:
-                heave[ok] = np.asarray(metrics.max_significant_heave_over_draft, dtype=float)
+            for name, _ in self._motion_limits():
+                motion[name][ok] = np.asarray(getattr(metrics, name), dtype=float)
             if self.device_power_limit_w is not None:
                 device_power[ok] = _device_power(metrics)
-        if self.heave_limit is not None:
-            g = heave - self.heave_limit
+        for name, limit in self._motion_limits():
+            g = motion[name] - limit
             extra.append(np.where(np.isfinite(g), g, 0.0)[:, None])
         if self.device_power_limit_w is not None:
             g = device_power / self.device_power_limit_w - 1.0
             extra.append(np.where(np.isfinite(g), g, 0.0))
         G = np.column_stack([g_geo, *extra]) if extra else g_geo
         return {"objective": objective, "p_v": p_v, "G": G, "evaluated": ok}
+
+    def _motion_limits(self) -> list[tuple[str, float]]:
+        """(metric name, limit) of the motion constraints that are set, in constraint order."""
+        limits = (("max_significant_heave_over_draft", self.heave_limit),
+                  ("max_significant_relative_heave_over_draft", self.relative_heave_limit))
+        return [(name, limit) for name, limit in limits if limit is not None]
 
     def supports_autograd(self) -> bool:
         """Whether the evaluator differentiates every variable (a torch path through sm-mbe).
@@ -447,8 +461,8 @@ class FarmProblem(Problem):
         core = self.evaluator.evaluate_tensors(pop.radius, pop.draft, pop.x, pop.y, pop.pto_damping, pop.pto_stiffness)
         key = {"p_v": "p_v_kw_per_m3", "farm_power": "farm_power_delivered_w", "aep": "aep_mwh"}[self.objective]
         heavy = [core[key].reshape(1)]
-        if self.heave_limit is not None:
-            heavy.append(core["max_significant_heave_over_draft"].reshape(1) - self.heave_limit)
+        for name, limit in self._motion_limits():
+            heavy.append(core[name].reshape(1) - limit)
         if self.device_power_limit_w is not None:
             eta = float(self.evaluator.efficiencies.total)
             heavy.append(eta * core["device_power_w"].reshape(-1) / self.device_power_limit_w - 1.0)

@@ -62,6 +62,7 @@ class StudyRequest:
         refine_maxiter: SLSQP iterations of the polish.
         objective: ``p_v``, ``farm_power`` or ``aep``.
         heave_limit: optional limit on max significant heave amplitude / draft.
+        relative_heave_limit: optional limit on max significant relative heave / draft.
         device_power_limit_w: optional limit on each device's mean power (W).
         n_omega: frequencies of the evaluators' grid on [0.3, 2.0] rad/s (``None``: the default 200).
     """
@@ -81,6 +82,7 @@ class StudyRequest:
     heave_limit: float | None = None
     device_power_limit_w: float | None = None
     n_omega: int | None = None
+    relative_heave_limit: float | None = None
 
     def __post_init__(self) -> None:
         study_spec(self.study, self.control)  # validates study and control
@@ -165,6 +167,7 @@ def run_study(
         objective=request.objective,
         heave_limit=request.heave_limit,
         device_power_limit_w=request.device_power_limit_w,
+        relative_heave_limit=request.relative_heave_limit,
     )
     t_setup = time.perf_counter() - t0
     ga = GARunner(problem, pop_size=request.pop_size, n_gen=request.n_gen, seed=request.seed).run(
@@ -246,6 +249,7 @@ def refine_record(
         objective=request.objective,
         heave_limit=request.heave_limit,
         device_power_limit_w=request.device_power_limit_w,
+        relative_heave_limit=request.relative_heave_limit,
     )
     res = refine(problem, problem.encode(record.design), check_evaluator=check_evaluator,
                  maxiter=request.refine_maxiter)
