@@ -139,7 +139,8 @@ def test_capture_width_bound_for_a_single_heaving_cylinder():
         sl = slice(j, j + 1)
         coeffs = BatchCoefficients(w3[sl], full.added_mass[:, sl], full.radiation_damping[:, sl],
                                    full.excitation_force[:, sl], full.isolated_added_mass[:, sl],
-                                   full.isolated_damping[:, sl], full.isolated_force[:, sl])
+                                   full.isolated_damping[:, sl], full.isolated_force[:, sl],
+                                   incident_elevation=full.incident_elevation[:, sl])
         bpto = np.concatenate([[bopt[j]], rng.uniform(0, 5e5, P - 1)])[:, None]
         kpto = np.concatenate([[kopt[j]], rng.uniform(-5e5, 5e5, P - 1)])[:, None]
         climate = ClimateGrid.regular_wave(float(w3[j]))

@@ -19,13 +19,17 @@ RECORDED = [
     ("evaluate_before_sm-mbe_NAWC24.json", ["--site", "NAWC24", "--method", "sm-mbe", "--n-omega", "40"]),
     ("evaluate_before_ms-mbe_regular.json", ["--regular", "0.8", "--method", "ms-mbe"]),
 ]
+ADDED_KEYS = frozenset({"max_significant_relative_heave_over_draft", "device_max_significant_relative_heave_m",
+                        "max_significant_pto_stroke_m", "significant_relative_heave_m", "warnings"})
+"""Top-level keys added to the evaluate JSON after the files were recorded (issue 15: relative motion)."""
 
 
-def assert_same_json(new, old, where: str = "") -> None:
-    """Same nesting, same key sets, same strings and None, numbers to 1e-12 relative."""
+def assert_same_json(new, old, where: str = "", added: frozenset[str] = frozenset()) -> None:
+    """Same nesting, same key sets (``new`` may also have the top-level ``added`` keys), same strings
+    and None, numbers to 1e-12 relative."""
     if isinstance(old, dict):
         assert isinstance(new, dict), where
-        assert set(new) == set(old), f"{where}: keys differ: {set(new) ^ set(old)}"
+        assert set(new) - (added - set(old)) == set(old), f"{where}: keys differ: {(set(new) - added) ^ set(old)}"
         for k in old:
             assert_same_json(new[k], old[k], f"{where}.{k}")
     elif isinstance(old, list):
@@ -45,7 +49,9 @@ def test_cli_json_equals_the_recorded_before_file(recorded, options, capsys):
     if "sm-mbe" in options:
         pytest.importorskip("torch")
     assert main(["evaluate", str(DESIGN), *options, "--json"]) == 0
-    assert_same_json(json.loads(capsys.readouterr().out), json.loads((DATA / recorded).read_text()))
+    new = json.loads(capsys.readouterr().out)
+    assert ADDED_KEYS <= set(new)
+    assert_same_json(new, json.loads((DATA / recorded).read_text()), added=ADDED_KEYS)
 
 
 def test_the_comparison_catches_a_changed_number_or_key():

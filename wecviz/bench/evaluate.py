@@ -68,7 +68,8 @@ def evaluator_rows(site_id: str = "NAWC24", n_omega: int = 200, population: int 
     tile = BatchCoefficients(
         omega, *(np.repeat(a, population, axis=0) for a in (coeffs.added_mass, coeffs.radiation_damping,
                                                              coeffs.excitation_force, coeffs.isolated_added_mass,
-                                                             coeffs.isolated_damping, coeffs.isolated_force)))
+                                                             coeffs.isolated_damping, coeffs.isolated_force)),
+        incident_elevation=np.repeat(coeffs.incident_elevation, population, axis=0))
     r = np.full(population, radius)
     d = np.full(population, draft)
     b = rng.uniform(0, 5e5, (population, design.n))
