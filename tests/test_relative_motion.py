@@ -112,6 +112,18 @@ def test_relative_heave_constraint_switches_feasibility():
         FarmProblem(ev, "II", relative_heave_limit=0.0)
 
 
+def test_stroke_constraint_is_the_stroke_minus_the_limit():
+    ev = analytic_evaluator()
+    problem = FarmProblem(ev, "II", stroke_limit_m=0.5, relative_heave_limit=1e6)
+    assert problem.constraint_names[-2:] == ("relative_heave_over_draft", "pto_stroke")
+    x = problem.encode(FarmDesign.from_layout("near-symmetrical", radius=2.0, draft=1.0, pto_damping=1e5,
+                                              pto_stiffness=-1e4))
+    G = problem.evaluate_metrics(x[None])["G"][0]
+    assert G[-1] == pytest.approx(ev.evaluate(problem.to_design(x)).max_significant_pto_stroke_m - 0.5, rel=1e-10)
+    with pytest.raises(ValueError, match="stroke_limit_m"):
+        FarmProblem(ev, "II", stroke_limit_m=-1.0)
+
+
 def test_relative_heave_constraint_gradient_by_autograd():
     pytest.importorskip("torch")
     ev = analytic_evaluator()
@@ -154,3 +166,5 @@ def test_evaluate_warns_on_relative_heave_above_the_limit(tmp_path, capsys):
 def test_optimize_rejects_a_bad_relative_heave_limit(capsys):
     assert main(["optimize", "--relative-heave-limit", "-1", "--no-progress"]) == 2
     assert "--relative-heave-limit" in capsys.readouterr().err
+    assert main(["optimize", "--stroke-limit", "0", "--no-progress"]) == 2
+    assert "--stroke-limit" in capsys.readouterr().err

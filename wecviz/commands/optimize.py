@@ -53,6 +53,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="constraint: max significant heave relative to the incident wave / draft <= this (optional)",
     )
     parser.add_argument(
+        "--stroke-limit", default=None, help="constraint: max significant PTO stroke <= this many m (optional)"
+    )
+    parser.add_argument(
         "--power-limit-kw",
         default=None,
         help="constraint: each device's delivered mean power <= this many kW (optional)",
@@ -158,6 +161,7 @@ def request_from_args(args: argparse.Namespace):
         objective=args.objective,
         heave_limit=_positive(args.heave_limit, "--heave-limit"),
         relative_heave_limit=_positive(args.relative_heave_limit, "--relative-heave-limit"),
+        stroke_limit_m=_positive(args.stroke_limit, "--stroke-limit"),
         device_power_limit_w=None if limit_kw is None else 1e3 * limit_kw,
         n_omega=None if args.n_omega is None else _int(args.n_omega, "--n-omega", 2),
     )

@@ -15,6 +15,7 @@ constraints ``G <= 0`` (in this column order):
 * optional heave: ``max_i Hs-amplitude_i / D - limit`` (-), from the evaluator;
 * optional relative heave: ``max_i Hs(xi_i - eta_I,i) / D - limit`` (-), the motion relative to the
   incident wave at the device (submergence and emergence), from the evaluator;
+* optional PTO stroke: ``max_i Hs-stroke_i - limit`` (m), from the evaluator;
 * optional per-device power: ``P_i / P_limit - 1`` (-) for each device.
 
 The objective is maximised (pymoo minimises ``F = -objective``): p_v (kW/m^3), the
@@ -221,6 +222,7 @@ class FarmProblem(Problem):
         objective: one of :data:`OBJECTIVES`.
         heave_limit: optional limit on max significant heave amplitude / draft (-).
         relative_heave_limit: optional limit on max significant relative heave / draft (-).
+        stroke_limit_m: optional limit on the max significant PTO stroke (m).
         device_power_limit_w: optional limit on each device's delivered mean power (W).
         bounds: variable bounds (default: the paper's Table 1).
     """
@@ -235,6 +237,7 @@ class FarmProblem(Problem):
         device_power_limit_w: float | None = None,
         bounds: DesignBounds = PAPER_BOUNDS,
         relative_heave_limit: float | None = None,
+        stroke_limit_m: float | None = None,
     ) -> None:
         spec = study_spec(spec) if isinstance(spec, str) else spec
         if objective not in OBJECTIVES:
@@ -243,6 +246,8 @@ class FarmProblem(Problem):
             raise ValueError(f"heave_limit: must be > 0, got {heave_limit!r}")
         if relative_heave_limit is not None and not relative_heave_limit > 0:
             raise ValueError(f"relative_heave_limit: must be > 0, got {relative_heave_limit!r}")
+        if stroke_limit_m is not None and not stroke_limit_m > 0:
+            raise ValueError(f"stroke_limit_m: must be > 0 m, got {stroke_limit_m!r}")
         if device_power_limit_w is not None and not device_power_limit_w > 0:
             raise ValueError(f"device_power_limit_w: must be > 0 W, got {device_power_limit_w!r}")
         if baseline is None:
@@ -263,6 +268,7 @@ class FarmProblem(Problem):
         self.objective = objective
         self.heave_limit = heave_limit
         self.relative_heave_limit = relative_heave_limit
+        self.stroke_limit_m = stroke_limit_m
         self.device_power_limit_w = device_power_limit_w
         self.design_bounds = bounds
         self.n_devices = n = baseline.n
@@ -303,6 +309,7 @@ class FarmProblem(Problem):
             *(f"spacing[{p},{q}]" for p, q in zip(*np.triu_indices(n, k=1))),
             *(("heave_over_draft",) if heave_limit is not None else ()),
             *(("relative_heave_over_draft",) if relative_heave_limit is not None else ()),
+            *(("pto_stroke",) if stroke_limit_m is not None else ()),
             *((f"device_power[{i}]" for i in range(n)) if device_power_limit_w is not None else ()),
         )
         super().__init__(
@@ -432,7 +439,8 @@ class FarmProblem(Problem):
     def _motion_limits(self) -> list[tuple[str, float]]:
         """(metric name, limit) of the motion constraints that are set, in constraint order."""
         limits = (("max_significant_heave_over_draft", self.heave_limit),
-                  ("max_significant_relative_heave_over_draft", self.relative_heave_limit))
+                  ("max_significant_relative_heave_over_draft", self.relative_heave_limit),
+                  ("max_significant_pto_stroke_m", self.stroke_limit_m))
         return [(name, limit) for name, limit in limits if limit is not None]
 
     def supports_autograd(self) -> bool:

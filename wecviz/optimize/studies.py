@@ -63,6 +63,7 @@ class StudyRequest:
         objective: ``p_v``, ``farm_power`` or ``aep``.
         heave_limit: optional limit on max significant heave amplitude / draft.
         relative_heave_limit: optional limit on max significant relative heave / draft.
+        stroke_limit_m: optional limit on the max significant PTO stroke (m).
         device_power_limit_w: optional limit on each device's mean power (W).
         n_omega: frequencies of the evaluators' grid on [0.3, 2.0] rad/s (``None``: the default 200).
     """
@@ -83,6 +84,7 @@ class StudyRequest:
     device_power_limit_w: float | None = None
     n_omega: int | None = None
     relative_heave_limit: float | None = None
+    stroke_limit_m: float | None = None
 
     def __post_init__(self) -> None:
         study_spec(self.study, self.control)  # validates study and control
@@ -168,6 +170,7 @@ def run_study(
         heave_limit=request.heave_limit,
         device_power_limit_w=request.device_power_limit_w,
         relative_heave_limit=request.relative_heave_limit,
+        stroke_limit_m=request.stroke_limit_m,
     )
     t_setup = time.perf_counter() - t0
     ga = GARunner(problem, pop_size=request.pop_size, n_gen=request.n_gen, seed=request.seed).run(
@@ -250,6 +253,7 @@ def refine_record(
         heave_limit=request.heave_limit,
         device_power_limit_w=request.device_power_limit_w,
         relative_heave_limit=request.relative_heave_limit,
+        stroke_limit_m=request.stroke_limit_m,
     )
     res = refine(problem, problem.encode(record.design), check_evaluator=check_evaluator,
                  maxiter=request.refine_maxiter)
