@@ -11,7 +11,7 @@ from fakes import analytic_evaluator
 
 from wecviz.cli import main
 from wecviz.design import FarmDesign
-from wecviz.evaluate import FarmEvaluator
+from wecviz.evaluate import ClimateGrid, FarmEvaluator
 from wecviz.hydro.interaction import wave_field
 from wecviz.metrics import RELATIVE_HEAVE_LIMIT, emergence_probability
 from wecviz.optimize.problems import FarmProblem
@@ -168,3 +168,16 @@ def test_optimize_rejects_a_bad_relative_heave_limit(capsys):
     assert "--relative-heave-limit" in capsys.readouterr().err
     assert main(["optimize", "--stroke-limit", "0", "--no-progress"]) == 2
     assert "--stroke-limit" in capsys.readouterr().err
+
+
+def test_wall_check_agrees_for_a_small_body_and_sees_diffraction_on_a_large_one(ms):
+    """Exact MS surface at the wall: equal to the incident-wave metric when k0 R is small, larger when not."""
+    small = one_body(stiffness=1e13)
+    long_wave = ClimateGrid.regular_wave(0.3)  # k0 R = 0.01
+    metric = ms.evaluate_regular(small, 0.3).device_max_significant_relative_heave_m
+    np.testing.assert_allclose(ms.wall_relative_heave(small, long_wave, n_points=12), metric, rtol=0.02)
+    large = FarmDesign(4.0, 1.0, (0.0,), (0.0,), (1.0,), (1e13,))
+    short_wave = ClimateGrid.regular_wave(1.5)  # k0 R = 0.92: standing wave on the weather side
+    metric = ms.evaluate_regular(large, 1.5).device_max_significant_relative_heave_m[0]
+    assert metric == pytest.approx(SIG, rel=1e-6)
+    assert ms.wall_relative_heave(large, short_wave, n_points=12)[0] > 1.2 * metric

@@ -633,6 +633,36 @@ class FarmEvaluator:
         climate = ClimateGrid.regular_wave(omega)
         return self._farm_metrics([design], climate, climate.omega)[0]
 
+    def wall_relative_heave(self, design: FarmDesign, climate: ClimateGrid | None = None,
+                            n_points: int = 36) -> np.ndarray:
+        """Exact check of the relative-heave metric: eta is the MS free surface on each device's wall.
+
+        The metric (``device_max_significant_relative_heave_m``) takes the incident wave at the
+        device centre; here eta = incident + scattered + radiated (:func:`wecviz.hydro.interaction.wave_field`,
+        one MS solve per frequency, the coupled motions of the evaluator's provider) at ``n_points``
+        points just outside each wall. Returns (n,) m: the worst significant relative heave height
+        over the counted sea states and the wall points of each device. Seconds to minutes: a check
+        of a chosen design, not for the GA.
+        """
+        from wecviz.hydro.interaction import wave_field
+
+        self._check_design(design)
+        c = self._climate(climate)
+        n = design.n
+        coeffs = self.hydrodynamics([design.radius], [design.draft], [design.x], [design.y], design.beta, c.omega)
+        xi = population_metrics(coeffs, np.array([design.radius]), np.array([design.draft]),
+                                np.array([design.pto_damping]), np.array([design.pto_stiffness]), c,
+                                self.efficiencies, self.env, detail=False)["xi"][0]  # (nw, n)
+        theta = np.linspace(0.0, 2.0 * math.pi, n_points, endpoint=False)
+        r = design.radius * (1.0 + 1e-6)  # wave_field is NaN on and inside the footprint
+        gx = (np.asarray(design.x)[:, None] + r * np.cos(theta)).ravel()
+        gy = (np.asarray(design.y)[:, None] + r * np.sin(theta)).ravel()
+        wall = np.stack([wave_field(design.radius, design.draft, design.x, design.y, float(w), design.beta, xi[j],
+                                    gx, gy, env=self.env) for j, w in enumerate(c.omega)])  # (nw, n * points)
+        relative = np.repeat(xi, n_points, axis=1) - wall
+        height = significant_heave(relative, c.heave_weights)  # (counted sea states, n * points)
+        return height.reshape(-1, n, n_points).max(axis=(0, 2))
+
 
 __all__ = ["ClimateGrid", "FarmEvaluator", "FarmMetrics", "PopulationMetrics", "batch_to_xarray", "json_value",
            "metrics_dataset", "population_metrics", "write_netcdf"]
