@@ -88,9 +88,10 @@ def motion_warnings(metrics) -> list[str]:
     if not (math.isfinite(ratio) and ratio > RELATIVE_HEAVE_LIMIT):
         return []
     share = float(emergence_probability(ratio))
-    return [f"worst significant relative heave / draft = {ratio:.3g} > {RELATIVE_HEAVE_LIMIT:g}: the float's bottom "
-            f"leaves the water in about {100 * share:.2g} % of the wave cycles of the worst sea state; the motion "
-            "is outside linear theory and the power is not physical"]
+    message = (f"worst significant relative heave / draft = {ratio:.3g} > {RELATIVE_HEAVE_LIMIT:g}: the float's "
+               f"bottom leaves the water in about {100 * share:.2g} % of the wave cycles of the worst sea state; the "
+               "motion is outside linear theory and the power is not physical")
+    return [message]
 
 
 def _print_text(metrics, index: int | None) -> None:
