@@ -476,10 +476,10 @@ def test_evaluate_accepts_an_optimize_result_file(corpus, capsys):
 def test_heave_beyond_linear_theory_warns(corpus, capsys):
     assert main(["evaluate", str(corpus / "ok.json"), "--regular", "1"]) == 0
     text = capsys.readouterr().out
-    assert "WARNING: worst significant heave / draft" in text
+    assert "WARNING: worst significant relative heave / draft" in text  # the motion that matters (issue 15)
     assert main(["evaluate", str(corpus / "ok.json"), "--regular", "1", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
-    assert out["max_significant_heave_over_draft"] > 1 and "linear theory" in out["warnings"][0]
+    assert out["max_significant_relative_heave_over_draft"] > 1 and "linear theory" in out["warnings"][0]
 
 
 def test_q_factor_without_damping_is_null_with_a_reason(corpus, capsys):

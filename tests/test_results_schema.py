@@ -26,11 +26,18 @@ absolute, for the committee spread, a small difference of large numbers) is floa
 surrogate terms carried through the solve, four orders of magnitude below the surrogates' own error."""
 
 
-def assert_same_json(new, old, where: str = "", rel_tol: float = 1e-12) -> None:
-    """Same nesting, same key sets, same strings and None, numbers to ``rel_tol`` relative."""
+ADDED_KEYS = frozenset({"max_significant_relative_heave_over_draft", "device_max_significant_relative_heave_m",
+                        "max_significant_pto_stroke_m", "significant_relative_heave_m",  # issue 15: relative motion
+                        "warnings", "q_factor_note"})  # issue 12: plausibility warnings
+"""Top-level keys added to the evaluate JSON after the before files were recorded."""
+
+
+def assert_same_json(new, old, where: str = "", rel_tol: float = 1e-12, added: frozenset[str] = frozenset()) -> None:
+    """Same nesting, same key sets (``new`` may also have the top-level ``added`` keys), same strings
+    and None, numbers to ``rel_tol`` relative."""
     if isinstance(old, dict):
         assert isinstance(new, dict), where
-        assert set(new) == set(old), f"{where}: keys differ: {set(new) ^ set(old)}"
+        assert set(new) - (added - set(old)) == set(old), f"{where}: keys differ: {(set(new) - added) ^ set(old)}"
         for k in old:
             assert_same_json(new[k], old[k], f"{where}.{k}", rel_tol)
     elif isinstance(old, list):
@@ -45,19 +52,14 @@ def assert_same_json(new, old, where: str = "", rel_tol: float = 1e-12) -> None:
         assert math.isclose(new, old, rel_tol=rel_tol, abs_tol=0.0 if rel_tol <= 1e-12 else 1e-6) or new == old, f"{where}: {new!r} != {old!r}"
 
 
-ADDED_BY_ISSUE_12 = {"warnings", "q_factor_note"}
-"""Keys the CLI's JSON gained after the before files were recorded (plausibility warnings, issue 12)."""
-
-
 @pytest.mark.parametrize("recorded, options, rel_tol", RECORDED, ids=[r[0] for r in RECORDED])
 def test_cli_json_equals_the_recorded_before_file(recorded, options, rel_tol, capsys):
     if "sm-mbe" in options:
         pytest.importorskip("torch")
     assert main(["evaluate", str(DESIGN), *options, "--json"]) == 0
     new = json.loads(capsys.readouterr().out)
-    assert ADDED_BY_ISSUE_12 <= set(new) and isinstance(new["warnings"], list)
-    assert_same_json({k: v for k, v in new.items() if k not in ADDED_BY_ISSUE_12},
-                     json.loads((DATA / recorded).read_text()), rel_tol=rel_tol)
+    assert ADDED_KEYS <= set(new) and isinstance(new["warnings"], list)
+    assert_same_json(new, json.loads((DATA / recorded).read_text()), rel_tol=rel_tol, added=ADDED_KEYS)
 
 
 def test_the_comparison_catches_a_changed_number_or_key():

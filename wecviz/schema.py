@@ -140,6 +140,17 @@ METRICS: tuple[Metric, ...] = (
            ">= 1 h/yr, over the draft", "worst significant heave/D", population=True, study=True),
     Metric("device_max_significant_heave_m", "m", ("device",),
            "worst significant heave height of each device over the counted sea states", "max Hs heave"),
+    Metric("max_significant_relative_heave_over_draft", "1", (),
+           "worst significant height 4 sqrt(m0) of the heave relative to the incident wave at the device centre, "
+           "xi - eta_I, over the devices and the counted sea states, over the draft",
+           "worst relative heave/D", population=True, study=True),
+    Metric("device_max_significant_relative_heave_m", "m", ("device",),
+           "worst significant relative heave height (xi - eta_I) of each device over the counted sea states",
+           "max Hs rel. heave"),
+    Metric("max_significant_pto_stroke_m", "m", (),
+           "worst significant PTO stroke 4 sqrt(m0) (crest-to-trough travel of a heave PTO against a fixed "
+           "reference, equal to the heave) over the devices and the counted sea states", "worst significant stroke",
+           population=True, study=True),
     Metric("objective_toolbox_mw", "MW", (),
            "the paper's objective P as the reference toolbox books it: the sum over the years of the yearly mean "
            "delivered farm power (docs/optimization.md, 'Reproducing the paper's numbers')", "objective (toolbox P)",
@@ -164,6 +175,9 @@ METRICS: tuple[Metric, ...] = (
            1e-3),
     Metric("significant_heave_m", "m", ("sea_state", "device"),
            "significant heave height 4 sqrt(m0) of each device in each sea state", "significant heave"),
+    Metric("significant_relative_heave_m", "m", ("sea_state", "device"),
+           "significant height 4 sqrt(m0) of the relative heave xi - eta_I of each device in each sea state",
+           "significant relative heave"),
 )
 """Every quantity of an evaluation, in the order of its JSON."""
 

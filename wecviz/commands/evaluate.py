@@ -4,7 +4,9 @@ Exit codes: 0 success; 2 bad arguments, a bad design file, sm-mbe models missing
 or an infeasible design (its violations are printed; evaluate anyway with
 ``--allow-infeasible``). A JSON list of designs is evaluated as one batch and
 prints a list; a ``wecviz optimize`` result file evaluates the design inside it.
-Results outside linear theory carry ``warnings``. JSON field names: docs/dynamics.md.
+Motions outside linear theory (worst significant relative heave / draft > 1), designs not
+evaluated and an undefined q-factor add a line to ``warnings`` (JSON) and a WARNING line (text).
+JSON field names: docs/dynamics.md.
 """
 
 from __future__ import annotations
@@ -89,6 +91,20 @@ def _load_site(args: argparse.Namespace):
     return _load(ns)
 
 
+def motion_warnings(metrics) -> list[str]:
+    """Warnings on motions outside linear theory: worst significant relative heave / draft above the limit."""
+    from wecviz.metrics import RELATIVE_HEAVE_LIMIT, emergence_probability
+
+    ratio = metrics.max_significant_relative_heave_over_draft
+    if not (math.isfinite(ratio) and ratio > RELATIVE_HEAVE_LIMIT):
+        return []
+    share = float(emergence_probability(ratio))
+    message = (f"worst significant relative heave / draft = {ratio:.3g} > {RELATIVE_HEAVE_LIMIT:g}: the float's "
+               f"bottom leaves the water in about {100 * share:.2g} % of the wave cycles of the worst sea state; the "
+               "motion is outside linear theory and the power is not physical")
+    return [message]
+
+
 def plausibility(metrics, design) -> tuple[list[str], str | None]:
     """Warnings on results outside linear theory or not evaluated, and why q_factor is undefined (or None)."""
     import numpy as np
@@ -98,11 +114,7 @@ def plausibility(metrics, design) -> tuple[list[str], str | None]:
     if overlapping(np.array([design.radius]), np.array([design.x]), np.array([design.y]))[0]:
         note = "q_factor is null: the design was not evaluated (its cylinders overlap; see violations)"
         return ["not evaluated: the cylinders overlap, so no method gives a physical answer (metrics are null)"], note
-    warnings = []
-    ratio = metrics.max_significant_heave_over_draft
-    if math.isfinite(ratio) and ratio > 1:
-        warnings.append(f"worst significant heave / draft = {ratio:.3g} > 1: the motion is outside the range of "
-                        "linear theory (the float would leave the water); the power is not physical")
+    warnings = motion_warnings(metrics)
     note = None
     if not math.isfinite(metrics.q_factor):
         note = ("q_factor is undefined: the isolated devices absorb no power (e.g. B_pto = 0), "
