@@ -24,6 +24,7 @@ from types import SimpleNamespace
 import numpy as np
 
 from wecviz.arrays import array_namespace, to_numpy
+from wecviz.bookkeeping import PHYSICAL, get_bookkeeping
 from wecviz.design import FarmDesign
 from wecviz.evaluate import FarmEvaluator
 from wecviz.hydro.mbe import PairTerms
@@ -42,19 +43,27 @@ class FakeMetrics:
     device_power_w: np.ndarray
     device_power_delivered_w: np.ndarray
     aep_mwh: np.ndarray
+    objective_toolbox_mw: np.ndarray | None = None
+    p_v_toolbox_kw_per_m3: np.ndarray | None = None
 
     def to_dict(self) -> dict:
-        return {k: np.asarray(v).tolist() for k, v in self.__dict__.items()}
+        return {k: np.asarray(v).tolist() for k, v in self.__dict__.items() if v is not None}
 
 
 class FakeEvaluator:
-    """p_v peaks at R = 3 m, at the lowest draft, B = 2e5 N s/m, K = -1e5 N/m, and rewards ~60 m spacing."""
+    """p_v peaks at R = 3 m, at the lowest draft, B = 2e5 N s/m, K = -1e5 N/m, and rewards ~60 m spacing.
+
+    With ``bookkeeping="toolbox"`` it also books a stand-in toolbox objective (not the toolbox's
+    formulas): P = 30 x the delivered power x (R / 3 m)^-2 in MW, over the volume n pi R^2 2D.
+    """
 
     efficiencies = SimpleNamespace(total=0.8)
 
-    def __init__(self, scale: float = 1.0, method: str = "fake", torch_path: bool = False) -> None:
+    def __init__(self, scale: float = 1.0, method: str = "fake", torch_path: bool = False,
+                 bookkeeping: str = "physical") -> None:
         self.scale = scale
         self.method = method
+        self.bookkeeping = get_bookkeeping(bookkeeping)
         self.calls = 0
         self.n_designs = 0
         if torch_path:
@@ -73,7 +82,11 @@ class FakeEvaluator:
         volume = n * np.pi * radius**2 * draft
         farm = device.sum(1)
         heave = 0.3 / draft * (control.amax(1) if xp is not np else control.max(1))
-        return {
+        booked = {}
+        if self.bookkeeping != PHYSICAL:
+            power_mw = 30 * 0.8 * farm * (radius / 3.0) ** -2 / 1e6
+            booked = {"objective_toolbox_mw": power_mw, "p_v_toolbox_kw_per_m3": 1e3 * power_mw / (2 * volume)}
+        return booked | {
             "p_v_kw_per_m3": 0.8 * farm / volume / 1e3,
             "farm_power_w": farm,
             "farm_power_delivered_w": 0.8 * farm,
@@ -103,22 +116,24 @@ class FakeEvaluator:
             np.array([design.pto_damping]),
             np.array([design.pto_stiffness]),
         )
-        return FakeMetrics(**{k: v[0] for k, v in m.__dict__.items()})
+        return FakeMetrics(**{k: None if v is None else v[0] for k, v in m.__dict__.items()})
 
 
 
-def fake_make_evaluator(check_scale: float = 1.0, made: list[tuple[str, str, str]] | None = None) -> Callable:
+def fake_make_evaluator(check_scale: float = 1.0, made: list[tuple[str, ...]] | None = None,
+                        with_bookkeeping: bool = False) -> Callable:
     """A stand-in for ``optimize.studies.make_evaluator``: a :class:`FakeEvaluator` per call.
 
     ``sm-mbe`` gets scale 1, any other (checking) method ``check_scale``; each call's
-    (site, scenario, method) is appended to ``made`` when given.
+    (site, scenario, method) is appended to ``made`` when given, with its bookkeeping when
+    ``with_bookkeeping``.
     """
 
     def make(site: str, scenario: str = "hist", method: str = "sm-mbe", n_omega: int | None = None,
-             spread: bool = False) -> FakeEvaluator:
+             spread: bool = False, bookkeeping: str = "physical") -> FakeEvaluator:
         if made is not None:
-            made.append((site, scenario, method))
-        return FakeEvaluator(scale=1.0 if method == "sm-mbe" else check_scale, method=method)
+            made.append((site, scenario, method, bookkeeping) if with_bookkeeping else (site, scenario, method))
+        return FakeEvaluator(scale=1.0 if method == "sm-mbe" else check_scale, method=method, bookkeeping=bookkeeping)
 
     return make
 

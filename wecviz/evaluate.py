@@ -499,7 +499,19 @@ class FarmEvaluator:
         values["aep_mwh_std"] = interannual_std(to_numpy(core["aep_mwh_by_year"]))
         if c.regular:
             values["aep_mwh"] = values["aep_mwh_std"] = np.full(len(values["p_v_kw_per_m3"]), np.nan)
+        else:
+            values |= self._booked(coeffs, radius, draft, pto_damping, pto_stiffness)
         return PopulationMetrics(**values, p_v_std_kw_per_m3=pv_std)
+
+    def _booked(self, coeffs: BatchCoefficients, radius: Array, draft: Array, pto_damping: Array,
+                pto_stiffness: Array) -> dict[str, np.ndarray]:
+        """``objective_toolbox_mw`` and ``p_v_toolbox_kw_per_m3`` (P,) as booked; empty when physical."""
+        if self.bookkept_climate is None:
+            return {}
+        booked = bookkept_objective(coeffs, radius, draft, pto_damping, pto_stiffness, self.bookkept_climate,
+                                    self.bookkeeping, self.efficiencies, self.env, self.power_limit_w)
+        return {"objective_toolbox_mw": booked["objective_toolbox_mw"],
+                "p_v_toolbox_kw_per_m3": booked["p_v_kw_per_m3"]}
 
     def evaluate_population(self, radius: Array, draft: Array, x: Array, y: Array, pto_damping: Array,
                             pto_stiffness: Array, beta: float | Array | None = None) -> PopulationMetrics:
@@ -575,10 +587,7 @@ class FarmEvaluator:
                                                              self.efficiencies, self.env,
                                                              self.power_limit_w).items()}
         pop = self.metrics_from_coefficients(coeffs, radius, draft, bpto, kpto, climate) if coeffs.members else None
-        booked = None
-        if self.bookkept_climate is not None and not climate.regular:
-            booked = bookkept_objective(coeffs, radius, draft, bpto, kpto, self.bookkept_climate, self.bookkeeping,
-                                        self.efficiencies, self.env, self.power_limit_w)["objective_toolbox_mw"]
+        booked = {} if climate.regular else self._booked(coeffs, radius, draft, bpto, kpto)
         regular = climate.regular
         settings = {"efficiency": self.efficiencies.total, "power_limit_w": self.power_limit_w,
                     "regular_omega": float(omega[0]) if regular else None}
@@ -590,7 +599,8 @@ class FarmEvaluator:
             values["volume_m3"] = design.volume
             values["aep_mwh_std"] = interannual_std(values["aep_mwh_by_year"])
             values["p_v_std_kw_per_m3"] = None if pop is None else pop.p_v_std_kw_per_m3[p]
-            values["objective_toolbox_mw"] = None if booked is None else booked[p]
+            values |= {name: booked[name][p] if name in booked else None
+                       for name in ("objective_toolbox_mw", "p_v_toolbox_kw_per_m3")}
             if regular:  # one spectral line, no years and no sea states
                 values |= {"aep_mwh": None, "aep_mwh_std": None}
                 values |= {m.name: np.zeros([0 if d in ("year", "sea_state") else np.shape(values[m.name])[i]

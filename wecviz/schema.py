@@ -143,7 +143,10 @@ METRICS: tuple[Metric, ...] = (
     Metric("objective_toolbox_mw", "MW", (),
            "the paper's objective P as the reference toolbox books it: the sum over the years of the yearly mean "
            "delivered farm power (docs/optimization.md, 'Reproducing the paper's numbers')", "objective (toolbox P)",
-           optional=True, on_request=True),
+           optional=True, on_request=True, population=True, study=True),
+    Metric("p_v_toolbox_kw_per_m3", "kW/m^3", (),
+           "the paper's p_v as the reference toolbox books it: objective_toolbox_mw over the booked volume "
+           "(n pi R^2 2D)", "p_v (toolbox)", optional=True, on_request=True, population=True, study=True),
     Metric("efficiency", "1", (), "power-chain efficiency eta_pcc eta_oa eta_t", "efficiency", role="setting"),
     Metric("power_limit_w", "W", (), "per-device limit on each sea state's mean absorbed power",
            "power limit", "kW", 1e-3, role="setting", optional=True),

@@ -54,6 +54,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--n-omega", default=None, help="frequencies of the grid on 0.3-2.0 rad/s (default 200, the paper's)"
     )
+    parser.add_argument(
+        "--bookkeeping",
+        default=None,
+        help="physical (default) or toolbox: optimise the objective as the reference toolbox books it "
+        "(p_v: the paper's P over n pi R^2 2D; farm_power: the paper's P in MW); with --from, the record's",
+    )
     parser.add_argument("--out", default="results", help="folder of the result file (default ./results)")
     parser.add_argument("--json", action="store_true", help="print the result JSON to stdout")
     base = parser.add_argument_group("baselines (the seed's appendix), evaluated by --baseline-method")
@@ -109,8 +115,9 @@ def _positive(text: str | None, name: str) -> float | None:
 
 def request_from_args(args: argparse.Namespace):
     """Validate the options into a :class:`~wecviz.optimize.studies.StudyRequest` (UsageError on bad input)."""
+    from wecviz.bookkeeping import BOOKKEEPINGS
     from wecviz.cli import UsageError
-    from wecviz.commands._args import n_omega
+    from wecviz.commands._args import choice, n_omega
     from wecviz.hydro.providers import METHODS
     from wecviz.optimize.problems import OBJECTIVES, study_spec
     from wecviz.optimize.studies import StudyRequest
@@ -128,6 +135,9 @@ def request_from_args(args: argparse.Namespace):
         raise UsageError(f"--check-method: {check!r} is not one of {', '.join(METHODS)} or none")
     if args.objective not in OBJECTIVES:
         raise UsageError(f"--objective: {args.objective!r} is not one of {', '.join(OBJECTIVES)}")
+    bookkeeping = choice(args.bookkeeping or "physical", "--bookkeeping", BOOKKEEPINGS)
+    if bookkeeping != "physical" and args.objective == "aep":
+        raise UsageError("--objective", f"aep has no {bookkeeping} bookkeeping; choose p_v or farm_power")
     try:
         spec = study_spec(args.study, args.control)
     except ValueError as exc:
@@ -153,6 +163,7 @@ def request_from_args(args: argparse.Namespace):
         heave_limit=_positive(args.heave_limit, "--heave-limit"),
         device_power_limit_w=None if limit_kw is None else 1e3 * limit_kw,
         n_omega=None if args.n_omega is None else n_omega(args.n_omega),
+        bookkeeping=bookkeeping,
     )
 
 
@@ -160,8 +171,8 @@ def result_path(out_dir: str, request) -> str:
     """``OUT/optimize-<study>-<site>-<scenario>-<method>[-nw<N>][-<limits>]-pop<P>-gen<G>-seed<S>.json``.
 
     ``<study>`` carries the control level of toolboxes with C (``PC-device``); a non-default
-    objective and the constraints are added (``-aep``, ``-heave0.5``, ``-pmax300kW``), so runs
-    with different settings never overwrite each other.
+    objective, the toolbox bookkeeping and the constraints are added (``-aep``, ``-toolbox``,
+    ``-heave0.5``, ``-pmax300kW``), so runs with different settings never overwrite each other.
     """
     from pathlib import Path
 
@@ -169,6 +180,7 @@ def result_path(out_dir: str, request) -> str:
 
     extra = "" if request.n_omega is None else f"-nw{request.n_omega}"
     extra += "" if request.objective == "p_v" else f"-{request.objective}"
+    extra += "" if request.bookkeeping == "physical" else f"-{request.bookkeeping}"
     extra += "" if request.heave_limit is None else f"-heave{request.heave_limit:g}"
     extra += "" if request.device_power_limit_w is None else f"-pmax{request.device_power_limit_w / 1e3:g}kW"
     study = study_spec(request.study, request.control).name
@@ -350,6 +362,7 @@ def run(args: argparse.Namespace) -> int:
         s = record.settings
         keep = ("site", "scenario", "study", "control", "seed", "n_omega", "pop_size", "n_gen")
         keep += () if args.method else ("method",)
+        keep += () if args.bookkeeping else ("bookkeeping",)
         try:
             request = dataclasses.replace(request, **{k: s[k] for k in keep if k in s})
         except (TypeError, ValueError) as exc:

@@ -24,12 +24,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", default="0", help="random seed (default 0)")
     parser.add_argument("--refine", action="store_true", help="gradient polish of each GA answer")
     parser.add_argument("--n-omega", default=None, help="frequencies of the grid (default 200)")
+    parser.add_argument(
+        "--bookkeeping",
+        default="physical",
+        help="physical (default) or toolbox: optimise p_v as the reference toolbox books it (the paper's P "
+        "over n pi R^2 2D); tables and run files gain a -toolbox suffix",
+    )
     parser.add_argument("--out", default="results/studies", help="output folder (default ./results/studies)")
 
 
 def run(args: argparse.Namespace) -> int:
     """Validate, run the grid and report the files written."""
+    from wecviz.bookkeeping import BOOKKEEPINGS
     from wecviz.cli import UsageError
+    from wecviz.commands._args import choice
     from wecviz.commands.optimize import _int
     from wecviz.hydro.providers import METHODS
     from wecviz.optimize.studies import _expand, run_batch
@@ -48,6 +56,7 @@ def run(args: argparse.Namespace) -> int:
     if check is not None and check not in METHODS:
         raise UsageError(f"--check-method: {check!r} is not one of {', '.join(METHODS)} or none")
     workers = _int(args.workers, "--workers", 1)
+    bookkeeping = choice(args.bookkeeping, "--bookkeeping", BOOKKEEPINGS)
 
     def done(rec) -> None:
         s = rec.settings
@@ -77,6 +86,7 @@ def run(args: argparse.Namespace) -> int:
             seed=_int(args.seed, "--seed", 0),
             refine=args.refine,
             n_omega=None if args.n_omega is None else _int(args.n_omega, "--n-omega", 2),
+            bookkeeping=bookkeeping,
         )
     except RuntimeError as exc:
         print(f"wecviz study: error: {exc}", file=sys.stderr)

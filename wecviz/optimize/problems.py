@@ -16,7 +16,10 @@ constraints ``G <= 0`` (in this column order):
 * optional per-device power: ``P_i / P_limit - 1`` (-) for each device.
 
 The objective is maximised (pymoo minimises ``F = -objective``): p_v (kW/m^3), the
-delivered farm power (W) or AEP (MWh). Individuals that violate a geometric
+delivered farm power (W) or AEP (MWh). Under the toolbox bookkeeping
+(``bookkeeping="toolbox"``, :mod:`wecviz.bookkeeping`) p_v is the toolbox's
+(``p_v_toolbox_kw_per_m3``: the paper's P over n pi R^2 2D) and the farm power the paper's P
+itself (``objective_toolbox_mw``, MW); AEP has no toolbox counterpart. Individuals that violate a geometric
 constraint are not sent to the evaluator (their objective is set to a large
 penalty; pymoo ranks by constraint violation first), which keeps overlapping
 cylinders out of the hydrodynamics.
@@ -32,6 +35,7 @@ import numpy as np
 from pymoo.core.problem import Problem
 
 from wecviz.arrays import array_namespace, as_array
+from wecviz.bookkeeping import PHYSICAL, Bookkeeping, get_bookkeeping
 from wecviz.design import FIXED_PTO_DAMPING, FIXED_PTO_STIFFNESS, PAPER_BOUNDS, DesignBounds, FarmDesign
 
 __all__ = [
@@ -56,6 +60,15 @@ CONTROL_LEVELS: tuple[str, ...] = ("farm", "device")
 
 OBJECTIVES: tuple[str, ...] = ("p_v", "farm_power", "aep")
 """Maximised objectives: p_v (kW/m^3), delivered farm power (W), AEP (MWh)."""
+
+_METRIC_OF: dict[tuple[str, bool], str] = {
+    ("p_v", False): "p_v_kw_per_m3",
+    ("farm_power", False): "farm_power_delivered_w",
+    ("aep", False): "aep_mwh",
+    ("p_v", True): "p_v_toolbox_kw_per_m3",
+    ("farm_power", True): "objective_toolbox_mw",
+}
+"""(objective, booked as the toolbox) -> the PopulationMetrics field maximised."""
 
 PENALTY: float = 1.0e30
 """F assigned to individuals that are not evaluated (geometrically infeasible) or whose evaluation failed."""
@@ -220,6 +233,9 @@ class FarmProblem(Problem):
         heave_limit: optional limit on max significant heave amplitude / draft (-).
         device_power_limit_w: optional limit on each device's delivered mean power (W).
         bounds: variable bounds (default: the paper's Table 1).
+        bookkeeping: ``"physical"`` (default) or ``"toolbox"`` (or a
+            :class:`~wecviz.bookkeeping.Bookkeeping`): the objective as the reference toolbox books
+            it; the evaluator must have been built with the same bookkeeping.
     """
 
     def __init__(
@@ -231,10 +247,20 @@ class FarmProblem(Problem):
         heave_limit: float | None = None,
         device_power_limit_w: float | None = None,
         bounds: DesignBounds = PAPER_BOUNDS,
+        bookkeeping: str | Bookkeeping = "physical",
     ) -> None:
         spec = study_spec(spec) if isinstance(spec, str) else spec
         if objective not in OBJECTIVES:
             raise ValueError(f"objective: {objective!r} is not one of {', '.join(OBJECTIVES)}")
+        self.bookkeeping = get_bookkeeping(bookkeeping)
+        booked = self.bookkeeping != PHYSICAL
+        if (objective, booked) not in _METRIC_OF:
+            raise ValueError(f"objective: {objective!r} has no toolbox bookkeeping; choose p_v or farm_power")
+        evaluator_bookkeeping = getattr(evaluator, "bookkeeping", PHYSICAL)
+        if booked and evaluator_bookkeeping != self.bookkeeping:
+            raise ValueError("bookkeeping: the evaluator does not book the objective as the problem asks; "
+                             "build it with FarmEvaluator(site, ..., bookkeeping=...) of the same value")
+        self.objective_metric = _METRIC_OF[objective, booked]
         if heave_limit is not None and not heave_limit > 0:
             raise ValueError(f"heave_limit: must be > 0, got {heave_limit!r}")
         if device_power_limit_w is not None and not device_power_limit_w > 0:
@@ -426,8 +452,11 @@ class FarmProblem(Problem):
 
         ``FarmEvaluator.evaluate_tensors`` differentiates the control for every method, but the
         plant and layout only through torch surrogate terms, so only ``sm-mbe`` qualifies (an
-        evaluator attribute ``differentiable`` overrides this, e.g. for torch test terms).
+        evaluator attribute ``differentiable`` overrides this, e.g. for torch test terms). The
+        torch path books physically, so a toolbox-booked problem has none (finite differences).
         """
+        if self.bookkeeping != PHYSICAL:
+            return False
         has_path = callable(getattr(self.evaluator, "evaluate_tensors", None))
         flag = getattr(self.evaluator, "differentiable", None)
         if flag is not None:
@@ -442,11 +471,13 @@ class FarmProblem(Problem):
         """
         import torch
 
+        if self.bookkeeping != PHYSICAL:
+            raise ValueError("bookkeeping: the torch gradient path books physically; polish a toolbox-booked "
+                             "problem by finite differences")
         xt = torch.tensor(np.asarray(x, dtype=float), dtype=torch.float64, requires_grad=True)
         pop = self.decode(xt[None, :])
         core = self.evaluator.evaluate_tensors(pop.radius, pop.draft, pop.x, pop.y, pop.pto_damping, pop.pto_stiffness)
-        key = {"p_v": "p_v_kw_per_m3", "farm_power": "farm_power_delivered_w", "aep": "aep_mwh"}[self.objective]
-        heavy = [core[key].reshape(1)]
+        heavy = [core[self.objective_metric].reshape(1)]
         if self.heave_limit is not None:
             heavy.append(core["max_significant_heave_over_draft"].reshape(1) - self.heave_limit)
         if self.device_power_limit_w is not None:
@@ -490,14 +521,11 @@ class FarmProblem(Problem):
         return float(heavy_val[0]), G, heavy_grad[0], dG
 
     def _objective_of(self, metrics: Any) -> np.ndarray:
-        if self.objective == "p_v":
-            return np.asarray(metrics.p_v_kw_per_m3, dtype=float)
-        if self.objective == "farm_power":
-            return np.asarray(metrics.farm_power_delivered_w, dtype=float)
-        aep = getattr(metrics, "aep_mwh", None)
-        if aep is None:
-            raise ValueError("objective 'aep': the evaluator's PopulationMetrics has no aep_mwh field")
-        return np.asarray(aep, dtype=float)
+        value = getattr(metrics, self.objective_metric, None)
+        if value is None:
+            raise ValueError(f"objective {self.objective!r}: the evaluator's PopulationMetrics has no "
+                             f"{self.objective_metric} field")
+        return np.asarray(value, dtype=float)
 
     def _evaluate(self, X, out, *args, **kwargs):
         res = self.evaluate_metrics(X)

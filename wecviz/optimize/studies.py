@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from wecviz.bookkeeping import BOOKKEEPINGS
 from wecviz.files import write_text_atomic
 from wecviz.hydro._threads import single_threaded_torch
 from wecviz.optimize.pipeline import optimise
@@ -67,6 +68,8 @@ class StudyRequest:
         heave_limit: optional limit on max significant heave amplitude / draft.
         device_power_limit_w: optional limit on each device's mean power (W).
         n_omega: frequencies of the evaluators' grid on [0.3, 2.0] rad/s (``None``: the default 200).
+        bookkeeping: ``physical`` or ``toolbox``: the objective as the reference toolbox books it
+            (:mod:`wecviz.bookkeeping`; the optimising and check evaluators both book it).
     """
 
     site: str
@@ -84,11 +87,16 @@ class StudyRequest:
     heave_limit: float | None = None
     device_power_limit_w: float | None = None
     n_omega: int | None = None
+    bookkeeping: str = "physical"
 
     def __post_init__(self) -> None:
         study_spec(self.study, self.control)  # validates study and control
         if self.objective not in OBJECTIVES:
             raise ValueError(f"objective: {self.objective!r} is not one of {', '.join(OBJECTIVES)}")
+        if self.bookkeeping not in BOOKKEEPINGS:
+            raise ValueError(f"bookkeeping: must be one of {', '.join(BOOKKEEPINGS)}, got {self.bookkeeping!r}")
+        if self.bookkeeping != "physical" and self.objective == "aep":
+            raise ValueError("objective: 'aep' has no toolbox bookkeeping; choose p_v or farm_power")
         GASettings(pop_size=self.pop_size, n_gen=self.n_gen, seed=self.seed)
         if self.n_omega is not None and int(self.n_omega) < 2:
             raise ValueError(f"n_omega: must be >= 2, got {self.n_omega!r}")
@@ -99,9 +107,14 @@ class StudyRequest:
 
 @functools.lru_cache(maxsize=16)
 def make_evaluator(
-    site: str, scenario: str = "hist", method: str = "sm-mbe", n_omega: int | None = None, spread: bool = False
+    site: str,
+    scenario: str = "hist",
+    method: str = "sm-mbe",
+    n_omega: int | None = None,
+    spread: bool = False,
+    bookkeeping: str = "physical",
 ) -> PopulationEvaluator:
-    """``FarmEvaluator(load_site(site, scenario), method, omega)``, cached per process.
+    """``FarmEvaluator(load_site(site, scenario), method, omega, bookkeeping=...)``, cached per process.
 
     For ``sm-mbe`` with ``spread=False`` (the optimiser's hot path) the provider skips the
     committee members (``MBEProvider(spread=False)``), so each call evaluates the committee mean
@@ -119,8 +132,33 @@ def make_evaluator(
 
         base = get_provider("sm-mbe")
         if callable(getattr(getattr(base, "terms", None), "members", None)):
-            return FarmEvaluator(climate, omega=omega, provider=MBEProvider(base.terms, "sm-mbe", spread=False))
-    return FarmEvaluator(climate, method=method, omega=omega)
+            return FarmEvaluator(climate, omega=omega, provider=MBEProvider(base.terms, "sm-mbe", spread=False),
+                                 bookkeeping=bookkeeping)
+    return FarmEvaluator(climate, method=method, omega=omega, bookkeeping=bookkeeping)
+
+
+def _evaluators(
+    request: StudyRequest, evaluator: PopulationEvaluator | None, check_evaluator: PopulationEvaluator | None
+) -> tuple[PopulationEvaluator, PopulationEvaluator | None, PopulationEvaluator | None]:
+    """(optimising evaluator, check evaluator, the one made here or None) for ``request``; overrides kept."""
+    made = (
+        None
+        if evaluator is not None
+        else make_evaluator(request.site, request.scenario, request.method, request.n_omega,
+                            bookkeeping=request.bookkeeping)
+    )
+    if check_evaluator is None and request.check_method:
+        check_evaluator = make_evaluator(request.site, request.scenario, request.check_method, request.n_omega,
+                                         bookkeeping=request.bookkeeping)
+    return evaluator or made, check_evaluator, made
+
+
+def _reporter(request: StudyRequest, evaluator: PopulationEvaluator, made: PopulationEvaluator | None):
+    """The evaluator of the final designs' metrics: for a made sm-mbe one, the committee mean and spread."""
+    if evaluator is made and request.method == "sm-mbe":
+        return make_evaluator(request.site, request.scenario, request.method, request.n_omega, spread=True,
+                              bookkeeping=request.bookkeeping)
+    return evaluator
 
 
 def _metrics_record(evaluator: PopulationEvaluator, design) -> dict[str, Any]:
@@ -151,14 +189,7 @@ def run_study(
     Runs with one torch intra-op thread (:func:`single_threaded_torch`).
     """
     t0 = time.perf_counter()
-    made = (
-        None
-        if evaluator is not None
-        else make_evaluator(request.site, request.scenario, request.method, request.n_omega)
-    )
-    evaluator = evaluator or made
-    if check_evaluator is None and request.check_method:
-        check_evaluator = make_evaluator(request.site, request.scenario, request.check_method, request.n_omega)
+    evaluator, check_evaluator, made = _evaluators(request, evaluator, check_evaluator)
     method = str(getattr(evaluator, "method", request.method))
     check_method = str(getattr(check_evaluator, "method", request.check_method)) if check_evaluator else None
     spec = study_spec(request.study, request.control)
@@ -168,6 +199,7 @@ def run_study(
         objective=request.objective,
         heave_limit=request.heave_limit,
         device_power_limit_w=request.device_power_limit_w,
+        bookkeeping=request.bookkeeping,
     )
     t_setup = time.perf_counter() - t0
     outcome = optimise(
@@ -182,9 +214,7 @@ def run_study(
     refinement = outcome.refinement.to_dict() if outcome.refinement is not None else None
     t_refine = outcome.refinement.elapsed_s if outcome.refinement is not None else 0.0
     t1 = time.perf_counter()
-    reporter = evaluator
-    if evaluator is made and request.method == "sm-mbe":  # final designs: mean and committee spread
-        reporter = make_evaluator(request.site, request.scenario, request.method, request.n_omega, spread=True)
+    reporter = _reporter(request, evaluator, made)
     metrics = _metrics_record(reporter, design)
     ga_metrics = _metrics_record(reporter, ga.best_design)
     check = None
@@ -235,26 +265,18 @@ def refine_record(
     ``refinement`` and ``check`` are replaced; the GA answer and history are kept.
     """
     t0 = time.perf_counter()
-    made = (
-        None
-        if evaluator is not None
-        else make_evaluator(request.site, request.scenario, request.method, request.n_omega)
-    )
-    evaluator = evaluator or made
-    if check_evaluator is None and request.check_method:
-        check_evaluator = make_evaluator(request.site, request.scenario, request.check_method, request.n_omega)
+    evaluator, check_evaluator, made = _evaluators(request, evaluator, check_evaluator)
     problem = FarmProblem(
         evaluator,
         study_spec(request.study, request.control),
         objective=request.objective,
         heave_limit=request.heave_limit,
         device_power_limit_w=request.device_power_limit_w,
+        bookkeeping=request.bookkeeping,
     )
     res = refine(problem, problem.encode(record.design), check_evaluator=check_evaluator,
                  maxiter=request.refine_maxiter)
-    reporter = evaluator
-    if evaluator is made and request.method == "sm-mbe":
-        reporter = make_evaluator(request.site, request.scenario, request.method, request.n_omega, spread=True)
+    reporter = _reporter(request, evaluator, made)
     check = record.check
     if check_evaluator is not None:
         check_metrics = _metrics_record(check_evaluator, res.refined_design)
@@ -353,7 +375,7 @@ def run_batch(
             records.append(rec)
             if out_dir is not None:  # each run is kept as soon as it completes
                 st = rec.settings
-                rec.write(Path(out_dir) / "runs" / f"study-{st['study']}-{st['site']}.json")
+                rec.write(Path(out_dir) / "runs" / f"{_run_stem(st)}.json")
             if on_done is not None:
                 on_done(rec)
     finally:
@@ -370,6 +392,17 @@ def run_batch(
 
 
 _TABLE_NAMES = {"I": "table2_study_I", "II": "table3_study_II", "III": "table4_study_III"}
+
+
+def _booked_suffix(settings: dict[str, Any]) -> str:
+    """``-toolbox`` for a toolbox-booked run (file names differ when the bookkeeping does), else empty."""
+    bookkeeping = settings.get("bookkeeping", "physical")
+    return "" if bookkeeping == "physical" else f"-{bookkeeping}"
+
+
+def _run_stem(settings: dict[str, Any]) -> str:
+    """``study-<study>-<site>[-toolbox]``: the stem of a batch run's files."""
+    return f"study-{settings['study']}-{settings['site']}{_booked_suffix(settings)}"
 
 
 def study_tables(records: Sequence[StudyResult]) -> dict[str, Any]:
@@ -397,6 +430,11 @@ def study_tables(records: Sequence[StudyResult]) -> dict[str, Any]:
         row[f"P {meth} (kW)"] = _scalar(m, "farm_power_delivered_w") / 1e3
         if check:
             row[f"P {check.method} (kW)"] = _scalar(check.metrics, "farm_power_delivered_w") / 1e3
+        if m.get("objective_toolbox_mw") is not None:
+            row[f"P toolbox {meth} (MW)"] = _scalar(m, "objective_toolbox_mw")
+            if check:
+                row[f"P toolbox {check.method} (MW)"] = _scalar(check.metrics, "objective_toolbox_mw")
+            row[f"p_v toolbox {meth} (kW/m3)"] = _scalar(m, "p_v_toolbox_kw_per_m3")
         if not spec.has_control:
             row[f"q {meth}"] = _scalar(m, "q_factor")
             if check:
@@ -431,7 +469,7 @@ def write_tables(records: Sequence[StudyResult], out_dir: str | Path) -> list[Pa
     files: list[Path] = []
     for rec in records:
         s = rec.settings
-        stem = f"study-{s['study']}-{s['site']}"
+        stem = _run_stem(s)
         files.append(rec.write(out / "runs" / f"{stem}.json"))
         design = rec.design
         title = (
@@ -439,8 +477,9 @@ def write_tables(records: Sequence[StudyResult], out_dir: str | Path) -> list[Pa
             f"p_v = {rec.p_v_kw_per_m3:.3g} kW/m3"
         )
         files.append(plot_layout(design, out / "layouts" / f"{stem}.png", title=title))
+    suffixes = {str(rec.settings["study"]).upper(): _booked_suffix(rec.settings) for rec in records}
     for study, df in study_tables(records).items():
-        name = _TABLE_NAMES.get(study, f"table_study_{study}")
+        name = _TABLE_NAMES.get(study, f"table_study_{study}") + suffixes[study]
         csv = out / f"{name}.csv"
         write_text_atomic(csv, df.to_csv(index=False))
         md = out / f"{name}.md"
