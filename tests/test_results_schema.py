@@ -133,7 +133,8 @@ def test_netcdf_of_a_batch_pads_fewer_devices_and_regular_waves_have_no_sea_stat
     assert "aep_mwh" not in ds and FarmDesign.from_json(str(ds["design_json"].values[1])) == three
 
 
-def test_population_dataset_matches_the_single_design_metrics():
+@pytest.mark.parametrize("bookkeeping", ["physical", "toolbox"])
+def test_population_dataset_matches_the_single_design_metrics(bookkeeping):
     from wecviz.conventions import default_omega
     from wecviz.design import FarmDesign
     from wecviz.evaluate import FarmEvaluator
@@ -141,12 +142,13 @@ def test_population_dataset_matches_the_single_design_metrics():
     from wecviz.sites import load_site
 
     designs = [FarmDesign.from_layout(name) for name in ("row", "column")]
-    evaluator = FarmEvaluator(load_site("NAWC24"), method="ms-mbe", omega=default_omega(8))
+    evaluator = FarmEvaluator(load_site("NAWC24"), method="ms-mbe", omega=default_omega(8), bookkeeping=bookkeeping)
     pop = evaluator.evaluate_population([d.radius for d in designs], [d.draft for d in designs],
                                         [d.x for d in designs], [d.y for d in designs],
                                         [d.pto_damping for d in designs], [d.pto_stiffness for d in designs])
     ds = pop.to_xarray()
-    assert set(ds.data_vars) == set(population_metrics_names()) - {"p_v_std_kw_per_m3"}  # no committee for ms-mbe
+    on_request = {m.name for m in METRICS if m.on_request} if bookkeeping == "physical" else set()
+    assert set(ds.data_vars) == set(population_metrics_names()) - {"p_v_std_kw_per_m3"} - on_request  # no committee
     assert dict(ds.sizes) == {"design": 2, "device": 5} and ds["aep_mwh"].attrs["units"] == "MWh/yr"
     for i, design in enumerate(designs):
         single = evaluator.evaluate(design)
