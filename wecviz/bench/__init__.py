@@ -2,11 +2,13 @@
 
 The package sits on top of the library: each area has its module (:mod:`~wecviz.bench.hydro`,
 :mod:`~wecviz.bench.surrogate`, :mod:`~wecviz.bench.evaluate`, :mod:`~wecviz.bench.optimize`,
-:mod:`~wecviz.bench.dashboard`), and :data:`SECTIONS` below lists them explicitly; no library
-module imports this package. A section function ``func(quick)`` returns a dict with ``"rows"``:
-a list of ``{"name": str, "value": float, "unit": str, "note": str}`` and optional ``"text"``:
-extra Markdown placed in the docs section. ``quick=True`` runs a small configuration (seconds;
-for tests, never written to the docs). :func:`run` executes sections, prints a table or JSON
+:mod:`~wecviz.bench.dashboard`, :mod:`~wecviz.bench.browser`), and :data:`SECTIONS` below lists
+them explicitly; no library module imports this package. A section function ``func(quick)``
+returns a dict with ``"rows"``: a list of ``{"name": str, "value": float, "unit": str, "note":
+str}`` and optional ``"text"``: extra Markdown placed in the docs section. A section that takes
+options (``against`` of the browser section) names them in ``Section.options``; :func:`run`
+passes them as keywords. ``quick=True`` runs a small configuration (seconds; for tests, never
+written to the docs). :func:`run` executes sections, prints a table or JSON
 and (optionally) rewrites the section ``## <title>`` of docs/benchmarks.md, keeping every
 other section untouched.
 """
@@ -25,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from wecviz.bench import dashboard, evaluate, hydro, optimize, surrogate
+from wecviz.bench import browser, dashboard, evaluate, hydro, optimize, surrogate
 
 DOCS_PATH = Path(__file__).resolve().parents[2] / "docs" / "benchmarks.md"
 """docs/benchmarks.md of the source checkout (what ``--write-docs`` rewrites)."""
@@ -37,7 +39,9 @@ class Section:
 
     name: str
     title: str
-    func: Callable[[bool], dict]
+    func: Callable[..., dict]
+    options: tuple[str, ...] = ()
+    """Keyword options ``func`` accepts beyond ``quick`` (e.g. ``against``)."""
 
 
 SECTIONS: dict[str, Section] = {
@@ -48,6 +52,7 @@ SECTIONS: dict[str, Section] = {
         Section("evaluate", "Farm evaluator (dynamics and metrics)", evaluate.bench_evaluate),
         Section("optimize", "Optimisation (GA and refinement)", optimize.bench_optimize),
         Section("dashboard", "Dashboard", dashboard.bench_dashboard),
+        Section("browser", "Dashboard in the browser", browser.bench_browser, options=("against",)),
     )
 }
 """Every section, in the order ``wecviz bench`` runs them; the titles are the docs headings."""
@@ -127,11 +132,12 @@ def write_docs(path: Path, section: Section, body: str) -> None:
 
 
 def run(names: list[str] | None = None, as_json: bool = False, docs: bool = False,
-        docs_path: Path | None = None, quick: bool = False) -> dict:
+        docs_path: Path | None = None, quick: bool = False, **options: object) -> dict:
     """Run the named sections (all when empty); print; optionally update docs/benchmarks.md.
 
     ``quick`` runs each section's small configuration; it cannot be combined with ``docs``
-    (the docs hold the full measurements only).
+    (the docs hold the full measurements only). ``options`` (those not None) go to the sections
+    that declare them, e.g. ``against="/tmp/wecviz-base"`` for the browser section.
     """
     names = names or list(SECTIONS)
     unknown = [n for n in names if n not in SECTIONS]
@@ -139,8 +145,13 @@ def run(names: list[str] | None = None, as_json: bool = False, docs: bool = Fals
         raise KeyError(f"unknown benchmark section(s) {unknown}; available: {sorted(SECTIONS)}")
     if quick and docs:
         raise ValueError("quick: the quick configuration is never written to docs/benchmarks.md")
+    options = {k: v for k, v in options.items() if v is not None}
+    for key in options:
+        if not all(key in SECTIONS[n].options for n in names):
+            takers = [n for n in SECTIONS if key in SECTIONS[n].options]
+            raise ValueError(f"{key}: only for the section(s) {takers}; got {names}")
     info = machine()
-    results = {n: SECTIONS[n].func(quick) for n in names}
+    results = {n: SECTIONS[n].func(quick, **options) for n in names}
     if as_json:
         print(json.dumps({"machine": info, "results": results}, indent=1, default=float))
     else:

@@ -14,6 +14,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--write-docs", action="store_true", help="rewrite the sections in docs/benchmarks.md")
     parser.add_argument("--quick", action="store_true",
                         help="small configuration of each section (seconds; a smoke test, not for the docs)")
+    parser.add_argument("--against", metavar="REF",
+                        help="browser section: also measure this checkout folder (with app.py), side by side")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -26,5 +28,8 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"SECTION: unknown section(s) {', '.join(unknown)}; available: {', '.join(bench.SECTIONS)}")
     if args.quick and args.write_docs:
         raise UsageError("--quick: cannot be combined with --write-docs (the docs hold the full measurements)")
-    bench.run(args.sections or None, as_json=args.json, docs=args.write_docs, quick=args.quick)
+    if args.against and args.sections != ["browser"]:
+        raise UsageError("--against: only with the browser section (wecviz bench browser --against REF)")
+    bench.run(args.sections or None, as_json=args.json, docs=args.write_docs, quick=args.quick,
+              against=args.against)
     return 0

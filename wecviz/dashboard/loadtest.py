@@ -76,6 +76,48 @@ HAS_MAP = """() => window.Bokeh && [...Bokeh.index.query(v => v.frame != null &&
        && v.canvas_view.el.getBoundingClientRect().width > 0)"""
 
 
+PRESS_THRESHOLD_MS = 300.0
+"""BokehJS ``UIGestures.press_threshold``: a press with no move for this long becomes a long press."""
+
+
+class DragLost(AssertionError):
+    """A drag gesture that BokehJS did not apply in the browser, after every retry."""
+
+
+def drag_wec(page, wec: int, target: tuple[float, float], title: str = "Farm layout", tries: int = 4,
+             tol_m: float = 1.0, before_attempt: Callable[[], None] | None = None) -> int:
+    """Drag WEC ``wec`` (Playwright sync page) from its browser position to ``target`` (m); returns attempts.
+
+    Independent of timing: each attempt waits for BokehJS to be idle, reads the WEC's position
+    from the browser's PointDraw source (so a point the server snapped back is found where it
+    is), presses, moves in steps and releases, then checks that the browser's source holds the
+    WEC at ``target``. A gesture BokehJS ignored (on a busy machine, the first move can arrive
+    after the 300 ms long-press threshold, and the press is then not a drag) leaves the source
+    unmoved, and the gesture is repeated. ``before_attempt`` runs before each press (e.g. to arm
+    a timer in the page). Raises :class:`DragLost` with the press-to-move delays if no attempt
+    moved the point.
+    """
+    gaps: list[float | None] = []
+    for attempt in range(1, tries + 1):
+        page.wait_for_function(IDLE)
+        x0, y0 = page.evaluate(SOURCE_XY, [title, wec])
+        sx, sy = page.evaluate(TO_PX, [title, x0, y0])
+        tx, ty = page.evaluate(TO_PX, [title, *target])
+        if before_attempt is not None:
+            before_attempt()
+        page.evaluate(WATCH_PRESS)
+        page.mouse.move(sx, sy)
+        page.mouse.down()
+        page.mouse.move(tx, ty, steps=10)
+        page.mouse.up()
+        bx, by = page.evaluate(SOURCE_XY, [title, wec])
+        if abs(bx - target[0]) < tol_m and abs(by - target[1]) < tol_m:
+            return attempt
+        gaps.append(page.evaluate(PRESS_GAP_MS))
+    raise DragLost(f"WEC {wec} not moved to {target} in the browser after {tries} gestures; press-to-first-move "
+                   f"delays {gaps} ms (BokehJS long-press threshold {PRESS_THRESHOLD_MS:.0f} ms)")
+
+
 GEN_BUDGET_S = 10.0
 """Allowance per GA generation (s, population 8, sm-mbe) on a saturated machine, for the timeouts."""
 
@@ -99,11 +141,93 @@ async def ga_status(page) -> str:
 
 
 def rss_mib(pid: int) -> float:
-    """Resident memory of a process (MiB), from /proc."""
-    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
-        if line.startswith("VmRSS:"):
-            return int(line.split()[1]) / 1024.0
-    return float("nan")
+    """Resident memory (MiB) of a process plus its child processes (the exact-check worker), via psutil."""
+    import psutil
+
+    try:
+        proc = psutil.Process(pid)
+        procs = [proc, *proc.children(recursive=True)]
+    except psutil.NoSuchProcess:
+        return float("nan")
+    total = 0
+    for p in procs:
+        try:
+            total += p.memory_info().rss
+        except psutil.NoSuchProcess:  # a child that ended meanwhile
+            pass
+    return total / 2**20
+
+
+PLATEAU_FROM_ROUND = 3
+PLATEAU_TOLERANCE = 0.05
+"""Memory criterion (issue 13): after round 3 the server RSS stays within 5 % of round 3's."""
+
+
+def plateau(rss_after_rounds: list[float]) -> dict:
+    """Growth of the server RSS after round ``PLATEAU_FROM_ROUND`` (fraction) and whether it plateaus."""
+    if len(rss_after_rounds) <= PLATEAU_FROM_ROUND:
+        return {"growth_after_round_3": None, "plateau": None}
+    ref = rss_after_rounds[PLATEAU_FROM_ROUND - 1]
+    growth = max(rss_after_rounds[PLATEAU_FROM_ROUND:]) / ref - 1.0
+    return {"growth_after_round_3": growth, "plateau": growth <= PLATEAU_TOLERANCE}
+
+
+class PanelServer:
+    """``panel serve APP --port 0`` on 127.0.0.1, run from ``checkout`` (its own ``wecviz``).
+
+    A context manager: ``url`` (browse ``localhost``, Bokeh's default websocket origin), ``pid``,
+    ``log_text()``. The log goes to a file, never a pipe (an undrained pipe blocks the server).
+    """
+
+    def __init__(self, checkout: Path = REPO, app: str = "app.py", extra: tuple[str, ...] = (),
+                 start_timeout_s: float = 120.0) -> None:
+        self.checkout = Path(checkout).resolve()
+        self.app = app
+        self.extra = tuple(extra)
+        self.start_timeout_s = start_timeout_s
+        self.log_path = Path(tempfile.mkdtemp(prefix="wecviz-serve-")) / "panel.log"
+        self.url = ""
+        self.pid = -1
+        self.started_s = float("nan")
+        """Seconds from launching the process to its "Bokeh app running" line."""
+
+    def log_text(self) -> str:
+        return self.log_path.read_text()
+
+    def __enter__(self) -> "PanelServer":
+        return self.start()
+
+    def start(self) -> "PanelServer":
+        """Launch the server and wait for its URL (idempotent); RuntimeError with the log if it fails."""
+        if self.pid >= 0:
+            return self
+        env = {**os.environ, "PYTHONPATH": os.pathsep.join(
+            [str(self.checkout), *filter(None, [os.environ.get("PYTHONPATH", "")])])}
+        self._log = open(self.log_path, "w")
+        t0 = time.perf_counter()
+        self._proc = subprocess.Popen(
+            [sys.executable, "-m", "panel", "serve", self.app, "--port", "0", "--address", "127.0.0.1", *self.extra],
+            cwd=str(self.checkout), env=env, stdout=self._log, stderr=subprocess.STDOUT, start_new_session=True)
+        self.pid = self._proc.pid
+        deadline = time.time() + self.start_timeout_s
+        while not (m := APP_RE.search(self.log_text())):
+            if self._proc.poll() is not None or time.time() > deadline:
+                tail = self.log_text()[-2000:]
+                self.__exit__(None, None, None)
+                raise RuntimeError(f"panel serve {self.app} in {self.checkout} did not start:\n{tail}")
+            time.sleep(0.1)
+        self.started_s = time.perf_counter() - t0
+        self.url = f"http://localhost:{m.group(1)}/{m.group(2)}"
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._proc.terminate()
+        try:
+            self._proc.wait(10)
+        except subprocess.TimeoutExpired:
+            self._proc.kill()
+            self._proc.wait(5)
+        self._log.close()
 
 
 def spot(index: int) -> tuple[float, float]:
@@ -293,21 +417,16 @@ def main(argv: list[str] | None = None) -> int:
                     help="panel serve --unused-session-lifetime (ms); sessions are destroyed this long after closing")
     ap.add_argument("--chromium", default=os.environ.get("CHROMIUM_PATH", "/usr/bin/chromium"))
     args = ap.parse_args(argv)
-    log_path = Path(tempfile.mkdtemp(prefix="wecviz-load-")) / "panel.log"
-    log = open(log_path, "w")
-    proc = subprocess.Popen([sys.executable, "-m", "panel", "serve", args.app, "--port", "0", "--address",
-                             "127.0.0.1", "--unused-session-lifetime",
-                             str(args.unused_session_lifetime_ms), "--check-unused-sessions", "1000"],
-                            cwd=str(REPO), stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+    server = PanelServer(Path(args.app).resolve().parent, Path(args.app).name, extra=(
+        "--unused-session-lifetime", str(args.unused_session_lifetime_ms), "--check-unused-sessions", "1000"))
     try:
-        deadline = time.time() + 90
-        while not (m := APP_RE.search(log_path.read_text())):
-            if proc.poll() is not None or time.time() > deadline:
-                print(log_path.read_text()[-2000:], file=sys.stderr)
-                return 1
-            time.sleep(0.1)
-        url = f"http://localhost:{m.group(1)}/{m.group(2)}"
-        out = {"url": url, "rss_mib_start": rss_mib(proc.pid), "timeouts_s": timeouts(args.sessions, args.gens,
+        server.start()
+    except RuntimeError as exc:
+        print(exc, file=sys.stderr)
+        return 1
+    with server:
+        url = server.url
+        out = {"url": url, "rss_mib_start": rss_mib(server.pid), "timeouts_s": timeouts(args.sessions, args.gens,
                                                                                       GA_SLOTS_TOTAL),
                "load_average_start": os.getloadavg(), "rounds": []}
         for r in range(args.rounds):
@@ -315,7 +434,7 @@ def main(argv: list[str] | None = None) -> int:
 
             async def sample(stop: asyncio.Event) -> None:
                 while not stop.is_set():
-                    samples.append(rss_mib(proc.pid))
+                    samples.append(rss_mib(server.pid))
                     await asyncio.sleep(1.0)
 
             async def go() -> dict:
@@ -352,22 +471,17 @@ def main(argv: list[str] | None = None) -> int:
                 else None,
                 "drag_round_trip_s": {"median": rt[len(rt) // 2] if rt else None, "max": rt[-1] if rt else None},
                 "ga_s_max": max((x["ga_s"] for x in res if "ga_s" in x), default=None),
-                "rss_mib_peak": max(samples) if samples else None, "rss_mib_after": rss_mib(proc.pid),
+                "rss_mib_peak": max(samples) if samples else None, "rss_mib_after": rss_mib(server.pid),
                 "load_average_after": os.getloadavg(),
             })
-        errors_in_log = [ln for ln in log_path.read_text().splitlines() if "Traceback" in ln or " ERROR" in ln]
+        errors_in_log = [ln for ln in server.log_text().splitlines() if "Traceback" in ln or " ERROR" in ln]
         out["server_log_errors"] = len(errors_in_log)
+        out["rss_mib_after_rounds"] = [r["rss_mib_after"] for r in out["rounds"]]
+        out |= plateau(out["rss_mib_after_rounds"])
         print(json.dumps(out, indent=1))
-        ok = all(r["sessions_ok"] == r["sessions"] for r in out["rounds"]) and not errors_in_log
+        ok = (all(r["sessions_ok"] == r["sessions"] for r in out["rounds"]) and not errors_in_log
+              and out["plateau"] is not False)
         return 0 if ok else 1
-    finally:
-        proc.terminate()
-        try:
-            proc.wait(10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-        log.close()
-
 
 if __name__ == "__main__":
     sys.exit(main())

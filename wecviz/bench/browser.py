@@ -1,0 +1,270 @@
+"""``wecviz bench browser``: what a user of the dashboard waits for, measured in Chromium.
+
+Each repetition starts a fresh ``panel serve app.py`` (on a free port, in the checkout being
+measured, with that checkout's ``wecviz``), opens a first page (cold load: the first session of
+the server) and a second one (warm load), and in the second drags a WEC, clicks the B and K
+sliders and changes the site. Every action is timed inside the page: from the input event
+(pointer-up of the drag, pointer-down on the slider track, the select's change) to the p_v
+card's number changing, which a MutationObserver on the card's shadow root timestamps (a 50 ms
+poll of the text backs it up). No fixed waits: the next action starts once BokehJS is idle. ``against`` measures another checkout (a folder with ``app.py``,
+e.g. ``git worktree add /tmp/wecviz-base 9223116``) in the same run, alternating repetitions,
+so before and after see the same machine state.
+
+Playwright, Panel and the dashboard are imported inside the functions, so the rest of ``wecviz
+bench`` runs without them. ``python -m wecviz.bench.browser screenshots [DIR]`` saves a PNG of
+each tab at 1440x900 (default docs/screenshots/).
+"""
+
+from __future__ import annotations
+
+import os
+import statistics
+import sys
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[2]
+CHROMIUM = os.environ.get("CHROMIUM_PATH", "/usr/bin/chromium")
+VIEWPORT = {"width": 1440, "height": 900}
+TABS = ("Layout", "Sites", "Optimise", "Site comparison", "Validation")
+SCREENSHOTS = REPO / "docs" / "screenshots"
+
+TARGETS_S = {"drag": 0.25, "B": 0.5, "K": 0.5, "site": 0.5, "warm": 2.0, "cold": 6.0}
+"""Issue 13's targets (s) on this 2-core machine, one user, otherwise idle."""
+LABELS = {"drag": "drag (mouse-up) -> p_v card", "B": "B slider -> p_v card", "K": "K slider -> p_v card",
+          "site": "site change -> p_v card", "warm": "warm page load", "cold": "cold page load (first session)"}
+DRAG_SPOTS = ((110.0, -95.0), (80.0, -60.0))
+"""Where WEC 4 of the default 5-WEC layout is dragged, alternately (m): both feasible."""
+SLIDER_FRACTIONS = {"B": (0.5, 0.9), "K": (0.35, 0.65)}
+"""Where on the B and K slider tracks the clicks land, alternately (fraction of the width)."""
+
+P_V_CARD = '.wv-card[data-key="p_v"] .wv-fast'
+
+WATCH = """([sel, kind]) => {
+  const deep = (root) => { const hit = root.querySelector(sel); if (hit) return hit;
+    for (const el of root.querySelectorAll('*')) if (el.shadowRoot) { const h = deep(el.shadowRoot); if (h) return h; }
+    return null; };
+  const w = window.__wvb || (window.__wvb = {});
+  w.deep = deep;
+  if (!w.listening) {
+    w.listening = true;
+    const mark = (k) => () => { if (w.kind === k && w.t_input == null) w.t_input = performance.now(); };
+    addEventListener('pointerup', mark('drag'), true);
+    addEventListener('pointerdown', mark('slider'), true);
+  }
+  const el = deep(document);
+  w.text = el.textContent.trim(); w.kind = kind; w.t_input = null; w.t_changed = null; w.by = null;
+  if (w.obs) w.obs.disconnect();
+  const root = el.getRootNode();
+  w.obs = new MutationObserver(() => {
+    if (w.t_changed != null || w.t_input == null) return;
+    const now = deep(root); const t = now ? now.textContent.trim() : null;
+    if (t != null && t !== w.text) { w.t_changed = performance.now(); w.by = 'observer'; }
+  });
+  w.obs.observe(root, {subtree: true, childList: true, characterData: true});
+  return w.text;
+}"""
+"""Arm the page: remember the p_v card's text, the kind of input to time, and observe the card."""
+
+CHANGED = """() => { const w = window.__wvb;
+  if (w.t_changed == null && w.t_input != null) { const el = w.deep(document);
+    if (el && el.textContent.trim() !== w.text) { w.t_changed = performance.now(); w.by = 'poll'; } }
+  return w.t_changed != null ? [w.t_changed - w.t_input, w.by] : null; }"""
+"""(ms from the input to the card's change, how it was seen) once the card changed, else null."""
+
+SLIDER_TRACK = """([title]) => {
+  const roots = [document];
+  for (let i = 0; i < roots.length; i++)
+    for (const el of roots[i].querySelectorAll('*')) if (el.shadowRoot) roots.push(el.shadowRoot);
+  for (const r of roots) { const t = [...r.querySelectorAll('.bk-slider-title')].find(e => e.textContent.includes(title));
+    const track = t && r.querySelector('.noUi-target');
+    if (track) { const b = track.getBoundingClientRect(); return [b.left, b.top, b.width, b.height]; } }
+  return null; }"""
+"""Viewport box [left, top, width, height] of the slider whose title contains ``title``."""
+
+SELECT_SITE = """([index]) => {
+  const roots = [document];
+  for (let i = 0; i < roots.length; i++)
+    for (const el of roots[i].querySelectorAll('*')) if (el.shadowRoot) roots.push(el.shadowRoot);
+  for (const r of roots) { const label = [...r.querySelectorAll('label')].find(e => e.textContent.trim() === 'Site');
+    const sel = label && r.querySelector('select');
+    if (sel) { sel.selectedIndex = index; window.__wvb.t_input = performance.now();
+               sel.dispatchEvent(new Event('change', {bubbles: true})); return sel.value; } }
+  return null; }"""
+"""Choose option ``index`` of the sidebar's Site select as a user does (the change event), timed."""
+
+SLIDER_TITLES = {"B": "damping B", "K": "stiffness K"}
+
+
+def launch(playwright):
+    """The system Chromium, offline-friendly (the flags of tests/conftest.py)."""
+    return playwright.chromium.launch(executable_path=CHROMIUM, args=[
+        "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage", "--disable-background-networking",
+        "--disable-component-update", "--host-resolver-rules=MAP localhost 127.0.0.1"])
+
+
+def open_page(browser, url: str, timeout_s: float = 180.0):
+    """A new 1440x900 page at ``url``, ready (p_v card filled, map drawn, BokehJS idle): (context, page, s)."""
+    from wecviz.dashboard.loadtest import HAS_MAP, IDLE
+
+    context = browser.new_context(viewport=VIEWPORT)
+    page = context.new_page()
+    page.set_default_timeout(timeout_s * 1e3)
+    t0 = time.perf_counter()
+    page.goto(url)
+    page.locator(P_V_CARD).first.wait_for()
+    page.wait_for_function(HAS_MAP)
+    page.wait_for_function(IDLE)
+    return context, page, time.perf_counter() - t0
+
+
+def card_latency_s(page, kind: str, act, timeout_s: float = 120.0) -> float:
+    """Seconds from the input ``act()`` makes (timed in the page) to the p_v card changing."""
+    from wecviz.dashboard.loadtest import IDLE
+
+    page.wait_for_function(IDLE)
+    page.evaluate(WATCH, [P_V_CARD, kind])
+    act()
+    ms, _ = page.wait_for_function(CHANGED, polling=50, timeout=timeout_s * 1e3).json_value()
+    return ms / 1e3
+
+
+def session_actions(page, drags: int, clicks: int) -> dict[str, list[float]]:
+    """Time ``drags`` drags, ``clicks`` clicks on each of the B and K sliders and ``clicks`` site changes."""
+    from wecviz.dashboard.loadtest import drag_wec
+
+    out: dict[str, list[float]] = {"drag": [], "B": [], "K": [], "site": []}
+    for k in range(drags):
+        target = DRAG_SPOTS[k % 2]
+        out["drag"].append(card_latency_s(page, "drag", lambda: drag_wec(
+            page, 4, target, before_attempt=lambda: page.evaluate(WATCH, [P_V_CARD, "drag"]))))
+    for key, title in SLIDER_TITLES.items():
+        for k in range(clicks):
+            box = page.evaluate(SLIDER_TRACK, [title])
+            if box is None:
+                raise RuntimeError(f"no slider titled '{title}' on the page")
+            frac = SLIDER_FRACTIONS[key][k % 2]
+            out[key].append(card_latency_s(page, "slider", lambda: page.mouse.click(
+                box[0] + frac * box[2], box[1] + box[3] / 2)))
+    for k in range(clicks):
+        index = 1 - k % 2  # NAEC8, then back to NAWC24
+
+        def choose() -> None:
+            if page.evaluate(SELECT_SITE, [index]) is None:
+                raise RuntimeError("no select labelled 'Site' on the page")
+
+        out["site"].append(card_latency_s(page, "select", choose))
+    return out
+
+
+def measure(checkouts: dict[str, Path], repeats: int = 3, drags: int = 3, clicks: int = 2) -> dict[str, dict]:
+    """Per checkout label: every sample (s) of each action, repetitions alternating between checkouts."""
+    from playwright.sync_api import sync_playwright
+
+    from wecviz.dashboard.loadtest import PanelServer
+
+    samples = {label: {k: [] for k in TARGETS_S} for label in checkouts}
+    with sync_playwright() as p:
+        browser = launch(p)
+        try:
+            for rep in range(repeats):
+                for label, path in checkouts.items():
+                    with PanelServer(path) as server:
+                        context, _, cold = open_page(browser, server.url)
+                        context.close()
+                        context, page, warm = open_page(browser, server.url)
+                        try:
+                            acts = session_actions(page, drags, clicks)
+                        finally:
+                            context.close()
+                    samples[label]["cold"].append(cold)
+                    samples[label]["warm"].append(warm)
+                    for k, v in acts.items():
+                        samples[label][k].extend(v)
+                    print(f"browser bench: {label} repetition {rep + 1}/{repeats}: cold {cold:.2f} s, warm "
+                          f"{warm:.2f} s, " + ", ".join(f"{k} {statistics.median(v) * 1e3:.0f} ms"
+                                                      for k, v in acts.items()), file=sys.stderr, flush=True)
+        finally:
+            browser.close()
+    return samples
+
+
+def side_by_side(samples: dict[str, dict]) -> str:
+    """Markdown table: one row per action, median (min-max) per checkout, and the target."""
+    labels = list(samples)
+    out = ["| action | target | " + " | ".join(f"{label}: median (min-max)" for label in labels) + " |",
+           "|---|---|" + "---|" * len(labels)]
+    for key, label in LABELS.items():
+        cells = []
+        for lab in labels:
+            v = samples[lab][key]
+            cells.append(f"{statistics.median(v):.2f} s ({min(v):.2f}-{max(v):.2f}, n = {len(v)})" if v else "-")
+        out.append(f"| {label} | <= {TARGETS_S[key]:g} s | " + " | ".join(cells) + " |")
+    return "\n".join(out)
+
+
+def bench_browser(quick: bool = False, against: str | None = None) -> dict:
+    """Median browser latencies of this checkout (and of ``against``, a checkout folder, when given)."""
+    checkouts = {"this checkout": REPO}
+    if against:
+        ref = Path(against).resolve()
+        if not (ref / "app.py").is_file():
+            raise ValueError(f"against: {ref} is not a checkout with app.py (e.g. git worktree add {ref} <commit>)")
+        checkouts = {f"against {ref.name}": ref, "this checkout": REPO}
+    repeats, drags, clicks = (1, 1, 1) if quick else (3, 3, 2)
+    load0 = os.getloadavg()[0]
+    samples = measure(checkouts, repeats, drags, clicks)
+    rows = []
+    for lab, by_key in samples.items():
+        for key, v in by_key.items():
+            rows.append({"name": f"{LABELS[key]} ({lab})", "value": statistics.median(v), "unit": "s",
+                         "note": f"median of {len(v)}, min {min(v):.3f}, max {max(v):.3f}; target <= {TARGETS_S[key]:g} s"})
+    text = (f"Chromium ({CHROMIUM}, software rendering, 1440x900) through Playwright against `panel serve app.py`, "
+            f"sm-mbe, default 5-WEC layout at NAWC24; {repeats} repetitions per checkout, alternating, each on a "
+            f"fresh server (cold = its first page, warm = the second page); in the warm page {drags} drags of WEC 4, "
+            f"{clicks} clicks on each of the B and K slider tracks, {clicks} site changes (NAEC8 and back). Each "
+            f"latency runs from the input event to the p_v card's number changing, both timed in the page (a "
+            f"MutationObserver on the card); page loads run from navigation to the cards filled, the map drawn "
+            f"and BokehJS idle. 1-min load average {load0:.2f} at the start, {os.getloadavg()[0]:.2f} at the end.\n\n"
+            + side_by_side(samples))
+    return {"rows": rows, "text": text}
+
+
+def screenshots(out_dir: Path = SCREENSHOTS, checkout: Path = REPO) -> list[Path]:
+    """Save a PNG of each tab at 1440x900 into ``out_dir`` (served from ``checkout``); returns the paths."""
+    from playwright.sync_api import sync_playwright
+
+    from wecviz.dashboard.loadtest import IDLE, PanelServer
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = []
+    with PanelServer(checkout) as server, sync_playwright() as p:
+        browser = launch(p)
+        try:
+            context, page, _ = open_page(browser, server.url)
+            for tab in TABS:
+                page.locator(".bk-tab", has_text=tab).first.click()
+                page.wait_for_function(IDLE)
+                page.wait_for_load_state("networkidle")
+                path = out_dir / f"{tab.lower().replace(' ', '-')}.png"
+                page.screenshot(path=str(path))
+                paths.append(path)
+            context.close()
+        finally:
+            browser.close()
+    return paths
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m wecviz.bench.browser screenshots [DIR]``."""
+    argv = sys.argv[1:] if argv is None else argv
+    if not argv or argv[0] != "screenshots" or len(argv) > 2:
+        print("usage: python -m wecviz.bench.browser screenshots [DIR]", file=sys.stderr)
+        return 2
+    for path in screenshots(Path(argv[1]) if len(argv) == 2 else SCREENSHOTS):
+        print(path)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
