@@ -40,8 +40,13 @@ def test_quick_is_never_written_to_the_docs(capsys):
     assert "--quick" in capsys.readouterr().err
 
 
+def test_against_is_for_the_browser_section_only(capsys):
+    assert main(["bench", "hydro", "--against", "/tmp/elsewhere"]) == 2
+    assert "--against" in capsys.readouterr().err
+
+
 def test_sections_and_docs_path():
-    assert list(bench.SECTIONS) == ["hydro", "surrogate", "evaluate", "optimize", "dashboard"]
+    assert list(bench.SECTIONS) == ["hydro", "surrogate", "evaluate", "optimize", "dashboard", "browser"]
     titles = {s.title for s in bench.SECTIONS.values()}
     headings = {line[3:] for line in bench.DOCS_PATH.read_text().splitlines() if line.startswith("## ")}
     assert titles <= headings  # --write-docs rewrites the existing sections, never appends new ones

@@ -14,7 +14,7 @@ import pytest
 pytest.importorskip("playwright")
 from playwright.sync_api import Page, expect
 
-from wecviz.dashboard.loadtest import IDLE, TO_PX  # data -> viewport pixels via BokehJS' own scales
+from wecviz.dashboard.loadtest import IDLE, drag_wec  # timing-independent drag (retries lost gestures)
 
 pytestmark = [pytest.mark.ui, pytest.mark.timeout(240)]
 
@@ -78,13 +78,9 @@ def card(page: Page, key: str) -> str:
 
 
 def wait_card_change(page: Page, key: str, old: str, timeout_s: float = 60.0) -> str:
-    deadline = time.time() + timeout_s
-    while time.time() < deadline:
-        new = card(page, key)
-        if new != old:
-            return new
-        page.wait_for_timeout(200)
-    raise AssertionError(f"card {key} stayed at {old!r} for {timeout_s} s")
+    """Wait until the fast number of card ``key`` differs from ``old``; returns the new text."""
+    expect(page.locator(f'.wv-card[data-key="{key}"] .wv-fast').first).not_to_have_text(old, timeout=timeout_s * 1e3)
+    return card(page, key)
 
 
 def assert_not_blank(path: Path) -> None:
@@ -96,24 +92,16 @@ def assert_not_blank(path: Path) -> None:
     assert len(np.unique(img.astype(np.uint8))) > 32
 
 
-def drag(page: Page, title: str, src: tuple[float, float], dst: tuple[float, float]) -> None:
-    sx, sy = page.evaluate(TO_PX, [title, *src])
-    tx, ty = page.evaluate(TO_PX, [title, *dst])
-    page.mouse.move(sx, sy)
-    page.mouse.down()
-    page.mouse.move(tx, ty, steps=12)
-    page.mouse.up()
-
-
 def show_tab(page: Page, name: str) -> None:
+    """Click a tab and wait until BokehJS has rendered it."""
     page.locator(".bk-tab", has_text=name).first.click()
+    page.wait_for_function(IDLE)
 
 
 def test_page_loads_without_console_errors(dash: Page, tmp_path: Path) -> None:
     page = dash
     for tab in ("Sites", "Optimise", "Site comparison", "Validation", "Layout"):
         show_tab(page, tab)
-        page.wait_for_timeout(1000)
     expect(page.locator('.wv-card[data-key="p_v"] .wv-fast')).to_contain_text(re.compile(r"\d"), timeout=60_000)
     page.wait_for_function(f"() => ({PLOT_JS.strip()})(['Farm layout']) !== null", timeout=60_000)
     shot = tmp_path / "layout.png"
@@ -125,8 +113,7 @@ def test_page_loads_without_console_errors(dash: Page, tmp_path: Path) -> None:
 def test_drag_changes_pv_and_q(dash: Page, tmp_path: Path) -> None:
     page = dash
     pv0, q0 = card(page, "p_v"), card(page, "q")
-    # near-symmetrical layout: WEC 4 sits at (56.38, -20.52) m; move it down-stream and aside
-    drag(page, "Farm layout", (56.38, -20.52), (110.0, -95.0))
+    drag_wec(page, 4, (110.0, -95.0))  # near-symmetrical layout: WEC 4 down-stream and aside
     pv1 = wait_card_change(page, "p_v", pv0)
     q1 = card(page, "q")
     assert pv1 != pv0 and q1 != q0
@@ -139,10 +126,10 @@ def test_drag_changes_pv_and_q(dash: Page, tmp_path: Path) -> None:
 def test_invalid_drag_shows_message_then_recovers(dash: Page) -> None:
     page = dash
     pv0 = card(page, "p_v")
-    drag(page, "Farm layout", (56.38, 20.52), (38.0, 15.0))  # WEC 3 12 m from WEC 1 (< 2R + 10 m)
+    drag_wec(page, 3, (38.0, 15.0))  # WEC 3 12 m from WEC 1 (< 2R + 10 m)
     expect(page.locator(".wv-alert")).to_contain_text("apart", timeout=30_000)
     assert card(page, "p_v") == pv0  # last good metrics kept
-    drag(page, "Farm layout", (38.0, 15.0), (100.0, 60.0))
+    drag_wec(page, 3, (100.0, 60.0))  # from wherever the map shows WEC 3 now
     wait_card_change(page, "p_v", pv0)
     expect(page.locator(".wv-alert")).to_have_count(0, timeout=30_000)
 
@@ -162,8 +149,7 @@ def start_ga(page: Page, population: int, generations: int) -> None:
     expect(inputs.nth(0)).to_be_visible(timeout=30_000)
     for i, value in enumerate((population, generations)):
         inputs.nth(i).fill(str(value))
-        inputs.nth(i).press("Enter")
-    page.wait_for_timeout(500)
+        inputs.nth(i).press("Enter")  # sent before the click on the same websocket
     page.locator(".wv-start button").click()
 
 
@@ -253,27 +239,23 @@ def test_no_external_requests_when_the_session_is_recreated(browser, app_url: st
         wait_loaded(page, app_url)
         for tab in ("Sites", "Optimise", "Site comparison", "Validation", "Layout"):
             show_tab(page, tab)
-            page.wait_for_timeout(1000)
         pv0 = card(page, "p_v")
-        drag(page, "Farm layout", (56.38, -20.52), (110.0, -95.0))
+        drag_wec(page, 4, (110.0, -95.0))
         pv1 = wait_card_change(page, "p_v", pv0)
         start_ga(page, population=8, generations=3)
         expect(page.locator(".wv-ga-status")).to_contain_text("Finished after", timeout=180_000)
         page.locator(".wv-apply button").click()
-        page.wait_for_timeout(1000)
         show_tab(page, "Layout")
         pv2 = wait_card_change(page, "p_v", pv1)
         x1, y1 = wec_position(page, 1)  # WEC 0 is fixed
-        page.wait_for_function(IDLE)
-        page.wait_for_timeout(1000)  # the re-shown map's final layout
-        drag(page, "Farm layout", (x1, y1), (x1 + 20.0, y1 - 20.0))
+        drag_wec(page, 1, (x1 + 20.0, y1 - 20.0))
         deadline = time.time() + 60.0  # accepted (the table moves) or rejected by a constraint (a message)
         while abs(wec_position(page, 1)[0] - x1) < 1.0 and page.locator(".wv-alert").count() == 0:
             assert time.time() < deadline, "the drag after returning to Layout got no answer"
             page.wait_for_timeout(200)
         if page.locator(".wv-alert").count() == 0:
             wait_card_change(page, "p_v", pv2)
-        page.wait_for_timeout(1000)
+        page.wait_for_load_state("networkidle")
     finally:
         context.close()
     assert external == []

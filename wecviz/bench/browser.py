@@ -118,7 +118,7 @@ def open_page(browser, url: str, timeout_s: float = 180.0):
     return context, page, time.perf_counter() - t0
 
 
-def card_latency_s(page, kind: str, act, timeout_s: float = 120.0) -> float:
+def card_latency_s(page, kind: str, act, timeout_s: float = 60.0) -> float:
     """Seconds from the input ``act()`` makes (timed in the page) to the p_v card changing."""
     from wecviz.dashboard.loadtest import IDLE
 
@@ -157,26 +157,54 @@ def session_actions(page, drags: int, clicks: int) -> dict[str, list[float]]:
     return out
 
 
-def measure(checkouts: dict[str, Path], repeats: int = 3, drags: int = 3, clicks: int = 2) -> dict[str, dict]:
-    """Per checkout label: every sample (s) of each action, repetitions alternating between checkouts."""
-    from playwright.sync_api import sync_playwright
+RETRIES = 1
+"""A failed repetition (its server died, a wait timed out) is repeated this many times."""
 
+
+def one_repetition(browser, checkout: Path, drags: int, clicks: int) -> tuple[float, float, dict[str, list[float]]]:
+    """A fresh server in ``checkout``: cold load, warm load, then the timed actions in the warm page."""
     from wecviz.dashboard.loadtest import PanelServer
 
+    with PanelServer(checkout) as server:
+        context, _, cold = open_page(browser, server.url)
+        context.close()
+        context, page, warm = open_page(browser, server.url)
+        try:
+            acts = session_actions(page, drags, clicks)
+        except Exception as exc:
+            if server.exit_code() is not None:
+                raise RuntimeError(f"the server exited ({server.exit_code()}); log tail:\n"
+                                   f"{server.log_text()[-500:]}") from exc
+            raise
+        finally:
+            context.close()
+    return cold, warm, acts
+
+
+def measure(checkouts: dict[str, Path], repeats: int = 3, drags: int = 3,
+            clicks: int = 2) -> tuple[dict[str, dict], dict[str, int]]:
+    """Per checkout label: every sample (s) of each action, and the number of repeated (failed) repetitions.
+
+    Repetitions alternate between the checkouts."""
+    from playwright.sync_api import sync_playwright
+
     samples = {label: {k: [] for k in TARGETS_S} for label in checkouts}
+    failed = dict.fromkeys(checkouts, 0)
     with sync_playwright() as p:
         browser = launch(p)
         try:
             for rep in range(repeats):
                 for label, path in checkouts.items():
-                    with PanelServer(path) as server:
-                        context, _, cold = open_page(browser, server.url)
-                        context.close()
-                        context, page, warm = open_page(browser, server.url)
+                    for attempt in range(1, RETRIES + 2):
                         try:
-                            acts = session_actions(page, drags, clicks)
-                        finally:
-                            context.close()
+                            cold, warm, acts = one_repetition(browser, path, drags, clicks)
+                            break
+                        except Exception as exc:  # e.g. the server killed from outside: repeat, then give up
+                            print(f"browser bench: {label} repetition {rep + 1} failed (try {attempt}): "
+                                  f"{type(exc).__name__}: {str(exc)[:300]}", file=sys.stderr, flush=True)
+                            failed[label] += 1
+                            if attempt > RETRIES:
+                                raise
                     samples[label]["cold"].append(cold)
                     samples[label]["warm"].append(warm)
                     for k, v in acts.items():
@@ -186,7 +214,7 @@ def measure(checkouts: dict[str, Path], repeats: int = 3, drags: int = 3, clicks
                                                       for k, v in acts.items()), file=sys.stderr, flush=True)
         finally:
             browser.close()
-    return samples
+    return samples, failed
 
 
 def side_by_side(samples: dict[str, dict]) -> str:
@@ -213,7 +241,7 @@ def bench_browser(quick: bool = False, against: str | None = None) -> dict:
         checkouts = {f"against {ref.name}": ref, "this checkout": REPO}
     repeats, drags, clicks = (1, 1, 1) if quick else (3, 3, 2)
     load0 = os.getloadavg()[0]
-    samples = measure(checkouts, repeats, drags, clicks)
+    samples, failed = measure(checkouts, repeats, drags, clicks)
     rows = []
     for lab, by_key in samples.items():
         for key, v in by_key.items():
@@ -225,7 +253,8 @@ def bench_browser(quick: bool = False, against: str | None = None) -> dict:
             f"{clicks} clicks on each of the B and K slider tracks, {clicks} site changes (NAEC8 and back). Each "
             f"latency runs from the input event to the p_v card's number changing, both timed in the page (a "
             f"MutationObserver on the card); page loads run from navigation to the cards filled, the map drawn "
-            f"and BokehJS idle. 1-min load average {load0:.2f} at the start, {os.getloadavg()[0]:.2f} at the end.\n\n"
+            f"and BokehJS idle. 1-min load average {load0:.2f} at the start, {os.getloadavg()[0]:.2f} at the end; "
+            f"repetitions repeated after a failure: {failed}.\n\n"
             + side_by_side(samples))
     return {"rows": rows, "text": text}
 

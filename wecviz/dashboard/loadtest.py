@@ -140,13 +140,14 @@ async def ga_status(page) -> str:
     return (await loc.first.inner_text()).strip() if await loc.count() else ""
 
 
-def rss_mib(pid: int) -> float:
-    """Resident memory (MiB) of a process plus its child processes (the exact-check worker), via psutil."""
+def rss_mib(pid: int, children: bool = False) -> float:
+    """Resident memory (MiB) of a process (with ``children``: plus its child processes, e.g. the
+    exact-check worker), via psutil; NaN once the process is gone."""
     import psutil
 
     try:
         proc = psutil.Process(pid)
-        procs = [proc, *proc.children(recursive=True)]
+        procs = [proc, *proc.children(recursive=True)] if children else [proc]
     except psutil.NoSuchProcess:
         return float("nan")
     total = 0
@@ -193,6 +194,10 @@ class PanelServer:
 
     def log_text(self) -> str:
         return self.log_path.read_text()
+
+    def exit_code(self) -> int | None:
+        """The server's exit status once it has ended (e.g. killed from outside), else None."""
+        return self._proc.poll()
 
     def __enter__(self) -> "PanelServer":
         return self.start()
@@ -472,6 +477,7 @@ def main(argv: list[str] | None = None) -> int:
                 "drag_round_trip_s": {"median": rt[len(rt) // 2] if rt else None, "max": rt[-1] if rt else None},
                 "ga_s_max": max((x["ga_s"] for x in res if "ga_s" in x), default=None),
                 "rss_mib_peak": max(samples) if samples else None, "rss_mib_after": rss_mib(server.pid),
+                "rss_mib_after_with_children": rss_mib(server.pid, children=True),
                 "load_average_after": os.getloadavg(),
             })
         errors_in_log = [ln for ln in server.log_text().splitlines() if "Traceback" in ln or " ERROR" in ln]

@@ -1,0 +1,44 @@
+"""``wecviz bench browser`` plumbing and the load test's memory criterion (no browser needed)."""
+
+from __future__ import annotations
+
+import pytest
+
+from wecviz import bench
+from wecviz.bench import browser
+
+
+def test_browser_section_is_registered_with_its_against_option():
+    sec = bench.SECTIONS["browser"]
+    assert sec.func is browser.bench_browser and sec.options == ("against",)
+
+
+def test_against_is_refused_for_sections_that_do_not_take_it():
+    with pytest.raises(ValueError, match=r"against: only for the section\(s\) \['browser'\]"):
+        bench.run(["hydro"], against="/tmp/elsewhere")
+
+
+def test_against_must_be_a_checkout_with_app_py(tmp_path):
+    with pytest.raises(ValueError, match="against: .* is not a checkout with app.py"):
+        browser.bench_browser(quick=True, against=str(tmp_path))
+
+
+def test_side_by_side_table_gives_median_range_and_target_per_checkout():
+    samples = {lab: {k: [] for k in browser.TARGETS_S} for lab in ("base", "new")}
+    samples["base"]["drag"] = [1.0, 3.0, 2.0]
+    samples["new"]["drag"] = [0.2]
+    table = browser.side_by_side(samples)
+    drag_row = next(line for line in table.splitlines() if line.startswith("| drag"))
+    assert drag_row == ("| drag (mouse-up) -> p_v card | <= 0.25 s | 2.00 s (1.00-3.00, n = 3) "
+                        "| 0.20 s (0.20-0.20, n = 1) |")
+    assert table.count("\n") == 1 + len(browser.LABELS)
+
+
+def test_memory_plateau_is_judged_against_round_3():
+    from wecviz.dashboard.loadtest import plateau
+
+    assert plateau([100.0, 200.0]) == {"growth_after_round_3": None, "plateau": None}
+    flat = plateau([100.0, 300.0, 400.0, 410.0, 405.0, 419.0])
+    assert flat["plateau"] is True and flat["growth_after_round_3"] == pytest.approx(0.0475)
+    growing = plateau([100.0, 300.0, 400.0, 410.0, 430.0])
+    assert growing["plateau"] is False and growing["growth_after_round_3"] == pytest.approx(0.075)
