@@ -42,3 +42,14 @@ def test_memory_plateau_is_judged_against_round_3():
     assert flat["plateau"] is True and flat["growth_after_round_3"] == pytest.approx(0.0475)
     growing = plateau([100.0, 300.0, 400.0, 410.0, 430.0])
     assert growing["plateau"] is False and growing["growth_after_round_3"] == pytest.approx(0.075)
+
+
+def test_memory_table_lists_every_round_and_the_verdict():
+    from wecviz.dashboard.loadtest import memory_table, plateau
+
+    rounds = [{"round": i + 1, "sessions_ok": 4, "sessions": 4, "ga_finished": 4, "rss_mib_after": 400.0 + 10 * i,
+               "rss_mib_after_with_children": 600.0, "rss_mib_peak": 700.0} for i in range(4)]
+    out = {"rounds": rounds} | plateau([r["rss_mib_after"] for r in rounds])
+    lines = memory_table(out).splitlines()
+    assert lines[2] == "| 1 | 4/4 | 4 | 400 | 600 | 700 |" and lines[5].startswith("| 4 |")
+    assert lines[-1] == "Growth after round 3: +2.4 % (plateau: yes, criterion <= 5 %)."

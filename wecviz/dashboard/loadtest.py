@@ -7,7 +7,9 @@ attempts, each classified: registered, registered late, applied in the browser b
 by the server, or lost in the browser), checks that its own table (and no other session's) shows
 that spot, runs a short GA to the end, and checks the layout again. The
 server's resident memory is sampled throughout; rounds repeat the whole thing with fresh
-sessions so that leaks show as growth between rounds. Prints a JSON report.
+sessions so that leaks show as growth between rounds (psutil; after round 3 the server's RSS must
+stay within 5 % of round 3's: ``--sessions 4 --rounds 10``). Prints a JSON report, and a Markdown
+table of the RSS per round on stderr.
 """
 
 from __future__ import annotations
@@ -171,6 +173,19 @@ def plateau(rss_after_rounds: list[float]) -> dict:
     ref = rss_after_rounds[PLATEAU_FROM_ROUND - 1]
     growth = max(rss_after_rounds[PLATEAU_FROM_ROUND:]) / ref - 1.0
     return {"growth_after_round_3": growth, "plateau": growth <= PLATEAU_TOLERANCE}
+
+
+def memory_table(out: dict) -> str:
+    """Markdown table of a load-test report's rounds: sessions ok, GA finished, server RSS after each round."""
+    lines = ["| round | sessions ok | GA finished | server RSS after (MiB) | with worker process (MiB) | peak (MiB) |",
+             "|---|---|---|---|---|---|"]
+    for r in out["rounds"]:
+        lines.append(f"| {r['round']} | {r['sessions_ok']}/{r['sessions']} | {r['ga_finished']} | "
+                     f"{r['rss_mib_after']:.0f} | {r['rss_mib_after_with_children']:.0f} | {r['rss_mib_peak']:.0f} |")
+    if out.get("growth_after_round_3") is not None:
+        lines.append(f"\nGrowth after round {PLATEAU_FROM_ROUND}: {100 * out['growth_after_round_3']:+.1f} % "
+                     f"(plateau: {'yes' if out['plateau'] else 'no'}, criterion <= {100 * PLATEAU_TOLERANCE:.0f} %).")
+    return "\n".join(lines)
 
 
 class PanelServer:
@@ -485,6 +500,7 @@ def main(argv: list[str] | None = None) -> int:
         out["rss_mib_after_rounds"] = [r["rss_mib_after"] for r in out["rounds"]]
         out |= plateau(out["rss_mib_after_rounds"])
         print(json.dumps(out, indent=1))
+        print(memory_table(out), file=sys.stderr)
         ok = (all(r["sessions_ok"] == r["sessions"] for r in out["rounds"]) and not errors_in_log
               and out["plateau"] is not False)
         return 0 if ok else 1
