@@ -77,7 +77,8 @@ def machine() -> dict:
     except OSError:
         pass
     try:
-        nproc = int(subprocess.run(["nproc"], capture_output=True, text=True, check=True).stdout.strip())
+        env = {k: v for k, v in os.environ.items() if not k.startswith("OMP_")}  # GNU nproc obeys OMP_NUM_THREADS
+        nproc = int(subprocess.run(["nproc"], capture_output=True, text=True, check=True, env=env).stdout.strip())
     except (OSError, ValueError, subprocess.CalledProcessError):
         nproc = os.cpu_count() or 0
     try:

@@ -247,6 +247,7 @@ def bench_browser(quick: bool = False, against: str | None = None) -> dict:
         for key, v in by_key.items():
             rows.append({"name": f"{LABELS[key]} ({lab})", "value": statistics.median(v), "unit": "s",
                          "note": f"median of {len(v)}, min {min(v):.3f}, max {max(v):.3f}; target <= {TARGETS_S[key]:g} s"})
+    against_note = f" `against` = {Path(against).resolve()}." if against else ""
     text = (f"Chromium ({CHROMIUM}, software rendering, 1440x900) through Playwright against `panel serve app.py`, "
             f"sm-mbe, default 5-WEC layout at NAWC24; {repeats} repetitions per checkout, alternating, each on a "
             f"fresh server (cold = its first page, warm = the second page); in the warm page {drags} drags of WEC 4, "
@@ -254,7 +255,7 @@ def bench_browser(quick: bool = False, against: str | None = None) -> dict:
             f"latency runs from the input event to the p_v card's number changing, both timed in the page (a "
             f"MutationObserver on the card); page loads run from navigation to the cards filled, the map drawn "
             f"and BokehJS idle. 1-min load average {load0:.2f} at the start, {os.getloadavg()[0]:.2f} at the end; "
-            f"repetitions repeated after a failure: {failed}.\n\n"
+            f"repetitions repeated after a failure: {failed}.{against_note}\n\n"
             + side_by_side(samples))
     return {"rows": rows, "text": text}
 
