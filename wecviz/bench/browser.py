@@ -26,7 +26,9 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[2]
 CHROMIUM = os.environ.get("CHROMIUM_PATH", "/usr/bin/chromium")
 VIEWPORT = {"width": 1440, "height": 900}
-TABS = ("Layout", "Sites", "Optimise", "Site comparison", "Validation")
+TABS = {"Layout": '.wv-card[data-key="p_v"] .wv-fast', "Sites": ".site-cards", "Optimise": ".wv-start button",
+        "Site comparison": ".wv-site-name", "Validation": ".wv-valtable, .validation-missing"}
+"""The dashboard's tabs and, for each, an element that shows its content has arrived (tabs render lazily)."""
 SCREENSHOTS = REPO / "docs" / "screenshots"
 
 TARGETS_S = {"drag": 0.25, "B": 0.5, "K": 0.5, "site": 0.5, "warm": 2.0, "cold": 6.0}
@@ -262,6 +264,7 @@ def bench_browser(quick: bool = False, against: str | None = None) -> dict:
 
 def screenshots(out_dir: Path = SCREENSHOTS, checkout: Path = REPO) -> list[Path]:
     """Save a PNG of each tab at 1440x900 into ``out_dir`` (served from ``checkout``); returns the paths."""
+    from playwright.sync_api import TimeoutError as PlaywrightTimeout
     from playwright.sync_api import sync_playwright
 
     from wecviz.dashboard.loadtest import IDLE, PanelServer
@@ -272,8 +275,13 @@ def screenshots(out_dir: Path = SCREENSHOTS, checkout: Path = REPO) -> list[Path
         browser = launch(p)
         try:
             context, page, _ = open_page(browser, server.url)
-            for tab in TABS:
+            for tab, ready in TABS.items():
                 page.locator(".bk-tab", has_text=tab).first.click()
+                try:
+                    page.locator(ready).first.wait_for(state="visible", timeout=90_000)
+                except PlaywrightTimeout:
+                    print(f"screenshots: {tab}: {ready!r} not shown after 90 s; saving the tab as it is",
+                          file=sys.stderr)
                 page.wait_for_function(IDLE)
                 page.wait_for_load_state("networkidle")
                 path = out_dir / f"{tab.lower().replace(' ', '-')}.png"
