@@ -16,9 +16,10 @@ from playwright.sync_api import Page, expect
 
 from wecviz.dashboard.loadtest import IDLE, drag_wec  # timing-independent drag (retries lost gestures)
 
-pytestmark = [pytest.mark.ui, pytest.mark.timeout(240)]
+pytestmark = [pytest.mark.ui, pytest.mark.timeout(600)]  # setup included: a loaded page takes minutes
 
-LOAD_TIMEOUT_MS = 90_000
+LOAD_TIMEOUT_MS = 240_000
+"""Page load allowance: under load (a CPU hog beside the tests) the page request alone took > 30 s."""
 
 # The rendered plot view whose title starts with `title` (null until it is laid out).
 PLOT_JS = """
@@ -65,7 +66,8 @@ def dash(browser, app_url: str):
 
 
 def wait_loaded(page: Page, url: str) -> None:
-    page.goto(url)
+    """Open the dashboard and wait until the cards show numbers and the map is drawn."""
+    page.goto(url, timeout=LOAD_TIMEOUT_MS)
     expect(page.locator('.wv-card[data-key="p_v"] .wv-fast')).to_contain_text(re.compile(r"\d"),
                                                                              timeout=LOAD_TIMEOUT_MS)
     page.wait_for_function(f"() => window.Bokeh && ({PLOT_JS.strip()})(['Farm layout']) !== null",
