@@ -14,8 +14,7 @@ def test_a_closed_session_is_garbage_collected():
     s = DashboardSession(evaluator_factory=lambda site, scenario, method: CountingEvaluator(method),
                          auto_exact=False, evaluation="sync")
     s.template()
-    s.layout.draw.event(data={"x": list(s.model.x[:4]) + [110.0], "y": list(s.model.y[:4]) + [-95.0],
-                              "wec": list(range(5)), "status": ["ok"] * 5})
+    s.layout.layout_map.drop(list(s.model.x[:4]) + [110.0], list(s.model.y[:4]) + [-95.0])
     assert s.model.x[4] == 110.0  # the drag was applied
     s.close()
     refs = [weakref.ref(obj) for obj in (s, s.model, s.layout, s.ga, s.optimise, s.compare)]
