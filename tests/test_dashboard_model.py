@@ -247,3 +247,28 @@ def test_server_torch_threads_pinned_once_through_the_library_context():
         assert torch.get_num_threads() == 1
     finally:
         torch.set_num_threads(before)
+
+
+def test_ga_worker_thread_runs_nicer_than_the_server_loop():
+    """The GA thread lowers its own CPU priority (Linux: nice per thread), so a Stop click is served."""
+    import os
+    import threading
+
+    from wecviz.dashboard.ga import GA_THREAD_NICE, lower_thread_priority
+
+    if not hasattr(os, "getpriority"):
+        pytest.skip("no per-thread priorities on this platform")
+    seen = {}
+
+    def worker():
+        tid = threading.get_native_id()
+        before = os.getpriority(os.PRIO_PROCESS, tid)
+        seen["changed"] = lower_thread_priority()
+        seen["delta"] = os.getpriority(os.PRIO_PROCESS, tid) - before
+
+    t = threading.Thread(target=worker)
+    t.start()
+    t.join(10)
+    main = os.getpriority(os.PRIO_PROCESS, threading.get_native_id())
+    assert seen["changed"] and seen["delta"] == min(GA_THREAD_NICE, 19 - main)
+    assert os.getpriority(os.PRIO_PROCESS, threading.get_native_id()) == main  # the caller's thread untouched

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import functools
 import logging
+import os
 import queue
 import threading
 import time
@@ -36,6 +37,22 @@ GA_SLOTS = threading.BoundedSemaphore(GA_SLOTS_TOTAL)
 
 SLOT_POLL_S = 0.2
 """How often (s) a queued run checks its stop event while it waits for a slot."""
+
+GA_THREAD_NICE = 10
+"""How much lower than the server's the GA worker thread's CPU priority is (Linux nice, per thread).
+
+The GA shares the process with the server's event loop; on a busy machine the loop starved and a
+Stop click was handled seconds (tens of generations) late. A nicer worker leaves the loop the CPU."""
+
+
+def lower_thread_priority(increment: int = GA_THREAD_NICE) -> bool:
+    """Raise the calling thread's nice value by ``increment`` (Linux: per thread). False where unsupported."""
+    try:
+        tid = threading.get_native_id()
+        os.setpriority(os.PRIO_PROCESS, tid, os.getpriority(os.PRIO_PROCESS, tid) + increment)
+    except (AttributeError, OSError):  # not Linux, or not permitted: the thread keeps its priority
+        return False
+    return True
 
 log = logging.getLogger(__name__)
 
@@ -153,6 +170,7 @@ class GASession(param.Parameterized):
         settings. Never touches Panel or HoloViews objects; everything goes through ``q``.
         """
         t0 = time.perf_counter()
+        lower_thread_priority()
         if not GA_SLOTS.acquire(blocking=False):
             q.put(("queued",))
             log.info("%s: queued (all GA slots busy)", name)
