@@ -23,6 +23,11 @@ import sys
 import traceback
 from collections.abc import Sequence
 
+from wecviz import __version__
+from wecviz.design import DesignError
+from wecviz.hydro.providers import ModelsUnavailable
+from wecviz.sites import SiteDataError
+
 COMMANDS: tuple[str, ...] = ("hydro", "sites", "site", "train", "validate", "evaluate", "optimize", "study", "bench")
 """Sub-command names; each maps to the module ``wecviz.commands.<name>``."""
 
@@ -52,10 +57,6 @@ class UsageError(ValueError):
 
 def _expected_message(exc: BaseException) -> str | None:
     """``<culprit>: <what is wrong>`` for an expected failure, or None when ``exc`` is a bug."""
-    from wecviz.design import DesignError
-    from wecviz.hydro.providers import ModelsUnavailable
-    from wecviz.sites import SiteDataError
-
     if isinstance(exc, (UsageError, DesignError, SiteDataError)):  # their messages name the field
         return str(exc)
     if isinstance(exc, ModelsUnavailable):
@@ -77,8 +78,6 @@ class _Parser(argparse.ArgumentParser):
 
 def build_parser() -> argparse.ArgumentParser:
     """Assemble the top-level parser with every sub-command."""
-    from wecviz import __version__
-
     parser = _Parser(prog="wecviz", description="Wave energy converter farm design.")
     parser.add_argument("--version", action="version", version=f"wecviz {__version__}")
     parser.add_argument("--debug", action="store_true", help="print the traceback of unexpected errors")

@@ -38,6 +38,7 @@ from wecviz.bookkeeping import PHYSICAL, Bookkeeping, BookkeptClimate, bookkept_
 from wecviz.conventions import HOURS_PER_YEAR, Environment, convention_attrs, default_omega
 from wecviz.design import PAPER_BOUNDS, DesignBounds, FarmDesign, Violation
 from wecviz.dynamics import absorbed_power, body_mass, hydrostatic_stiffness, isolated_motion, solve_motion
+from wecviz.hydro.interaction import wave_field
 from wecviz.hydro.mbe import POPULATION_CHUNK_BYTES, population_chunk
 from wecviz.hydro.providers import BatchCoefficients, HydroProvider, get_provider
 from wecviz.metrics import (
@@ -696,8 +697,6 @@ class FarmEvaluator:
         over the counted sea states and the wall points of each device. Seconds to minutes: a check
         of a chosen design, not for the GA.
         """
-        from wecviz.hydro.interaction import wave_field
-
         self._check_design(design)
         c = self._climate(climate)
         n = design.n

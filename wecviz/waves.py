@@ -21,7 +21,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from wecviz.arrays import Array, array_namespace, as_array
-from wecviz.conventions import DEPTH, GRAVITY
+from wecviz.conventions import DEPTH, GRAVITY, RHO
 
 _MAX_ITERATIONS = 200
 _RTOL = 4.0 * np.finfo(float).eps
@@ -396,8 +396,6 @@ def energy_flux(
         rho: water density (kg/m^3), default :data:`wecviz.conventions.RHO`.
         g: gravitational acceleration (m/s^2).
     """
-    from wecviz.conventions import RHO
-
     rho = RHO if rho is None else rho
     omega_arr = np.asarray(omega, dtype=float)
     cg = group_velocity(omega_arr, depth, g)
@@ -444,8 +442,6 @@ def jonswap_energy_flux(
     Returns:
         J with shape ``broadcast(hs, tp).shape``.
     """
-    from wecviz.conventions import RHO
-
     rho = RHO if rho is None else rho
     hs_arr, tp_arr = _validate_sea_state(hs, tp)
     gamma_arr = _resolve_gamma(hs_arr, tp_arr, gamma)

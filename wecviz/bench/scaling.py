@@ -17,6 +17,9 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from wecviz.conventions import default_omega
+from wecviz.hydro.interaction import solve_array
+
 PITCH = 20.0  # m
 RADIUS = 3.0  # m
 DRAFT = 0.5  # m
@@ -55,9 +58,6 @@ def ms_scaling_benchmark(
     (A, B, F), the fitted exponents and the dense time extrapolated to the largest N.
     ``progress`` is called with each row as it is measured.
     """
-    from wecviz.conventions import default_omega
-    from wecviz.hydro.interaction import solve_array
-
     omega = default_omega()
     if n_omega != omega.size:
         omega = np.linspace(float(omega[0]), float(omega[-1]), n_omega)

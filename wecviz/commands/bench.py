@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import argparse
 
+from wecviz import bench
+from wecviz.cli import UsageError
+
 HELP = "Run benchmark sections (e.g. hydro), print a table or JSON, optionally update docs/benchmarks.md."
 
 
@@ -18,9 +21,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the requested sections."""
-    from wecviz import bench
-    from wecviz.cli import UsageError
-
     unknown = [s for s in args.sections if s not in bench.SECTIONS]
     if unknown:
         raise UsageError(f"SECTION: unknown section(s) {', '.join(unknown)}; available: {', '.join(bench.SECTIONS)}")

@@ -17,6 +17,29 @@ import math
 import sys
 from pathlib import Path
 
+from wecviz.cli import UsageError
+from wecviz.commands._args import (
+    COORDINATE_LIMIT_M,
+    DEPTH_RANGE_M,
+    OMEGA_RANGE,
+    RADIUS_RANGE_M,
+    choice,
+    device_count,
+    n_omega,
+    number,
+    output_file,
+)
+from wecviz.commands.site import _load
+from wecviz.conventions import DEPTH, OMEGA_MAX, OMEGA_MIN, Environment, default_omega
+from wecviz.design import DesignError, designs_from_data, parse_json
+from wecviz.evaluate import FarmEvaluator, batch_to_xarray, write_netcdf
+from wecviz.hydro.providers import METHODS, overlapping
+from wecviz.metrics import RELATIVE_HEAVE_LIMIT, emergence_probability
+from wecviz.optimize.results import RESULT_SCHEMA
+from wecviz.schema import METRICS
+from wecviz.sites import METHODS as PROBABILITIES
+from wecviz.sites import SCENARIOS
+
 HELP = "Lifetime power, p_v, q-factor, AEP and heave of farm designs (a JSON design or list of designs)."
 
 
@@ -46,11 +69,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def _read_designs(path: str):
     """The designs of a design file, a JSON list of designs or a ``wecviz optimize`` result file."""
-    from wecviz.cli import UsageError
-    from wecviz.commands._args import COORDINATE_LIMIT_M, DEPTH_RANGE_M, RADIUS_RANGE_M, device_count
-    from wecviz.design import DesignError, designs_from_data, parse_json
-    from wecviz.optimize.results import RESULT_SCHEMA
-
     label = "standard input" if path == "-" else path
     try:
         raw = sys.stdin.buffer.read() if path == "-" else Path(path).read_bytes()
@@ -84,8 +102,6 @@ def _read_designs(path: str):
 
 
 def _load_site(args: argparse.Namespace):
-    from wecviz.commands.site import _load
-
     ns = argparse.Namespace(id=args.site, scenario=args.scenario, method=args.probability, n_gq="20",
                             bins="0.5,1.0", _id_option="--site", _method_option="--probability")
     return _load(ns)
@@ -93,8 +109,6 @@ def _load_site(args: argparse.Namespace):
 
 def motion_warnings(metrics) -> list[str]:
     """Warnings on motions outside linear theory: worst significant relative heave / draft above the limit."""
-    from wecviz.metrics import RELATIVE_HEAVE_LIMIT, emergence_probability
-
     ratio = metrics.max_significant_relative_heave_over_draft
     if not (math.isfinite(ratio) and ratio > RELATIVE_HEAVE_LIMIT):
         return []
@@ -109,7 +123,6 @@ def plausibility(metrics, design) -> tuple[list[str], str | None]:
     """Warnings on results outside linear theory or not evaluated, and why q_factor is undefined (or None)."""
     import numpy as np
 
-    from wecviz.hydro.providers import overlapping
 
     if overlapping(np.array([design.radius]), np.array([design.x]), np.array([design.y]))[0]:
         note = "q_factor is null: the design was not evaluated (its cylinders overlap; see violations)"
@@ -125,8 +138,6 @@ def plausibility(metrics, design) -> tuple[list[str], str | None]:
 
 def _print_text(metrics, design, index: int | None) -> None:
     """The warnings, the schema's scalar metrics (display units), then one row per device of its per-device metrics."""
-    from wecviz.schema import METRICS
-
     head = f"design {index}: " if index is not None else ""
     m = metrics
     print(f"{head}{m.n_devices} devices, {m.method}, {m.climate}")
@@ -151,13 +162,6 @@ def _print_text(metrics, design, index: int | None) -> None:
 
 def _check_options(args: argparse.Namespace) -> dict:
     """Every option, checked before anything is read or computed."""
-    from wecviz.cli import UsageError
-    from wecviz.commands._args import OMEGA_RANGE, choice, n_omega, number, output_file
-    from wecviz.conventions import OMEGA_MAX, OMEGA_MIN
-    from wecviz.hydro.providers import METHODS
-    from wecviz.sites import METHODS as PROBABILITIES
-    from wecviz.sites import SCENARIOS
-
     choice(args.method, "--method", METHODS)
     choice(args.probability, "--probability", PROBABILITIES)
     choice(args.scenario, "--scenario", SCENARIOS)
@@ -176,10 +180,6 @@ def _check_options(args: argparse.Namespace) -> dict:
 def run(args: argparse.Namespace) -> int:
     """Evaluate the designs and print the metrics."""
     import numpy as np
-
-    from wecviz.cli import UsageError
-    from wecviz.conventions import DEPTH, Environment, default_omega
-    from wecviz.evaluate import FarmEvaluator, batch_to_xarray, write_netcdf
 
     opts = _check_options(args)
     designs, is_list, label = _read_designs(args.design)

@@ -7,6 +7,20 @@ import json
 import math
 import sys
 
+from wecviz.cli import MAX_OMEGA, UsageError
+from wecviz.commands._args import (
+    COORDINATE_LIMIT_M,
+    DEPTH_RANGE_M,
+    OMEGA_RANGE,
+    RADIUS_RANGE_M,
+    device_count,
+    integer,
+    number,
+    output_file,
+)
+from wecviz.conventions import CONVENTIONS_BLOCK, Environment, default_omega
+from wecviz.hydro.interaction import export_netcdf, solve_array
+
 HELP = "Heave A, B and excitation forces of an array of truncated cylinders (exact multiple scattering)."
 
 
@@ -29,9 +43,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _numbers(text: str, name: str, limit: float | None = None) -> list[float]:
-    from wecviz.cli import UsageError
-    from wecviz.commands._args import number
-
     parts = [p.strip() for p in str(text).split(",")]
     if any(p == "" for p in parts):
         raise UsageError(name, f"expected a comma-separated list of numbers, got {text!r}")
@@ -42,10 +53,6 @@ def _numbers(text: str, name: str, limit: float | None = None) -> list[float]:
 
 def parse_omega(args: argparse.Namespace) -> list[float]:
     """The frequency grid (rad/s) from --omega or --omega-range (at most MAX_OMEGA frequencies)."""
-    from wecviz.cli import MAX_OMEGA, UsageError
-    from wecviz.commands._args import OMEGA_RANGE, integer, number
-    from wecviz.conventions import default_omega
-
     if args.omega is not None:
         if str(args.omega).count(",") >= MAX_OMEGA:
             raise UsageError("--omega", f"more than {MAX_OMEGA} frequencies")
@@ -66,17 +73,6 @@ def parse_omega(args: argparse.Namespace) -> list[float]:
 def run(args: argparse.Namespace) -> int:
     """Solve and print (or export) the coefficients."""
     import numpy as np
-
-    from wecviz.cli import UsageError
-    from wecviz.commands._args import (
-        COORDINATE_LIMIT_M,
-        DEPTH_RANGE_M,
-        RADIUS_RANGE_M,
-        device_count,
-        number,
-        output_file,
-    )
-    from wecviz.conventions import CONVENTIONS_BLOCK, Environment
 
     if args.method != "ms":
         raise UsageError("--method", f"only 'ms' is available here, got {args.method!r}")
@@ -105,12 +101,9 @@ def run(args: argparse.Namespace) -> int:
             f"<= 2 radius = {2 * radius:.4g} m)",
         )
 
-    from wecviz.hydro.interaction import solve_array
 
     hc = solve_array(radius, draft, xa, ya, np.asarray(omega), beta, Environment(depth=depth))
     if args.netcdf:
-        from wecviz.hydro.interaction import export_netcdf
-
         export_netcdf(hc, args.netcdf)
         print(f"wrote {args.netcdf}", file=sys.stderr)
         return 0

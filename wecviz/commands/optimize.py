@@ -7,6 +7,17 @@ import dataclasses
 import sys
 from typing import TYPE_CHECKING
 
+from wecviz.bookkeeping import BOOKKEEPINGS
+from wecviz.cli import UsageError
+from wecviz.commands._args import choice, integer, n_omega, number, output_folder
+from wecviz.design import PRESCRIBED_LAYOUTS, DesignError
+from wecviz.hydro.providers import METHODS
+from wecviz.optimize.baselines import layout_percentile, plot_percentile, plot_sensitivity, sensitivity_map
+from wecviz.optimize.problems import OBJECTIVES, study_spec
+from wecviz.optimize.results import jsonable, read_result
+from wecviz.optimize.studies import StudyRequest, make_evaluator, refine_record, run_study, single_threaded_torch
+from wecviz.sites import SCENARIOS, SITE_IDS
+
 if TYPE_CHECKING:
     from wecviz.optimize.results import StudyResult
 
@@ -110,27 +121,15 @@ MAX_SENS_GRID: int = 201
 
 
 def _int(text: str, name: str, minimum: int, maximum: int | None = None) -> int:
-    from wecviz.commands._args import integer
-
     return integer(text, name, minimum, maximum)
 
 
 def _positive(text: str | None, name: str) -> float | None:
-    from wecviz.commands._args import number
-
     return None if text is None else number(text, name, 0.0, None)
 
 
 def request_from_args(args: argparse.Namespace):
     """Validate the options into a :class:`~wecviz.optimize.studies.StudyRequest` (UsageError on bad input)."""
-    from wecviz.bookkeeping import BOOKKEEPINGS
-    from wecviz.cli import UsageError
-    from wecviz.commands._args import choice, n_omega
-    from wecviz.hydro.providers import METHODS
-    from wecviz.optimize.problems import OBJECTIVES, study_spec
-    from wecviz.optimize.studies import StudyRequest
-    from wecviz.sites import SCENARIOS, SITE_IDS
-
     if args.site not in SITE_IDS:
         raise UsageError("--site", f"{args.site!r} is not one of {', '.join(SITE_IDS)}")
     if args.scenario not in SCENARIOS:
@@ -186,7 +185,6 @@ def result_path(out_dir: str, request) -> str:
     """
     from pathlib import Path
 
-    from wecviz.optimize.problems import study_spec
 
     extra = "" if request.n_omega is None else f"-nw{request.n_omega}"
     extra += "" if request.objective == "p_v" else f"-{request.objective}"
@@ -205,7 +203,6 @@ def _ga_record(args: argparse.Namespace, request) -> tuple[StudyResult, bool]:
     import signal
     import threading
 
-    from wecviz.optimize.studies import run_study
 
     bar = None
     if not args.no_progress:
@@ -266,10 +263,6 @@ def _ga_record(args: argparse.Namespace, request) -> tuple[StudyResult, bool]:
 
 def baseline_options(args: argparse.Namespace, n_devices: int) -> dict | None:
     """The baseline options, checked before the GA runs (None when no baseline is asked for)."""
-    from wecviz.cli import UsageError
-    from wecviz.commands._args import choice, n_omega
-    from wecviz.hydro.providers import METHODS
-
     if args.percentile is None and args.sensitivity is None:
         return None
     choice(args.baseline_method, "--baseline-method", METHODS)
@@ -292,9 +285,6 @@ def baseline_options(args: argparse.Namespace, n_devices: int) -> dict | None:
 def _baselines(args: argparse.Namespace, opts: dict, request, record: StudyResult, out_dir: str) -> dict:
     """Random-layout percentile and sensitivity maps of the record's design (files in out_dir)."""
     from pathlib import Path
-
-    from wecviz.optimize.baselines import layout_percentile, plot_percentile, plot_sensitivity, sensitivity_map
-    from wecviz.optimize.studies import make_evaluator
 
     design = record.design
     n_omega = request.n_omega if opts["n_omega"] is None else opts["n_omega"]
@@ -336,10 +326,6 @@ def _baselines(args: argparse.Namespace, opts: dict, request, record: StudyResul
 
 def _read_from(path: str) -> StudyResult:
     """The record of ``--from RESULT``, every field the command uses checked (UsageError names it)."""
-    from wecviz.cli import UsageError
-    from wecviz.design import DesignError
-    from wecviz.optimize.results import read_result
-
     try:
         record = read_result(path)
     except OSError as exc:
@@ -359,11 +345,6 @@ def _read_from(path: str) -> StudyResult:
 
 def run(args: argparse.Namespace) -> int:
     """Run the study (or load one with --from), then the requested baselines; write the result file."""
-    from wecviz.cli import UsageError
-    from wecviz.commands._args import output_folder
-    from wecviz.design import PRESCRIBED_LAYOUTS
-    from wecviz.optimize.results import jsonable
-
     request = request_from_args(args)
     output_folder(args.out, "--out")
     record = None
@@ -383,8 +364,6 @@ def run(args: argparse.Namespace) -> int:
     if record is None:
         record, interrupted = _ga_record(args, request)
     elif args.refine:
-        from wecviz.optimize.studies import refine_record, single_threaded_torch
-
         with single_threaded_torch():
             record = refine_record(record, request)
     if baselines is not None and not interrupted:

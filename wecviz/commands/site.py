@@ -6,6 +6,10 @@ import argparse
 import json
 from pathlib import Path
 
+from wecviz.cli import UsageError
+from wecviz.commands._args import choice, integer, number
+from wecviz.sites import METHODS, SCENARIOS, SITE_IDS, SiteDataError, load_csv_site, load_site
+
 HELP = "Per-year sea-state probability matrix (Hs x Tp nodes) of a site (an id or a CSV file of Hs, Tp)."
 
 
@@ -26,10 +30,6 @@ def _load(args: argparse.Namespace):
     ``args._id_option`` / ``args._method_option`` name the options in messages when another
     command (evaluate: ``--site`` / ``--probability``) calls this.
     """
-    from wecviz.cli import UsageError
-    from wecviz.commands._args import choice, integer, number
-    from wecviz.sites import METHODS, SCENARIOS, SITE_IDS, SiteDataError, load_csv_site, load_site
-
     id_option = getattr(args, "_id_option", "ID")
     choice(args.method, getattr(args, "_method_option", "--method"), METHODS)
     n_gq = integer(args.n_gq, "--n-gq", 2, 200)
@@ -54,9 +54,6 @@ def _load(args: argparse.Namespace):
 
 def run(args: argparse.Namespace) -> int:
     """Print the probability matrices."""
-    from wecviz.cli import UsageError
-    from wecviz.commands._args import integer
-
     climate = _load(args)
     record = climate.probability_record()
     if args.year is not None:

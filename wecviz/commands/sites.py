@@ -5,6 +5,10 @@ from __future__ import annotations
 import argparse
 import json
 
+from wecviz.commands._args import DEPTH_RANGE_M, number
+from wecviz.conventions import Environment
+from wecviz.sites import SCENARIOS, SITE_IDS, load_site
+
 HELP = "List the packaged sites and scenarios: years, mean Hs/Tp, mean energy flux J (full JONSWAP spectra)."
 
 
@@ -19,10 +23,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Compute and print the site summaries."""
-    from wecviz.commands._args import DEPTH_RANGE_M, number
-    from wecviz.conventions import Environment
-    from wecviz.sites import SCENARIOS, SITE_IDS, load_site
-
     depth = number(args.depth, "--depth", *DEPTH_RANGE_M, unit="m")
     env = Environment(depth=depth)
     rows = [

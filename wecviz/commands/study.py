@@ -5,6 +5,14 @@ from __future__ import annotations
 import argparse
 import sys
 
+from wecviz.bookkeeping import BOOKKEEPINGS
+from wecviz.cli import UsageError
+from wecviz.commands._args import choice
+from wecviz.commands.optimize import _int
+from wecviz.hydro.providers import METHODS
+from wecviz.optimize.studies import _expand, run_batch
+from wecviz.sites import SCENARIOS
+
 HELP = "Run Studies I-III at the sites on Dask; write Tables 2-4 (CSV + Markdown) and layout plots."
 
 
@@ -35,14 +43,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Validate, run the grid and report the files written."""
-    from wecviz.bookkeeping import BOOKKEEPINGS
-    from wecviz.cli import UsageError
-    from wecviz.commands._args import choice
-    from wecviz.commands.optimize import _int
-    from wecviz.hydro.providers import METHODS
-    from wecviz.optimize.studies import _expand, run_batch
-    from wecviz.sites import SCENARIOS
-
     try:
         sites, studies = _expand(args.sites, args.studies)
     except ValueError as exc:

@@ -8,6 +8,8 @@ import tempfile
 from pathlib import Path
 
 from wecviz.cli import UsageError
+from wecviz.hydro.surrogate import DEFAULT_MODEL_DIR
+from wecviz.learn.qbc import SMOKE, TrainConfig, _log_to, run_pipeline
 
 HELP = "Train the SM-MBE surrogate committees from MS samples (query-by-committee, Dask)."
 
@@ -35,9 +37,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from dataclasses import replace
-
-    from wecviz.hydro.surrogate import DEFAULT_MODEL_DIR
-    from wecviz.learn.qbc import SMOKE, TrainConfig, _log_to, run_pipeline
 
     if args.workers < 1:
         raise UsageError("--workers: must be >= 1")

@@ -8,6 +8,8 @@ import time
 from pathlib import Path
 
 from wecviz.cli import UsageError
+from wecviz.learn.validation import SUMMARY_DIR, run_validation
+from wecviz.sites import SITE_IDS
 
 HELP = "Validate the SM-MBE surrogates: p_v errors vs ms-mbe and ms on random feasible 5-WEC designs."
 
@@ -36,9 +38,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from wecviz.learn.validation import SUMMARY_DIR, run_validation
-    from wecviz.sites import SITE_IDS
-
     if args.samples < 1:
         raise UsageError("--samples: must be >= 1")
     ms_mbe = args.samples if args.ms_mbe_samples is None else args.ms_mbe_samples

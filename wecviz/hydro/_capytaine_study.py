@@ -15,6 +15,7 @@ import time
 import numpy as np
 
 from wecviz.conventions import Environment
+from wecviz.hydro.interaction import solve_array
 
 
 def farm_body(radius: float, draft: float, x, y, resolution: tuple[int, int, int]):
@@ -80,8 +81,6 @@ def deviations(ms, cpt_result, k: int = 0) -> dict:
 
 def main(argv: list[str] | None = None) -> int:
     """Print the mesh study."""
-    from wecviz.hydro.interaction import solve_array
-
     parser = argparse.ArgumentParser(description="Capytaine mesh study vs MS")
     parser.add_argument("--quick", action="store_true")
     args = parser.parse_args(argv)

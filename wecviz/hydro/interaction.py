@@ -17,7 +17,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy import special
 
-from wecviz.conventions import Environment
+from wecviz.conventions import Environment, convention_attrs
+from wecviz.files import atomic_path
 from wecviz.hydro._bessel import evanescent_norms, propagating_factors
 from wecviz.hydro._threads import blas_threads, parallel_map
 from wecviz.hydro.cylinder import (
@@ -29,6 +30,7 @@ from wecviz.hydro.cylinder import (
 )
 from wecviz.hydro.graf import pair_transfer
 from wecviz.hydro.krylov import GMRES_TOL, iterative_forces
+from wecviz.waves import wavenumber
 
 _CHUNK_BYTES = 4 * 2**20  # memory budget of one batch of system matrices (cache-sized)
 ITERATIVE_MIN_BODIES = 10
@@ -71,9 +73,6 @@ class HydroCoefficients:
         Capytaine's ``separate_complex_values`` does for NetCDF export).
         """
         import xarray as xr
-
-        from wecviz.conventions import convention_attrs
-        from wecviz.waves import wavenumber
 
         n = self.added_mass.shape[-1]
         dofs = [f"wec{i}__Heave" for i in range(n)]
@@ -467,7 +466,5 @@ def wave_field(
 
 def export_netcdf(coefficients: HydroCoefficients, path: str) -> None:
     """Write ``coefficients.to_xarray()`` to a NetCDF file (h5netcdf engine, atomic replace)."""
-    from wecviz.files import atomic_path
-
     with atomic_path(path, mkdir=False) as tmp:
         coefficients.to_xarray().to_netcdf(tmp, engine="h5netcdf")

@@ -36,6 +36,8 @@ import numpy as np
 
 from wecviz.arrays import array_namespace, as_array, to_numpy
 from wecviz.conventions import Environment
+from wecviz.hydro.cylinder import isolated_coefficients, resolve_truncation
+from wecviz.hydro.interaction import solve_array
 from wecviz.waves import incident_elevation, wavenumber
 
 Array = Any
@@ -243,8 +245,6 @@ class MSTerms:
 
     def single(self, radius: Array, draft: Array, omega: Array) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Isolated (A33, B33, F3) per design, (P, nw); F3 phased at the body centre."""
-        from wecviz.hydro.cylinder import isolated_coefficients
-
         omega = np.asarray(omega, dtype=float)
         radius = np.atleast_1d(to_numpy(radius).astype(float))
         draft = np.atleast_1d(to_numpy(draft).astype(float))
@@ -270,8 +270,6 @@ class MSTerms:
         at most a dozen distinct operator sets per plant and grid). With a number, one
         truncation resolved for that gap (m) serves every pair.
         """
-        from wecviz.hydro.cylinder import resolve_truncation
-
         gap = self.min_gap if self.min_gap is not None else (None if distance is None else distance - 2 * radius)
         key = (radius, draft, self._omega_key(omega), gap)
         if key not in self._resolved:
@@ -280,8 +278,6 @@ class MSTerms:
 
     def _solve_pair(self, R: float, D: float, L: float, psis: list[float], omega: np.ndarray) -> None:
         """One MS solve of the canonical pair for several psi; fills both caches."""
-        from wecviz.hydro.interaction import solve_array
-
         wk = self._omega_key(omega)
         hc = solve_array(R, D, np.array([0.0, L]), np.array([0.0, 0.0]), omega, beta=np.asarray(psis, float),
                          env=self.env, truncation=self.pair_truncation(R, D, omega, L))

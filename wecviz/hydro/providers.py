@@ -30,6 +30,8 @@ import numpy as np
 
 from wecviz.arrays import to_numpy
 from wecviz.conventions import Environment
+from wecviz.hydro.cylinder import resolve_truncation
+from wecviz.hydro.interaction import HydroCoefficients, solve_array
 from wecviz.hydro.mbe import MBETerms, MSTerms, assemble
 
 Array = Any
@@ -123,8 +125,6 @@ class _SingleLayout:
 
         ``env`` (optional, as in the architecture contract) must equal the provider's own.
         """
-        from wecviz.hydro.interaction import HydroCoefficients
-
         if env is not None and env != self.env:
             raise ValueError(f"env: this provider was built for {self.env}; use get_provider(name, env)")
 
@@ -210,8 +210,6 @@ class MSProvider(_SingleLayout):
     def layout(self, radius: float, draft: float, x: np.ndarray, y: np.ndarray, omega: np.ndarray,
                beta: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(A, B, F) of one layout, (nw, n, n), (nw, n, n), (nw, n); cached."""
-        from wecviz.hydro.interaction import solve_array
-
         key = (float(radius), float(draft), np.asarray(x, float).tobytes(), np.asarray(y, float).tobytes(),
                float(beta), np.asarray(omega, float).tobytes())
         hit = self._cache.get(key)
@@ -229,8 +227,6 @@ class MSProvider(_SingleLayout):
 
     def layout_truncation(self, radius: float, draft: float, x: np.ndarray, y: np.ndarray, omega: np.ndarray) -> Any:
         """The truncation solve_array would choose for this layout (smallest gap), made explicit."""
-        from wecviz.hydro.cylinder import resolve_truncation
-
         pos = np.column_stack([np.asarray(x, float), np.asarray(y, float)])
         n = len(pos)
         gap = None
@@ -241,8 +237,6 @@ class MSProvider(_SingleLayout):
 
     def isolated(self, radius: float, draft: float, truncation: Any, omega: np.ndarray) -> tuple[np.ndarray, ...]:
         """(A33, B33, F3) of one body, (nw,) each, from the same single-body operators as the layout."""
-        from wecviz.hydro.interaction import solve_array
-
         key = (float(radius), float(draft), truncation, np.asarray(omega, float).tobytes())
         if key not in self._isolated:
             hc = solve_array(float(radius), float(draft), [0.0], [0.0], omega, env=self.env, truncation=truncation)

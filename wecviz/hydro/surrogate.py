@@ -46,7 +46,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from wecviz.conventions import Environment
+from wecviz.files import atomic_path, write_text_atomic
 from wecviz.hydro.farfield import continuation
+from wecviz.hydro.mbe import PairTerms
 from wecviz.resources import data_path
 from wecviz.waves import wavenumber
 
@@ -291,7 +293,6 @@ def save_models(models: SurrogateModels, directory: Path, extra_manifest: dict[s
     import torch
     from safetensors.torch import save_file
 
-    from wecviz.files import atomic_path, write_text_atomic
 
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
@@ -622,7 +623,6 @@ class SurrogateTerms:
     def _pair(self, radius: Any, draft: Any, distance: Any, psi: Any, omega: Any, per_member: bool) -> Any:
         import torch
 
-        from wecviz.hydro.mbe import PairTerms
 
         is_torch, (R, D, L, ps) = self._to_torch(radius, draft, distance, psi)
         R, D = torch.atleast_1d(R).double(), torch.atleast_1d(D).double()

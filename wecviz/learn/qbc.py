@@ -26,8 +26,11 @@ from typing import Any
 
 import numpy as np
 
+import wecviz
+from wecviz.hydro.surrogate import SINGLE_FAMILIES, family_inputs, save_models
 from wecviz.learn.space import DOMAIN, sobol
-from wecviz.learn.training_data import OMEGA_TRAIN, PlantTask, SampleStore, plan_tasks, run_tasks
+from wecviz.learn.train import build_family_data, committee_errors, physical_errors, train_all
+from wecviz.learn.training_data import OMEGA_TRAIN, PlantTask, SampleStore, open_client, plan_tasks, run_tasks
 
 
 @dataclass(frozen=True)
@@ -107,8 +110,6 @@ def generate(store: SampleStore, cfg: TrainConfig, stages: tuple[str, ...] | Non
 
 
 def _family_data(store: SampleStore, heldout: bool):
-    from wecviz.learn.train import build_family_data
-
     data = store.load()
     mask = data["stage"] == "heldout"
     stages = sorted(set(data["stage"][mask if heldout else ~mask].tolist()))
@@ -124,9 +125,6 @@ def fit(store: SampleStore, cfg: TrainConfig, steps: int, log: Callable[[str], N
     The one-body families get ``single_step_factor`` times more steps (their steps are cheap:
     one row per plant point).
     """
-    from wecviz.hydro.surrogate import SINGLE_FAMILIES
-    from wecviz.learn.train import train_all
-
     fams, sub = _family_data(store, heldout=False)
     by_family = {f: int(round(steps * cfg.single_step_factor)) for f in SINGLE_FAMILIES}
     models = train_all(fams, sub["omega"], cfg.members, cfg.hidden, cfg.layers, steps, cfg.batch_rows, cfg.lr,
@@ -136,8 +134,6 @@ def fit(store: SampleStore, cfg: TrainConfig, steps: int, log: Callable[[str], N
 
 def heldout_errors(models: Any, store: SampleStore) -> dict[str, dict[str, float]]:
     """Per-family errors of the committee means on the held-out samples."""
-    from wecviz.learn.train import committee_errors, physical_errors
-
     fams, held = _family_data(store, heldout=True)
     phys = physical_errors(models, held)
     return {name: {**committee_errors(models.committees[name], fams[name]), "rel_to_isolated": phys[name]}
@@ -155,7 +151,6 @@ def select_qbc(models: Any, cfg: TrainConfig, n_tasks: int, first_id: int, stage
     """
     import torch
 
-    from wecviz.hydro.surrogate import family_inputs
 
     rng = np.random.default_rng(seed)
     u = rng.random((cfg.qbc_pool, 2))
@@ -205,7 +200,6 @@ def versions() -> dict[str, str]:
     import scipy
     import torch
 
-    import wecviz
 
     return {"wecviz": wecviz.__version__, "torch": torch.__version__, "numpy": np.__version__,
             "scipy": scipy.__version__, "python": platform.python_version()}
@@ -228,9 +222,6 @@ def run_pipeline(data_dir: Path, out_dir: Path, cfg: TrainConfig, scheduler: str
     Returns:
         The manifest dict written next to the weights.
     """
-    from wecviz.hydro.surrogate import save_models
-    from wecviz.learn.training_data import open_client
-
     log = log or _log_to(None)
     store = SampleStore(data_dir)
     t_start = time.time()

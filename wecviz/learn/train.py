@@ -26,6 +26,7 @@ from wecviz.hydro.surrogate import (
     N_INPUTS,
     Committee,
     SurrogateModels,
+    SurrogateTerms,
     family_inputs,
     pair_targets,
     scale_inputs,
@@ -182,8 +183,6 @@ def physical_errors(models: SurrogateModels, data: dict[str, NDArray], env: Envi
     their A and B parts. This is the scale that matters for the farm power: the error of one
     pair term compared with the one-body term it corrects.
     """
-    from wecviz.hydro.surrogate import SurrogateTerms
-
     terms = SurrogateTerms(models, env)
     w = data["omega"]
     R, D = data["radius"], data["draft"]

@@ -42,7 +42,10 @@ from numpy.typing import NDArray
 
 from wecviz.conventions import Environment
 from wecviz.files import atomic_path, write_text_atomic
-from wecviz.learn.space import DOMAIN
+from wecviz.hydro import cylinder
+from wecviz.hydro.cylinder import Truncation, resolve_truncation, single_body_operators
+from wecviz.hydro.interaction import solve_array
+from wecviz.learn.space import DOMAIN, latin_strata
 
 OMEGA_TRAIN: NDArray = np.linspace(0.3, 2.0, 64)
 """Training frequency grid (rad/s): 64 points; the surrogate interpolates (cubic) to any grid inside."""
@@ -95,8 +98,6 @@ def _sliced_operators(ops: Any, n_angular: int, n_exchange: int) -> Any:
     the exchange modes are the leading incident columns, see
     :func:`wecviz.hydro.cylinder._compute_operators`).
     """
-    from wecviz.hydro.cylinder import Truncation
-
     t = ops.truncation
     if n_angular > t.n_angular or n_exchange > t.n_exchange:
         raise ValueError("can only restrict operators to lower orders")
@@ -122,10 +123,6 @@ def solve_task(task: dict[str, Any], omega: Sequence[float], env: dict[str, floa
     Returns:
         A record dict of numpy arrays (see :meth:`SampleStore.write_batch`).
     """
-    from wecviz.hydro import cylinder
-    from wecviz.hydro.cylinder import Truncation, resolve_truncation, single_body_operators
-    from wecviz.hydro.interaction import solve_array
-
     t0 = time.perf_counter()
     pt = PlantTask.from_dict(task)
     w = np.asarray(omega, dtype=float)
@@ -391,8 +388,6 @@ def plan_tasks(unit_plant: NDArray, n_distances: int, first_id: int, stage: str,
     R, D = domain.plant_from_unit(unit_plant)
     tasks = []
     for i, (r, d) in enumerate(zip(R, D)):
-        from wecviz.learn.space import latin_strata
-
         L = np.sort(domain.distance_from_unit(np.full(n_distances, r), latin_strata(n_distances, rng)))
         psi = np.sort(rng.uniform(0.0, math.pi, N_PSI_RANDOM))
         tasks.append(PlantTask(first_id + i, float(r), float(d), tuple(float(v) for v in L),

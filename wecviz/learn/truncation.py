@@ -24,7 +24,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from wecviz.conventions import default_omega
+from wecviz.evaluate import FarmEvaluator
+from wecviz.hydro.providers import MBEProvider, get_provider
 from wecviz.learn.training_data import OMEGA_TRAIN
+from wecviz.learn.validation import ExactMBETerms
+from wecviz.sites import load_site
 
 DEFAULT_OUT = Path(__file__).resolve().parents[2] / "data" / "validation" / "mbe_truncation.json"
 RADIUS_M, DRAFT_M, PTO_DAMPING, PTO_STIFFNESS = 3.0, 0.5, 5.0e5, -5.0e3
@@ -57,11 +61,6 @@ def omega_grid(points: int) -> NDArray:
 
 
 def _evaluator(method: str, omega: NDArray) -> Any:
-    from wecviz.evaluate import FarmEvaluator
-    from wecviz.hydro.providers import MBEProvider, get_provider
-    from wecviz.learn.validation import ExactMBETerms
-    from wecviz.sites import load_site
-
     provider = MBEProvider(ExactMBETerms(), "ms-mbe") if method == "ms-mbe" else get_provider(method)
     return FarmEvaluator(load_site(SITE), provider=provider, omega=omega)
 

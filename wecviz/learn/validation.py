@@ -29,10 +29,17 @@ from numpy.typing import NDArray
 
 from wecviz.conventions import Environment
 from wecviz.design import PAPER_BOUNDS, DesignBounds, FarmDesign
+from wecviz.evaluate import FarmEvaluator
 from wecviz.files import atomic_path, save_figure, write_text_atomic
+from wecviz.hydro.cylinder import Truncation, isolated_coefficients
+from wecviz.hydro.mbe import PairTerms
+from wecviz.hydro.providers import MBEProvider, get_provider
+from wecviz.hydro.surrogate import load_default_terms
 from wecviz.learn.space import DOMAIN
-from wecviz.learn.training_data import OMEGA_TRAIN, PlantTask, solve_task
+from wecviz.learn.training_data import OMEGA_TRAIN, PlantTask, open_client, solve_task
 from wecviz.resources import data_path
+from wecviz.sites import load_site
+from wecviz.waves import wavenumber
 
 COMPARISONS = (("sm-mbe", "ms-mbe"), ("ms-mbe", "ms"), ("sm-mbe", "ms"))
 """(method, reference) pairs of the error report."""
@@ -90,16 +97,12 @@ class ExactMBETerms:
         self._env_d = {"rho": env.rho, "g": env.g, "depth": env.depth}
 
     def single(self, radius: Any, draft: Any, omega: Any) -> tuple[NDArray, NDArray, NDArray]:
-        from wecviz.hydro.cylinder import Truncation, isolated_coefficients
-
         trunc = Truncation(**self.truncation) if self.truncation else None
         out = [isolated_coefficients(float(r), float(d), np.asarray(omega, float), self.env, trunc)
                for r, d in zip(np.atleast_1d(radius), np.atleast_1d(draft))]
         return tuple(np.stack([o[i] for o in out]) for i in range(3))  # type: ignore[return-value]
 
     def pair(self, radius: Any, draft: Any, distance: Any, psi: Any, omega: Any) -> Any:
-        from wecviz.hydro.mbe import PairTerms
-
         w = np.asarray(omega, float)
         radius, draft = np.atleast_1d(np.asarray(radius, float)), np.atleast_1d(np.asarray(draft, float))
         distance, psi = np.atleast_2d(np.asarray(distance, float)), np.atleast_2d(np.asarray(psi, float))
@@ -128,10 +131,6 @@ _EVALUATORS: dict[tuple, Any] = {}
 
 
 def _evaluator(method: str, site_id: str, omega: NDArray, models: str | None) -> Any:
-    from wecviz.evaluate import FarmEvaluator
-    from wecviz.hydro.providers import MBEProvider, get_provider
-    from wecviz.sites import load_site
-
     key = (method, site_id, omega.tobytes(), models)
     ev = _EVALUATORS.get(key)
     if ev is None:
@@ -139,8 +138,6 @@ def _evaluator(method: str, site_id: str, omega: NDArray, models: str | None) ->
         if method == "ms-mbe":
             provider = MBEProvider(ExactMBETerms(), "ms-mbe")
         elif method == "sm-mbe":
-            from wecviz.hydro.surrogate import load_default_terms
-
             provider = MBEProvider(load_default_terms(directory=models), "sm-mbe")
         else:
             provider = get_provider(method)
@@ -184,9 +181,6 @@ def error_stats(values: NDArray, reference: NDArray) -> dict[str, float]:
 
 def design_features(designs: list[FarmDesign], site_id: str, env: Environment = Environment()) -> dict[str, NDArray]:
     """Per-design R (m), AR, min spacing (m) and k0 R at the site's energy-weighted mean frequency."""
-    from wecviz.sites import load_site
-    from wecviz.waves import wavenumber
-
     site = load_site(site_id)
     w = np.asarray(OMEGA_TRAIN)
     W = np.asarray(site.lifetime_weights(w), float)
@@ -222,8 +216,6 @@ def run_validation(n_samples: int, ms_mbe_samples: int, ms_samples: int, site_id
 
     ``summary_only``: run no new MS evaluation, summarise the results already on disk.
     """
-    from wecviz.learn.training_data import open_client
-
     work = Path(work)
     work.mkdir(parents=True, exist_ok=True)
     designs = random_designs(n_samples, seed)

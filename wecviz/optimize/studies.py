@@ -25,14 +25,19 @@ from typing import Any
 import numpy as np
 
 from wecviz.bookkeeping import BOOKKEEPINGS
+from wecviz.conventions import default_omega
+from wecviz.evaluate import FarmEvaluator
 from wecviz.files import write_text_atomic
 from wecviz.hydro._threads import single_threaded_torch
+from wecviz.hydro.providers import MBEProvider, get_provider
+from wecviz.optimize.baselines import plot_layout
 from wecviz.optimize.pipeline import optimise
 from wecviz.optimize.problems import OBJECTIVES, FarmProblem, PopulationEvaluator, study_spec
 from wecviz.optimize.refine import refine
 from wecviz.optimize.results import CheckOutcome, GAOutcome, StudyResult, StudyTimings, jsonable, versions
 from wecviz.optimize.runner import GASettings, GenerationEvent
 from wecviz.schema import study_metric_names
+from wecviz.sites import SITE_IDS, load_site
 
 __all__ = [
     "METRIC_FIELDS",
@@ -126,15 +131,9 @@ def make_evaluator(
     ``spread=True``), and, unless ``n_omega`` is given, on the site-placed ``omega="adaptive"``
     grid (p_v within the 0.1 % p99 budget of the 200-point grid: docs/validation.md).
     """
-    from wecviz.conventions import default_omega
-    from wecviz.evaluate import FarmEvaluator
-    from wecviz.sites import load_site
-
     omega = None if n_omega is None else default_omega(int(n_omega))
     climate = load_site(site, scenario)
     if method == "sm-mbe" and not spread:
-        from wecviz.hydro.providers import MBEProvider, get_provider
-
         base = get_provider("sm-mbe")
         if callable(getattr(getattr(base, "terms", None), "members", None)):
             return FarmEvaluator(climate, omega="adaptive" if omega is None else omega,
@@ -322,8 +321,6 @@ class BatchResult:
 
 
 def _expand(sites: Sequence[str] | str, studies: Sequence[str] | str) -> tuple[list[str], list[str]]:
-    from wecviz.sites import SITE_IDS
-
     if isinstance(sites, str):
         sites = list(SITE_IDS) if sites.strip().lower() == "all" else [s.strip() for s in sites.split(",") if s.strip()]
     if isinstance(studies, str):
@@ -470,8 +467,6 @@ def _markdown(df: Any, floatfmt: str = "{:.4g}") -> str:
 
 def write_tables(records: Sequence[StudyResult], out_dir: str | Path) -> list[Path]:
     """Write each result's JSON, the study tables (CSV + Markdown) and a layout plot per result."""
-    from wecviz.optimize.baselines import plot_layout
-
     out = Path(out_dir)
     (out / "runs").mkdir(parents=True, exist_ok=True)
     (out / "layouts").mkdir(parents=True, exist_ok=True)
