@@ -76,12 +76,12 @@ def test_debug_after_the_command_also_works(monkeypatch, capsys):
 
 
 def test_a_missing_dependency_is_an_error_naming_it(monkeypatch, capsys, tmp_path):
-    from wecviz.hydro import interaction
+    from wecviz.commands import hydro
 
     def no_h5py(coefficients, path):
         raise ModuleNotFoundError("No module named 'h5py'", name="h5py")
 
-    monkeypatch.setattr(interaction, "export_netcdf", no_h5py)
+    monkeypatch.setattr(hydro, "export_netcdf", no_h5py)
     assert main([*HYDRO, "--omega", "1", "--netcdf", str(tmp_path / "a.nc")]) == 2
     err = capsys.readouterr().err.strip()
     assert err == "wecviz hydro: error: missing dependency 'h5py': install it (pip install h5py)"
