@@ -27,6 +27,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         help="control level for toolboxes with C (default: farm; I/II/III fix their own)",
     )
+    parser.add_argument("--n", default="5", help="number of devices (default 5, the paper's; 2-200)")
+    parser.add_argument(
+        "--encoding",
+        default="auto",
+        help="layout variables: xy (per-device x, y), grid (grid plus offsets) or auto "
+        f"(default: grid above {XY_ENCODING_MAX_N} devices)",
+    )
     parser.add_argument("--site", default="NAWC24", help="site id: NAWC24, NAEC8, PI14, N46229 (default NAWC24)")
     parser.add_argument("--scenario", default="hist", help="climate scenario: hist, rcp45, rcp85 (default hist)")
     parser.add_argument(
@@ -85,6 +92,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
+XY_ENCODING_MAX_N: int = 10
+"""Largest farm for which ``--encoding auto`` keeps the per-device x, y encoding."""
 MAX_POP: int = 10000
 """Largest GA population the CLI accepts."""
 MAX_GENS: int = 100000
@@ -112,8 +121,8 @@ def request_from_args(args: argparse.Namespace):
     from wecviz.cli import UsageError
     from wecviz.commands._args import n_omega
     from wecviz.hydro.providers import METHODS
-    from wecviz.optimize.problems import OBJECTIVES, study_spec
-    from wecviz.optimize.studies import StudyRequest
+    from wecviz.optimize.problems import LAYOUT_ENCODINGS, OBJECTIVES, study_spec
+    from wecviz.optimize.studies import MAX_STUDY_DEVICES, StudyRequest
     from wecviz.sites import SCENARIOS, SITE_IDS
 
     if args.site not in SITE_IDS:
@@ -137,6 +146,12 @@ def request_from_args(args: argparse.Namespace):
         raise UsageError("--control", f"study {args.study.upper()} does not optimise the control, so --control "
                          "would be ignored; use a study with C (II, III, C, PC, PCL)")
     limit_kw = _positive(args.power_limit_kw, "--power-limit-kw")
+    n_devices = _int(args.n, "--n", 2, MAX_STUDY_DEVICES)
+    encoding = args.encoding
+    if encoding not in ("auto", *LAYOUT_ENCODINGS):
+        raise UsageError("--encoding", f"{encoding!r} is not one of auto, {', '.join(LAYOUT_ENCODINGS)}")
+    if encoding == "auto":
+        encoding = "grid" if spec.layout and n_devices > XY_ENCODING_MAX_N else "xy"
     return StudyRequest(
         site=args.site,
         study=args.study.upper(),
@@ -153,11 +168,13 @@ def request_from_args(args: argparse.Namespace):
         heave_limit=_positive(args.heave_limit, "--heave-limit"),
         device_power_limit_w=None if limit_kw is None else 1e3 * limit_kw,
         n_omega=None if args.n_omega is None else n_omega(args.n_omega),
+        n_devices=n_devices,
+        layout_encoding=encoding,
     )
 
 
 def result_path(out_dir: str, request) -> str:
-    """``OUT/optimize-<study>-<site>-<scenario>-<method>[-nw<N>][-<limits>]-pop<P>-gen<G>-seed<S>.json``.
+    """``OUT/optimize-<study>-<site>-<scenario>-<method>[-n<N>][-grid][-nw<N>][-<limits>]-pop<P>-gen<G>-seed<S>.json``.
 
     ``<study>`` carries the control level of toolboxes with C (``PC-device``); a non-default
     objective and the constraints are added (``-aep``, ``-heave0.5``, ``-pmax300kW``), so runs
@@ -167,7 +184,9 @@ def result_path(out_dir: str, request) -> str:
 
     from wecviz.optimize.problems import study_spec
 
-    extra = "" if request.n_omega is None else f"-nw{request.n_omega}"
+    extra = "" if request.n_devices == 5 else f"-n{request.n_devices}"
+    extra += "-grid" if request.layout_encoding == "grid" else ""
+    extra += "" if request.n_omega is None else f"-nw{request.n_omega}"
     extra += "" if request.objective == "p_v" else f"-{request.objective}"
     extra += "" if request.heave_limit is None else f"-heave{request.heave_limit:g}"
     extra += "" if request.device_power_limit_w is None else f"-pmax{request.device_power_limit_w / 1e3:g}kW"
@@ -339,7 +358,6 @@ def run(args: argparse.Namespace) -> int:
     """Run the study (or load one with --from), then the requested baselines; write the result file."""
     from wecviz.cli import UsageError
     from wecviz.commands._args import output_folder
-    from wecviz.design import PRESCRIBED_LAYOUTS
     from wecviz.optimize.results import jsonable
 
     request = request_from_args(args)
@@ -348,13 +366,14 @@ def run(args: argparse.Namespace) -> int:
     if args.from_result is not None:
         record = _read_from(args.from_result)
         s = record.settings
-        keep = ("site", "scenario", "study", "control", "seed", "n_omega", "pop_size", "n_gen")
+        keep = ("site", "scenario", "study", "control", "seed", "n_omega", "pop_size", "n_gen", "n_devices",
+                "layout_encoding")
         keep += () if args.method else ("method",)
         try:
             request = dataclasses.replace(request, **{k: s[k] for k in keep if k in s})
         except (TypeError, ValueError) as exc:
             raise UsageError(f"{args.from_result}: settings", str(exc)) from None
-    n_devices = record.design.n if record else len(PRESCRIBED_LAYOUTS["near-symmetrical"][0])
+    n_devices = record.design.n if record else request.n_devices
     baselines = baseline_options(args, n_devices)
     interrupted = False
     if record is None:

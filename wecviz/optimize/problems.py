@@ -4,7 +4,10 @@ Decision vector (only the blocks of the chosen toolbox are present, in this orde
 
 * plant ``P``: R (m), AR = R / D (-);
 * control ``C``: farm level B, K (N s/m, N/m) or device level B_1..B_n, K_1..K_n;
-* layout ``L``: x_2..x_n, y_2..y_n (m); device 1 stays at the origin.
+* layout ``L``: x_2..x_n, y_2..y_n (m); device 1 stays at the origin. With
+  ``layout_encoding="grid"`` the layout block is instead a staggered grid plus small per-device
+  offsets (:class:`~wecviz.optimize.grid_encoding.GridEncoding`), feasible by construction:
+  the encoding for farms of 20-50 devices.
 
 Variables that are not optimised come from a baseline :class:`~wecviz.design.FarmDesign`.
 Bounds are the seed paper's Table 1 (:data:`wecviz.design.PAPER_BOUNDS`). Inequality
@@ -33,9 +36,11 @@ from pymoo.core.problem import Problem
 
 from wecviz.arrays import array_namespace, as_array
 from wecviz.design import FIXED_PTO_DAMPING, FIXED_PTO_STIFFNESS, PAPER_BOUNDS, DesignBounds, FarmDesign
+from wecviz.optimize.grid_encoding import GridEncoding
 
 __all__ = [
     "CONTROL_LEVELS",
+    "LAYOUT_ENCODINGS",
     "OBJECTIVES",
     "PENALTY",
     "STUDIES",
@@ -56,6 +61,9 @@ CONTROL_LEVELS: tuple[str, ...] = ("farm", "device")
 
 OBJECTIVES: tuple[str, ...] = ("p_v", "farm_power", "aep")
 """Maximised objectives: p_v (kW/m^3), delivered farm power (W), AEP (MWh)."""
+
+LAYOUT_ENCODINGS: tuple[str, ...] = ("xy", "grid")
+"""Layout variables: per-device x, y (the paper's) or grid plus offsets (scales to 20-50 devices)."""
 
 PENALTY: float = 1.0e30
 """F assigned to individuals that are not evaluated (geometrically infeasible) or whose evaluation failed."""
@@ -220,6 +228,7 @@ class FarmProblem(Problem):
         heave_limit: optional limit on max significant heave amplitude / draft (-).
         device_power_limit_w: optional limit on each device's delivered mean power (W).
         bounds: variable bounds (default: the paper's Table 1).
+        layout_encoding: one of :data:`LAYOUT_ENCODINGS` (used when the spec optimises the layout).
     """
 
     def __init__(
@@ -231,8 +240,11 @@ class FarmProblem(Problem):
         heave_limit: float | None = None,
         device_power_limit_w: float | None = None,
         bounds: DesignBounds = PAPER_BOUNDS,
+        layout_encoding: str = "xy",
     ) -> None:
         spec = study_spec(spec) if isinstance(spec, str) else spec
+        if layout_encoding not in LAYOUT_ENCODINGS:
+            raise ValueError(f"layout_encoding: {layout_encoding!r} is not one of {', '.join(LAYOUT_ENCODINGS)}")
         if objective not in OBJECTIVES:
             raise ValueError(f"objective: {objective!r} is not one of {', '.join(OBJECTIVES)}")
         if heave_limit is not None and not heave_limit > 0:
@@ -259,6 +271,8 @@ class FarmProblem(Problem):
         self.device_power_limit_w = device_power_limit_w
         self.design_bounds = bounds
         self.n_devices = n = baseline.n
+        self.grid_encoding = GridEncoding(n, bounds) if spec.layout and layout_encoding == "grid" else None
+        self.layout_encoding = layout_encoding if spec.layout else "xy"
 
         names: list[str] = []
         lo: list[float] = []
@@ -281,7 +295,10 @@ class FarmProblem(Problem):
                     add(f"pto_damping[{i}]", bounds.pto_damping)
                 for i in range(n):
                     add(f"pto_stiffness[{i}]", bounds.pto_stiffness)
-        if spec.layout:
+        if self.grid_encoding is not None:
+            for name, rng in self.grid_encoding.variables:
+                add(name, rng)
+        elif spec.layout:
             for i in range(1, n):
                 add(f"x[{i}]", bounds.x_range(n))
             for i in range(1, n):
@@ -324,7 +341,11 @@ class FarmProblem(Problem):
             else:
                 damping, stiffness = X[:, col : col + n] * 1.0, X[:, col + n : col + 2 * n] * 1.0
                 col += 2 * n
-        if self.spec.layout:
+        if self.grid_encoding is not None:
+            if xp is not np:
+                raise ValueError("layout_encoding: the grid encoding is numpy only (no autograd); use 'xy'")
+            x, y = self.grid_encoding.positions(X[:, col:], radius)
+        elif self.spec.layout:
             zero = _constant(xp, [0.0], P)
             x = _hstack(xp, [zero, X[:, col : col + n - 1]])
             y = _hstack(xp, [zero, X[:, col + n - 1 : col + 2 * (n - 1)]])
@@ -340,6 +361,8 @@ class FarmProblem(Problem):
         """
         if design.n != self.n_devices:
             raise ValueError(f"design: has {design.n} devices, the problem has {self.n_devices}")
+        if self.grid_encoding is not None:
+            raise ValueError("design: the grid encoding cannot encode an arbitrary layout; use layout_encoding='xy'")
         out: list[float] = []
         if self.spec.plant:
             out += [design.radius, design.aspect_ratio]
@@ -428,6 +451,8 @@ class FarmProblem(Problem):
         plant and layout only through torch surrogate terms, so only ``sm-mbe`` qualifies (an
         evaluator attribute ``differentiable`` overrides this, e.g. for torch test terms).
         """
+        if self.grid_encoding is not None:  # the column count is rounded: no gradient
+            return False
         has_path = callable(getattr(self.evaluator, "evaluate_tensors", None))
         flag = getattr(self.evaluator, "differentiable", None)
         if flag is not None:

@@ -27,7 +27,8 @@ import numpy as np
 from wecviz.files import write_text_atomic
 from wecviz.hydro._threads import single_threaded_torch
 from wecviz.optimize.pipeline import optimise
-from wecviz.optimize.problems import OBJECTIVES, FarmProblem, PopulationEvaluator, study_spec
+from wecviz.optimize.grid_encoding import grid_baseline_layout
+from wecviz.optimize.problems import LAYOUT_ENCODINGS, OBJECTIVES, FarmProblem, PopulationEvaluator, StudySpec, study_spec
 from wecviz.optimize.refine import refine
 from wecviz.optimize.results import CheckOutcome, GAOutcome, StudyResult, StudyTimings, jsonable, versions
 from wecviz.optimize.runner import GASettings, GenerationEvent
@@ -41,9 +42,13 @@ __all__ = [
     "refine_record",
     "run_batch",
     "run_study",
+    "study_baseline",
     "study_tables",
     "write_tables",
 ]
+
+MAX_STUDY_DEVICES: int = 200
+"""Most devices of one study (the design limit of the command line)."""
 
 METRIC_FIELDS: tuple[str, ...] = study_metric_names()
 """FarmMetrics fields kept in result records (the spectra are left out to keep files small)."""
@@ -67,6 +72,8 @@ class StudyRequest:
         heave_limit: optional limit on max significant heave amplitude / draft.
         device_power_limit_w: optional limit on each device's mean power (W).
         n_omega: frequencies of the evaluators' grid on [0.3, 2.0] rad/s (``None``: the default 200).
+        n_devices: number of devices (5: the paper's; otherwise a grid baseline, :func:`study_baseline`).
+        layout_encoding: ``xy`` (per-device x, y) or ``grid`` (grid plus offsets, for large farms).
     """
 
     site: str
@@ -84,6 +91,8 @@ class StudyRequest:
     heave_limit: float | None = None
     device_power_limit_w: float | None = None
     n_omega: int | None = None
+    n_devices: int = 5
+    layout_encoding: str = "xy"
 
     def __post_init__(self) -> None:
         study_spec(self.study, self.control)  # validates study and control
@@ -92,9 +101,28 @@ class StudyRequest:
         GASettings(pop_size=self.pop_size, n_gen=self.n_gen, seed=self.seed)
         if self.n_omega is not None and int(self.n_omega) < 2:
             raise ValueError(f"n_omega: must be >= 2, got {self.n_omega!r}")
+        if int(self.n_devices) != self.n_devices or not 2 <= self.n_devices <= MAX_STUDY_DEVICES:
+            raise ValueError(f"n_devices: must be an integer in [2, {MAX_STUDY_DEVICES}], got {self.n_devices!r}")
+        if self.layout_encoding not in LAYOUT_ENCODINGS:
+            raise ValueError(f"layout_encoding: {self.layout_encoding!r} is not one of {', '.join(LAYOUT_ENCODINGS)}")
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
+
+
+def study_baseline(spec: StudySpec, n_devices: int):
+    """The design supplying a study's fixed variables: ``None`` (the problem's 5-device default) for
+    5 devices, else a near-square grid (:func:`grid_baseline_layout`, R 3 m, D 0.5 m) with the
+    spec's control or the paper's fixed control."""
+    if n_devices == 5:
+        return None
+    from wecviz.design import FIXED_PTO_DAMPING, FIXED_PTO_STIFFNESS, FarmDesign
+
+    x, y = grid_baseline_layout(n_devices)
+    damping = FIXED_PTO_DAMPING if spec.pto_damping is None else spec.pto_damping
+    stiffness = FIXED_PTO_STIFFNESS if spec.pto_stiffness is None else spec.pto_stiffness
+    return FarmDesign(radius=3.0, draft=0.5, x=tuple(x), y=tuple(y), pto_damping=(damping,) * n_devices,
+                      pto_stiffness=(stiffness,) * n_devices)
 
 
 @functools.lru_cache(maxsize=16)
@@ -167,9 +195,11 @@ def run_study(
     problem = FarmProblem(
         evaluator,
         spec,
+        baseline=study_baseline(spec, request.n_devices),
         objective=request.objective,
         heave_limit=request.heave_limit,
         device_power_limit_w=request.device_power_limit_w,
+        layout_encoding=request.layout_encoding,
     )
     t_setup = time.perf_counter() - t0
     outcome = optimise(
@@ -245,9 +275,10 @@ def refine_record(
     evaluator = evaluator or made
     if check_evaluator is None and request.check_method:
         check_evaluator = make_evaluator(request.site, request.scenario, request.check_method, request.n_omega)
-    problem = FarmProblem(
+    problem = FarmProblem(  # the polish moves each device: the xy encoding, whatever the GA's
         evaluator,
         study_spec(request.study, request.control),
+        baseline=None if record.design.n == 5 else record.design,
         objective=request.objective,
         heave_limit=request.heave_limit,
         device_power_limit_w=request.device_power_limit_w,
