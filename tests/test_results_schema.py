@@ -45,8 +45,9 @@ def assert_same_json(new, old, where: str = "", rel_tol: float = 1e-12) -> None:
         assert math.isclose(new, old, rel_tol=rel_tol, abs_tol=0.0 if rel_tol <= 1e-12 else 1e-6) or new == old, f"{where}: {new!r} != {old!r}"
 
 
-ADDED_BY_ISSUE_12 = {"warnings", "q_factor_note"}
-"""Keys the CLI's JSON gained after the before files were recorded (plausibility warnings, issue 12)."""
+ADDED_BY_ISSUE_12 = {"warnings", "q_factor_note", "fast_path"}
+"""Keys the CLI's JSON gained after the before files were recorded (plausibility warnings, issue 12;
+``fast_path``: the trust verdict of ms-mbe / sm-mbe against MS, issue 14)."""
 
 
 @pytest.mark.parametrize("recorded, options, rel_tol", RECORDED, ids=[r[0] for r in RECORDED])

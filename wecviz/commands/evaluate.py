@@ -111,6 +111,33 @@ def plausibility(metrics, design) -> tuple[list[str], str | None]:
     return warnings, note
 
 
+def fast_path(design, method: str) -> dict | None:
+    """The fast-path verdict (:func:`wecviz.hydro.trust.fast_path_verdict`) of ``design`` by ``method`` as JSON.
+
+    Keys: ``method``, ``trusted``, ``estimated_error``, ``truncation_error``, ``surrogate_error``
+    (fractions of p_v), ``tolerance`` (fraction), ``extrapolated``, ``min_spacing_m`` (m; null for
+    one device) and ``message`` (with "use --method ms" advice when not trusted). ``None`` when the
+    cylinders overlap (nothing was evaluated).
+    """
+    import numpy as np
+
+    from wecviz.hydro.trust import DEFAULT_TOLERANCE, fast_path_verdict
+
+    pos = design.positions()
+    spacing = None
+    if design.n > 1:
+        gaps = np.hypot(*(pos[:, None, :] - pos[None, :, :]).transpose(2, 0, 1))
+        spacing = float(gaps[np.triu_indices(design.n, k=1)].min())
+        if spacing <= 2 * design.radius:
+            return None
+    verdict = fast_path_verdict(design.n, spacing or 0.0, design.radius, method)
+    message = verdict.message if verdict.trusted else f"{verdict.message}; use --method ms for the exact answer"
+    return {"method": method, "trusted": verdict.trusted, "estimated_error": verdict.estimated_error,
+            "truncation_error": verdict.truncation_error, "surrogate_error": verdict.surrogate_error,
+            "tolerance": DEFAULT_TOLERANCE, "extrapolated": verdict.extrapolated, "min_spacing_m": spacing,
+            "message": message}
+
+
 def _print_text(metrics, design, index: int | None) -> None:
     """The warnings, the schema's scalar metrics (display units), then one row per device of its per-device metrics."""
     from wecviz.schema import METRICS
@@ -122,6 +149,9 @@ def _print_text(metrics, design, index: int | None) -> None:
         print(f"  WARNING: {text}")
     if m.violations:
         print("  INFEASIBLE: " + "; ".join(v.message for v in m.violations))
+    verdict = fast_path(design, m.method) if m.method != "ms" else None
+    if verdict is not None:
+        print(f"  fast path: {verdict['message']}")
     if not math.isfinite(m.p_v_kw_per_m3):  # not evaluated (overlapping cylinders): the warning says why
         return
     for metric in METRICS:
@@ -208,7 +238,8 @@ def run(args: argparse.Namespace) -> int:
         dicts = []
         for r, d in zip(results, designs):
             warnings, note = plausibility(r, d)
-            dicts.append(r.to_dict() | {"warnings": warnings, "q_factor_note": note})
+            dicts.append(r.to_dict() | {"warnings": warnings, "q_factor_note": note,
+                                        "fast_path": fast_path(d, r.method)})
         print(json.dumps(dicts if is_list else dicts[0], allow_nan=False))
     else:
         for i, (r, d) in enumerate(zip(results, designs)):
