@@ -41,7 +41,7 @@ def test_quick_is_never_written_to_the_docs(capsys):
 
 
 def test_sections_and_docs_path():
-    assert list(bench.SECTIONS) == ["hydro", "surrogate", "evaluate", "optimize", "dashboard"]
+    assert list(bench.SECTIONS) == ["hydro", "surrogate", "evaluate", "optimize", "dashboard", "scaling"]
     titles = {s.title for s in bench.SECTIONS.values()}
     headings = {line[3:] for line in bench.DOCS_PATH.read_text().splitlines() if line.startswith("## ")}
     assert titles <= headings  # --write-docs rewrites the existing sections, never appends new ones

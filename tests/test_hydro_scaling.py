@@ -116,12 +116,13 @@ def test_bad_solver_arguments_name_the_field(kwargs, field):
 
 
 def test_scaling_benchmark_rows():
-    from wecviz.bench.scaling import grid_farm, ms_scaling_benchmark
+    from wecviz.bench.scaling import cost_benchmark, grid_farm
 
     x, y = grid_farm(5)
     assert np.allclose(x, [0, 20, 40, 0, 20]) and np.allclose(y, [0, 0, 0, 20, 20])
     seen = []
-    rows = ms_scaling_benchmark(ns=(2, 3, 4), n_omega=2, dense_max=3, progress=seen.append)
+    rows, _ = cost_benchmark(ns=(2, 3, 4), n_omega=2, dense_max=3, paths=("direct", "iterative"),
+                             progress=seen.append)
     assert seen == rows and all(set(r) == {"name", "value", "unit", "note"} for r in rows)
     names = {r["name"]: r["value"] for r in rows}
     assert names["iterative vs dense, N = 3: max deviation"] < 1e-3

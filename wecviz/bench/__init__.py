@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from wecviz.bench import dashboard, evaluate, hydro, optimize, surrogate
+from wecviz.bench import dashboard, evaluate, hydro, optimize, scaling, surrogate
 from wecviz.files import write_text_atomic
 
 DOCS_PATH = Path(__file__).resolve().parents[2] / "docs" / "benchmarks.md"
@@ -34,11 +34,15 @@ DOCS_PATH = Path(__file__).resolve().parents[2] / "docs" / "benchmarks.md"
 
 @dataclass(frozen=True)
 class Section:
-    """A benchmark section: ``func(quick)`` returns {"rows": [...], "text": str (optional)}."""
+    """A benchmark section: ``func(quick)`` returns {"rows": [...], "text": str (optional)}.
+
+    ``default``: run by a plain ``wecviz bench`` (``False`` for sections that take long; name them).
+    """
 
     name: str
     title: str
     func: Callable[[bool], dict]
+    default: bool = True
 
 
 SECTIONS: dict[str, Section] = {
@@ -49,9 +53,11 @@ SECTIONS: dict[str, Section] = {
         Section("evaluate", "Farm evaluator (dynamics and metrics)", evaluate.bench_evaluate),
         Section("optimize", "Optimisation (GA and refinement)", optimize.bench_optimize),
         Section("dashboard", "Dashboard", dashboard.bench_dashboard),
+        Section("scaling", "Cost versus N", scaling.bench_scaling, default=False),
     )
 }
-"""Every section, in the order ``wecviz bench`` runs them; the titles are the docs headings."""
+"""Every section, in the order ``wecviz bench`` runs them; the titles are the docs headings.
+``scaling`` (minutes) runs only when named."""
 
 
 def machine() -> dict:
@@ -129,12 +135,12 @@ def write_docs(path: Path, section: Section, body: str) -> None:
 
 def run(names: list[str] | None = None, as_json: bool = False, docs: bool = False,
         docs_path: Path | None = None, quick: bool = False) -> dict:
-    """Run the named sections (all when empty); print; optionally update docs/benchmarks.md.
+    """Run the named sections (the default ones when empty); print; optionally update docs/benchmarks.md.
 
     ``quick`` runs each section's small configuration; it cannot be combined with ``docs``
     (the docs hold the full measurements only).
     """
-    names = names or list(SECTIONS)
+    names = names or [n for n, s in SECTIONS.items() if s.default]
     unknown = [n for n in names if n not in SECTIONS]
     if unknown:
         raise KeyError(f"unknown benchmark section(s) {unknown}; available: {sorted(SECTIONS)}")

@@ -1,9 +1,11 @@
-"""Benchmark: MS cost versus the number of bodies, dense direct solve against GMRES, side by side.
+"""Benchmark: cost versus the number of bodies: MS dense and GMRES, ms-mbe and sm-mbe, side by side.
 
 Grid farms (``ceil(sqrt(N))`` columns, 20 m pitch) of R = 3 m, D = 0.5 m cylinders, the default
 frequency grid, beta = 0.3 rad, single-body operators cached (warm). Rows are
-{name, value, unit, note}; the fitted exponents are least-squares slopes of log(wall time)
-against log(N). Run: ``python -m wecviz.bench.scaling [--ns 5,10,20,40,100] [--dense-max 40]``.
+{name, value, unit, note}; the fitted exponents are least-squares slopes of log(time) against
+log(N). Run: ``wecviz bench scaling [--write-docs]`` (the documented configuration, :data:`FULL`;
+not part of the default ``wecviz bench``) or ``python -m wecviz.bench.scaling [--ns 5,10,20,40,100]
+[--dense-max 40]``.
 """
 
 from __future__ import annotations
@@ -42,18 +44,53 @@ def _fit_exponent(ns: list[int], seconds: list[float]) -> tuple[float, float]:
     return float(p), float(np.exp(logc))
 
 
-def ms_scaling_benchmark(
+PATHS: tuple[str, ...] = ("direct", "iterative", "ms-mbe", "sm-mbe")
+"""The timed paths: MS by dense LU, MS by GMRES, the MBE over exact pair terms, the MBE over surrogates."""
+
+LABELS = {"direct": "MS dense", "iterative": "MS GMRES", "ms-mbe": "ms-mbe", "sm-mbe": "sm-mbe"}
+
+FULL = {"ns": (5, 10, 20, 40), "n_omega": 20, "dense_max": 40}
+QUICK = {"ns": (2, 3, 4), "n_omega": 2, "dense_max": 3}
+"""The documented configuration (20 frequencies, scaled x 10 to 200 in the text) and the quick one (seconds)."""
+
+PLOT_PATH = Path(__file__).resolve().parents[2] / "docs" / "benchmarks_cost_vs_n.png"
+"""The log-log plot of the documented run."""
+
+
+def _solver(path: str) -> Callable:
+    """``solve(x, y, omega) -> (A, B, F)`` of one path (MBE providers fresh, so no pair cache is shared across N)."""
+    from wecviz.hydro.interaction import solve_array
+
+    if path in ("direct", "iterative"):
+        def ms(x, y, omega):
+            hc = solve_array(RADIUS, DRAFT, x, y, omega, BETA, solver=path)
+            return hc.added_mass, hc.radiation_damping, hc.excitation_force, hc
+        return ms
+    from wecviz.hydro.mbe import MSTerms
+    from wecviz.hydro.providers import MBEProvider, get_provider
+
+    terms = MSTerms() if path == "ms-mbe" else get_provider("sm-mbe").terms
+    provider = MBEProvider(terms, path, spread=False)
+
+    def mbe(x, y, omega):
+        c = provider.batch(np.array([RADIUS]), np.array([DRAFT]), x[None, :], y[None, :], omega, BETA).as_double()
+        return c.added_mass[0], c.radiation_damping[0], c.excitation_force[0], None
+    return mbe
+
+
+def cost_benchmark(
     ns: tuple[int, ...] = (5, 10, 20, 40, 100),
     n_omega: int = 200,
     dense_max: int = 40,
+    paths: tuple[str, ...] = PATHS,
     progress: Callable[[dict], None] | None = None,
-) -> list[dict]:
-    """Time the dense and the iterative MS solve for each N (dense only for N <= ``dense_max``).
+) -> tuple[list[dict], dict[str, tuple[list[int], list[float], list[float]]]]:
+    """Time each path of :data:`PATHS` for each N, side by side (dense only for N <= ``dense_max``).
 
-    Returns rows {name, value, unit, note}: wall and CPU time (s) per N and solver, GMRES
-    products per frequency, the largest deviation of the iterative from the dense solution
-    (A, B, F), the fitted exponents and the dense time extrapolated to the largest N.
-    ``progress`` is called with each row as it is measured.
+    Returns rows {name, value, unit, note} and the timings {path: (N list, wall s, CPU s)}. Rows:
+    wall and CPU time (s) per N and path, GMRES products per frequency, the largest deviation of
+    each path from the dense solution (A, B, F; from GMRES where dense is not run), the fitted
+    exponents and the dense time extrapolated to the largest N. ``progress`` gets each row.
     """
     from wecviz.conventions import default_omega
     from wecviz.hydro.interaction import solve_array
@@ -63,6 +100,10 @@ def ms_scaling_benchmark(
         omega = np.linspace(float(omega[0]), float(omega[-1]), n_omega)
     x2, y2 = grid_farm(2)
     solve_array(RADIUS, DRAFT, x2, y2, omega, BETA)  # single-body operators (same gap: same truncation)
+    solvers = {path: _solver(path) for path in paths}
+    for path in paths:  # imports, model loading and first-call set-up outside the timings
+        if path not in ("direct", "iterative"):
+            solvers[path](x2, y2, omega[:1])
     rows: list[dict] = []
 
     def add(row: dict) -> None:
@@ -70,44 +111,105 @@ def ms_scaling_benchmark(
         if progress is not None:
             progress(row)
 
-    timed: dict[str, tuple[list[int], list[float], list[float]]] = {"direct": ([], [], []),
-                                                                     "iterative": ([], [], [])}
+    timed: dict[str, tuple[list[int], list[float], list[float]]] = {p: ([], [], []) for p in paths}
     for n in ns:
         x, y = grid_farm(n)
         results = {}
-        for solver in ("direct", "iterative"):
-            if solver == "direct" and n > dense_max:
+        for path in paths:
+            if path == "direct" and n > dense_max:
                 continue
             t0, c0 = time.perf_counter(), time.process_time()
-            results[solver] = solve_array(RADIUS, DRAFT, x, y, omega, BETA, solver=solver)
+            results[path] = solvers[path](x, y, omega)
             wall, cpu = time.perf_counter() - t0, time.process_time() - c0
-            timed[solver][0].append(n)
-            timed[solver][1].append(wall)
-            timed[solver][2].append(cpu)
-            load = os.getloadavg()[0]
-            add({"name": f"MS {solver}, N = {n}, {omega.size} omega: wall", "value": wall, "unit": "s",
-                         "note": f"1-min load {load:.1f} at the end"})
-            add({"name": f"MS {solver}, N = {n}, {omega.size} omega: CPU", "value": cpu, "unit": "s",
-                         "note": "process CPU time, all threads"})
-        it = results["iterative"].iterations
-        add({"name": f"GMRES products per frequency, N = {n}", "value": float(np.mean(it)), "unit": "",
-                     "note": f"min {int(it.min())}, max {int(it.max())} (all right-hand-side blocks)"})
-        if "direct" in results:
-            dev = [_max_relative(getattr(results["iterative"], k), getattr(results["direct"], k))
-                   for k in ("added_mass", "radiation_damping", "excitation_force")]
-            add({"name": f"iterative vs dense, N = {n}: max deviation", "value": max(dev), "unit": "",
-                         "note": "A {:.1e}, B {:.1e}, F {:.1e} (per-frequency max-entry relative)".format(*dev)})
-    for solver, (n_list, walls, cpus) in timed.items():
+            for series, value in zip(timed[path], (n, wall, cpu)):
+                series.append(value)
+            label = f"MS {path}" if path in ("direct", "iterative") else path
+            add({"name": f"{label}, N = {n}, {omega.size} omega: wall", "value": wall, "unit": "s",
+                 "note": f"1-min load {os.getloadavg()[0]:.1f} at the end"})
+            add({"name": f"{label}, N = {n}, {omega.size} omega: CPU", "value": cpu, "unit": "s",
+                 "note": "process CPU time, all threads"})
+        if "iterative" in results:
+            it = results["iterative"][3].iterations
+            add({"name": f"GMRES products per frequency, N = {n}", "value": float(np.mean(it)), "unit": "",
+                 "note": f"min {int(it.min())}, max {int(it.max())} (all right-hand-side blocks)"})
+        ref_name = "direct" if "direct" in results else "iterative"
+        for path, res in results.items():
+            if path == ref_name or ref_name not in results:
+                continue
+            dev = [_max_relative(a, b) for a, b in zip(res[:3], results[ref_name][:3])]
+            label = "iterative" if path == "iterative" else path
+            add({"name": f"{label} vs {'dense' if ref_name == 'direct' else 'GMRES'}, N = {n}: max deviation",
+                 "value": max(dev), "unit": "",
+                 "note": "A {:.1e}, B {:.1e}, F {:.1e} (per-frequency max-entry relative)".format(*dev)})
+    for path, (n_list, walls, cpus) in timed.items():
         if len(n_list) < 2:
             continue
+        label = f"MS {path}" if path in ("direct", "iterative") else path
         for kind, secs in (("wall", walls), ("CPU", cpus)):
             p, c = _fit_exponent(n_list, secs)
-            add({"name": f"MS {solver}: fitted exponent p ({kind} = c N^p)", "value": p, "unit": "",
+            add({"name": f"{label}: fitted exponent p ({kind} = c N^p)", "value": p, "unit": "",
                  "note": f"N = {', '.join(map(str, n_list))}; c = {c:.3g} s"})
-            if solver == "direct" and max(ns) > max(n_list):
+            if path == "direct" and max(ns) > max(n_list):
                 add({"name": f"MS direct, N = {max(ns)}: extrapolated {kind}", "value": c * max(ns) ** p,
                      "unit": "s", "note": "from the fitted exponent (not run)"})
-    return rows
+    return rows, timed
+
+
+def plot_cost(timed: dict[str, tuple[list[int], list[float], list[float]]], path: str | Path, n_omega: int) -> Path:
+    """Log-log plot of CPU time against N per path, with the fitted exponents (atomic PNG write)."""
+    from matplotlib.figure import Figure
+
+    from wecviz.files import save_figure
+
+    fig = Figure(figsize=(6.0, 4.2))
+    ax = fig.add_subplot()
+    for name, (n_list, _, cpus) in timed.items():
+        if not n_list:
+            continue
+        label = LABELS[name] + (f" (p = {_fit_exponent(n_list, cpus)[0]:.2f})" if len(n_list) > 1 else "")
+        ax.loglog(n_list, cpus, "o-", label=label)
+    ax.set_xlabel("number of devices N (grid, 20 m pitch)")
+    ax.set_ylabel(f"CPU time for {n_omega} frequencies (s)")
+    ax.set_title("Cost versus N (R 3 m, D 0.5 m)")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    return save_figure(fig, path, dpi=110)
+
+
+def cost_table(timed: dict[str, tuple[list[int], list[float], list[float]]], scale: float = 1.0) -> str:
+    """Markdown table: CPU (wall) seconds per N and path, times ``scale``, and the fitted CPU exponents."""
+    ns = sorted({n for n_list, _, _ in timed.values() for n in n_list})
+    names = [p for p in timed if timed[p][0]]
+    lines = ["| N | " + " | ".join(f"{LABELS[p]} CPU (wall), s" for p in names) + " |",
+             "|---|" + "---|" * len(names)]
+    for n in ns:
+        cells = []
+        for p in names:
+            n_list, walls, cpus = timed[p]
+            cells.append(f"{scale * cpus[n_list.index(n)]:.3g} ({scale * walls[n_list.index(n)]:.3g})"
+                         if n in n_list else "-")
+        lines.append(f"| {n} | " + " | ".join(cells) + " |")
+    fits = ["fitted CPU exponent" + "".join(
+        f" | {_fit_exponent(*timed[p][::2])[0]:.2f}" if len(timed[p][0]) > 1 else " | -" for p in names) + " |"]
+    return "\n".join(lines + fits)
+
+
+def bench_scaling(quick: bool = False) -> dict:
+    """``wecviz bench scaling``: MS dense, MS GMRES, ms-mbe and sm-mbe against N on grid farms (see :func:`cost_benchmark`).
+
+    The full run (20 frequencies, N = 5-40) also writes :data:`PLOT_PATH`; the table scales its
+    times x 10 to 200 frequencies (the cost is linear in the frequency count).
+    """
+    cfg = QUICK if quick else FULL
+    rows, timed = cost_benchmark(cfg["ns"], cfg["n_omega"], cfg["dense_max"])
+    if quick:
+        return {"rows": rows}
+    plot = plot_cost(timed, PLOT_PATH, cfg["n_omega"])
+    scale = 200 / cfg["n_omega"]
+    text = (f"Times for 200 frequencies: the {cfg['n_omega']}-frequency run x {scale:g}. "
+            f"Plot: `{plot.relative_to(plot.parents[1])}`.\n\n" + cost_table(timed, scale))
+    return {"rows": rows, "text": text}
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -119,9 +221,10 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     ns = tuple(int(v) for v in args.ns.split(","))
     print(f"load at start: {Path('/proc/loadavg').read_text().strip()}", flush=True)
-    ms_scaling_benchmark(ns, args.n_omega, args.dense_max,
-                         lambda row: print(f"{row['name']:<58} {row['value']:12.4g} {row['unit']:<3} {row['note']}",
-                                           flush=True))
+    def show(row: dict) -> None:
+        print(f"{row['name']:<58} {row['value']:12.4g} {row['unit']:<3} {row['note']}", flush=True)
+
+    cost_benchmark(ns, args.n_omega, args.dense_max, progress=show)
     print(f"load at end: {Path('/proc/loadavg').read_text().strip()}", flush=True)
 
 

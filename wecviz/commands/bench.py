@@ -9,7 +9,7 @@ HELP = "Run benchmark sections (e.g. hydro), print a table or JSON, optionally u
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Register the sub-command's options."""
-    parser.add_argument("sections", nargs="*", metavar="SECTION", help="section names (default: all)")
+    parser.add_argument("sections", nargs="*", metavar="SECTION", help="section names (default: all but scaling, which runs for minutes)")
     parser.add_argument("--json", action="store_true", help="print JSON instead of a table")
     parser.add_argument("--write-docs", action="store_true", help="rewrite the sections in docs/benchmarks.md")
     parser.add_argument("--quick", action="store_true",
