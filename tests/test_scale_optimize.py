@@ -146,3 +146,14 @@ def test_evaluate_prints_the_trust_line_and_json(capsys):
     verdict = json.loads(capsys.readouterr().out)["fast_path"]
     assert verdict["trusted"] is True and 0 < verdict["estimated_error"] < verdict["tolerance"]
     assert verdict["min_spacing_m"] == pytest.approx(30.0) and verdict["method"] == "ms-mbe"
+
+
+def test_refine_polishes_a_grid_problem_by_finite_differences():
+    from wecviz.optimize.refine import refine
+
+    spec = study_spec("L")
+    problem = FarmProblem(FakeEvaluator(), spec, baseline=study_baseline(spec, 20), layout_encoding="grid")
+    x0 = (problem.xl + problem.xu) / 2
+    res = refine(problem, x0, maxiter=3)
+    assert res.gradient == "finite-difference" and res.feasible
+    assert res.p_v_refined >= res.p_v_ga
