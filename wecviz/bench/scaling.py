@@ -58,7 +58,11 @@ PLOT_PATH = Path(__file__).resolve().parents[2] / "docs" / "benchmarks_cost_vs_n
 
 
 def _solver(path: str) -> Callable:
-    """``solve(x, y, omega) -> (A, B, F)`` of one path (MBE providers fresh, so no pair cache is shared across N)."""
+    """``solve(x, y, omega) -> (A, B, F, coefficients)`` of one path.
+
+    ms-mbe gets fresh pair terms at each call, so no pair cache is shared across N (within one
+    farm its per-distance cache stays: a grid has far fewer distinct pair distances than pairs).
+    """
     from wecviz.hydro.interaction import solve_array
 
     if path in ("direct", "iterative"):
@@ -69,10 +73,10 @@ def _solver(path: str) -> Callable:
     from wecviz.hydro.mbe import MSTerms
     from wecviz.hydro.providers import MBEProvider, get_provider
 
-    terms = MSTerms() if path == "ms-mbe" else get_provider("sm-mbe").terms
-    provider = MBEProvider(terms, path, spread=False)
+    surrogate = get_provider("sm-mbe").terms if path == "sm-mbe" else None
 
     def mbe(x, y, omega):
+        provider = MBEProvider(MSTerms() if surrogate is None else surrogate, path, spread=False)
         c = provider.batch(np.array([RADIUS]), np.array([DRAFT]), x[None, :], y[None, :], omega, BETA).as_double()
         return c.added_mass[0], c.radiation_damping[0], c.excitation_force[0], None
     return mbe
