@@ -12,9 +12,8 @@ from wecviz.cli import main
 from wecviz.commands.evaluate import fast_path
 from wecviz.design import PAPER_BOUNDS, FarmDesign
 from wecviz.optimize.grid_encoding import GridEncoding, grid_baseline_layout
-from wecviz.optimize.problems import FarmProblem
+from wecviz.optimize.problems import FarmProblem, study_spec
 from wecviz.optimize.studies import StudyRequest, study_baseline
-from wecviz.optimize.problems import study_spec
 
 DESIGN = "tests/data/design_near_symmetrical.json"
 

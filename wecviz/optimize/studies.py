@@ -26,9 +26,16 @@ import numpy as np
 
 from wecviz.files import write_text_atomic
 from wecviz.hydro._threads import single_threaded_torch
-from wecviz.optimize.pipeline import optimise
 from wecviz.optimize.grid_encoding import grid_baseline_layout
-from wecviz.optimize.problems import LAYOUT_ENCODINGS, OBJECTIVES, FarmProblem, PopulationEvaluator, StudySpec, study_spec
+from wecviz.optimize.pipeline import optimise
+from wecviz.optimize.problems import (
+    LAYOUT_ENCODINGS,
+    OBJECTIVES,
+    FarmProblem,
+    PopulationEvaluator,
+    StudySpec,
+    study_spec,
+)
 from wecviz.optimize.refine import refine
 from wecviz.optimize.results import CheckOutcome, GAOutcome, StudyResult, StudyTimings, jsonable, versions
 from wecviz.optimize.runner import GASettings, GenerationEvent
