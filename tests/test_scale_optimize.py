@@ -104,6 +104,8 @@ def test_bad_n_exits_2_naming_n_before_the_ga(value, monkeypatch, capsys):
 def test_bad_encoding_exits_2(capsys):
     assert main(["optimize", "--study", "L", "--encoding", "polar"]) == 2
     assert "--encoding" in capsys.readouterr().err
+    assert main(["optimize", "--study", "P", "--encoding", "grid"]) == 2
+    assert "--encoding" in capsys.readouterr().err
 
 
 def test_cli_optimize_n20_uses_the_grid_encoding(tmp_path, monkeypatch, capsys):

@@ -150,6 +150,9 @@ def request_from_args(args: argparse.Namespace):
     encoding = args.encoding
     if encoding not in ("auto", *LAYOUT_ENCODINGS):
         raise UsageError("--encoding", f"{encoding!r} is not one of auto, {', '.join(LAYOUT_ENCODINGS)}")
+    if encoding == "grid" and not spec.layout:
+        raise UsageError("--encoding", f"study {args.study.upper()} does not optimise the layout, so --encoding "
+                         "would be ignored; use a study with L (I, II, III, L, LP, PCL)")
     if encoding == "auto":
         encoding = "grid" if spec.layout and n_devices > XY_ENCODING_MAX_N else "xy"
     return StudyRequest(
