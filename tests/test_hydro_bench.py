@@ -46,7 +46,7 @@ def test_against_is_for_the_browser_section_only(capsys):
 
 
 def test_sections_and_docs_path():
-    assert list(bench.SECTIONS) == ["hydro", "surrogate", "evaluate", "optimize", "dashboard", "browser"]
+    assert list(bench.SECTIONS) == ["hydro", "surrogate", "evaluate", "optimize", "dashboard", "browser", "scaling"]
     titles = {s.title for s in bench.SECTIONS.values()}
     headings = {line[3:] for line in bench.DOCS_PATH.read_text().splitlines() if line.startswith("## ")}
     assert titles <= headings  # --write-docs rewrites the existing sections, never appends new ones

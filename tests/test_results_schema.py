@@ -28,7 +28,8 @@ surrogate terms carried through the solve, four orders of magnitude below the su
 
 ADDED_KEYS = frozenset({"max_significant_relative_heave_over_draft", "device_max_significant_relative_heave_m",
                         "max_significant_pto_stroke_m", "significant_relative_heave_m",  # issue 15: relative motion
-                        "warnings", "q_factor_note"})  # issue 12: plausibility warnings
+                        "warnings", "q_factor_note",  # issue 12: plausibility warnings
+                        "fast_path"})  # issue 14: the trust verdict of ms-mbe / sm-mbe against MS
 """Top-level keys added to the evaluate JSON after the before files were recorded."""
 
 

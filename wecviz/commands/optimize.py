@@ -10,12 +10,13 @@ from typing import TYPE_CHECKING
 from wecviz.bookkeeping import BOOKKEEPINGS
 from wecviz.cli import UsageError
 from wecviz.commands._args import choice, integer, n_omega, number, output_folder
-from wecviz.design import PRESCRIBED_LAYOUTS, DesignError
+from wecviz.design import DesignError
 from wecviz.hydro.providers import METHODS
+from wecviz.optimize import studies  # run_study, make_evaluator, refine_record: looked up at call time
 from wecviz.optimize.baselines import layout_percentile, plot_percentile, plot_sensitivity, sensitivity_map
-from wecviz.optimize.problems import OBJECTIVES, study_spec
+from wecviz.optimize.problems import LAYOUT_ENCODINGS, OBJECTIVES, study_spec
 from wecviz.optimize.results import jsonable, read_result
-from wecviz.optimize.studies import StudyRequest, make_evaluator, refine_record, run_study, single_threaded_torch
+from wecviz.optimize.studies import MAX_STUDY_DEVICES, StudyRequest, single_threaded_torch
 from wecviz.sites import SCENARIOS, SITE_IDS
 
 if TYPE_CHECKING:
@@ -37,6 +38,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         choices=("farm", "device"),
         default=None,
         help="control level for toolboxes with C (default: farm; I/II/III fix their own)",
+    )
+    parser.add_argument("--n", default="5", help="number of devices (default 5, the paper's; 2-200)")
+    parser.add_argument(
+        "--encoding",
+        default="auto",
+        help="layout variables: xy (per-device x, y), grid (grid plus offsets) or auto "
+        f"(default: grid above {XY_ENCODING_MAX_N} devices)",
     )
     parser.add_argument("--site", default="NAWC24", help="site id: NAWC24, NAEC8, PI14, N46229 (default NAWC24)")
     parser.add_argument("--scenario", default="hist", help="climate scenario: hist, rcp45, rcp85 (default hist)")
@@ -110,6 +118,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
+XY_ENCODING_MAX_N: int = 10
+"""Largest farm for which ``--encoding auto`` keeps the per-device x, y encoding."""
 MAX_POP: int = 10000
 """Largest GA population the CLI accepts."""
 MAX_GENS: int = 100000
@@ -154,6 +164,15 @@ def request_from_args(args: argparse.Namespace):
         raise UsageError("--control", f"study {args.study.upper()} does not optimise the control, so --control "
                          "would be ignored; use a study with C (II, III, C, PC, PCL)")
     limit_kw = _positive(args.power_limit_kw, "--power-limit-kw")
+    n_devices = _int(args.n, "--n", 2, MAX_STUDY_DEVICES)
+    encoding = args.encoding
+    if encoding not in ("auto", *LAYOUT_ENCODINGS):
+        raise UsageError("--encoding", f"{encoding!r} is not one of auto, {', '.join(LAYOUT_ENCODINGS)}")
+    if encoding == "grid" and not spec.layout:
+        raise UsageError("--encoding", f"study {args.study.upper()} does not optimise the layout, so --encoding "
+                         "would be ignored; use a study with L (I, II, III, L, LP, PCL)")
+    if encoding == "auto":
+        encoding = "grid" if spec.layout and n_devices > XY_ENCODING_MAX_N else "xy"
     return StudyRequest(
         site=args.site,
         study=args.study.upper(),
@@ -173,11 +192,13 @@ def request_from_args(args: argparse.Namespace):
         device_power_limit_w=None if limit_kw is None else 1e3 * limit_kw,
         n_omega=None if args.n_omega is None else n_omega(args.n_omega),
         bookkeeping=bookkeeping,
+        n_devices=n_devices,
+        layout_encoding=encoding,
     )
 
 
 def result_path(out_dir: str, request) -> str:
-    """``OUT/optimize-<study>-<site>-<scenario>-<method>[-nw<N>][-<limits>]-pop<P>-gen<G>-seed<S>.json``.
+    """``OUT/optimize-<study>-<site>-<scenario>-<method>[-n<N>][-grid][-nw<N>][-<limits>]-pop<P>-gen<G>-seed<S>.json``.
 
     ``<study>`` carries the control level of toolboxes with C (``PC-device``); a non-default
     objective, the toolbox bookkeeping and the constraints are added (``-aep``, ``-toolbox``,
@@ -186,7 +207,9 @@ def result_path(out_dir: str, request) -> str:
     from pathlib import Path
 
 
-    extra = "" if request.n_omega is None else f"-nw{request.n_omega}"
+    extra = "" if request.n_devices == 5 else f"-n{request.n_devices}"
+    extra += "-grid" if request.layout_encoding == "grid" else ""
+    extra += "" if request.n_omega is None else f"-nw{request.n_omega}"
     extra += "" if request.objective == "p_v" else f"-{request.objective}"
     extra += "" if request.bookkeeping == "physical" else f"-{request.bookkeeping}"
     extra += "" if request.heave_limit is None else f"-heave{request.heave_limit:g}"
@@ -229,7 +252,7 @@ def _ga_record(args: argparse.Namespace, request) -> tuple[StudyResult, bool]:
 
     def work() -> None:
         try:
-            box["record"] = run_study(request, on_generation=on_generation, stop_event=stop)
+            box["record"] = studies.run_study(request, on_generation=on_generation, stop_event=stop)
         except BaseException as exc:  # noqa: BLE001 -- re-raised in the main thread
             box["error"] = exc
         finally:
@@ -288,7 +311,7 @@ def _baselines(args: argparse.Namespace, opts: dict, request, record: StudyResul
 
     design = record.design
     n_omega = request.n_omega if opts["n_omega"] is None else opts["n_omega"]
-    evaluator = make_evaluator(request.site, request.scenario, args.baseline_method, n_omega)
+    evaluator = studies.make_evaluator(request.site, request.scenario, args.baseline_method, n_omega)
     stem = Path(result_path(out_dir, request)).stem + ("" if n_omega is None else f"-bnw{n_omega}")
     out: dict = {"method": args.baseline_method, "n_omega": n_omega}
     if "percentile" in opts:
@@ -351,21 +374,22 @@ def run(args: argparse.Namespace) -> int:
     if args.from_result is not None:
         record = _read_from(args.from_result)
         s = record.settings
-        keep = ("site", "scenario", "study", "control", "seed", "n_omega", "pop_size", "n_gen")
+        keep = ("site", "scenario", "study", "control", "seed", "n_omega", "pop_size", "n_gen", "n_devices",
+                "layout_encoding")
         keep += () if args.method else ("method",)
         keep += () if args.bookkeeping else ("bookkeeping",)
         try:
             request = dataclasses.replace(request, **{k: s[k] for k in keep if k in s})
         except (TypeError, ValueError) as exc:
             raise UsageError(f"{args.from_result}: settings", str(exc)) from None
-    n_devices = record.design.n if record else len(PRESCRIBED_LAYOUTS["near-symmetrical"][0])
+    n_devices = record.design.n if record else request.n_devices
     baselines = baseline_options(args, n_devices)
     interrupted = False
     if record is None:
         record, interrupted = _ga_record(args, request)
     elif args.refine:
         with single_threaded_torch():
-            record = refine_record(record, request)
+            record = studies.refine_record(record, request)
     if baselines is not None and not interrupted:
         record = record.replace(baselines=jsonable(_baselines(args, baselines, request, record, args.out)))
     path = record.write(result_path(args.out, request))

@@ -4,7 +4,10 @@ Decision vector (only the blocks of the chosen toolbox are present, in this orde
 
 * plant ``P``: R (m), AR = R / D (-);
 * control ``C``: farm level B, K (N s/m, N/m) or device level B_1..B_n, K_1..K_n;
-* layout ``L``: x_2..x_n, y_2..y_n (m); device 1 stays at the origin.
+* layout ``L``: x_2..x_n, y_2..y_n (m); device 1 stays at the origin. With
+  ``layout_encoding="grid"`` the layout block is instead a staggered grid plus small per-device
+  offsets (:class:`~wecviz.optimize.grid_encoding.GridEncoding`), feasible by construction:
+  the encoding for farms of 20-50 devices.
 
 Variables that are not optimised come from a baseline :class:`~wecviz.design.FarmDesign`.
 Bounds are the seed paper's Table 1 (:data:`wecviz.design.PAPER_BOUNDS`). Inequality
@@ -40,9 +43,11 @@ from pymoo.core.problem import Problem
 from wecviz.arrays import array_namespace, as_array
 from wecviz.bookkeeping import PHYSICAL, Bookkeeping, get_bookkeeping
 from wecviz.design import FIXED_PTO_DAMPING, FIXED_PTO_STIFFNESS, PAPER_BOUNDS, DesignBounds, FarmDesign
+from wecviz.optimize.grid_encoding import GridEncoding
 
 __all__ = [
     "CONTROL_LEVELS",
+    "LAYOUT_ENCODINGS",
     "OBJECTIVES",
     "PENALTY",
     "STUDIES",
@@ -72,6 +77,8 @@ _METRIC_OF: dict[tuple[str, bool], str] = {
     ("farm_power", True): "objective_toolbox_mw",
 }
 """(objective, booked as the toolbox) -> the PopulationMetrics field maximised."""
+LAYOUT_ENCODINGS: tuple[str, ...] = ("xy", "grid")
+"""Layout variables: per-device x, y (the paper's) or grid plus offsets (scales to 20-50 devices)."""
 
 PENALTY: float = 1.0e30
 """F assigned to individuals that are not evaluated (geometrically infeasible) or whose evaluation failed."""
@@ -241,6 +248,7 @@ class FarmProblem(Problem):
         bookkeeping: ``"physical"`` (default) or ``"toolbox"`` (or a
             :class:`~wecviz.bookkeeping.Bookkeeping`): the objective as the reference toolbox books
             it; the evaluator must have been built with the same bookkeeping.
+        layout_encoding: one of :data:`LAYOUT_ENCODINGS` (used when the spec optimises the layout).
     """
 
     def __init__(
@@ -255,8 +263,11 @@ class FarmProblem(Problem):
         relative_heave_limit: float | None = None,
         stroke_limit_m: float | None = None,
         bookkeeping: str | Bookkeeping = "physical",
+        layout_encoding: str = "xy",
     ) -> None:
         spec = study_spec(spec) if isinstance(spec, str) else spec
+        if layout_encoding not in LAYOUT_ENCODINGS:
+            raise ValueError(f"layout_encoding: {layout_encoding!r} is not one of {', '.join(LAYOUT_ENCODINGS)}")
         if objective not in OBJECTIVES:
             raise ValueError(f"objective: {objective!r} is not one of {', '.join(OBJECTIVES)}")
         self.bookkeeping = get_bookkeeping(bookkeeping)
@@ -298,6 +309,8 @@ class FarmProblem(Problem):
         self.device_power_limit_w = device_power_limit_w
         self.design_bounds = bounds
         self.n_devices = n = baseline.n
+        self.grid_encoding = GridEncoding(n, bounds) if spec.layout and layout_encoding == "grid" else None
+        self.layout_encoding = layout_encoding if spec.layout else "xy"
 
         names: list[str] = []
         lo: list[float] = []
@@ -320,7 +333,10 @@ class FarmProblem(Problem):
                     add(f"pto_damping[{i}]", bounds.pto_damping)
                 for i in range(n):
                     add(f"pto_stiffness[{i}]", bounds.pto_stiffness)
-        if spec.layout:
+        if self.grid_encoding is not None:
+            for name, rng in self.grid_encoding.variables:
+                add(name, rng)
+        elif spec.layout:
             for i in range(1, n):
                 add(f"x[{i}]", bounds.x_range(n))
             for i in range(1, n):
@@ -365,7 +381,11 @@ class FarmProblem(Problem):
             else:
                 damping, stiffness = X[:, col : col + n] * 1.0, X[:, col + n : col + 2 * n] * 1.0
                 col += 2 * n
-        if self.spec.layout:
+        if self.grid_encoding is not None:
+            if xp is not np:
+                raise ValueError("layout_encoding: the grid encoding is numpy only (no autograd); use 'xy'")
+            x, y = self.grid_encoding.positions(X[:, col:], radius)
+        elif self.spec.layout:
             zero = _constant(xp, [0.0], P)
             x = _hstack(xp, [zero, X[:, col : col + n - 1]])
             y = _hstack(xp, [zero, X[:, col + n - 1 : col + 2 * (n - 1)]])
@@ -381,6 +401,8 @@ class FarmProblem(Problem):
         """
         if design.n != self.n_devices:
             raise ValueError(f"design: has {design.n} devices, the problem has {self.n_devices}")
+        if self.grid_encoding is not None:
+            raise ValueError("design: the grid encoding cannot encode an arbitrary layout; use layout_encoding='xy'")
         out: list[float] = []
         if self.spec.plant:
             out += [design.radius, design.aspect_ratio]
@@ -477,7 +499,7 @@ class FarmProblem(Problem):
         evaluator attribute ``differentiable`` overrides this, e.g. for torch test terms). The
         torch path books physically, so a toolbox-booked problem has none (finite differences).
         """
-        if self.bookkeeping != PHYSICAL:
+        if self.bookkeeping != PHYSICAL or self.grid_encoding is not None:
             return False
         has_path = callable(getattr(self.evaluator, "evaluate_tensors", None))
         flag = getattr(self.evaluator, "differentiable", None)
