@@ -6,7 +6,17 @@ import math
 import numpy as np
 import pytest
 
-from wecviz.design import PAPER_BOUNDS, PRESCRIBED_LAYOUTS, DesignError, FarmDesign, Violation, designs_from_json
+from wecviz.design import (
+    PAPER_BOUNDS,
+    PRESCRIBED_LAYOUTS,
+    DesignError,
+    FarmDesign,
+    Violation,
+    designs_from_json,
+    grid_layout,
+    layout_pitch,
+    staggered_layout,
+)
 
 
 def feasible() -> FarmDesign:
@@ -111,5 +121,34 @@ def test_json_rejects_unknown_and_inconsistent_fields():
         FarmDesign.from_dict(missing)
     with pytest.raises(DesignError, match=r"design 1: unknown field"):
         designs_from_json(json.dumps([data, {**data, "foo": 1}]))
-    with pytest.raises(ValueError, match="layout"):
-        FarmDesign.from_layout("grid")
+
+
+@pytest.mark.parametrize("name", ["grid", "staggered"])
+@pytest.mark.parametrize("n", [1, 2, 7, 20, 50])
+def test_scalable_layouts_fit_the_box_that_grows_with_n(name, n):
+    d = FarmDesign.from_layout(name, n=n, radius=3.0)
+    assert d.n == n and (d.x[0], d.y[0]) == (0.0, 0.0)
+    assert d.violations() == []  # inside x in [0, L], y in [-L, L] with L = 0.5 sqrt(20000 n), spacing kept
+    if n > 1:
+        p = d.positions()
+        dist = np.hypot(*(p[:, None, :] - p[None, :, :]).transpose(2, 0, 1))
+        assert np.min(dist[np.triu_indices(n, 1)]) == pytest.approx(30.0)
+
+
+def test_staggered_rows_are_shifted_by_half_a_pitch_and_large_radii_widen_the_pitch():
+    x, y = staggered_layout(20, 30.0)
+    rows = sorted(set(y))
+    assert len(rows) == 5 and rows[1] - rows[0] == pytest.approx(30.0 * np.sqrt(3) / 2)
+    assert min(xi for xi, yi in zip(x, y) if yi == rows[1]) == pytest.approx(15.0)
+    assert grid_layout(20, 30.0) != (x, y)
+    big = FarmDesign.from_layout("grid", n=50, radius=10.0)
+    assert layout_pitch(10.0) == pytest.approx(45.0) and big.violations() == []
+
+
+def test_layout_names_and_bad_n_are_named():
+    with pytest.raises(ValueError, match="n: the layout 'row' is defined for 5 devices"):
+        FarmDesign.from_layout("row", n=6)
+    with pytest.raises(ValueError, match="n: number of devices"):
+        FarmDesign.from_layout("grid", n=0)
+    with pytest.raises(ValueError, match="layout: unknown name .*staggered"):
+        FarmDesign.from_layout("hexagon", n=6)

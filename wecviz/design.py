@@ -390,17 +390,25 @@ class FarmDesign:
     def from_layout(cls, name: str, n: int = 5, radius: float = 3.0, draft: float = 0.5,
                     pto_damping: float = FIXED_PTO_DAMPING, pto_stiffness: float = FIXED_PTO_STIFFNESS,
                     depth: float = DEPTH, beta: float = BETA) -> FarmDesign:
-        """A prescribed layout of the reference toolbox with farm-wide control.
+        """A prescribed layout with farm-wide control: one of the reference toolbox's 5-WEC
+        layouts (:data:`PRESCRIBED_LAYOUTS`) or a grid / staggered rows of any ``n``
+        (:data:`SCALABLE_LAYOUTS`, pitch :func:`layout_pitch` of ``radius``).
 
         Defaults: R = 3 m, D = 0.5 m (AR = 6, the paper's NAWC24 optimum) and the
         paper's fixed control (:data:`FIXED_PTO_DAMPING`, :data:`FIXED_PTO_STIFFNESS`).
         """
-        if name not in PRESCRIBED_LAYOUTS:
-            raise ValueError(f"layout: unknown name {name!r}; choose one of {', '.join(PRESCRIBED_LAYOUTS)}")
-        x, y = PRESCRIBED_LAYOUTS[name]
-        if n != len(x):
-            raise ValueError(f"n: the prescribed layouts are defined for {len(x)} devices, got n={n}")
-        return cls(radius=radius, draft=draft, x=x, y=y, pto_damping=(pto_damping,) * n,
+        if name in SCALABLE_LAYOUTS:
+            if int(n) != n or n < 1:
+                raise ValueError(f"n: number of devices must be an integer >= 1, got {n}")
+            x, y = SCALABLE_LAYOUTS[name](int(n), layout_pitch(radius))
+        elif name in PRESCRIBED_LAYOUTS:
+            x, y = PRESCRIBED_LAYOUTS[name]
+            if n != len(x):
+                raise ValueError(f"n: the layout {name!r} is defined for {len(x)} devices, got n={n}; "
+                                 f"for any n use {' or '.join(SCALABLE_LAYOUTS)}")
+        else:
+            raise ValueError(f"layout: unknown name {name!r}; choose one of {', '.join(LAYOUT_NAMES)}")
+        return cls(radius=radius, draft=draft, x=tuple(x), y=tuple(y), pto_damping=(pto_damping,) * n,
                    pto_stiffness=(pto_stiffness,) * n, depth=depth, beta=beta)
 
 
@@ -421,6 +429,57 @@ PRESCRIBED_LAYOUTS: dict[str, tuple[tuple[float, ...], tuple[float, ...]]] = {
 ``far-symmetrical`` lies outside the paper's layout box (it is the reference
 for negligible interaction, q -> 1), so it reports box violations.
 """
+
+
+LAYOUT_PITCH = 30.0
+"""Centre spacing (m) of the grid and staggered layouts for small radii (the 5-WEC row's 30 m)."""
+
+
+def layout_pitch(radius: float) -> float:
+    """Pitch (m) of the grid and staggered layouts: 30 m, or 1.5 x the minimum spacing when larger."""
+    return max(LAYOUT_PITCH, 1.5 * PAPER_BOUNDS.min_spacing(radius))
+
+
+def _row_offsets(rows: int) -> list[int]:
+    """Row indices 0, 1, -1, 2, -2, ... (``rows`` of them): rows centred on y = 0, WEC 0's row first."""
+    return [0] + [s * k for k in range(1, rows) for s in (1, -1)][: rows - 1]
+
+
+def _rows_layout(n: int, pitch: float, stagger: bool) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """n devices in rows along x, ceil(sqrt(n / 2)) per row (the box is twice as tall as wide), rows
+    centred on y = 0 and filled from WEC 0 at the origin outwards; ``stagger``: every other row shifted
+    by pitch / 2 along x and rows pitch sqrt(3) / 2 apart (a triangular lattice, all neighbours at pitch)."""
+    if not pitch > 0:
+        raise ValueError(f"pitch: must be > 0 m, got {pitch}")
+    per_row = max(1, math.ceil(math.sqrt(n / 2.0)))
+    rows = math.ceil(n / per_row)
+    row_gap = pitch * math.sqrt(3.0) / 2.0 if stagger else pitch
+    xs: list[float] = []
+    ys: list[float] = []
+    for j in _row_offsets(rows):
+        shift = 0.5 * pitch if stagger and j % 2 else 0.0
+        for i in range(per_row):
+            if len(xs) < n:
+                xs.append(round(shift + i * pitch, 6))
+                ys.append(round(j * row_gap, 6))
+    return tuple(xs), tuple(ys)
+
+
+def grid_layout(n: int, pitch: float) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """x, y (m) of ``n`` devices on a square grid of ``pitch`` (m), WEC 0 at the origin (:func:`_rows_layout`)."""
+    return _rows_layout(n, pitch, stagger=False)
+
+
+def staggered_layout(n: int, pitch: float) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """x, y (m) of ``n`` devices in staggered rows (triangular lattice of side ``pitch``, m), WEC 0 at the origin."""
+    return _rows_layout(n, pitch, stagger=True)
+
+
+SCALABLE_LAYOUTS: dict[str, Any] = {"grid": grid_layout, "staggered": staggered_layout}
+"""Prescribed layouts for any n: name -> function (n, pitch in m) -> (x, y) in m."""
+
+LAYOUT_NAMES: tuple[str, ...] = (*PRESCRIBED_LAYOUTS, *SCALABLE_LAYOUTS)
+"""Every name :meth:`FarmDesign.from_layout` takes."""
 
 
 def parse_json(text: str) -> Any:
@@ -459,7 +518,9 @@ __all__ = [
     "FIXED_PTO_DAMPING",
     "FIXED_PTO_STIFFNESS",
     "PAPER_BOUNDS",
+    "LAYOUT_NAMES",
     "PRESCRIBED_LAYOUTS",
+    "SCALABLE_LAYOUTS",
     "SCHEMA",
     "DesignBounds",
     "DesignError",
@@ -467,5 +528,8 @@ __all__ = [
     "Violation",
     "designs_from_data",
     "designs_from_json",
+    "grid_layout",
+    "layout_pitch",
     "parse_json",
+    "staggered_layout",
 ]
