@@ -141,7 +141,7 @@ def test_staggered_rows_are_shifted_by_half_a_pitch_and_large_radii_widen_the_pi
     assert len(rows) == 5 and rows[1] - rows[0] == pytest.approx(30.0 * np.sqrt(3) / 2)
     assert min(xi for xi, yi in zip(x, y) if yi == rows[1]) == pytest.approx(15.0)
     assert grid_layout(20, 30.0) != (x, y)
-    big = FarmDesign.from_layout("grid", n=50, radius=10.0)
+    big = FarmDesign.from_layout("grid", n=50, radius=10.0, draft=2.0)
     assert layout_pitch(10.0) == pytest.approx(45.0) and big.violations() == []
 
 
