@@ -257,7 +257,8 @@ class CountingEvaluator:
             p_v_kw_per_m3=dev_p.sum() / 1e3 / vol * (1 + 0.001 * inter), farm_power_w=dev_p.sum(),
             farm_power_delivered_w=0.745 * dev_p.sum(),
             aep_mwh=dev_p.sum() * 8.76e-3, q_factor=float(q_dev.mean()), device_power_w=dev_p,
-            device_q_factor=q_dev, max_significant_heave_over_draft=0.3 / d.draft, omega=omega,
+            device_q_factor=q_dev, max_significant_heave_over_draft=0.3 / d.draft,
+            max_significant_relative_heave_over_draft=0.2 / d.draft, max_significant_pto_stroke_m=0.3, omega=omega,
             power_spectrum_w=np.outer(np.exp(-(omega - 1.0) ** 2), dev_p) / 10.0,
             p_v_std_kw_per_m3=0.01 if self.method == "sm-mbe" else None, method=self.method)
 

@@ -114,11 +114,18 @@ def test_fit_aspect_keeps_equal_metres_per_pixel():
     assert (x1 - x0) / 200 == pytest.approx((y1 - y0) / 400) and x1 - x0 == pytest.approx(100.0)
 
 
-def test_heave_card_warns_above_the_linear_range(session):
+def test_heave_card_shows_relative_heave_and_warns_above_the_linear_range(session):
     m = session.model
-    assert m.summary()["heave"] < 1.0 and "Above the linear-theory range" not in cards_html(m)
-    m.param.update(metrics=SimpleNamespace(**{**vars(m.metrics), "max_significant_heave_over_draft": 14.6}))
-    assert "Above the linear-theory range: significant heave is 14.6 × the draft" in cards_html(m)
+    assert m.summary()["heave"] == pytest.approx(0.2 / m.draft) and 0.2 / m.draft < 1.0  # relative heave / D
+    assert m.summary()["stroke"] == pytest.approx(0.3)
+    cards = cards_html(m)
+    assert "Above the linear-theory range" not in cards and "Worst relative heave/D" in cards
+    assert 'data-key="stroke"' in cards and "Worst significant stroke" in cards
+    m.param.update(metrics=SimpleNamespace(**{**vars(m.metrics), "max_significant_relative_heave_over_draft": 14.6}))
+    assert "significant heave relative to the wave is 14.6 × the draft" in cards_html(m)
+    m.param.update(metrics=SimpleNamespace(**{**vars(m.metrics), "max_significant_relative_heave_over_draft": 0.9,
+                                              "max_significant_heave_over_draft": 14.6}))
+    assert "Above the linear-theory range" not in cards_html(m)  # riding the waves is not a warning
 
 
 def test_absorbed_and_delivered_power_are_labelled(session):

@@ -258,6 +258,14 @@ class FarmDesign:
         """Device centres as an (n, 2) array (m)."""
         return np.column_stack([self.x, self.y])
 
+    def smallest_spacing(self) -> float:
+        """Smallest centre-to-centre distance (m); inf for one device."""
+        if self.n < 2:
+            return math.inf
+        pos = self.positions()
+        dist = np.hypot(*(pos[:, None, :] - pos[None, :, :]).transpose(2, 0, 1))
+        return float(dist[np.triu_indices(self.n, 1)].min())
+
     def replace(self, **changes: Any) -> FarmDesign:
         """A copy with some fields changed (same semantics as dataclasses.replace)."""
         data = {name: getattr(self, name) for name in _FIELDS}

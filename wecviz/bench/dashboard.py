@@ -1,4 +1,4 @@
-"""``wecviz bench dashboard``: server-side cost of a drag (no browser), 5 WECs, sm-mbe.
+"""``wecviz bench dashboard``: server-side cost of a drag (no browser), 5 and 50 WECs, sm-mbe.
 
 The dashboard (Panel, HoloViews, Bokeh, param) is imported inside the section function, so
 the rest of ``wecviz bench`` runs without those packages installed.
@@ -18,21 +18,34 @@ TEXT = ("Target: <= 150 ms server-side for a drag with sm-mbe. The callback is d
         "10-session load test: see docs/dashboard.md.")
 
 
+LARGE_FARM = 50
+"""WECs of the large-farm rows (the dashboard's largest farm, on a grid)."""
+
+
 def bench_dashboard(quick: bool = False) -> dict:
-    """Median of 9 drags (quick: 2) of one WEC in a 5-WEC session."""
+    """Median of 9 drags (quick: 2) of one WEC in a 5-WEC session and in a 50-WEC grid."""
     n = 2 if quick else 9
-    r = drag_times(n)
-    note = f"median of {n}, {r['method']}, 5 WECs, NAWC24 hist"
-    return {"rows": [
-        {"name": "drag -> metrics + all Layout-tab views (server callback)", "value": r["full_ms"],
-         "unit": "ms", "note": note},
-        {"name": "drag -> metrics (FarmModel.set_positions)", "value": r["model_ms"], "unit": "ms", "note": note},
-        {"name": "of which FarmEvaluator.evaluate", "value": r["evaluate_ms"], "unit": "ms", "note": note},
-    ], "text": TEXT}
+    rows = []
+    for wecs in (5, LARGE_FARM):
+        r = drag_times(n, wecs)
+        note = f"median of {n}, {r['method']}, {wecs} WECs{' (grid)' if wecs != 5 else ''}, NAWC24 hist"
+        suffix = "" if wecs == 5 else f", {wecs} WECs"
+        rows += [
+            {"name": f"drag -> metrics + all Layout-tab views (server callback){suffix}", "value": r["full_ms"],
+             "unit": "ms", "note": note},
+            {"name": f"drag -> metrics (FarmModel.set_positions){suffix}", "value": r["model_ms"], "unit": "ms",
+             "note": note},
+            {"name": f"of which FarmEvaluator.evaluate{suffix}", "value": r["evaluate_ms"], "unit": "ms", "note": note},
+        ]
+    return {"rows": rows, "text": TEXT}
 
 
-def drag_times(n: int = 9) -> dict[str, float]:
-    """Median times (ms) of ``n`` drags: the full server callback, the model alone, the evaluation alone."""
+def drag_times(n: int = 9, wecs: int = 5) -> dict[str, float]:
+    """Median times (ms) of ``n`` drags: the full server callback, the model alone, the evaluation alone.
+
+    5 WECs: the default near-symmetrical layout, WEC 4 dragged around (70, -40) m; other ``wecs``:
+    the grid layout, its last WEC dragged to open water beside the grid (60 % of the box's half-width).
+    """
     from wecviz.dashboard import backend  # optional dependencies: this section only
     from wecviz.dashboard.session import DashboardSession
 
@@ -41,21 +54,27 @@ def drag_times(n: int = 9) -> dict[str, float]:
     s = DashboardSession(method=method, auto_exact=False, evaluation="sync")
     s.template()
     m = s.model
+    if wecs != 5:
+        m.n_wecs = wecs
+        m.apply_layout("grid")
+    moved, (x0, y0) = (4, (70.0, -40.0)) if wecs == 5 else (wecs - 1, (0.6 * backend.box_half_width(wecs), 0.0))
     ev = m.evaluator()
     full, model_only, evaluate = [], [], []
     for k in range(n):
         xs, ys = list(m.x), list(m.y)
-        xs[4], ys[4] = 70.0 + 4.0 * k, -40.0 - 3.0 * k
+        xs[moved], ys[moved] = x0 + 4.0 * k, y0 - 3.0 * k
         t0 = time.perf_counter()
         s.layout.layout_map.drop(xs, ys)  # map source -> model -> metrics -> every Layout-tab view
         full.append(time.perf_counter() - t0)
-        xs[4] += 1.0
+        xs[moved] += 1.0
         t0 = time.perf_counter()
         m.set_positions(xs, ys)  # the model alone (violations + evaluation + params)
         model_only.append(time.perf_counter() - t0)
         t0 = time.perf_counter()
         ev.evaluate(m.design)
         evaluate.append(time.perf_counter() - t0)
+    if m.design is None or len(m.design.x) != wecs or m.message:
+        raise RuntimeError(f"dashboard bench: the {wecs}-WEC drags were not accepted ({m.message or 'no design'})")
     s.close()
     return {"method": method, "full_ms": 1e3 * float(np.median(full)), "model_ms": 1e3 * float(np.median(model_only)),
             "evaluate_ms": 1e3 * float(np.median(evaluate))}

@@ -20,11 +20,12 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
-from wecviz.design import PAPER_BOUNDS, PRESCRIBED_LAYOUTS
+from wecviz.dashboard.jobs import Cancelled
+from wecviz.design import PAPER_BOUNDS, PRESCRIBED_LAYOUTS, SCALABLE_LAYOUTS
 from wecviz.evaluate import FarmEvaluator
 from wecviz.hydro._threads import single_threaded_torch
 from wecviz.hydro.providers import METHODS as HYDRO_METHODS
-from wecviz.hydro.providers import get_provider
+from wecviz.hydro.providers import MBEProvider, get_provider
 from wecviz.resources import data_path
 from wecviz.sites import SCENARIOS as SITE_SCENARIOS
 from wecviz.sites import SITE_IDS, load_site
@@ -54,8 +55,19 @@ METHODS: dict[str, str] = {m: _METHOD_LABELS.get(m, m) for m in reversed(HYDRO_M
 EXACT_METHOD = "ms"
 """Method used for the background "exact" check."""
 
-MAX_WECS = 10
-"""Largest farm the dashboard offers (the surrogate MBE's pair models hold for any n)."""
+MAX_WECS = 50
+"""Largest farm the dashboard offers (the surrogate MBE's pair models hold for any n; MS at 50 takes minutes)."""
+
+SPREAD_MAX_WECS = 10
+"""Largest farm whose fast evaluations also assemble every committee member for the p_v spread: it
+multiplies the cost of a drag by the committee size plus one (1.5 s instead of about 0.25 s at 50 WECs)."""
+
+OWN_PROCESS_MIN_WECS = SPREAD_MAX_WECS + 1
+"""Smallest farm whose exact check runs in a process of its own, ended when superseded (MS takes minutes
+at 50 WECs); smaller farms use the shared warm worker (seconds)."""
+
+POLL_S = 0.2
+"""How often (s) a waiting exact check looks at its cancel flag."""
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 MODELS_DIR = data_path("models")
@@ -78,9 +90,12 @@ def min_spacing(radius: float) -> float:
     return PAPER_BOUNDS.min_spacing(radius)
 
 
-def prescribed_layouts() -> list[str]:
-    """Names of the prescribed 5-WEC layouts."""
-    return list(PRESCRIBED_LAYOUTS)
+def prescribed_layouts() -> dict[str, str]:
+    """Display label -> name of the prescribed layouts: the toolbox's 5-WEC ones, then grid and
+    staggered rows for any n (:meth:`wecviz.design.FarmDesign.from_layout`)."""
+    fixed = {f"{name} ({len(xy[0])} WECs)": name for name, xy in PRESCRIBED_LAYOUTS.items()}
+    return {**fixed, **{f"{'staggered rows' if name == 'staggered' else name} (any n)": name
+                        for name in SCALABLE_LAYOUTS}}
 
 
 @functools.lru_cache(maxsize=1)
@@ -111,19 +126,31 @@ def site(site_id: str, scenario: str = "hist") -> Any:
     return load_site(site_id, scenario)
 
 
-def _evaluator_for(site_climate: Any, method: str) -> Any:
-    return FarmEvaluator(site_climate, method=method)
+def _evaluator_for(site_climate: Any, method: str, spread: bool) -> Any:
+    shared = FarmEvaluator(site_climate, method=method)
+    if spread or not getattr(shared.provider, "spread", False):
+        return shared
+    return FarmEvaluator(site_climate, method=method,
+                         provider=MBEProvider(shared.provider.terms, shared.method, shared.env, spread=False))
+
+
+def with_spread(n: int) -> bool:
+    """Whether fast evaluations of an ``n``-WEC farm report the committee spread (:data:`SPREAD_MAX_WECS`)."""
+    return n <= SPREAD_MAX_WECS
 
 
 @functools.lru_cache(maxsize=48)
-def evaluator(site_id: str, scenario: str, method: str) -> Any:
-    """A FarmEvaluator for a shipped site (cached per process; evaluate() is read-only)."""
-    return _evaluator_for(site(site_id, scenario), method)
+def evaluator(site_id: str, scenario: str, method: str, spread: bool = True) -> Any:
+    """A FarmEvaluator for a shipped site (cached per process; evaluate() is read-only).
+
+    ``spread=False``: committee mean only (no p_v spread), for large farms (:func:`with_spread`).
+    """
+    return _evaluator_for(site(site_id, scenario), method, spread)
 
 
-def custom_evaluator(site_climate: Any, method: str) -> Any:
+def custom_evaluator(site_climate: Any, method: str, spread: bool = True) -> Any:
     """An evaluator for an uploaded site (owned by the session that uploaded it)."""
-    return _evaluator_for(site_climate, method)
+    return _evaluator_for(site_climate, method, spread)
 
 
 @functools.lru_cache(maxsize=16)
@@ -177,3 +204,55 @@ def _evaluate_in_worker(site_id: str, scenario: str, method: str, design: Any) -
 def evaluate_out_of_process(site_id: str, scenario: str, method: str, design: Any) -> Any:
     """``evaluator(site_id, scenario, method).evaluate(design)`` in the shared worker process (blocks)."""
     return exact_pool().submit(_evaluate_in_worker, site_id, scenario, method, design).result()
+
+
+def _evaluate_to_pipe(conn: Any, site_id: str, scenario: str, method: str, design: Any) -> None:
+    """Child process: evaluate and send ("ok", metrics) or ("error", message) through ``conn``."""
+    torch_single_threaded_for_process()
+    try:
+        conn.send(("ok", _evaluate_in_worker(site_id, scenario, method, design)))
+    except Exception as exc:  # sent to the parent, which raises it in the session's job
+        conn.send(("error", f"{type(exc).__name__}: {exc}"))
+    finally:
+        conn.close()
+
+
+def evaluate_cancellable(site_id: str, scenario: str, method: str, design: Any,
+                         cancelled: threading.Event) -> Any:
+    """Like :func:`evaluate_out_of_process`, but stopped when ``cancelled`` is set (raises :class:`Cancelled`).
+
+    Farms of at least :data:`OWN_PROCESS_MIN_WECS` WECs run in a process of their own that is
+    terminated on cancel (a running MS solve cannot be interrupted otherwise, and the shared worker
+    serves every session); smaller ones in the shared worker, where a cancel drops a pending request
+    and a running one finishes (seconds) with its result discarded.
+    """
+    if len(design.x) < OWN_PROCESS_MIN_WECS:
+        future = exact_pool().submit(_evaluate_in_worker, site_id, scenario, method, design)
+        while not future.done():
+            if cancelled.wait(POLL_S):
+                future.cancel()
+                raise Cancelled("superseded")
+        return future.result()
+    ctx = multiprocessing.get_context("spawn")
+    parent, child = ctx.Pipe(duplex=False)
+    proc = ctx.Process(target=_evaluate_to_pipe, args=(child, site_id, scenario, method, design), daemon=True)
+    proc.start()
+    child.close()
+    try:
+        while not parent.poll(POLL_S):
+            if cancelled.is_set():
+                raise Cancelled("superseded")
+            if not proc.is_alive() and not parent.poll(0):
+                raise RuntimeError(f"the exact-check process exited with code {proc.exitcode}")
+        try:
+            status, value = parent.recv()
+        except EOFError:
+            raise RuntimeError(f"the exact-check process exited with code {proc.exitcode}") from None
+    finally:
+        if proc.is_alive():
+            proc.terminate()
+        proc.join(5.0)
+        parent.close()
+    if status == "error":
+        raise RuntimeError(value)
+    return value

@@ -54,7 +54,7 @@ class Controls(pn.viewable.Viewer):
             widgets={"n_wecs": {"type": pn.widgets.IntSlider, "throttled": True,
                                 "name": f"Number of WECs (1–{backend.MAX_WECS})"},
                      "beta_deg": {**slider, "label": "Wave direction β (deg, 0 = +x)"}})
-        self.layout = pn.widgets.Select(label="Prescribed layout (5 WECs)", options=backend.prescribed_layouts(),
+        self.layout = pn.widgets.Select(label="Prescribed layout", options=backend.prescribed_layouts(),
                                         value="near-symmetrical")
         self.apply_layout = pn.widgets.Button(label="Apply layout", on_click=self._on_apply_layout)
         self.site = pn.widgets.Select.from_param(model.param.site, label="Site", options=_site_options(model))

@@ -46,7 +46,8 @@ MAP_WIDTH = 400
 PLOT_HEIGHT = 240
 UPLOAD_JOB = "design-upload"
 LINEAR_HEAVE_LIMIT = 1.0
-"""Significant heave over draft above which linear theory (small motions) is no longer trustworthy."""
+"""Significant relative heave over draft above which the float leaves the water or is submerged
+(slamming, green water): linear theory is no longer trustworthy."""
 
 
 def _pretty(text: str) -> str:
@@ -116,8 +117,9 @@ def cards_html(model: FarmModel) -> str:
             value_html = _fmt(value, key)
         warn = ""
         if key == "heave" and headline is not None and headline > LINEAR_HEAVE_LIMIT:
-            warn = (f'<div class="wv-warn">Above the linear-theory range: significant heave is '
-                    f'{headline:.3g} × the draft (&gt; {LINEAR_HEAVE_LIMIT:g}); treat the power as optimistic.</div>')
+            warn = (f'<div class="wv-warn">Above the linear-theory range: significant heave relative to the '
+                    f'wave is {headline:.3g} × the draft (&gt; {LINEAR_HEAVE_LIMIT:g}: the float emerges or '
+                    'submerges); treat the power as optimistic.</div>')
         unit = _pretty(get_metric(name).shown_unit) or "–"
         parts.append(f'<div class="wv-card{" wv-card-warn" if warn else ""}" data-key="{key}">'
                      f'<div class="wv-title">{_card_title(name)}</div>'
@@ -138,7 +140,8 @@ def status_html(model: FarmModel) -> str:
     elif model.metrics_method == backend.EXACT_METHOD:
         ex = "metrics are exact (MS)"
     elif st == "running":
-        ex = "exact MS check running in the background…"
+        ex = (f"exact MS check of {model.n_wecs} WECs running in the background for {model.exact_elapsed_s} s "
+              "(a newer design cancels it)…")
     elif st.startswith(("done", "failed")):
         ex = f"exact MS check {st}"
     else:
@@ -151,7 +154,21 @@ def status_html(model: FarmModel) -> str:
               if model.metrics is not None else "no valid design evaluated yet")
     bits.append(f'<div class="wv-status">{model.n_wecs} WECs · R = {model.radius:.2f} m · '
                 f'D = {model.draft:.3f} m · {timing}{" · " + ex if ex else ""}</div>')
+    bits.append(trust_html(model))
     return "".join(bits)
+
+
+def trust_html(model: FarmModel) -> str:
+    """The fast-path verdict (:func:`wecviz.hydro.trust.fast_path_verdict`) of the shown metrics: trusted
+    or not, with the estimated p_v error; '' before a valid design and once the metrics are exact."""
+    verdict = model.trust()
+    if verdict is None or model.metrics_method == backend.EXACT_METHOD:
+        return ""
+    state = "wv-trusted" if verdict.trusted else "wv-untrusted"
+    s = model.design.smallest_spacing()
+    spacing = f", smallest spacing {s:.1f} m" if np.isfinite(s) else ""
+    return (f'<div class="wv-status wv-trust {state}" data-trusted="{str(verdict.trusted).lower()}">'
+            f"Fast path ({model.n_wecs} WECs{spacing}): {html_text.escape(verdict.message)}</div>")
 
 
 class LayoutTab(pn.viewable.Viewer):
@@ -207,6 +224,7 @@ class LayoutTab(pn.viewable.Viewer):
         self.wavefield = WaveFieldView(model, self.defer, TAB)
         self._rest_pending = False
         model.param.watch(self._refresh, ["revision", "layout_reset", "exact", "exact_status", "message"])
+        model.param.watch(self._refresh_status, ["exact_elapsed_s"])
 
     # ------------------------------------------------------------ data
     def _table_frame(self) -> pd.DataFrame:
@@ -260,6 +278,10 @@ class LayoutTab(pn.viewable.Viewer):
                 frame = m.positions_frame()
                 self.layout_map.update(list(m.x), list(m.y), list(frame["status"]), m.radius, m.beta_deg)
                 self._schedule_rest()
+
+    def _refresh_status(self, *_: Any) -> None:
+        """The status alone (the running exact check's seconds, once a second)."""
+        self.defer.set(self.status, status_html(self.model), TAB)
 
     def _schedule_rest(self) -> None:
         """Run :meth:`_refresh_rest` after this message has gone out (at once outside a server session)."""

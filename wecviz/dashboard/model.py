@@ -24,7 +24,8 @@ import param
 
 from wecviz.dashboard import backend
 from wecviz.dashboard.jobs import JobResult, SessionJobs
-from wecviz.design import FIXED_PTO_DAMPING, FIXED_PTO_STIFFNESS, PAPER_BOUNDS, PRESCRIBED_LAYOUTS, FarmDesign
+from wecviz.design import FIXED_PTO_DAMPING, FIXED_PTO_STIFFNESS, PAPER_BOUNDS, PRESCRIBED_LAYOUTS, SCALABLE_LAYOUTS, FarmDesign
+from wecviz.hydro.trust import TrustVerdict, fast_path_verdict
 from wecviz.schema import get_metric
 
 DESIGN_INPUTS = (
@@ -40,7 +41,8 @@ _REVERTED_FIELD = re.compile(r"pto_(damping|stiffness)\[\d+\]$")
 
 CARD_METRICS: dict[str, str] = {
     "p_v": "p_v_kw_per_m3", "power_kw": "farm_power_w", "power_delivered_kw": "farm_power_delivered_w",
-    "aep": "aep_mwh", "q": "q_factor", "heave": "max_significant_heave_over_draft",
+    "aep": "aep_mwh", "q": "q_factor", "heave": "max_significant_relative_heave_over_draft",
+    "stroke": "max_significant_pto_stroke_m",
 }
 """Card key (the page's ``data-key``) -> metric of :mod:`wecviz.schema` shown on it."""
 
@@ -111,6 +113,7 @@ class FarmModel(param.Parameterized):
                                           "a background evaluation runs)")
     exact = param.Parameter(None, doc="FarmMetrics of `design` with MS, once the background check is done")
     exact_status = param.String("", doc="'', 'running', 'done', 'failed: ...'")
+    exact_elapsed_s = param.Integer(0, doc="whole seconds the running exact check has run (updated by the pump)")
     violations = param.List(default=[], doc="violations of the candidate design")
     violators = param.List(default=[], item_type=int, doc="0-based indices of devices that violate a constraint")
     message = param.String("", doc="every message that applies, one per line: why the shown metrics are not "
@@ -213,8 +216,9 @@ class FarmModel(param.Parameterized):
         self.message = "\n".join(lines)
 
     def apply_layout(self, name: str, recompute: bool = True) -> None:
-        """Start from a prescribed layout of :data:`wecviz.design.PRESCRIBED_LAYOUTS`."""
-        n_layout = len(PRESCRIBED_LAYOUTS[name][0])
+        """Start from a prescribed layout: one of :data:`wecviz.design.PRESCRIBED_LAYOUTS` (5 WECs) or
+        a grid / staggered rows (:data:`wecviz.design.SCALABLE_LAYOUTS`) of the current number of WECs."""
+        n_layout = self.n_wecs if name in SCALABLE_LAYOUTS else len(PRESCRIBED_LAYOUTS[name][0])
         if self.n_wecs != n_layout:
             if recompute:
                 self._notify(f"Prescribed layouts are defined for {n_layout} WECs; set 'Number of WECs' to "
@@ -306,12 +310,13 @@ class FarmModel(param.Parameterized):
         scenario = scenario or self.scenario
         if self._evaluator_factory is not None:
             return self._evaluator_factory(site_id, scenario, method)
+        spread = backend.with_spread(self.n_wecs)
         if site_id in self.custom_sites:
-            key = f"_eval::{site_id}::{method}"
+            key = f"_eval::{site_id}::{method}::{spread}"
             if key not in self.custom_sites:
-                self.custom_sites[key] = backend.custom_evaluator(self.custom_sites[site_id], method)
+                self.custom_sites[key] = backend.custom_evaluator(self.custom_sites[site_id], method, spread)
             return self.custom_sites[key]
-        return backend.evaluator(site_id, scenario, method)
+        return backend.evaluator(site_id, scenario, method, spread)
 
     def _on_change(self, *events: param.parameterized.Event) -> None:
         names = {e.name for e in events}
@@ -414,20 +419,27 @@ class FarmModel(param.Parameterized):
             return
         design = self.design
         self._exact_for = (design, self.site, self.scenario)
-        self.exact_status = "running"
+        self._exact_t0 = time.monotonic()
+        self.param.update(exact_status="running", exact_elapsed_s=0)
         self._submit("exact", backend.EXACT_METHOD, design)
 
     def _submit(self, key: str, method: str, design: Any) -> None:
-        """Evaluate in the background: the shared worker process for shipped sites, else a thread."""
+        """Evaluate in the background, superseding the previous job under ``key``: for shipped sites in
+        the shared worker process or, for large farms, in a process of its own that a newer request ends
+        (:func:`backend.evaluate_cancellable`); else in a thread."""
         if self._evaluator_factory is None and self.site not in self.custom_sites:
-            self.jobs.submit(key, backend.evaluate_out_of_process, self.site, self.scenario, method, design,
-                             heavy=False)
+            self.jobs.submit(key, backend.evaluate_cancellable, self.site, self.scenario, method, design,
+                             heavy=len(design.x) >= backend.OWN_PROCESS_MIN_WECS, cancellable=True)
         else:
             self.jobs.submit(key, self.evaluator(method).evaluate, design, heavy=method != "sm-mbe")
 
     def pump(self, results: list | None = None) -> list:
         """Apply finished evaluations and exact checks, pass registered keys to their handlers
         (event loop only); returns the other results (for the session)."""
+        if self.exact_status == "running":
+            elapsed = int(time.monotonic() - getattr(self, "_exact_t0", time.monotonic()))
+            if elapsed != self.exact_elapsed_s:
+                self.exact_elapsed_s = elapsed
         others = []
         for res in self.jobs.drain() if results is None else results:
             if res.key == "eval":
@@ -458,6 +470,14 @@ class FarmModel(param.Parameterized):
         if self.exact is not None:
             out.update({f"{key}_exact": _shown(self.exact, name) for key, name in CARD_METRICS.items()})
         return out
+
+    def trust(self) -> TrustVerdict | None:
+        """:func:`wecviz.hydro.trust.fast_path_verdict` of the shown metrics (n, smallest spacing, R, their
+        method); None before any valid design or for a method it does not rate."""
+        d, method = self.design, self.metrics_method
+        if d is None or self.metrics is None or method not in ("ms", "ms-mbe", "sm-mbe"):
+            return None
+        return fast_path_verdict(d.n, d.smallest_spacing(), d.radius, method)
 
     def positions_frame(self) -> dict[str, np.ndarray]:
         """Columns for the layout map: x, y (m), WEC number (0-based, as in the messages), and a status."""
