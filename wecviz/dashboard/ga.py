@@ -55,6 +55,10 @@ def better_run(a: Any, b: Any) -> bool:
     return (bool(a.feasible), float(a.best_p_v)) > (bool(b.feasible), float(b.best_p_v))
 
 
+MOTION_LIMITS = ("heave_limit", "relative_heave_limit", "stroke_limit_m")
+"""The GASession's optional motion limits, keyword arguments of :class:`wecviz.optimize.problems.FarmProblem`."""
+
+
 class GASession(param.Parameterized):
     """Settings, state and streamed history of this session's GA run."""
 
@@ -66,6 +70,10 @@ class GASession(param.Parameterized):
     n_gen = param.Integer(15, bounds=(1, 1000), doc="generations")
     seed = param.Integer(1, bounds=(0, 2**31 - 1), doc="random seed")
     heave_limit = param.Number(None, allow_None=True, bounds=(0.01, 100.0), doc="max Hs-amplitude / D (-), or None")
+    relative_heave_limit = param.Number(None, allow_None=True, bounds=(0.01, 100.0),
+                                        doc="max significant relative heave / D (-), or None")
+    stroke_limit_m = param.Number(None, allow_None=True, bounds=(0.01, 100.0),
+                                  doc="max significant PTO stroke (m), or None")
 
     running = param.Boolean(False, doc="a run is in progress")
     generation = param.Integer(0, doc="last generation received")
@@ -97,7 +105,7 @@ class GASession(param.Parameterized):
         try:
             evaluator = self._evaluator_factory(self.site, self.scenario, self.method)
             baseline = self._baseline_factory() if self._baseline_factory else None
-            kwargs: dict[str, Any] = {"heave_limit": self.heave_limit}
+            kwargs: dict[str, Any] = {name: getattr(self, name) for name in MOTION_LIMITS}
             if baseline is not None:
                 kwargs["baseline"] = baseline
             problem = make_problem(evaluator, self.study, **kwargs)

@@ -19,7 +19,7 @@ import panel as pn
 import param
 
 from wecviz.dashboard import backend
-from wecviz.dashboard.ga import STUDY_LABELS, GASession
+from wecviz.dashboard.ga import MOTION_LIMITS, STUDY_LABELS, GASession
 from wecviz.dashboard.jobs import JobResult
 from wecviz.dashboard.model import FarmModel
 from wecviz.dashboard.plots import layout_thumbnail
@@ -33,11 +33,13 @@ TAB = 2
 REFINE_KEY = "refine"
 REFINE_MAXITER = 50
 """SLSQP iterations of a refinement (about 4 s for Study I, 5 WECs, sm-mbe, on the idle 2-core machine)."""
-RUN_SETTINGS = ("study", "site", "scenario", "method", "heave_limit")
+RUN_SETTINGS = ("study", "site", "scenario", "method", *MOTION_LIMITS)
 """GASession settings that define the problem a run solved (recorded when the run starts)."""
 NUMBER_SETTINGS = {"pop_size": ("Population", pn.widgets.IntInput), "n_gen": ("Generations", pn.widgets.IntInput),
                    "seed": ("Seed", pn.widgets.IntInput),
-                   "heave_limit": ("Heave limit, max Hs-amplitude / D", pn.widgets.FloatInput)}
+                   "heave_limit": ("Heave limit, max Hs-amplitude / D", pn.widgets.FloatInput),
+                   "relative_heave_limit": ("Relative-heave limit, max Hs relative heave / D", pn.widgets.FloatInput),
+                   "stroke_limit_m": ("PTO stroke limit, max Hs stroke (m)", pn.widgets.FloatInput)}
 """GASession numbers typed in the tab: label and widget (bounds from the GASession parameter)."""
 BEST_TITLE = "Best layout so far (true scale, m)"
 BEST_FRAME_PX = 300
@@ -146,7 +148,7 @@ class OptimiseTab(pn.viewable.Viewer):
         ga.param.watch(self._on_ga, ["history", "status", "best_design", "running"])
         model.result_handlers[REFINE_KEY] = self._on_refined
         model.param.watch(self._on_model, ["design", "exact", "exact_status", "message", "evaluating"])
-        ga.param.watch(self._show_uses, ["heave_limit"])
+        ga.param.watch(self._show_uses, list(MOTION_LIMITS))
         ga.param.watch(self._on_ga_number, list(NUMBER_SETTINGS))
 
     # ------------------------------------------------------------ state
@@ -182,17 +184,20 @@ class OptimiseTab(pn.viewable.Viewer):
             self.numbers[e.name].value = e.new
 
     def _uses_html(self) -> str:
-        """The n, beta and heave limit the next run takes (n and beta from the Layout tab's design)."""
+        """The n, beta and motion limits the next run takes (n and beta from the Layout tab's design)."""
         d = self.model.design
         if d is None:
             farm = "the Layout tab's design (none valid yet)"
         else:
             farm = (f"n = <b>{len(d.x)}</b> WECs, waves towards β = <b>{math.degrees(d.beta):.0f}°</b> "
                     "(from the Layout tab's design)")
-        hl = self.ga.heave_limit
-        heave = ("no heave limit" if hl is None else
-                 f"heave limit max H<sub>s</sub>-amplitude / D ≤ <b>{hl:g}</b> (a constraint of the GA)")
-        return f'<div class="wv-help">The GA optimises {farm}; {heave}.</div>'
+        limits = [text.format(f"<b>{value:g}</b>") for text, value in (
+            ("heave limit max H<sub>s</sub>-amplitude / D ≤ {}", self.ga.heave_limit),
+            ("relative-heave limit max significant relative heave / D ≤ {}", self.ga.relative_heave_limit),
+            ("PTO stroke limit max significant stroke ≤ {} m", self.ga.stroke_limit_m)) if value is not None]
+        motion = ("no heave limit, no relative-heave limit, no stroke limit" if not limits else
+                  f"{', '.join(limits)} (constraints of the GA)")
+        return f'<div class="wv-help">The GA optimises {farm}; {motion}.</div>'
 
     def _show_uses(self, *_: Any) -> None:
         self.defer.set(self.uses, self._uses_html(), TAB)
@@ -224,7 +229,7 @@ class OptimiseTab(pn.viewable.Viewer):
         s = self.run_settings
         try:
             evaluator = self.model.evaluator(s["method"], s["site"], s["scenario"])
-            problem = make_problem(evaluator, s["study"], heave_limit=s["heave_limit"], baseline=d)
+            problem = make_problem(evaluator, s["study"], baseline=d, **{k: s[k] for k in MOTION_LIMITS})
             if not problem.supports_autograd():
                 raise ValueError(f"method: refinement needs sm-mbe autograd gradients, this GA ran with {s['method']}; "
                                  "run the GA with SM-MBE to refine")
