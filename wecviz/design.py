@@ -525,8 +525,8 @@ def designs_from_json(text: str) -> list[FarmDesign]:
 __all__ = [
     "FIXED_PTO_DAMPING",
     "FIXED_PTO_STIFFNESS",
-    "PAPER_BOUNDS",
     "LAYOUT_NAMES",
+    "PAPER_BOUNDS",
     "PRESCRIBED_LAYOUTS",
     "SCALABLE_LAYOUTS",
     "SCHEMA",

@@ -24,7 +24,14 @@ import param
 
 from wecviz.dashboard import backend
 from wecviz.dashboard.jobs import JobResult, SessionJobs
-from wecviz.design import FIXED_PTO_DAMPING, FIXED_PTO_STIFFNESS, PAPER_BOUNDS, PRESCRIBED_LAYOUTS, SCALABLE_LAYOUTS, FarmDesign
+from wecviz.design import (
+    FIXED_PTO_DAMPING,
+    FIXED_PTO_STIFFNESS,
+    PAPER_BOUNDS,
+    PRESCRIBED_LAYOUTS,
+    SCALABLE_LAYOUTS,
+    FarmDesign,
+)
 from wecviz.hydro.trust import TrustVerdict, fast_path_verdict
 from wecviz.schema import get_metric
 
