@@ -13,7 +13,8 @@ import numpy as np
 from wecviz.hydro._threads import set_torch_threads
 
 TEXT = ("Target: <= 150 ms server-side for a drag with sm-mbe. The callback is dominated by "
-        "`FarmEvaluator.evaluate` (sm-mbe mean plus committee members for the spread); the "
+        "`FarmEvaluator.evaluate` (sm-mbe mean plus committee members for the spread at 5 WECs; the "
+        "committee mean only at 50, as the dashboard does above 10 WECs); the "
         "dashboard's own work is the difference between the rows. Browser round trip and the "
         "10-session load test: see docs/dashboard.md.")
 
