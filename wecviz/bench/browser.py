@@ -146,8 +146,7 @@ def session_actions(page, drags: int, clicks: int) -> dict[str, list[float]]:
             if box is None:
                 raise RuntimeError(f"no slider titled '{title}' on the page")
             frac = SLIDER_FRACTIONS[key][k % 2]
-            out[key].append(card_latency_s(page, "slider", lambda: page.mouse.click(
-                box[0] + frac * box[2], box[1] + box[3] / 2)))
+            out[key].append(card_latency_s(page, "slider", lambda: click_slider(page, title, box, frac)))
     for k in range(clicks):
         index = 1 - k % 2  # NAEC8, then back to NAWC24
 
@@ -157,6 +156,38 @@ def session_actions(page, drags: int, clicks: int) -> dict[str, list[float]]:
 
         out["site"].append(card_latency_s(page, "select", choose))
     return out
+
+
+SLIDER_TEXT = """([title]) => {
+  const roots = [document];
+  for (let i = 0; i < roots.length; i++)
+    for (const el of roots[i].querySelectorAll('*')) if (el.shadowRoot) roots.push(el.shadowRoot);
+  for (const r of roots) { const t = [...r.querySelectorAll('.bk-slider-title')].find(e => e.textContent.includes(title));
+    if (t) return t.textContent; }
+  return null; }"""
+"""The title text of the slider whose title contains ``title`` (it shows the slider's value)."""
+
+SLIDER_CLICK_TRIES = 4
+
+
+def click_slider(page, title: str, box: list[float], frac: float) -> None:
+    """Click the slider's track at ``frac`` and make sure the browser took the click.
+
+    noUiSlider ignores a tap on the track while it still animates the previous one (about 0.3 s),
+    so a click right after the last update can be lost; the title (which shows the value) tells,
+    and the click is repeated, re-arming the timer, until the value moves (a state check, no sleep).
+    """
+    before = page.evaluate(SLIDER_TEXT, [title])
+    for _ in range(SLIDER_CLICK_TRIES):
+        page.evaluate("() => { window.__wvb.t_input = null; }")
+        page.mouse.click(box[0] + frac * box[2], box[1] + box[3] / 2)
+        try:
+            page.wait_for_function("([title, before, text]) => eval(text)([title]) !== before",
+                                   arg=[title, before, SLIDER_TEXT], timeout=3000, polling=50)
+            return
+        except Exception:  # the tap was swallowed: tap again
+            continue
+    raise RuntimeError(f"slider '{title}': {SLIDER_CLICK_TRIES} clicks at {frac:.2f} of the track left it at {before!r}")
 
 
 RETRIES = 1
