@@ -108,6 +108,37 @@ def test_batched_gmres_solves_each_system_and_reports_failure():
         krylov.batched_gmres(lambda v: v @ k.T, b, tol=1e-12, restart=2, max_restarts=2)
 
 
+def test_single_precision_sweeps_refined_in_double_reach_the_tolerance():
+    rng = np.random.default_rng(4)
+    n, r = 80, 5
+    k = 0.3 * (rng.standard_normal((n, n)) + 1j * rng.standard_normal((n, n))) / np.sqrt(n)
+    k32 = k.astype(np.complex64)
+    b = rng.standard_normal((r, n)) + 1j * rng.standard_normal((r, n))
+    b[2] *= 1e6  # residuals are relative per system
+    # one complex64 sweep stops at single precision's reach, far above 1e-10
+    with pytest.raises(krylov.GmresNotConverged):
+        krylov.batched_gmres(lambda v: v @ k32.T, b.astype(np.complex64), tol=1e-10)
+    x, products = krylov.refined_gmres(lambda v: v @ k.T, lambda v: v @ k32.T, b, tol=1e-10)
+    assert x.dtype == np.complex128 and products < 3 * n
+    res = np.linalg.norm(b - x + x @ k.T, axis=1) / np.linalg.norm(b, axis=1)
+    assert np.all(res <= 1e-10)
+    with pytest.raises(krylov.GmresNotConverged, match="refinement"):
+        krylov.refined_gmres(lambda v: v @ k.T, lambda v: v @ k32.T, b, tol=1e-10, max_sweeps=1)
+
+
+def test_converged_systems_stop_advancing():
+    rng = np.random.default_rng(5)
+    n = 50
+    k = 0.3 * (rng.standard_normal((n, n)) + 1j * rng.standard_normal((n, n))) / np.sqrt(n)
+    b = rng.standard_normal((3, n)) + 0j
+    rows = []
+    x, products = krylov.batched_gmres(lambda v: rows.append(v.shape[0]) or v @ k.T, b,
+                                       tol=np.array([1e-10, 0.5, 1e-10]))
+    assert rows[0] == 3 and min(rows) == 2  # the loose system drops out of the products
+    res = np.linalg.norm(b - x + x @ k.T, axis=1) / np.linalg.norm(b, axis=1)
+    assert res[0] <= 1e-10 and res[1] <= 0.5 and res[2] <= 1e-10
+
+
 @pytest.mark.parametrize("kwargs, field", [({"solver": "lu"}, "solver"), ({"tol": 0.0}, "tol"),
                                            ({"tol": 1.5}, "tol")])
 def test_bad_solver_arguments_name_the_field(kwargs, field):

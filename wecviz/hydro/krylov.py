@@ -42,10 +42,16 @@ EVANESCENT_CUTOFF = 1e-6
 """An exchanged evanescent mode n of a pair is dropped where every entry of its block of B T is
 below this; each dropped entry is below it, so the dropped operator has an infinity norm below
 EVANESCENT_CUTOFF (2M+1) N_int n_body (docs/hydrodynamics.md)."""
-DENSE_FRACTION = 0.3
-"""A mode whose kept pairs exceed this fraction of all pairs is applied as a dense product."""
+DENSE_FRACTION = 0.2
+"""A mode whose kept pairs exceed this fraction of all pairs is applied as a dense product, the others
+as CSR products (measured crossover about 0.18 for complex64 on the 100-body grid; scipy's BSR
+product is 2x slower than CSR on the same blocks)."""
 REORTHOGONALISE = 0.7
 """A second Gram-Schmidt pass runs when the projection removed more than 30 % of the norm."""
+SINGLE_TOL = 1e-5
+"""Smallest relative residual asked of one single-precision (complex64) GMRES sweep."""
+REFINEMENT_SWEEPS = 4
+"""Double-precision refinement sweeps of :func:`refined_gmres` before it gives up."""
 BASIS_BYTES = 64 * 2**20
 """Memory of one Krylov basis, (restart+1) x unknowns x right-hand sides per block (complex)."""
 _REACH_POINTS = 64
@@ -58,7 +64,7 @@ class GmresNotConverged(RuntimeError):
 def batched_gmres(
     apply_k: Callable[[NDArray], NDArray],
     b: NDArray,
-    tol: float = GMRES_TOL,
+    tol: float | NDArray = GMRES_TOL,
     restart: int = GMRES_RESTART,
     max_restarts: int = GMRES_MAX_RESTARTS,
 ) -> tuple[NDArray, int]:
@@ -68,8 +74,11 @@ def batched_gmres(
     every row, (r, n) -> (r, n)) is called once per step and the Gram-Schmidt projections
     (classical, with a second pass where needed) are batched products. The Arnoldi process
     runs on K (the same Krylov space as I - K; the Hessenberg matrix of I - K is [I; 0] - H_K),
-    so the projections do not cancel the identity part. Stops when every relative residual
-    ``||b_i - (I - K) x_i|| / ||b_i||`` is <= ``tol``. Returns (x, number of calls of ``apply_k``).
+    so the projections do not cancel the identity part. A system whose residual estimate has
+    reached its tolerance stops advancing (K is applied to the active rows only) until the next
+    restart. Stops when every relative residual ``||b_i - (I - K) x_i|| / ||b_i||`` is <=
+    ``tol`` (a float or one per system, (r,)). Works in the precision of ``b`` (complex128 or
+    complex64). Returns (x, number of calls of ``apply_k``).
 
     Raises:
         GmresNotConverged: a residual still exceeds ``tol`` after the restarts.
@@ -77,7 +86,7 @@ def batched_gmres(
     r, n = b.shape
     x = np.zeros_like(b)
     b_norm = np.linalg.norm(b, axis=1)
-    target = tol * np.where(b_norm > 0, b_norm, 1.0)
+    target = np.asarray(tol) * np.where(b_norm > 0, b_norm, 1.0)
     products = 0
     for cycle in range(max_restarts):
         res = b - x + apply_k(x) if cycle else b.copy()
@@ -85,7 +94,8 @@ def batched_gmres(
         beta = np.linalg.norm(res, axis=1)
         if np.all(beta <= target):
             return x, products
-        basis = np.zeros((r, restart + 1, n), dtype=complex)
+        active = beta > target
+        basis = np.zeros((r, restart + 1, n), dtype=b.dtype)
         basis[:, 0] = res / np.where(beta > 0, beta, 1.0)[:, None]
         hess = np.zeros((r, restart + 1, restart), dtype=complex)
         cos = np.zeros((r, restart), dtype=complex)
@@ -94,7 +104,9 @@ def batched_gmres(
         g[:, 0] = beta
         steps = restart
         for j in range(restart):
-            w = apply_k(basis[:, j])
+            act = np.flatnonzero(active)
+            w = np.zeros_like(b)
+            w[act] = apply_k(basis[act, j]) if act.size < r else apply_k(basis[:, j])
             products += 1
             v = basis[:, : j + 1]  # (r, j+1, n), orthonormal per system
             w_norm = np.linalg.norm(w, axis=1)
@@ -103,10 +115,10 @@ def batched_gmres(
                 w -= np.matmul(h[:, None, :], v)[:, 0]
                 hess[:, : j + 1, j] -= h
                 h_next = np.linalg.norm(w, axis=1)
-                if np.all(h_next > REORTHOGONALISE * w_norm):  # "twice is enough" (Kahan-Parlett)
+                if np.all((h_next > REORTHOGONALISE * w_norm) | ~active):  # "twice is enough" (Kahan-Parlett)
                     break
                 w_norm = h_next
-            hess[:, j, j] += 1.0
+            hess[:, j, j] += active  # I - K on the active systems; a locked one gets a zero column
             hess[:, j + 1, j] = -h_next
             basis[:, j + 1] = w / np.where(h_next > 0, h_next, 1.0)[:, None]
             for i in range(j):  # previous Givens rotations on the new column
@@ -122,15 +134,16 @@ def batched_gmres(
             hess[:, j + 1, j] = 0.0
             g[:, j + 1] = -sin[:, j] * g[:, j]
             g[:, j] = cos[:, j].conj() * g[:, j]
-            if np.all(np.abs(g[:, j + 1]) <= target):
+            active &= np.abs(g[:, j + 1]) > target
+            if not active.any():
                 steps = j + 1
                 break
-        y = np.zeros((r, steps), dtype=complex)  # back substitution, every system at once
+        y = np.zeros((r, steps), dtype=complex)  # back substitution, every system at once (locked: y = 0 past its step)
         for i in range(steps - 1, -1, -1):
             acc = g[:, i] - np.einsum("rk,rk->r", hess[:, i, i + 1 : steps], y[:, i + 1 : steps])
             diag = hess[:, i, i]
             y[:, i] = np.where(diag != 0, acc / np.where(diag != 0, diag, 1.0), 0.0)
-        x = x + np.matmul(y[:, None, :], basis[:, :steps])[:, 0]
+        x = x + np.matmul(y[:, None, :].astype(b.dtype), basis[:, :steps])[:, 0]
     res = np.linalg.norm(b - x + apply_k(x), axis=1)
     if np.all(res <= target):
         return x, products + 1
@@ -140,13 +153,57 @@ def batched_gmres(
     )
 
 
+def refined_gmres(
+    apply_k: Callable[[NDArray], NDArray],
+    apply_k_single: Callable[[NDArray], NDArray],
+    b: NDArray,
+    tol: float = GMRES_TOL,
+    max_sweeps: int = REFINEMENT_SWEEPS,
+) -> tuple[NDArray, int]:
+    """Solve ``(I - K) x_i = b_i`` (rows of b, complex128) by GMRES in single precision, refined in double.
+
+    Each sweep computes the residual with ``apply_k`` (double), solves for the correction with
+    :func:`batched_gmres` on ``apply_k_single`` (complex64 in and out) to the residual still
+    missing (at most a factor ``SINGLE_TOL`` per sweep, the reach of single precision) and adds
+    it. Stops when every relative residual ``||b_i - (I - K) x_i|| / ||b_i||`` (in double) is
+    <= ``tol``. Returns (x, number of calls of ``apply_k`` and ``apply_k_single``).
+
+    Raises:
+        GmresNotConverged: a residual still exceeds ``tol`` after ``max_sweeps`` sweeps.
+    """
+    x = np.zeros_like(b)
+    b_norm = np.linalg.norm(b, axis=1)
+    target = tol * np.where(b_norm > 0, b_norm, 1.0)
+    products = 0
+    for sweep in range(max_sweeps + 1):
+        res = b - x + apply_k(x) if sweep else b
+        products += bool(sweep)
+        res_norm = np.linalg.norm(res, axis=1)
+        if np.all(res_norm <= target):
+            return x, products
+        if sweep == max_sweeps:
+            break
+        inner_tol = np.clip(target / np.where(res_norm > 0, res_norm, 1.0), SINGLE_TOL, 1.0)
+        correction, count = batched_gmres(apply_k_single, res.astype(np.complex64), inner_tol)
+        x = x + correction
+        products += count
+    raise GmresNotConverged(
+        f"GMRES: relative residual {float(np.max(res_norm / np.where(b_norm > 0, b_norm, 1.0))):.3g} > tol = "
+        f"{tol:.3g} after {max_sweeps} single-precision sweeps with double-precision refinement"
+    )
+
+
 @dataclass(frozen=True)
 class _Exchange:
     """The Graf operator T of one frequency, per exchanged vertical mode: (n_body (2M+1))-square."""
 
-    modes: list  # per mode n: dense ndarray or scipy BSR matrix
+    modes: list  # per mode n: dense ndarray or scipy CSR matrix
     n_body: int
     n_orders: int
+
+    def single(self) -> _Exchange:
+        """The same operator in single precision (complex64), for the inner Krylov products."""
+        return _Exchange([mat.astype(np.complex64) for mat in self.modes], self.n_body, self.n_orders)
 
     def apply(self, coeff: NDArray) -> NDArray:
         """(T a) for a of shape (nv, n_body (2M+1), r): incident coefficients from the other bodies."""
@@ -202,7 +259,7 @@ def _exchange(
             order = np.lexsort((cols, rows))
             indptr = np.concatenate([[0], np.cumsum(np.bincount(rows, minlength=n_body))])
             modes.append(sparse.bsr_matrix((data[order], cols[order], indptr), shape=(n_body * nm, n_body * nm),
-                                           blocksize=(nm, nm)))
+                                           blocksize=(nm, nm)).tocsr())
     return _Exchange(modes=modes, n_body=n_body, n_orders=nm)
 
 
@@ -242,17 +299,22 @@ def iterative_forces(
         bd = bdiag[w]  # (m, n, l)
         exch = _exchange(ops, w, bd, x, y, dist)
 
-        def b_times(coeff: NDArray) -> NDArray:  # (nv, n_body, nm, r) -> same: B per order
+        def b_times(coeff: NDArray, blocks: NDArray = bd) -> NDArray:  # (nv, n_body, nm, r) -> same: B per order
             r = coeff.shape[-1]
             by_order = coeff.transpose(2, 0, 1, 3).reshape(nm, nv, n_body * r)
-            out = np.matmul(bd, by_order).reshape(nm, nv, n_body, r)
+            out = np.matmul(blocks, by_order).reshape(nm, nv, n_body, r)
             return out.transpose(1, 2, 0, 3)
 
-        def coupling(rows: NDArray) -> NDArray:  # K = B T on rows flattened as (nv, n_body, nm)
-            vec = rows.T
-            r = vec.shape[-1]
-            incident = exch.apply(vec.reshape(nv, n_body * nm, r)).reshape(nv, n_body, nm, r)
-            return b_times(incident).reshape(vec.shape).T
+        def coupling_with(t: _Exchange, blocks: NDArray) -> Callable[[NDArray], NDArray]:
+            def coupling(rows: NDArray) -> NDArray:  # K = B T on rows flattened as (nv, n_body, nm)
+                vec = rows.T
+                r = vec.shape[-1]
+                incident = t.apply(vec.reshape(nv, n_body * nm, r)).reshape(nv, n_body, nm, r)
+                return b_times(incident, blocks).reshape(vec.shape).T
+            return coupling
+
+        coupling = coupling_with(exch, bd)
+        coupling_single = coupling_with(exch.single(), bd.astype(np.complex64))
 
         rhs = np.zeros((nv, n_body, nm, n_rhs), dtype=complex)
         rhs[0, :, :, :nbeta] = np.moveaxis(amb[w], 0, -1)  # ambient incident waves, B applied below
@@ -260,12 +322,12 @@ def iterative_forces(
         rhs[:, np.arange(n_body), mmax, nbeta + np.arange(n_body)] = ops.radiation[w, :nv][:, None]
         rhs = rhs.reshape(nv * n_body * nm, n_rhs)
         scat = np.empty_like(rhs)
-        per_block = max(1, BASIS_BYTES // (16 * (GMRES_RESTART + 1) * rhs.shape[0]))
+        per_block = max(1, BASIS_BYTES // (8 * (GMRES_RESTART + 1) * rhs.shape[0]))  # complex64 basis
         n_blocks = -(-n_rhs // per_block)
         bounds = np.linspace(0, n_rhs, n_blocks + 1).round().astype(int)
         for start, stop in itertools.pairwise(bounds):
             cols = slice(start, stop)
-            solution, count = batched_gmres(coupling, np.ascontiguousarray(rhs[:, cols].T), tol)
+            solution, count = refined_gmres(coupling, coupling_single, np.ascontiguousarray(rhs[:, cols].T), tol)
             scat[:, cols] = solution.T
             iterations[w] += count
         incident = exch.apply(scat.reshape(nv, n_body * nm, n_rhs)).reshape(nv, n_body, nm, n_rhs)
