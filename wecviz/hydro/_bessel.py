@@ -54,3 +54,25 @@ def propagating_profile(k0: NDArray, depth: float, s: NDArray) -> NDArray:
 def evanescent_norms(kn: NDArray, depth: float) -> NDArray:
     """sqrt(N_n) with N_n = (1 + sin(2 k_n h)/(2 k_n h))/2 (evanescent depth modes)."""
     return np.sqrt(0.5 * (1.0 + np.sin(2.0 * kn * depth) / (2.0 * kn * depth)))
+
+
+def kve_orders(m_max: int, x: NDArray) -> NDArray:
+    """Scaled K_m(x) e^x for m = 0..m_max, shape (m_max+1,) + x.shape (upward recurrence, stable for K)."""
+    out = np.empty((m_max + 1,) + x.shape)
+    out[0] = special.k0e(x)
+    if m_max >= 1:
+        out[1] = special.k1e(x)
+    for m in range(1, m_max):
+        out[m + 1] = out[m - 1] + (2.0 * m / x) * out[m]
+    return out
+
+
+def hankel_orders(m_max: int, x: NDArray) -> NDArray:
+    """H_m^(1)(x) for m = 0..m_max (upward recurrence: H is the dominant solution)."""
+    out = np.empty((m_max + 1,) + x.shape, dtype=complex)
+    out[0] = special.j0(x) + 1j * special.y0(x)
+    if m_max >= 1:
+        out[1] = special.j1(x) + 1j * special.y1(x)
+    for m in range(1, m_max):
+        out[m + 1] = (2.0 * m / x) * out[m] - out[m - 1]
+    return out

@@ -12,6 +12,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import special
 
+from wecviz.hydro._bessel import hankel_orders, kve_orders
+
 
 def pair_transfer(
     k0: NDArray, kn: NDArray, radius: float, n_angular: int, dist: NDArray, angle: NDArray
@@ -34,22 +36,21 @@ def pair_transfer(
     a = radius
     orders = np.arange(-mmax, mmax + 1)
     nu = orders[None, :] - orders[:, None]  # nu[l, m] = m - l
-    nu_abs = np.arange(2 * mmax + 1)
     k0 = k0[:, None]  # (nw, 1)
     L = dist[None, :]  # (1, npair)
     phase = np.exp(1j * nu[None, None] * angle[None, :, None, None])  # (1, np, l, m)
-    # propagating: H_{m-l}(k0 L) / H_m(k0 a), with H_{-v} = (-1)^v H_v
-    h_l = special.hankel1e(nu_abs[None, None, :], (k0 * L)[:, :, None])  # (nw, np, 2M+1)
+    # propagating: H_{m-l}(k0 L) / H_m(k0 a), with H_{-v} = (-1)^v H_v (orders by recurrence)
+    h_l = np.moveaxis(hankel_orders(2 * mmax, k0 * L), 0, -1)  # (nw, np, 2M+1)
     sgn_nu = np.where(nu < 0, (-1.0) ** np.abs(nu), 1.0)
-    h_nu = h_l[:, :, np.abs(nu)] * sgn_nu  # (nw, np, l, m), scaled by exp(-i k0 L)
-    h_a = special.hankel1e(np.abs(orders)[None, :], k0 * a) * np.where(orders < 0, (-1.0) ** np.abs(orders), 1.0)
-    # H_m(k0 a) scaled by exp(-i k0 a); restore exp(i k0 (L - a))
+    h_nu = h_l[:, :, np.abs(nu)] * sgn_nu  # (nw, np, l, m)
+    h_a = np.moveaxis(hankel_orders(mmax, k0[:, 0] * a), 0, -1)[:, np.abs(orders)]
+    h_a = h_a * np.where(orders < 0, (-1.0) ** np.abs(orders), 1.0)  # (nw, m)
     t = np.empty((k0.shape[0], dist.size, orders.size, orders.size, nx + 1), dtype=complex)
-    t[..., 0] = h_nu / h_a[:, None, None, :] * np.exp(1j * k0 * (L - a))[:, :, None, None] * phase
+    t[..., 0] = h_nu / h_a[:, None, None, :] * phase
     if nx:
-        k_l = special.kve(nu_abs[None, None, None, :], (kn[:, None, :] * L[:, :, None])[..., None])  # (nw,np,nx,2M+1)
+        k_l = np.moveaxis(kve_orders(2 * mmax, kn[:, None, :] * L[:, :, None]), 0, -1)  # (nw, np, nx, 2M+1)
         i_a = special.ive(np.abs(orders)[None, None, :], (kn * a)[:, :, None])  # (nw, nx, 2M+1)
-        k_a = special.kve(np.abs(orders)[None, None, :], (kn * a)[:, :, None])
+        k_a = np.moveaxis(kve_orders(mmax, kn * a), 0, -1)[:, :, np.abs(orders)]
         decay = np.exp(-kn[:, None, :] * (L[:, :, None] - 2.0 * a))  # (nw, np, nx)
         sign_l = (-1.0) ** np.abs(orders)  # (-1)^l
         # (nw, np, l, m, n)

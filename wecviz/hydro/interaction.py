@@ -18,7 +18,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy import special
 
 from wecviz.conventions import Environment
-from wecviz.hydro._bessel import evanescent_norms, propagating_factors
+from wecviz.hydro._bessel import evanescent_norms, hankel_orders, kve_orders, propagating_factors
 from wecviz.hydro._threads import blas_threads, parallel_map
 from wecviz.hydro.cylinder import (
     SingleBodyOperators,
@@ -327,28 +327,6 @@ def solve_array(
 
 
 # --- free-surface elevation ---------------------------------------------------------------
-
-
-def kve_orders(m_max: int, x: NDArray) -> NDArray:
-    """Scaled K_m(x) e^x for m = 0..m_max, shape (m_max+1,) + x.shape (upward recurrence, stable for K)."""
-    out = np.empty((m_max + 1,) + x.shape)
-    out[0] = special.k0e(x)
-    if m_max >= 1:
-        out[1] = special.k1e(x)
-    for m in range(1, m_max):
-        out[m + 1] = out[m - 1] + (2.0 * m / x) * out[m]
-    return out
-
-
-def hankel_orders(m_max: int, x: NDArray) -> NDArray:
-    """H_m^(1)(x) for m = 0..m_max (upward recurrence: H is the dominant solution)."""
-    out = np.empty((m_max + 1,) + x.shape, dtype=complex)
-    out[0] = special.j0(x) + 1j * special.y0(x)
-    if m_max >= 1:
-        out[1] = special.j1(x) + 1j * special.y1(x)
-    for m in range(1, m_max):
-        out[m + 1] = (2.0 * m / x) * out[m] - out[m - 1]
-    return out
 
 
 def wave_field(

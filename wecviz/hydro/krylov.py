@@ -11,13 +11,16 @@ Per frequency the operator is applied without assembling ``B T``:
 * the Graf matrices ``T_pq`` are diagonal in the vertical mode n, so ``T`` is applied as one
   (n_body (2M+1))-square product per exchanged mode, on all right-hand sides at once;
 * evanescent mode n of a pair is dropped where ``max|B[:, n]| max|t_pq[:, :, n]| <
-  EVANESCENT_CUTOFF`` (``t`` decays like K_nu(k_n L)); the kept modes of far-reaching pairs
-  are block-sparse (BSR) products;
+  EVANESCENT_CUTOFF`` (``t`` decays like K_nu(k_n L)); the modes kept for few pairs are
+  sparse (CSR) products;
 * ``B`` is applied per angular order as an (N_int+1)-square product.
 
 The diffraction and the n_body radiation problems are one block of right-hand sides (one
-Krylov space per column, advanced together so that every step is a matrix-matrix product);
-frequencies run on worker threads (:func:`wecviz.hydro._threads.parallel_map`).
+Krylov space per column, advanced together so that every step is a matrix-matrix product; a
+converged column stops advancing). The Krylov sweeps run in single precision (complex64
+products and basis: half the memory traffic) and are refined in double precision
+(:func:`refined_gmres`: residuals, tolerance and the returned solution are complex128).
+Frequencies run on worker threads (:func:`wecviz.hydro._threads.parallel_map`).
 """
 
 from __future__ import annotations
