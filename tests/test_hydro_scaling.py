@@ -134,7 +134,7 @@ def test_converged_systems_stop_advancing():
     rows = []
     x, products = krylov.batched_gmres(lambda v: rows.append(v.shape[0]) or v @ k.T, b,
                                        tol=np.array([1e-10, 0.5, 1e-10]))
-    assert rows[0] == 3 and min(rows) == 2  # the loose system drops out of the products
+    assert products == len(rows) and rows[0] == 3 and min(rows) == 2  # the loose system drops out
     res = np.linalg.norm(b - x + x @ k.T, axis=1) / np.linalg.norm(b, axis=1)
     assert res[0] <= 1e-10 and res[1] <= 0.5 and res[2] <= 1e-10
 

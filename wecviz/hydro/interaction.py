@@ -15,7 +15,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy import special
 
 from wecviz.conventions import Environment
 from wecviz.hydro._bessel import evanescent_norms, hankel_orders, kve_orders, propagating_factors
