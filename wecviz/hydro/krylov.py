@@ -31,7 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy import sparse
+from scipy import linalg, sparse
 
 from wecviz.hydro._threads import parallel_map
 from wecviz.hydro.cylinder import SingleBodyOperators
@@ -162,6 +162,7 @@ def refined_gmres(
     b: NDArray,
     tol: float = GMRES_TOL,
     max_sweeps: int = REFINEMENT_SWEEPS,
+    precondition: Callable[[NDArray], NDArray] | None = None,
 ) -> tuple[NDArray, int]:
     """Solve ``(I - K) x_i = b_i`` (rows of b, complex128) by GMRES in single precision, refined in double.
 
@@ -187,7 +188,14 @@ def refined_gmres(
         if sweep == max_sweeps:
             break
         inner_tol = np.clip(target / np.where(res_norm > 0, res_norm, 1.0), SINGLE_TOL, 1.0)
-        correction, count = batched_gmres(apply_k_single, res.astype(np.complex64), inner_tol)
+        if precondition is None:
+            correction, count = batched_gmres(apply_k_single, res.astype(np.complex64), inner_tol)
+        else:  # right preconditioning: (I - K) M^-1 z = res, correction M^-1 z (same residual norm)
+            def apply_right(z: NDArray) -> NDArray:
+                u = precondition(z)
+                return z - u + apply_k_single(u)
+            z, count = batched_gmres(apply_right, res.astype(np.complex64), inner_tol)
+            correction = precondition(z)
         x = x + correction
         products += count
     raise GmresNotConverged(
@@ -317,7 +325,23 @@ def iterative_forces(
             return coupling
 
         coupling = coupling_with(exch, bd)
-        coupling_single = coupling_with(exch.single(), bd.astype(np.complex64))
+        exch32 = exch.single()
+        bd32 = bd.astype(np.complex64)
+        coupling_single = coupling_with(exch32, bd32)
+        prop32 = exch32.modes[0]
+        lu = linalg.lu_factor(np.eye(prop32.shape[0], dtype=np.complex64)
+                              - np.tile(bd32[:, 0, 0], n_body)[:, None] * prop32, check_finite=False)
+        b_e0 = bd32[:, 1:, 0].T[:, None, :, None]  # (nv-1, 1, nm, 1): response of mode n to mode 0
+
+        def propagating_inverse(rows: NDArray) -> NDArray:  # (I - B T_0)^-1 on rows (nv, n_body, nm)
+            vec = rows.T
+            r = vec.shape[-1]
+            z = vec.reshape(nv, n_body * nm, r)
+            u = np.empty_like(z)
+            u[0] = linalg.lu_solve(lu, z[0], check_finite=False)
+            t0u0 = (prop32 @ u[0]).reshape(1, n_body, nm, r)
+            u[1:] = z[1:] + (b_e0 * t0u0).reshape(nv - 1, n_body * nm, r)
+            return u.reshape(vec.shape).T
 
         rhs = np.zeros((nv, n_body, nm, n_rhs), dtype=complex)
         rhs[0, :, :, :nbeta] = np.moveaxis(amb[w], 0, -1)  # ambient incident waves, B applied below
@@ -330,7 +354,8 @@ def iterative_forces(
         bounds = np.linspace(0, n_rhs, n_blocks + 1).round().astype(int)
         for start, stop in itertools.pairwise(bounds):
             cols = slice(start, stop)
-            solution, count = refined_gmres(coupling, coupling_single, np.ascontiguousarray(rhs[:, cols].T), tol)
+            solution, count = refined_gmres(coupling, coupling_single, np.ascontiguousarray(rhs[:, cols].T), tol,
+                                            precondition=propagating_inverse)
             scat[:, cols] = solution.T
             iterations[w] += count
         incident = exch.apply(scat.reshape(nv, n_body * nm, n_rhs)).reshape(nv, n_body, nm, n_rhs)
