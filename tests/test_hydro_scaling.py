@@ -126,6 +126,24 @@ def test_single_precision_sweeps_refined_in_double_reach_the_tolerance():
         krylov.refined_gmres(lambda v: v @ k.T, lambda v: v @ k32.T, b, tol=1e-10, max_sweeps=1)
 
 
+def test_right_preconditioner_keeps_the_solution_and_cuts_the_products():
+    rng = np.random.default_rng(6)
+    n, r = 120, 3
+    strong = 0.7 * (rng.standard_normal((n, n)) + 1j * rng.standard_normal((n, n))) / np.sqrt(n)
+    weak = 0.05 * (rng.standard_normal((n, n)) + 1j * rng.standard_normal((n, n))) / np.sqrt(n)
+    k = strong + weak
+    k32 = k.astype(np.complex64)
+    inverse = np.linalg.inv(np.eye(n) - strong).astype(np.complex64)  # M^-1 = (I - K_strong)^-1
+    b = rng.standard_normal((r, n)) + 1j * rng.standard_normal((r, n))
+    plain, plain_products = krylov.refined_gmres(lambda v: v @ k.T, lambda v: v @ k32.T, b, tol=1e-9)
+    fast, fast_products = krylov.refined_gmres(lambda v: v @ k.T, lambda v: v @ k32.T, b, tol=1e-9,
+                                               precondition=lambda v: v @ inverse.T)
+    exact = np.linalg.solve(np.eye(n) - k, b.T).T
+    for x in (plain, fast):
+        assert np.max(np.abs(x - exact)) < 1e-8 * np.max(np.abs(exact))
+    assert 3 * fast_products < plain_products
+
+
 def test_converged_systems_stop_advancing():
     rng = np.random.default_rng(5)
     n = 50

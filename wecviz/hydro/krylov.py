@@ -151,7 +151,7 @@ def batched_gmres(
     if np.all(res <= target):
         return x, products + 1
     raise GmresNotConverged(
-        f"GMRES: relative residual {float(np.max(res / np.where(b_norm > 0, b_norm, 1.0))):.3g} > tol = {tol:.3g} "
+        f"GMRES: relative residual {float(np.max(res / np.where(b_norm > 0, b_norm, 1.0))):.3g} > tol = {float(np.min(tol)):.3g} "
         f"after {max_restarts} restarts of {restart} steps"
     )
 
