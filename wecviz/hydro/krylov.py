@@ -2,9 +2,11 @@
 
 The array system ``(I - B T) a_S = rhs`` (scattered coefficients, normalised bases of
 :mod:`wecviz.hydro.cylinder`) is already preconditioned by the isolated-body diffraction
-operators ``B`` (block diagonal): its spectrum clusters about 1 with the spread of the
-inter-body coupling ``B T``, so restarted GMRES converges in a number of iterations that
-hardly grows with the number of bodies (docs/hydrodynamics.md, "Iterative solver").
+operators ``B`` (block diagonal). The long-ranged part of the coupling, the exchange of the
+propagating mode ``K_0 = B P_0 T_0``, is inverted exactly as a right preconditioner (one LU of
+the (n_body (2M+1))-square matrix ``I - B_00 T_0`` per frequency); what GMRES still sees is the
+short-ranged evanescent exchange, so it converges in about 4 products whatever the number of
+bodies and the frequency (docs/hydrodynamics.md, "Iterative solver").
 
 Per frequency the operator is applied without assembling ``B T``:
 
