@@ -58,7 +58,7 @@ SINGLE_TOL = 1e-5
 REFINEMENT_SWEEPS = 4
 """Double-precision refinement sweeps of :func:`refined_gmres` before it gives up."""
 BASIS_BYTES = 64 * 2**20
-"""Memory of one Krylov basis, (restart+1) x unknowns x right-hand sides per block (complex)."""
+"""Memory of one Krylov basis, (restart+1) x unknowns x right-hand sides per block (complex64)."""
 _REACH_POINTS = 64
 
 
@@ -172,7 +172,9 @@ def refined_gmres(
     :func:`batched_gmres` on ``apply_k_single`` (complex64 in and out) to the residual still
     missing (at most a factor ``SINGLE_TOL`` per sweep, the reach of single precision) and adds
     it. Stops when every relative residual ``||b_i - (I - K) x_i|| / ||b_i||`` (in double) is
-    <= ``tol``. Returns (x, number of calls of ``apply_k`` and ``apply_k_single``).
+    <= ``tol``. With ``precondition`` (M^-1, complex64 rows -> rows) the sweeps solve
+    ``(I - K) M^-1 z = res`` and add ``M^-1 z`` (right preconditioning: the residual is the true
+    one). Returns (x, number of calls of ``apply_k`` and ``apply_k_single``).
 
     Raises:
         GmresNotConverged: a residual still exceeds ``tol`` after ``max_sweeps`` sweeps.
@@ -298,7 +300,8 @@ def iterative_forces(
         f_all: (nw, nbeta + n_body, n_body) complex: G . a_I at each body, problems in the order
             of :func:`wecviz.hydro.interaction._solve` (directions, then radiating body q;
             the radiation part excludes the isolated-body force).
-        iterations: (nw,) GMRES products with the system matrix (all blocks of right-hand sides).
+        iterations: (nw,) products with the system matrix (preconditioned GMRES steps and
+            double-precision residuals, all blocks of right-hand sides).
     """
     n_body = x.size
     mmax, nx = ops.truncation.n_angular, ops.truncation.n_exchange
@@ -335,7 +338,7 @@ def iterative_forces(
                               - np.tile(bd32[:, 0, 0], n_body)[:, None] * prop32, check_finite=False)
         b_e0 = bd32[:, 1:, 0].T[:, None, :, None]  # (nv-1, 1, nm, 1): response of mode n to mode 0
 
-        def propagating_inverse(rows: NDArray) -> NDArray:  # (I - B T_0)^-1 on rows (nv, n_body, nm)
+        def propagating_inverse(rows: NDArray) -> NDArray:  # M^-1 = (I - B P_0 T_0)^-1 on rows (nv, n_body, nm)
             vec = rows.T
             r = vec.shape[-1]
             z = vec.reshape(nv, n_body * nm, r)
