@@ -177,6 +177,8 @@ def click_slider(page, title: str, box: list[float], frac: float) -> None:
     so a click right after the last update can be lost; the title (which shows the value) tells,
     and the click is repeated, re-arming the timer, until the value moves (a state check, no sleep).
     """
+    from playwright.sync_api import TimeoutError as PlaywrightTimeout
+
     before = page.evaluate(SLIDER_TEXT, [title])
     for _ in range(SLIDER_CLICK_TRIES):
         page.evaluate("() => { window.__wvb.t_input = null; }")
@@ -185,8 +187,8 @@ def click_slider(page, title: str, box: list[float], frac: float) -> None:
             page.wait_for_function("([title, before, text]) => eval(text)([title]) !== before",
                                    arg=[title, before, SLIDER_TEXT], timeout=3000, polling=50)
             return
-        except Exception:  # the tap was swallowed: tap again
-            continue
+        except PlaywrightTimeout:  # the tap was swallowed: tap again
+            pass
     raise RuntimeError(f"slider '{title}': {SLIDER_CLICK_TRIES} clicks at {frac:.2f} of the track left it at {before!r}")
 
 
