@@ -190,7 +190,7 @@ class LayoutTab(pn.viewable.Viewer):
         self.status = html(status_html(model), sizing_mode="stretch_width", css_classes=["wv-status-pane"])
         self.table = pn.widgets.Tabulator(
             self._table_frame(), show_index=False, height=230, sizing_mode="stretch_width",
-            editors={"WEC": None}, formatters={}, layout="fit_columns", css_classes=["wv-table"])
+            editors={"WEC": None}, formatters={}, layout="fit_data_stretch", css_classes=["wv-table"])
         self.table.on_edit(self._on_table_edit)
         # plots fed through Pipes: a drop updates their data sources, not whole figures
         self.plot_pipe = hv.streams.Pipe(data=self._plot_data())
