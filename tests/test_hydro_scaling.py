@@ -165,9 +165,10 @@ def test_bad_solver_arguments_name_the_field(kwargs, field):
 
 
 def test_scaling_benchmark_rows():
-    from wecviz.bench.scaling import cost_benchmark, grid_farm
+    from wecviz.bench.scaling import PITCH, cost_benchmark
+    from wecviz.learn.truncation import grid_layout
 
-    x, y = grid_farm(5)
+    x, y = grid_layout(5, PITCH)
     assert np.allclose(x, [0, 20, 40, 0, 20]) and np.allclose(y, [0, 0, 0, 20, 20])
     seen = []
     rows, _ = cost_benchmark(ns=(2, 3, 4), n_omega=2, dense_max=3, paths=("direct", "iterative"),

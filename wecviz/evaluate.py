@@ -24,8 +24,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import tempfile
 from dataclasses import dataclass, field, make_dataclass
 from functools import cached_property
 from pathlib import Path
@@ -38,6 +36,7 @@ from wecviz.bookkeeping import PHYSICAL, Bookkeeping, BookkeptClimate, bookkept_
 from wecviz.conventions import HOURS_PER_YEAR, Environment, convention_attrs, default_omega
 from wecviz.design import PAPER_BOUNDS, DesignBounds, FarmDesign, Violation
 from wecviz.dynamics import absorbed_power, body_mass, hydrostatic_stiffness, isolated_motion, solve_motion
+from wecviz.files import atomic_path
 from wecviz.hydro.interaction import wave_field
 from wecviz.hydro.mbe import POPULATION_CHUNK_BYTES, population_chunk
 from wecviz.hydro.providers import BatchCoefficients, HydroProvider, get_provider
@@ -324,17 +323,10 @@ def batch_to_xarray(results: list[FarmMetrics]) -> Any:
 
 
 def write_netcdf(dataset: Any, path: str | Path) -> Path:
-    """Write ``dataset`` to NetCDF (h5netcdf) atomically: a temporary file in the same folder, then os.replace."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
+    """Write ``dataset`` to NetCDF (h5netcdf) atomically (:func:`wecviz.files.atomic_path`)."""
+    with atomic_path(path, mkdir=False) as tmp:
         dataset.to_netcdf(tmp, engine="h5netcdf")
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    return Path(path)
 
 
 def _json_safe(value: Any) -> Any:

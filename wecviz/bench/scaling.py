@@ -24,18 +24,12 @@ from wecviz.files import save_figure
 from wecviz.hydro.interaction import solve_array
 from wecviz.hydro.mbe import MSTerms
 from wecviz.hydro.providers import MBEProvider, get_provider
+from wecviz.learn.truncation import grid_layout
 
 PITCH = 20.0  # m
 RADIUS = 3.0  # m
 DRAFT = 0.5  # m
 BETA = 0.3  # rad
-
-
-def grid_farm(n: int, pitch: float = PITCH) -> tuple[NDArray, NDArray]:
-    """Centres (m) of n bodies on a square grid of ``pitch`` (m), ceil(sqrt(n)) per row."""
-    cols = int(np.ceil(np.sqrt(n)))
-    i = np.arange(n)
-    return pitch * (i % cols), pitch * (i // cols)
 
 
 def _max_relative(new: NDArray, ref: NDArray) -> float:
@@ -100,7 +94,7 @@ def cost_benchmark(
     omega = default_omega()
     if n_omega != omega.size:
         omega = np.linspace(float(omega[0]), float(omega[-1]), n_omega)
-    x2, y2 = grid_farm(2)
+    x2, y2 = grid_layout(2, PITCH)
     solve_array(RADIUS, DRAFT, x2, y2, omega, BETA)  # single-body operators (same gap: same truncation)
     solvers = {path: _solver(path) for path in paths}
     for path in paths:  # imports, model loading and the single-body terms on this grid outside the timings
@@ -115,7 +109,7 @@ def cost_benchmark(
 
     timed: dict[str, tuple[list[int], list[float], list[float]]] = {p: ([], [], []) for p in paths}
     for n in ns:
-        x, y = grid_farm(n)
+        x, y = grid_layout(n, PITCH)
         results = {}
         for path in paths:
             if path == "direct" and n > dense_max:

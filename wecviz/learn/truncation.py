@@ -15,7 +15,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 import time
 from pathlib import Path
 from typing import Any
@@ -25,6 +24,7 @@ from numpy.typing import NDArray
 
 from wecviz.conventions import default_omega
 from wecviz.evaluate import FarmEvaluator
+from wecviz.files import write_text_atomic
 from wecviz.hydro.providers import MBEProvider, get_provider
 from wecviz.learn.training_data import OMEGA_TRAIN
 from wecviz.learn.validation import ExactMBETerms
@@ -94,9 +94,7 @@ def measure(out: Path = DEFAULT_OUT, cases: tuple[tuple[int, float, int], ...] =
             records[key] = {"method": method, "n": n, "pitch_m": pitch, "omega_points": points,
                             "p_v_kw_per_m3": value, "seconds": round(time.perf_counter() - t0, 2),
                             "date": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
-            tmp = out.with_suffix(".tmp")
-            tmp.write_text(json.dumps(data, indent=1) + "\n")
-            os.replace(tmp, out)
+            write_text_atomic(out, json.dumps(data, indent=1) + "\n")
             print(key, value, records[key]["seconds"], "s", flush=True)
     return data
 
