@@ -123,6 +123,14 @@ def test_json_rejects_unknown_and_inconsistent_fields():
         designs_from_json(json.dumps([data, {**data, "foo": 1}]))
 
 
+def test_an_integer_too_long_for_a_float_is_named_by_its_digits_not_as_inf():
+    text = feasible().to_json().replace('"radius": 3.0', '"radius": ' + "9" * 5001)
+    with pytest.raises(DesignError, match=r"radius: .*got an integer of 5001 digits") as info:
+        FarmDesign.from_json(text)
+    assert "inf" not in str(info.value).split("got", 1)[1]
+    assert FarmDesign.from_json(feasible().to_json().replace('"radius": 3.0', '"radius": 3')).radius == 3.0
+
+
 @pytest.mark.parametrize("name", ["grid", "staggered"])
 @pytest.mark.parametrize("n", [1, 2, 7, 20, 50])
 def test_scalable_layouts_fit_the_box_that_grows_with_n(name, n):

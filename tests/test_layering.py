@@ -1,7 +1,8 @@
 """The package's import graph: no cycles, and no lower layer importing a higher one.
 
 The graph is read from the source (every ``import`` statement, the ones inside functions and
-``TYPE_CHECKING`` blocks included), so a lazy import cannot hide a dependency. The layers follow
+``TYPE_CHECKING`` blocks included, and the deferred ``optional.load("wecviz...")`` calls), so a
+lazy import cannot hide a dependency. The layers follow
 the data flow (docs/architecture.md):
 
     0 conventions, waves, sites, design (+ small helpers)  ->  1 hydro  ->  2 dynamics, metrics
@@ -26,6 +27,7 @@ LAYERS: dict[str, int] = {
     "wecviz.resources": 0,
     "wecviz.arrays": 0,
     "wecviz.files": 0,
+    "wecviz.optional": 0,
     "wecviz.waves": 0,
     "wecviz.sites": 0,
     "wecviz.design": 0,
@@ -79,6 +81,35 @@ def resolve(name: str) -> str | None:
     return None
 
 
+def deferred_names(node: ast.AST) -> list[str]:
+    """The module name of a ``load("wecviz....", ...)`` call (:func:`wecviz.optional.load`), else nothing."""
+    if not isinstance(node, ast.Call) or not node.args:
+        return []
+    func = node.func
+    called = func.attr if isinstance(func, ast.Attribute) else getattr(func, "id", None)
+    first = node.args[0]
+    if called == "load" and isinstance(first, ast.Constant) and isinstance(first.value, str) \
+            and first.value.startswith("wecviz."):
+        return [first.value]
+    return []
+
+
+def function_level_imports(module: str) -> list[str]:
+    """``import`` statements of wecviz modules inside functions of ``module``: "line: statement"."""
+    path = MODULES[module]
+    tree = ast.parse(path.read_text(encoding="utf-8"), str(path))
+    out = []
+    for fn in ast.walk(tree):
+        if not isinstance(fn, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            continue
+        for node in ast.walk(fn):
+            names = ([a.name for a in node.names] if isinstance(node, ast.Import)
+                     else [node.module or ""] if isinstance(node, ast.ImportFrom) and not node.level else [])
+            if isinstance(node, ast.ImportFrom) and node.level or any(n.split(".")[0] == "wecviz" for n in names):
+                out.append(f"{node.lineno}: {ast.unparse(node)}")
+    return out
+
+
 def imports_of(module: str) -> set[str]:
     """Every wecviz module that ``module`` imports anywhere in its source."""
     path = MODULES[module]
@@ -98,6 +129,7 @@ def imports_of(module: str) -> set[str]:
                 stem = node.module or ""
             # ``from pkg import sub`` loads the submodule; only names that are not modules come from pkg
             names = [f"{stem}.{alias.name}" if f"{stem}.{alias.name}" in MODULES else stem for alias in node.names]
+        names += deferred_names(node)
         for name in names:
             if name.split(".")[0] != "wecviz":
                 continue
@@ -175,6 +207,20 @@ def test_no_lower_layer_imports_a_higher_one():
                       for m, targets in GRAPH.items() for t in targets
                       if layer_of(m) is not None and layer_of(t) is not None and layer_of(t) > layer_of(m))
     assert not offences, "\n".join(offences)
+
+
+def test_wecviz_modules_are_imported_at_the_top_or_deferred_through_optional_load():
+    """Issue 11: own modules at module level; a deferral (heavy optional dependency) goes through
+    :func:`wecviz.optional.load`, which states why. The package ``__init__``'s lazy exports are exempt."""
+    offences = [f"{m}:{line}" for m in MODULES if m != "wecviz" for line in function_level_imports(m)]
+    assert not offences, "function-level imports of wecviz modules (use wecviz.optional.load):\n" + "\n".join(offences)
+
+
+def test_the_checker_sees_deferred_loads():
+    call = ast.parse('optional.load("wecviz.hydro.surrogate", "why")').body[0].value
+    assert deferred_names(call) == ["wecviz.hydro.surrogate"]
+    assert deferred_names(ast.parse('load("numpy", "why")').body[0].value) == []
+    assert GRAPH["wecviz.hydro.providers"] >= {"wecviz.hydro.surrogate", "wecviz.optional"}
 
 
 def test_the_checker_sees_lazy_imports_and_cycles():

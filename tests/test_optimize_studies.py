@@ -164,6 +164,18 @@ def test_cli_rejects_bad_arguments(capsys):
     assert "--sites" in capsys.readouterr().err
 
 
+def test_cli_study_names_an_unreachable_scheduler(tmp_path, capsys, monkeypatch):
+    """A bad or dead --scheduler is bad input (exit 2, one line naming it), not a bug report."""
+    from wecviz.cli import main
+
+    monkeypatch.setenv("DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT", "1s")
+    for address in ("nonsense", "tcp://127.0.0.1:9"):
+        assert main(["study", "--sites", "NAWC24", "--studies", "I", "--scheduler", address, "--out", str(tmp_path)]) == 2
+        err = capsys.readouterr().err.strip().splitlines()[-1]
+        assert err.startswith("wecviz study: error: --scheduler: cannot reach the Dask scheduler") and address in err
+        assert "bug" not in err and "Traceback" not in err
+
+
 def _short_ga(study: str, out) -> list[str]:
     """``wecviz optimize`` arguments: a 10 x 2 GA of ``study``, no check, result file in ``out``."""
     return ["optimize", "--study", study, "--pop", "10", "--gens", "2", "--out", str(out), "--check-method", "none",

@@ -172,6 +172,25 @@ def _json_numbers(name: str, value: Any) -> tuple[float, ...]:
     return tuple(_json_number(f"{name}[{i}]", v) for i, v in enumerate(value))
 
 
+class _OversizedInt(float):
+    """A JSON integer too long for a float (it reads as inf): keeps its digit count for the error message."""
+
+    digits: int
+
+    def __repr__(self) -> str:
+        return f"an integer of {self.digits} digits"
+
+
+def _json_int(text: str) -> float:
+    """JSON integers read as floats (Python's int refuses more than 4300 digits; a float has no such limit)."""
+    number = float(text)
+    if math.isfinite(number):
+        return number
+    out = _OversizedInt(number)
+    out.digits = len(text.lstrip("-"))
+    return out
+
+
 def _short(value: Any) -> str:
     text = repr(value)
     return text if len(text) <= 40 else text[:37] + "..."
@@ -493,10 +512,11 @@ LAYOUT_NAMES: tuple[str, ...] = (*PRESCRIBED_LAYOUTS, *SCALABLE_LAYOUTS)
 def parse_json(text: str) -> Any:
     """JSON text -> Python data, with malformed text as :class:`DesignError` (field ``json``).
 
-    Integers are read as floats, so a 5000-digit integer becomes inf and is refused by the field check.
+    Integers are read as floats, so a 5000-digit integer becomes inf (named by its digit count) and is
+    refused by the field check.
     """
     try:
-        return json.loads(text, parse_int=float)
+        return json.loads(text, parse_int=_json_int)
     except json.JSONDecodeError as exc:
         raise _malformed("json", "a JSON object or list", f"not valid JSON ({exc})") from None
     except RecursionError:

@@ -23,6 +23,8 @@ import sys
 import time
 from pathlib import Path
 
+from wecviz import optional
+
 REPO = Path(__file__).resolve().parents[2]
 CHROMIUM = os.environ.get("CHROMIUM_PATH", "/usr/bin/chromium")
 VIEWPORT = {"width": 1440, "height": 900}
@@ -98,6 +100,11 @@ SELECT_SITE = """([index]) => {
 SLIDER_TITLES = {"B": "damping B", "K": "stiffness K"}
 
 
+def loadtest():
+    """:mod:`wecviz.dashboard.loadtest` (its page probes and server launcher), loaded on first use: it imports Panel."""
+    return optional.load("wecviz.dashboard.loadtest", "the browser benchmark")
+
+
 def launch(playwright):
     """The system Chromium, offline-friendly (the flags of tests/conftest.py)."""
     return playwright.chromium.launch(executable_path=CHROMIUM, args=[
@@ -107,7 +114,7 @@ def launch(playwright):
 
 def open_page(browser, url: str, timeout_s: float = 180.0):
     """A new 1440x900 page at ``url``, ready (p_v card filled, map drawn, BokehJS idle): (context, page, s)."""
-    from wecviz.dashboard.loadtest import HAS_MAP, IDLE
+    lt = loadtest()
 
     context = browser.new_context(viewport=VIEWPORT)
     page = context.new_page()
@@ -115,16 +122,14 @@ def open_page(browser, url: str, timeout_s: float = 180.0):
     t0 = time.perf_counter()
     page.goto(url)
     page.locator(P_V_CARD).first.wait_for()
-    page.wait_for_function(HAS_MAP)
-    page.wait_for_function(IDLE)
+    page.wait_for_function(lt.HAS_MAP)
+    page.wait_for_function(lt.IDLE)
     return context, page, time.perf_counter() - t0
 
 
 def card_latency_s(page, kind: str, act, timeout_s: float = 60.0) -> float:
     """Seconds from the input ``act()`` makes (timed in the page) to the p_v card changing."""
-    from wecviz.dashboard.loadtest import IDLE
-
-    page.wait_for_function(IDLE)
+    page.wait_for_function(loadtest().IDLE)
     page.evaluate(WATCH, [P_V_CARD, kind])
     act()
     ms, _ = page.wait_for_function(CHANGED, polling=50, timeout=timeout_s * 1e3).json_value()
@@ -133,8 +138,7 @@ def card_latency_s(page, kind: str, act, timeout_s: float = 60.0) -> float:
 
 def session_actions(page, drags: int, clicks: int) -> dict[str, list[float]]:
     """Time ``drags`` drags, ``clicks`` clicks on each of the B and K sliders and ``clicks`` site changes."""
-    from wecviz.dashboard.loadtest import drag_wec
-
+    drag_wec = loadtest().drag_wec
     out: dict[str, list[float]] = {"drag": [], "B": [], "K": [], "site": []}
     for k in range(drags):
         target = DRAG_SPOTS[k % 2]
@@ -198,9 +202,7 @@ RETRIES = 1
 
 def one_repetition(browser, checkout: Path, drags: int, clicks: int) -> tuple[float, float, dict[str, list[float]]]:
     """A fresh server in ``checkout``: cold load, warm load, then the timed actions in the warm page."""
-    from wecviz.dashboard.loadtest import PanelServer
-
-    with PanelServer(checkout) as server:
+    with loadtest().PanelServer(checkout) as server:
         context, _, cold = open_page(browser, server.url)
         context.close()
         context, page, warm = open_page(browser, server.url)
@@ -300,11 +302,11 @@ def screenshots(out_dir: Path = SCREENSHOTS, checkout: Path = REPO) -> list[Path
     from playwright.sync_api import TimeoutError as PlaywrightTimeout
     from playwright.sync_api import sync_playwright
 
-    from wecviz.dashboard.loadtest import IDLE, PanelServer
+    lt = loadtest()
 
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = []
-    with PanelServer(checkout) as server, sync_playwright() as p:
+    with lt.PanelServer(checkout) as server, sync_playwright() as p:
         browser = launch(p)
         try:
             context, page, _ = open_page(browser, server.url)
@@ -315,7 +317,7 @@ def screenshots(out_dir: Path = SCREENSHOTS, checkout: Path = REPO) -> list[Path
                 except PlaywrightTimeout:
                     print(f"screenshots: {tab}: {ready!r} not shown after 90 s; saving the tab as it is",
                           file=sys.stderr)
-                page.wait_for_function(IDLE)
+                page.wait_for_function(lt.IDLE)
                 page.wait_for_load_state("networkidle")
                 path = out_dir / f"{tab.lower().replace(' ', '-')}.png"
                 page.screenshot(path=str(path))

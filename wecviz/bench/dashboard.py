@@ -1,7 +1,7 @@
 """``wecviz bench dashboard``: server-side cost of a drag (no browser), 5 and 50 WECs, sm-mbe.
 
-The dashboard (Panel, HoloViews, Bokeh, param) is imported inside the section function, so
-the rest of ``wecviz bench`` runs without those packages installed.
+The dashboard (Panel, HoloViews, Bokeh, param) is loaded inside the section function
+(:func:`wecviz.optional.load`), so the rest of ``wecviz bench`` runs without those packages installed.
 """
 
 from __future__ import annotations
@@ -10,6 +10,7 @@ import time
 
 import numpy as np
 
+from wecviz import optional
 from wecviz.hydro._threads import set_torch_threads
 
 TEXT = ("Target: <= 150 ms server-side for a drag with sm-mbe. The callback is dominated by "
@@ -47,12 +48,12 @@ def drag_times(n: int = 9, wecs: int = 5) -> dict[str, float]:
     5 WECs: the default near-symmetrical layout, WEC 4 dragged around (70, -40) m; other ``wecs``:
     the grid layout, its last WEC dragged to open water beside the grid (60 % of the box's half-width).
     """
-    from wecviz.dashboard import backend  # optional dependencies: this section only
-    from wecviz.dashboard.session import DashboardSession
+    backend = optional.load("wecviz.dashboard.backend", "the dashboard benchmark section")
+    session = optional.load("wecviz.dashboard.session", "the dashboard benchmark section")
 
     set_torch_threads(1)  # as app.py does for the server process
     method = "sm-mbe" if backend.surrogate_available() else "ms-mbe"
-    s = DashboardSession(method=method, auto_exact=False, evaluation="sync")
+    s = session.DashboardSession(method=method, auto_exact=False, evaluation="sync")
     s.template()
     m = s.model
     if wecs != 5:

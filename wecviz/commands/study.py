@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from wecviz import optional
 from wecviz.bookkeeping import BOOKKEEPINGS
 from wecviz.cli import UsageError
 from wecviz.commands._args import choice
@@ -41,6 +42,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", default="results/studies", help="output folder (default ./results/studies)")
 
 
+def connect_scheduler(address: str):
+    """A ``dask.distributed.Client`` of the running scheduler at ``address``; UsageError naming --scheduler if unreachable."""
+    distributed = optional.load("distributed", "--scheduler (a Dask cluster)")
+    try:
+        return distributed.Client(address)
+    except (OSError, ValueError) as exc:  # connect timeout / refused; a malformed address
+        raise UsageError("--scheduler", f"cannot reach the Dask scheduler {address!r}: {exc}") from None
+
+
 def run(args: argparse.Namespace) -> int:
     """Validate, run the grid and report the files written."""
     try:
@@ -70,12 +80,13 @@ def run(args: argparse.Namespace) -> int:
         f"wecviz study: {len(sites) * len(studies)} runs on {args.scheduler or f'a LocalCluster of {workers} workers'}",
         file=sys.stderr,
     )
+    client = connect_scheduler(args.scheduler) if args.scheduler else None
     try:
         res = run_batch(
             sites,
             studies,
             out_dir=args.out,
-            scheduler=args.scheduler,
+            client=client,
             cluster_kwargs={"n_workers": workers},
             on_done=done,
             scenario=args.scenario,
@@ -88,9 +99,9 @@ def run(args: argparse.Namespace) -> int:
             n_omega=None if args.n_omega is None else _int(args.n_omega, "--n-omega", 2),
             bookkeeping=bookkeeping,
         )
-    except RuntimeError as exc:
-        print(f"wecviz study: error: {exc}", file=sys.stderr)
-        return 1
+    finally:
+        if client is not None:
+            client.close()
     for path in res.files:
         if path.suffix == ".md":
             print(path.read_text(encoding="utf-8"))

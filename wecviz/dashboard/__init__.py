@@ -4,6 +4,7 @@
 Model objects are usable without a browser (see tests/test_dashboard*.py).
 """
 
+from wecviz import optional
 from wecviz.dashboard.ga import GASession
 from wecviz.dashboard.model import FarmModel
 
@@ -12,6 +13,5 @@ __all__ = ["FarmModel", "GASession", "create_app"]
 
 def create_app(**kwargs):
     """Build the dashboard page for the current session (see :func:`wecviz.dashboard.session.create_app`)."""
-    from wecviz.dashboard.session import create_app as _create
-
-    return _create(**kwargs)
+    session = optional.load("wecviz.dashboard.session", "the dashboard page (Panel, HoloViews, Bokeh)")
+    return session.create_app(**kwargs)

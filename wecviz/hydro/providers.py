@@ -28,6 +28,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from wecviz import optional
 from wecviz.arrays import to_numpy
 from wecviz.conventions import Environment
 from wecviz.hydro.cylinder import resolve_truncation
@@ -342,7 +343,7 @@ def get_provider(name: str, env: Environment = Environment(), truncation: Any = 
         provider = MBEProvider(MSTerms(env, truncation), "ms-mbe", env)
     else:
         try:
-            from wecviz.hydro import surrogate
+            surrogate = optional.load("wecviz.hydro.surrogate", "the sm-mbe method (its networks run on torch)")
         except ImportError as exc:
             raise ModelsUnavailable("sm-mbe models not available: wecviz.hydro.surrogate is missing "
                                f"({exc}); use --method ms or ms-mbe") from exc

@@ -34,7 +34,7 @@ from wecviz.files import atomic_path, save_figure, write_text_atomic
 from wecviz.hydro.cylinder import Truncation, isolated_coefficients
 from wecviz.hydro.mbe import PairTerms
 from wecviz.hydro.providers import MBEProvider, get_provider
-from wecviz.hydro.surrogate import load_default_terms
+from wecviz.hydro.surrogate import load_default_terms, load_models
 from wecviz.learn.space import DOMAIN
 from wecviz.learn.training_data import OMEGA_TRAIN, PlantTask, open_client, solve_task
 from wecviz.resources import data_path
@@ -291,8 +291,6 @@ def run_validation(n_samples: int, ms_mbe_samples: int, ms_samples: int, site_id
                       "min_spacing_m": _binned(feats["min_spacing"], rel, [0, 20, 40, 80, 160, 400])}
     manifest = {}
     try:
-        from wecviz.hydro.surrogate import load_models
-
         manifest = load_models(models).manifest
     except Exception as exc:  # noqa: BLE001 - the summary still reports p_v errors
         log(f"validation: could not read the surrogate manifest ({exc})")
