@@ -136,7 +136,8 @@ def test_right_preconditioner_keeps_the_solution_and_cuts_the_products():
     inverse = np.linalg.inv(np.eye(n) - strong).astype(np.complex64)  # M^-1 = (I - K_strong)^-1
     b = rng.standard_normal((r, n)) + 1j * rng.standard_normal((r, n))
     plain, plain_products = krylov.refined_gmres(lambda v: v @ k.T, lambda v: v @ k32.T, b, tol=1e-9)
-    fast, fast_products = krylov.refined_gmres(lambda v: v @ k.T, lambda v: v @ k32.T, b, tol=1e-9,
+    weak32 = weak.astype(np.complex64)  # the rest K - K_strong: the part M inverts is never applied
+    fast, fast_products = krylov.refined_gmres(lambda v: v @ k.T, lambda v: v @ weak32.T, b, tol=1e-9,
                                                precondition=lambda v: v @ inverse.T)
     exact = np.linalg.solve(np.eye(n) - k, b.T).T
     for x in (plain, fast):

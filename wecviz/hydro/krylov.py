@@ -160,7 +160,7 @@ def batched_gmres(
 
 def refined_gmres(
     apply_k: Callable[[NDArray], NDArray],
-    apply_k_single: Callable[[NDArray], NDArray],
+    apply_rest_single: Callable[[NDArray], NDArray],
     b: NDArray,
     tol: float = GMRES_TOL,
     max_sweeps: int = REFINEMENT_SWEEPS,
@@ -169,12 +169,15 @@ def refined_gmres(
     """Solve ``(I - K) x_i = b_i`` (rows of b, complex128) by GMRES in single precision, refined in double.
 
     Each sweep computes the residual with ``apply_k`` (double), solves for the correction with
-    :func:`batched_gmres` on ``apply_k_single`` (complex64 in and out) to the residual still
-    missing (at most a factor ``SINGLE_TOL`` per sweep, the reach of single precision) and adds
-    it. Stops when every relative residual ``||b_i - (I - K) x_i|| / ||b_i||`` (in double) is
-    <= ``tol``. With ``precondition`` (M^-1, complex64 rows -> rows) the sweeps solve
-    ``(I - K) M^-1 z = res`` and add ``M^-1 z`` (right preconditioning: the residual is the true
-    one). Returns (x, number of calls of ``apply_k`` and ``apply_k_single``).
+    :func:`batched_gmres` in single precision (complex64) to the residual still missing (at most
+    a factor ``SINGLE_TOL`` per sweep, the reach of single precision) and adds it. Stops when
+    every relative residual ``||b_i - (I - K) x_i|| / ||b_i||`` (in double) is <= ``tol``.
+    Without ``precondition``, ``apply_rest_single`` is K (complex64 rows -> rows). With
+    ``precondition`` (M^-1 for M = I - K_M, complex64 rows -> rows), ``apply_rest_single`` is
+    the rest K - K_M: the sweeps solve ``(I - K) M^-1 z = z - (K - K_M) M^-1 z = res`` and add
+    ``M^-1 z`` (right preconditioning: the residual is the true one; the part of K that M
+    inverts is never applied). Returns (x, number of calls of ``apply_k`` and
+    ``apply_rest_single``).
 
     Raises:
         GmresNotConverged: a residual still exceeds ``tol`` after ``max_sweeps`` sweeps.
@@ -193,12 +196,9 @@ def refined_gmres(
             break
         inner_tol = np.clip(target / np.where(res_norm > 0, res_norm, 1.0), SINGLE_TOL, 1.0)
         if precondition is None:
-            correction, count = batched_gmres(apply_k_single, res.astype(np.complex64), inner_tol)
+            correction, count = batched_gmres(apply_rest_single, res.astype(np.complex64), inner_tol)
         else:  # right preconditioning: (I - K) M^-1 z = res, correction M^-1 z (same residual norm)
-            def apply_right(z: NDArray) -> NDArray:
-                u = precondition(z)
-                return z - u + apply_k_single(u)
-            z, count = batched_gmres(apply_right, res.astype(np.complex64), inner_tol)
+            z, count = batched_gmres(lambda v: apply_rest_single(precondition(v)), res.astype(np.complex64), inner_tol)
             correction = precondition(z)
         x = x + correction
         products += count
@@ -219,6 +219,12 @@ class _Exchange:
     def single(self) -> _Exchange:
         """The same operator in single precision (complex64), for the inner Krylov products."""
         return _Exchange([mat.astype(np.complex64) for mat in self.modes], self.n_body, self.n_orders)
+
+    def evanescent(self) -> _Exchange:
+        """The exchange of the evanescent modes only (mode 0 applied as zero): T - P_0 T_0."""
+        n = self.modes[0].shape[0]
+        return _Exchange([sparse.csr_matrix((n, n), dtype=self.modes[0].dtype), *self.modes[1:]],
+                         self.n_body, self.n_orders)
 
     def apply(self, coeff: NDArray) -> NDArray:
         """(T a) for a of shape (nv, n_body (2M+1), r): incident coefficients from the other bodies."""
@@ -321,18 +327,21 @@ def iterative_forces(
             out = np.matmul(blocks, by_order).reshape(nm, nv, n_body, r)
             return out.transpose(1, 2, 0, 3)
 
-        def coupling_with(t: _Exchange, blocks: NDArray) -> Callable[[NDArray], NDArray]:
-            def coupling(rows: NDArray) -> NDArray:  # K = B T on rows flattened as (nv, n_body, nm)
+        def coupling_with(t: _Exchange, blocks: NDArray, seen: dict | None = None) -> Callable[[NDArray], NDArray]:
+            def coupling(rows: NDArray) -> NDArray:  # B T on rows flattened as (nv, n_body, nm)
                 vec = rows.T
                 r = vec.shape[-1]
                 incident = t.apply(vec.reshape(nv, n_body * nm, r)).reshape(nv, n_body, nm, r)
+                if seen is not None:  # the last T a, for the forces when a is the returned solution
+                    seen["rows"], seen["incident"] = rows, incident
                 return b_times(incident, blocks).reshape(vec.shape).T
             return coupling
 
-        coupling = coupling_with(exch, bd)
+        seen: dict = {}
+        coupling = coupling_with(exch, bd, seen)  # K = B T, double precision
         exch32 = exch.single()
         bd32 = bd.astype(np.complex64)
-        coupling_single = coupling_with(exch32, bd32)
+        coupling_rest = coupling_with(exch32.evanescent(), bd32)  # K - K_0 = B T_ev, what M leaves
         prop32 = exch32.modes[0]
         lu = linalg.lu_factor(np.eye(prop32.shape[0], dtype=np.complex64)
                               - np.tile(bd32[:, 0, 0], n_body)[:, None] * prop32, check_finite=False)
@@ -353,19 +362,20 @@ def iterative_forces(
         rhs[:, :, :, :nbeta] = b_times(rhs[:, :, :, :nbeta])
         rhs[:, np.arange(n_body), mmax, nbeta + np.arange(n_body)] = ops.radiation[w, :nv][:, None]
         rhs = rhs.reshape(nv * n_body * nm, n_rhs)
-        scat = np.empty_like(rhs)
+        incident = np.empty((nv, n_body, n_rhs), dtype=complex)  # (T a_S) at order 0 of every body
         per_block = max(1, BASIS_BYTES // (8 * (GMRES_RESTART + 1) * rhs.shape[0]))  # complex64 basis
         n_blocks = -(-n_rhs // per_block)
         bounds = np.linspace(0, n_rhs, n_blocks + 1).round().astype(int)
         for start, stop in itertools.pairwise(bounds):
             cols = slice(start, stop)
-            solution, count = refined_gmres(coupling, coupling_single, np.ascontiguousarray(rhs[:, cols].T), tol,
+            solution, count = refined_gmres(coupling, coupling_rest, np.ascontiguousarray(rhs[:, cols].T), tol,
                                             precondition=propagating_inverse)
-            scat[:, cols] = solution.T
+            if seen.get("rows") is not solution:  # the last residual was not of the returned solution
+                coupling(solution)
+            incident[:, :, cols] = seen["incident"][:, :, mmax]
             iterations[w] += count
-        incident = exch.apply(scat.reshape(nv, n_body * nm, n_rhs)).reshape(nv, n_body, nm, n_rhs)
-        incident[0, :, :, :nbeta] += np.moveaxis(amb[w], 0, -1)
-        f_all[w] = np.einsum("n,npr->rp", ops.force[w], incident[:, :, mmax, :])
+        incident[0, :, :nbeta] += amb[w][:, :, mmax].T
+        f_all[w] = np.einsum("n,npr->rp", ops.force[w], incident)
 
     parallel_map(one_frequency, range(nw))
     return f_all, iterations
