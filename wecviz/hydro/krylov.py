@@ -256,23 +256,27 @@ def _exchange(
     reach = np.where(small.any(axis=0), grid[np.argmax(small, axis=0)], np.inf)  # keep L < reach
     reach = np.where(small[0], 0.0, reach)
 
-    near = pair_dist < (reach.max() if nx else 0.0)
-    t_near = pair_transfer(k0, kn, ops.radius, mmax, pair_dist[near], angle[near])[0]  # (np_near, l, m, nv)
-    t_far = pair_transfer(k0, kn[:, :0], ops.radius, mmax, pair_dist[~near], angle[~near])[0]
+    kept = pair_dist[:, None] < reach[None, :]  # (npair, nx): mode n + 1 of the pair is exchanged
+    n_kept = np.max(np.where(kept, np.arange(1, nx + 1), 0), axis=1, initial=0)  # highest exchanged mode
 
     prop = np.zeros((n_body, nm, n_body, nm), dtype=complex)
-    for sel, t in ((near, t_near), (~near, t_far)):
+    no_pairs = (np.zeros(0, int), np.zeros(0, int), np.zeros((0, nm, nm), complex))
+    pieces = [[no_pairs] for _ in range(nx)]  # per evanescent mode: (p, q, blocks) of its kept pairs
+    for top in np.unique(n_kept):  # transfer matrices up to the highest mode each pair exchanges
+        sel = np.flatnonzero(n_kept == top)
+        t = pair_transfer(k0, kn[:, :top], ops.radius, mmax, pair_dist[sel], angle[sel])[0]  # (np, l, m, top + 1)
         prop[p_idx[sel], :, q_idx[sel], :] = t[..., 0]
         prop[q_idx[sel], :, p_idx[sel], :] = t[..., 0] * parity
+        for n in range(1, top + 1):
+            keep = kept[sel, n - 1]
+            pieces[n - 1].append((p_idx[sel][keep], q_idx[sel][keep], t[keep, :, :, n]))
     modes: list = [prop.reshape(n_body * nm, n_body * nm)]
-    p_near, q_near, d_near = p_idx[near], q_idx[near], pair_dist[near]
     for n in range(1, nx + 1):
-        keep = d_near < reach[n - 1]
-        blocks = t_near[keep, :, :, n]
-        rows = np.concatenate([p_near[keep], q_near[keep]])
-        cols = np.concatenate([q_near[keep], p_near[keep]])
+        p_keep, q_keep, blocks = (np.concatenate(part) for part in zip(*pieces[n - 1], strict=True))
+        rows = np.concatenate([p_keep, q_keep])
+        cols = np.concatenate([q_keep, p_keep])
         data = np.concatenate([blocks, blocks * parity])
-        if keep.sum() > DENSE_FRACTION * p_idx.size:
+        if p_keep.size > DENSE_FRACTION * p_idx.size:
             dense = np.zeros((n_body, nm, n_body, nm), dtype=complex)
             dense[rows, :, cols, :] = data
             modes.append(dense.reshape(n_body * nm, n_body * nm))
