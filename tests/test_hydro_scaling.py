@@ -6,6 +6,7 @@ from scipy import sparse
 
 from wecviz.hydro import krylov
 from wecviz.hydro.cylinder import single_body_operators
+from wecviz.hydro.graf import pair_transfer
 from wecviz.hydro.interaction import ITERATIVE_MIN_BODIES, _validate_layout, solve_array
 
 OMEGA = np.array([0.45, 1.1, 1.9])
@@ -94,6 +95,28 @@ def test_far_pairs_drop_their_evanescent_exchange():
     dense = solve_array(3.0, 0.5, x, y, OMEGA, 0.0, solver="direct")
     fast = solve_array(3.0, 0.5, x, y, OMEGA, 0.0, solver="iterative")
     assert max_relative(fast.radiation_damping, dense.radiation_damping) < 1e-4
+
+
+def test_exchange_keeps_each_pair_block_exactly_up_to_its_reach():
+    rng = np.random.default_rng(11)
+    x, y = random_farm(12, 3.0, rng, min_gap=4.0)
+    xa, ya, dist = _validate_layout(3.0, x, y)
+    ops = single_body_operators(3.0, 0.5, OMEGA, min_gap=10.0)
+    mmax, nx = ops.truncation.n_angular, ops.truncation.n_exchange
+    nm = 2 * mmax + 1
+    bd = ops.diffraction[2][np.abs(np.arange(-mmax, mmax + 1))]
+    exch = krylov._exchange(ops, 2, bd, xa, ya, dist)
+    p, q = np.triu_indices(xa.size, 1)
+    full = pair_transfer(ops.k0[2:3], ops.kn[2:3, :nx], 3.0, mmax, dist[p, q],
+                         np.arctan2(ya[p] - ya[q], xa[p] - xa[q]))[0]  # every mode of every pair
+    counts = []
+    for n, mode in enumerate(exch.modes):
+        mat = (mode.toarray() if sparse.issparse(mode) else mode).reshape(xa.size, nm, xa.size, nm)
+        blocks = mat[p, :, q, :]  # (pair, l, m)
+        kept = np.abs(blocks).max(axis=(1, 2)) > 0
+        assert np.array_equal(blocks[kept], full[kept, :, :, n])  # a kept block is the whole transfer matrix
+        counts.append(int(kept.sum()))
+    assert counts[0] == p.size and counts[-1] < counts[1] <= p.size  # far pairs drop the high modes
 
 
 def test_batched_gmres_solves_each_system_and_reports_failure():

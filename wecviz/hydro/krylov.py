@@ -6,22 +6,25 @@ operators ``B`` (block diagonal). The long-ranged part of the coupling, the exch
 propagating mode ``K_0 = B P_0 T_0``, is inverted exactly as a right preconditioner (one LU of
 the (n_body (2M+1))-square matrix ``I - B_00 T_0`` per frequency); what GMRES still sees is the
 short-ranged evanescent exchange, so it converges in about 4 products whatever the number of
-bodies and the frequency (docs/hydrodynamics.md, "Iterative solver").
+bodies and the frequency (docs/hydrodynamics.md, "Iterative solver"). Since
+``(I - K) M^-1 = I - (K - K_0) M^-1``, a preconditioned step applies only the evanescent rest
+``B T_ev`` after ``M^-1`` (whose ``T_0 u_0`` is the only propagating product of the step).
 
 Per frequency the operator is applied without assembling ``B T``:
 
 * the Graf matrices ``T_pq`` are diagonal in the vertical mode n, so ``T`` is applied as one
   (n_body (2M+1))-square product per exchanged mode, on all right-hand sides at once;
 * evanescent mode n of a pair is dropped where ``max|B[:, n]| max|t_pq[:, :, n]| <
-  EVANESCENT_CUTOFF`` (``t`` decays like K_nu(k_n L)); the modes kept for few pairs are
-  sparse (CSR) products;
+  EVANESCENT_CUTOFF`` (``t`` decays like K_nu(k_n L)), and is not computed; the modes kept
+  for few pairs are sparse (CSR) products;
 * ``B`` is applied per angular order as an (N_int+1)-square product.
 
 The diffraction and the n_body radiation problems are one block of right-hand sides (one
 Krylov space per column, advanced together so that every step is a matrix-matrix product; a
 converged column stops advancing). The Krylov sweeps run in single precision (complex64
 products and basis: half the memory traffic) and are refined in double precision
-(:func:`refined_gmres`: residuals, tolerance and the returned solution are complex128).
+(:func:`refined_gmres`: residuals, tolerance and the returned solution are complex128). The
+forces take ``T a_S`` from the last double-precision residual, that of the returned solution.
 Frequencies run on worker threads (:func:`wecviz.hydro._threads.parallel_map`).
 """
 
