@@ -6,6 +6,7 @@ from scipy import sparse
 
 from wecviz.hydro import krylov
 from wecviz.hydro.cylinder import single_body_operators
+from wecviz.hydro.graf import pair_transfer
 from wecviz.hydro.interaction import ITERATIVE_MIN_BODIES, _validate_layout, solve_array
 
 OMEGA = np.array([0.45, 1.1, 1.9])
@@ -96,6 +97,28 @@ def test_far_pairs_drop_their_evanescent_exchange():
     assert max_relative(fast.radiation_damping, dense.radiation_damping) < 1e-4
 
 
+def test_exchange_keeps_each_pair_block_exactly_up_to_its_reach():
+    rng = np.random.default_rng(11)
+    x, y = random_farm(12, 3.0, rng, min_gap=4.0)
+    xa, ya, dist = _validate_layout(3.0, x, y)
+    ops = single_body_operators(3.0, 0.5, OMEGA, min_gap=10.0)
+    mmax, nx = ops.truncation.n_angular, ops.truncation.n_exchange
+    nm = 2 * mmax + 1
+    bd = ops.diffraction[2][np.abs(np.arange(-mmax, mmax + 1))]
+    exch = krylov._exchange(ops, 2, bd, xa, ya, dist)
+    p, q = np.triu_indices(xa.size, 1)
+    full = pair_transfer(ops.k0[2:3], ops.kn[2:3, :nx], 3.0, mmax, dist[p, q],
+                         np.arctan2(ya[p] - ya[q], xa[p] - xa[q]))[0]  # every mode of every pair
+    counts = []
+    for n, mode in enumerate(exch.modes):
+        mat = (mode.toarray() if sparse.issparse(mode) else mode).reshape(xa.size, nm, xa.size, nm)
+        blocks = mat[p, :, q, :]  # (pair, l, m)
+        kept = np.abs(blocks).max(axis=(1, 2)) > 0
+        assert np.array_equal(blocks[kept], full[kept, :, :, n])  # a kept block is the whole transfer matrix
+        counts.append(int(kept.sum()))
+    assert counts[0] == p.size and counts[-1] < counts[1] <= p.size  # far pairs drop the high modes
+
+
 def test_batched_gmres_solves_each_system_and_reports_failure():
     rng = np.random.default_rng(3)
     n, r = 60, 4
@@ -136,7 +159,8 @@ def test_right_preconditioner_keeps_the_solution_and_cuts_the_products():
     inverse = np.linalg.inv(np.eye(n) - strong).astype(np.complex64)  # M^-1 = (I - K_strong)^-1
     b = rng.standard_normal((r, n)) + 1j * rng.standard_normal((r, n))
     plain, plain_products = krylov.refined_gmres(lambda v: v @ k.T, lambda v: v @ k32.T, b, tol=1e-9)
-    fast, fast_products = krylov.refined_gmres(lambda v: v @ k.T, lambda v: v @ k32.T, b, tol=1e-9,
+    weak32 = weak.astype(np.complex64)  # the rest K - K_strong: the part M inverts is never applied
+    fast, fast_products = krylov.refined_gmres(lambda v: v @ k.T, lambda v: v @ weak32.T, b, tol=1e-9,
                                                precondition=lambda v: v @ inverse.T)
     exact = np.linalg.solve(np.eye(n) - k, b.T).T
     for x in (plain, fast):
