@@ -28,7 +28,7 @@ from wecviz.design import DesignError
 from wecviz.hydro.providers import ModelsUnavailable
 from wecviz.sites import SiteDataError
 
-COMMANDS: tuple[str, ...] = ("hydro", "sites", "site", "train", "validate", "evaluate", "optimize", "study", "bench")
+COMMANDS: tuple[str, ...] = ("hydro", "sites", "site", "train", "distill", "validate", "evaluate", "optimize", "study", "bench")
 """Sub-command names; each maps to the module ``wecviz.commands.<name>``."""
 
 MAX_DEVICES: int = 200

@@ -288,14 +288,11 @@ def _sha256(path: Path) -> str:
     return h.hexdigest()
 
 
-def save_models(models: SurrogateModels, directory: Path, extra_manifest: dict[str, Any] | None = None) -> Path:
-    """Write ``surrogate.safetensors`` and ``manifest.json`` (with the weights' SHA-256)."""
+def _write_weights(models: SurrogateModels, path: Path) -> dict[str, Any]:
+    """Write the committees and grid of ``models`` to ``path`` (safetensors); returns the families' manifest entry."""
     import torch
     from safetensors.torch import save_file
 
-
-    directory = Path(directory)
-    directory.mkdir(parents=True, exist_ok=True)
     tensors: dict[str, Any] = {"omega": torch.as_tensor(np.asarray(models.omega, np.float64))}
     fams = {}
     for name, c in models.committees.items():
@@ -303,10 +300,22 @@ def save_models(models: SurrogateModels, directory: Path, extra_manifest: dict[s
         fams[name] = {"members": c.members, "layers": len(c.weights), "activation": c.activation,
                       "n_inputs": int(c.weights[0].shape[1]), "n_outputs": int(c.weights[-1].shape[2]),
                       "hidden": int(c.weights[0].shape[2])}
-    path = directory / "surrogate.safetensors"
+    path.parent.mkdir(parents=True, exist_ok=True)
     with atomic_path(path) as tmp:
         save_file(tensors, str(tmp))
-    manifest = dict(models.manifest)
+    return fams
+
+
+def save_models(models: SurrogateModels, directory: Path, extra_manifest: dict[str, Any] | None = None) -> Path:
+    """Write ``surrogate.safetensors`` and ``manifest.json`` (with the weights' SHA-256).
+
+    The new manifest has no ``student`` entry: a student distilled from earlier committees no
+    longer applies (rerun ``wecviz distill``).
+    """
+    directory = Path(directory)
+    path = directory / "surrogate.safetensors"
+    fams = _write_weights(models, path)
+    manifest = {k: v for k, v in models.manifest.items() if k != "student"}
     manifest.update(extra_manifest or {})
     manifest.update({"format": FORMAT, "weights": path.name, "sha256": _sha256(path), "families": fams,
                      "omega": [float(v) for v in models.omega],
@@ -315,18 +324,32 @@ def save_models(models: SurrogateModels, directory: Path, extra_manifest: dict[s
     return path
 
 
-def load_models(directory: str | Path | None = None) -> SurrogateModels:
-    """Load and verify the committees (safetensors, never pickle).
+STUDENT_WEIGHTS = "student.safetensors"
+"""File name of the distilled students next to the committees."""
 
-    Raises:
-        SurrogateLoadError: missing files, a manifest of another format, a SHA-256 mismatch
-            (tampered weights), a malformed safetensors file or missing/mis-shaped tensors.
+
+def save_student(student: SurrogateModels, directory: str | Path | None = None,
+                 info: dict[str, Any] | None = None) -> Path:
+    """Write the students to ``student.safetensors`` and record them as the manifest's ``student`` entry.
+
+    The entry holds the file name, its SHA-256, the committees' SHA-256 (``teacher_sha256``), the
+    families' shapes and ``info`` (training configuration, errors). The committees are not touched.
     """
-    import torch
-    from safetensors import SafetensorError
-    from safetensors.torch import load as st_load
+    directory = _model_dir(directory)
+    manifest = _read_manifest(directory)
+    path = directory / STUDENT_WEIGHTS
+    fams = _write_weights(student, path)
+    manifest["student"] = {**(info or {}), "weights": path.name, "sha256": _sha256(path),
+                           "teacher_sha256": manifest.get("sha256"), "families": fams}
+    write_text_atomic(directory / "manifest.json", json.dumps(manifest, indent=2) + "\n")
+    return path
 
-    directory = Path(directory or os.environ.get("WECVIZ_MODELS") or DEFAULT_MODEL_DIR)
+
+def _model_dir(directory: str | Path | None) -> Path:
+    return Path(directory or os.environ.get("WECVIZ_MODELS") or DEFAULT_MODEL_DIR)
+
+
+def _read_manifest(directory: Path) -> dict[str, Any]:
     mpath = directory / "manifest.json"
     if not mpath.exists():
         raise SurrogateLoadError(f"no surrogate manifest at {mpath}; run `wecviz train` or use --method ms-mbe")
@@ -336,23 +359,35 @@ def load_models(directory: str | Path | None = None) -> SurrogateModels:
         raise SurrogateLoadError(f"{mpath}: malformed JSON ({exc})") from exc
     if not isinstance(manifest, dict) or manifest.get("format") != FORMAT:
         raise SurrogateLoadError(f"{mpath}: format must be {FORMAT!r}, got {manifest.get('format') if isinstance(manifest, dict) else manifest!r}")
-    wpath = directory / str(manifest.get("weights", "surrogate.safetensors"))
+    return manifest
+
+
+def _read_committees(directory: Path, entry: dict[str, Any], where: str) -> tuple[dict[str, Committee], NDArray]:
+    """The verified committees and training grid of one weights file named by a manifest ``entry``.
+
+    ``entry`` holds ``weights`` (file name), ``sha256`` and ``families`` (per family ``layers``,
+    ``activation``); ``where`` names the entry in error messages.
+    """
+    from safetensors import SafetensorError
+    from safetensors.torch import load as st_load
+
+    wpath = directory / Path(str(entry.get("weights", "surrogate.safetensors"))).name
     if not wpath.exists():
         raise SurrogateLoadError(f"missing weights file {wpath}")
     digest = _sha256(wpath)
-    if digest != manifest.get("sha256"):
+    if digest != entry.get("sha256"):
         raise SurrogateLoadError(f"{wpath}: SHA-256 {digest[:12]}... does not match the manifest "
-                                 f"({str(manifest.get('sha256'))[:12]}...): the weights were modified or corrupted")
+                                 f"({str(entry.get('sha256'))[:12]}...): the weights were modified or corrupted")
     try:
         tensors = st_load(wpath.read_bytes())
     except (SafetensorError, ValueError, RuntimeError) as exc:
         raise SurrogateLoadError(f"{wpath}: not a valid safetensors file ({exc})") from exc
-    fams = manifest.get("families", {})
+    fams = entry.get("families", {})
     committees = {}
     for name in FAMILIES:
-        meta = fams.get(name)
+        meta = fams.get(name) if isinstance(fams, dict) else None
         if meta is None:
-            raise SurrogateLoadError(f"{mpath}: family {name!r} missing")
+            raise SurrogateLoadError(f"{where}: family {name!r} missing")
         try:
             nl = int(meta["layers"])
             W = [tensors[f"{name}.W{i}"].float() for i in range(nl)]
@@ -373,10 +408,56 @@ def load_models(directory: str | Path | None = None) -> SurrogateModels:
         want = (2 if COMPLEX[name] else 1) * nw
         if c.weights[-1].shape[2] != want:
             raise SurrogateLoadError(f"{wpath}: family {name!r} has {c.weights[-1].shape[2]} outputs, expected {want}")
+    return committees, omega_np
+
+
+def _environment(manifest: dict[str, Any]) -> Environment:
     env_d = manifest.get("environment", {})
-    env = Environment(**env_d) if env_d else Environment()
-    _ = torch  # torch is the tensor backend of the committees
-    return SurrogateModels(committees, omega_np, manifest, env)
+    return Environment(**env_d) if env_d else Environment()
+
+
+def load_models(directory: str | Path | None = None) -> SurrogateModels:
+    """Load and verify the committees (safetensors, never pickle).
+
+    Raises:
+        SurrogateLoadError: missing files, a manifest of another format, a SHA-256 mismatch
+            (tampered weights), a malformed safetensors file or missing/mis-shaped tensors.
+    """
+    directory = _model_dir(directory)
+    manifest = _read_manifest(directory)
+    committees, omega = _read_committees(directory, manifest, str(directory / "manifest.json"))
+    return SurrogateModels(committees, omega, manifest, _environment(manifest))
+
+
+def load_student(directory: str | Path | None = None) -> SurrogateModels | None:
+    """The distilled students of the shipped committees (manifest entry ``student``), or None if there are none.
+
+    One network per family (a :class:`Committee` of one member) trained on the committee mean
+    (:mod:`wecviz.learn.distill`), with the committees' input box, output standardisation and
+    training grid. Verified like :func:`load_models` (safetensors, SHA-256, shapes), and it must
+    belong to these committees: the entry's ``teacher_sha256`` is the committees' weights hash.
+
+    Raises:
+        SurrogateLoadError: as :func:`load_models`, or a student of other committees (retrain it
+            with ``wecviz distill``), or one whose grid or input box differs from its teacher's.
+    """
+    directory = _model_dir(directory)
+    manifest = _read_manifest(directory)
+    entry = manifest.get("student")
+    if entry is None:
+        return None
+    where = f"{directory / 'manifest.json'}: student"
+    if not isinstance(entry, dict):
+        raise SurrogateLoadError(f"{where}: must be an object, got {type(entry).__name__}")
+    if entry.get("teacher_sha256") != manifest.get("sha256"):
+        raise SurrogateLoadError(f"{where}: distilled from other committees (teacher SHA-256 "
+                                 f"{str(entry.get('teacher_sha256'))[:12]}..., committees {str(manifest.get('sha256'))[:12]}...); "
+                                 "rerun `wecviz distill`")
+    committees, omega = _read_committees(directory, entry, where)
+    teacher_omega = np.asarray(manifest.get("omega", []), float)
+    if teacher_omega.shape != omega.shape or not np.allclose(teacher_omega, omega, rtol=1e-12, atol=0.0):
+        raise SurrogateLoadError(f"{where}: training grid differs from the committees' grid")
+    return SurrogateModels(committees, omega, entry, _environment(manifest))
 
 
 def _check_committee(name: str, c: Committee, path: Path) -> None:
@@ -724,6 +805,12 @@ def load_default_terms(env: Environment = Environment(), directory: str | Path |
     return SurrogateTerms(load_models(directory), env)
 
 
+def load_student_terms(env: Environment = Environment(), directory: str | Path | None = None) -> SurrogateTerms | None:
+    """SM-MBE terms of the distilled students (:func:`load_student`), or None when none are shipped."""
+    student = load_student(directory)
+    return None if student is None else SurrogateTerms(student, env)
+
+
 __all__ = [
     "FAMILIES",
     "FORMAT",
@@ -735,9 +822,12 @@ __all__ = [
     "family_inputs",
     "load_default_terms",
     "load_models",
+    "load_student",
+    "load_student_terms",
     "pair_targets",
     "radiation_from_targets",
     "save_models",
+    "save_student",
     "single_targets",
     "spline_matrix",
 ]
