@@ -22,7 +22,7 @@ from wecviz.evaluate import ADAPTIVE_NODES, FarmEvaluator, adaptive_omega
 from wecviz.hydro._threads import single_threaded_torch
 from wecviz.hydro.mbe import pair_geometry
 from wecviz.hydro.providers import MBEProvider
-from wecviz.hydro.surrogate import family_inputs, load_default_terms
+from wecviz.hydro.surrogate import family_inputs, load_default_terms, load_student_terms
 from wecviz.learn.validation import design_arrays, random_designs
 from wecviz.sites import load_site
 
@@ -31,16 +31,19 @@ SITE = "N46229"
 
 @dataclass(frozen=True)
 class Lever:
-    """One configuration of the population path: frequency grid and committee size of the mean.
+    """One configuration of the population path: frequency grid and the networks of the mean.
 
     ``nodes``: None = the default 200-point uniform grid; ``grid`` "uniform" or "adaptive"
-    (:func:`wecviz.evaluate.adaptive_omega`); ``mean_members``: None = the whole committee.
+    (:func:`wecviz.evaluate.adaptive_omega`); ``mean_members``: None = the whole committee;
+    ``distilled``: the distilled students (:func:`wecviz.hydro.surrogate.load_student`) instead
+    of the committee.
     """
 
     name: str
     grid: str = "uniform"
     nodes: int | None = None
     mean_members: int | None = None
+    distilled: bool = False
 
     def omega(self, site: Any) -> Any:
         if self.nodes is None:
@@ -57,12 +60,57 @@ LEVERS: tuple[Lever, ...] = (
     Lever("mean of 1 member", mean_members=1),
     Lever(f"adaptive {ADAPTIVE_NODES} + mean of 3 members", "adaptive", ADAPTIVE_NODES, 3),
     Lever("adaptive 60 + mean of 1 member", "adaptive", 60, 1),
+    *(Lever(f"distilled + adaptive {k}", "adaptive", k, distilled=True) for k in (50, 60, 70, ADAPTIVE_NODES)),
 )
 """The levers of issue 14 (Deliver 6), alone and combined; the first is the reference."""
 
+ACCURACY_SEEDS: tuple[int, ...] = (11, 12, 13)
+"""Design sets of :func:`accuracy_over_seeds`: seed 11 is the timed set, 12 and 13 are hold-outs."""
+
+
+def _lever_terms(lever: Lever, terms: Any, student: Any) -> Any:
+    """The terms a lever evaluates: the students or the committee (mean of its first members)."""
+    if lever.distilled:
+        if student is None:
+            raise ValueError(f"lever {lever.name!r}: no distilled students are shipped (run `wecviz distill`)")
+        return student
+    return terms.with_mean_members(lever.mean_members)
+
+
+def accuracy_over_seeds(levers: tuple[Lever, ...] = LEVERS, seeds: tuple[int, ...] = ACCURACY_SEEDS,
+                        n_designs: int = 200, site_id: str = SITE, terms: Any = None, student: Any = None
+                        ) -> list[dict[str, Any]]:
+    """p_v change of each lever against ``levers[0]`` on ``n_designs`` random designs per seed (no timing).
+
+    Returns one dict per lever: name, designs (all seeds), p99_percent and worst_percent over all of
+    them, and by_seed {seed: (p99, worst)} in percent.
+    """
+    site = load_site(site_id)
+    terms = terms or load_default_terms()
+    if student is None and any(lv.distilled for lv in levers):
+        student = load_student_terms()
+    changes: dict[str, list] = {lv.name: [] for lv in levers}
+    with single_threaded_torch():
+        for seed in seeds:
+            arrays = design_arrays(random_designs(n_designs, seed=seed))
+            reference = None
+            for lever in levers:
+                provider = MBEProvider(_lever_terms(lever, terms, student), "sm-mbe", spread=False)
+                pv = FarmEvaluator(site, omega=lever.omega(site), provider=provider).evaluate_population(*arrays).p_v_kw_per_m3
+                reference = pv if reference is None else reference
+                changes[lever.name].append(100 * np.abs(pv / reference - 1))
+    out = []
+    for lever in levers:
+        pooled = np.concatenate(changes[lever.name])
+        out.append({"name": lever.name, "designs": int(pooled.size), "p99_percent": float(np.percentile(pooled, 99)),
+                    "worst_percent": float(pooled.max()),
+                    "by_seed": {seed: (float(np.percentile(c, 99)), float(c.max()))
+                                for seed, c in zip(seeds, changes[lever.name])}})
+    return out
+
 
 def fast_path_study(n_designs: int = 200, seed: int = 11, site_id: str = SITE, levers: tuple[Lever, ...] = LEVERS,
-                    repeat: int = 7, terms: Any = None) -> list[dict[str, Any]]:
+                    repeat: int = 7, terms: Any = None, student: Any = None) -> list[dict[str, Any]]:
     """p_v change and time of each lever on ``n_designs`` random 5-WEC designs (sm-mbe, GA hot path).
 
     The reference is ``levers[0]``. Changes are |p_v / p_v_ref - 1| in percent (p99 and worst over
@@ -73,24 +121,27 @@ def fast_path_study(n_designs: int = 200, seed: int = 11, site_id: str = SITE, l
     site = load_site(site_id)
     arrays = design_arrays(random_designs(n_designs, seed=seed))
     terms = terms or load_default_terms()
+    if student is None and any(lv.distilled for lv in levers):
+        student = load_student_terms()
     out = []
     reference = None
     with single_threaded_torch():
         for lever in levers:
-            provider = MBEProvider(terms.with_mean_members(lever.mean_members), "sm-mbe", spread=False)
+            provider = MBEProvider(_lever_terms(lever, terms, student), "sm-mbe", spread=False)
             ev = FarmEvaluator(site, omega=lever.omega(site), provider=provider)
             pv = ev.evaluate_population(*arrays).p_v_kw_per_m3  # also the warm-up
             reference = pv if reference is None else reference
             change = 100 * np.abs(pv / reference - 1)
             wall, cpu = best_of_wall_cpu(lambda ev=ev: ev.evaluate_population(*arrays), repeat)
             out.append({"name": lever.name, "nodes": ev.omega.size,
-                        "mean_members": lever.mean_members or terms.models.members,
+                        "mean_members": "1 (distilled)" if lever.distilled else lever.mean_members or terms.models.members,
                         "p99_percent": float(np.percentile(change, 99)), "worst_percent": float(change.max()),
                         "wall_s": wall, "cpu_s": cpu})
     return out
 
 
-def stage_split(lever: Lever, site: Any, arrays: tuple, terms: Any, repeat: int = 7) -> dict[str, float]:
+def stage_split(lever: Lever, site: Any, arrays: tuple, terms: Any, repeat: int = 7, student: Any = None
+                ) -> dict[str, float]:
     """Best-of-``repeat`` process CPU time (s) of each stage of one lever's population path.
 
     Keys: ``terms`` (surrogate one- and two-body terms: networks, spline, transforms),
@@ -98,7 +149,7 @@ def stage_split(lever: Lever, site: Any, arrays: tuple, terms: Any, repeat: int 
     metrics = evaluation minus provider call), ``total``. Call inside :func:`single_threaded_torch`.
     """
     R, D, x, y = arrays[:4]
-    lever_terms = terms.with_mean_members(lever.mean_members)
+    lever_terms = _lever_terms(lever, terms, student)
     provider = MBEProvider(lever_terms, "sm-mbe", spread=False)
     ev = FarmEvaluator(site, omega=lever.omega(site), provider=provider)
     omega = ev.omega
@@ -172,10 +223,10 @@ def bench_surrogate(quick: bool = False, repeat: int = 7, ms_repeat: int = 1) ->
             "pair_exc": family_inputs("pair_exc", Rb, Db, L.reshape(-1), psi.reshape(-1))}
     rows = {f: torch.as_tensor(v, dtype=torch.float32) for f, v in rows.items()}
 
-    def networks_only():
+    def networks_only(nets: dict = committees) -> None:
         with torch.no_grad():
             for family, inputs in rows.items():
-                committees[family](inputs)
+                nets[family](inputs)
 
     # one torch thread: on this shared 2-core machine two threads were 5-20x slower under load
     with single_threaded_torch():
@@ -191,17 +242,32 @@ def bench_surrogate(quick: bool = False, repeat: int = 7, ms_repeat: int = 1) ->
     t_ms = median_time(lambda: (ev_ms.provider.clear() if hasattr(ev_ms.provider, "clear") else None,
                                  ev_ms.evaluate_population(*one)), ms_repeat)
     speedup = t_ms / (t_mean / n_designs)
-    study = fast_path_study(n_designs, repeat=1 if quick else repeat, terms=terms)
+    student = load_student_terms()
+    levers = tuple(lv for lv in LEVERS if student is not None or not lv.distilled)
+    study = fast_path_study(n_designs, repeat=1 if quick else repeat, terms=terms, levers=levers, student=student)
     fast_lever = next(lv for lv in LEVERS if "GA default" in lv.name)
     fast = next(r for r in study if r["name"] == fast_lever.name)
+    ga_lever = next((lv for lv in levers if lv.distilled and lv.nodes == ADAPTIVE_NODES), fast_lever)
+    ga = next(r for r in study if r["name"] == ga_lever.name)
+    checked = (LEVERS[0], fast_lever, *(lv for lv in levers if lv.distilled))
+    accuracy = accuracy_over_seeds(checked, ACCURACY_SEEDS[:1] if quick else ACCURACY_SEEDS, n_designs, terms=terms,
+                                   student=student)
+    ga_accuracy = next(r for r in accuracy if r["name"] == ga_lever.name)
     with single_threaded_torch():
         networks_cpu = best_of_wall_cpu(networks_only, repeat)[1]
-        split = {lv.name: stage_split(lv, site, (R, D, x, y, B, K), terms, repeat) for lv in (LEVERS[0], fast_lever)}
+        student_cpu = None if student is None else best_of_wall_cpu(
+            lambda: networks_only(student.models.committees), repeat)[1]
+        split = {lv.name: stage_split(lv, site, (R, D, x, y, B, K), terms, repeat, student)
+                 for lv in dict.fromkeys((LEVERS[0], fast_lever, ga_lever))}
     split_lines = ["| stage (CPU ms, best of the repeats) | " + " | ".join(split) + " |",
                    "|---|" + "---|" * len(split)]
     for stage in ("terms", "assembly", "dynamics", "total"):
         split_lines.append(f"| {stage} | " + " | ".join(f"{1e3 * v[stage]:.1f}" for v in split.values()) + " |")
-    split_lines.append(f"| of the terms: committee forward passes (5 members, training grid) | {1e3 * networks_cpu:.1f} | |")
+    pad = " |" * (len(split) - 1)
+    split_lines.append(f"| of the terms: committee forward passes (5 members, training grid) | {1e3 * networks_cpu:.1f} |{pad}")
+    if student_cpu is not None:
+        split_lines.append(f"| of the terms: student forward passes (1 network per family, training grid) | "
+                           f"{1e3 * student_cpu:.1f} |{pad}")
     table = [
         {"name": "sm_mbe_population_200_s", "value": t_mean, "unit": "s",
          "note": f"p_v of {n_designs} designs, {n_omega} omega, site {SITE}, committee mean (median of {repeat})"},
@@ -223,7 +289,17 @@ def bench_surrogate(quick: bool = False, repeat: int = 7, ms_repeat: int = 1) ->
                  f"{fast['worst_percent']:.3f} %"},
         {"name": "sm_mbe_population_200_fast_cpu_ratio", "value": fast["cpu_s"] / study[0]["cpu_s"], "unit": "x",
          "note": "CPU time of the fast path / the baseline's, same run"},
+        {"name": "sm_mbe_population_200_ga_cpu_s", "value": ga["cpu_s"], "unit": "s",
+         "note": f"the GA's fast path ({ga_lever.name}: studies.make_evaluator), CPU, best of {repeat}, same run; "
+                 f"p_v change p99 {ga_accuracy['p99_percent']:.3f} %, worst {ga_accuracy['worst_percent']:.3f} % over "
+                 f"{ga_accuracy['designs']} designs (seeds {', '.join(map(str, ga_accuracy['by_seed']))})"},
     ]
+    accuracy_lines = ["| lever | " + " | ".join(f"seed {seed} p99 / worst" for seed in accuracy[0]["by_seed"])
+                      + " | all designs p99 / worst |", "|---|" + "---|" * (len(accuracy[0]["by_seed"]) + 1)]
+    for r in accuracy:
+        accuracy_lines.append(f"| {r['name']} | " + " | ".join(f"{p99:.3f} % / {worst:.3f} %" for p99, worst
+                                                              in r["by_seed"].values())
+                              + f" | {r['p99_percent']:.3f} % / {r['worst_percent']:.3f} % ({r['designs']}) |")
     text = ("200 random feasible designs (`learn.validation.random_designs`, seed 11): every design has its own "
             "R, D, layout and per-device control, so nothing is shared between designs; models loaded and the "
             "cubic-spline matrix to the 200-point grid built before timing. The committee-mean time is what the GA "
@@ -237,6 +313,8 @@ def bench_surrogate(quick: bool = False, repeat: int = 7, ms_repeat: int = 1) ->
             "**Fast population path** (`wecviz.bench.surrogate.fast_path_study`, each lever alone and "
             "combined, measured side by side in this run; accuracy budget p99 <= 0.1 % of p_v, "
             "docs/validation.md, with hold-out design sets): " + study_markdown(study, n_designs, 11)
+            + f"\n\nAccuracy over {accuracy[0]['designs']} designs (`accuracy_over_seeds`, {n_designs} per seed, "
+            "each seed against its own 200-point committee reference):\n\n" + "\n".join(accuracy_lines)
             + "\n\nWhere the CPU time goes (`stage_split`; terms = networks + spline + phase/decay transforms):\n\n"
             + "\n".join(split_lines)
             + "\n\nThe 20 ms goal is not reached within the accuracy budget: the committee forward passes "

@@ -14,7 +14,8 @@ provider, so that q compares like with like).
 * ``sm-mbe``: the same expansion with neural-network terms from
   :func:`wecviz.hydro.surrogate.load_default_terms`; when the terms expose
   ``members()`` (a committee) the member coefficients come back in
-  ``BatchCoefficients.members`` for the spread of the metrics.
+  ``BatchCoefficients.members`` for the spread of the metrics. The GA's fast path
+  (:func:`get_fast_provider`) uses the distilled students instead, without spread.
 
 :func:`get_provider` returns one shared instance per (name, environment,
 truncation), so caches persist across evaluators in a process.
@@ -360,6 +361,31 @@ def get_provider(name: str, env: Environment = Environment(), truncation: Any = 
     return provider
 
 
+def get_fast_provider(env: Environment = Environment()) -> HydroProvider:
+    """The GA's fast sm-mbe provider: the distilled students (one network per family), no spread.
+
+    The students (:func:`wecviz.hydro.surrogate.load_student`) reproduce the committee mean at
+    a fifth of its forward cost; where none are shipped (e.g. after ``wecviz train``) the
+    committee mean itself. Reported numbers never come from here: they use :func:`get_provider`.
+
+    Raises:
+        ModelsUnavailable: as :func:`get_provider` for ``sm-mbe``.
+    """
+    key = ("sm-mbe-fast", env, None)
+    if key in _PROVIDERS:
+        return _PROVIDERS[key]
+    base = get_provider("sm-mbe", env)
+    from wecviz.hydro.surrogate import SurrogateLoadError, load_student_terms
+
+    try:
+        student = load_student_terms(env)
+    except SurrogateLoadError as exc:
+        raise ModelsUnavailable(f"sm-mbe fast path: {exc}") from exc
+    provider = MBEProvider(base.terms if student is None else student, "sm-mbe", env, spread=False)
+    _PROVIDERS[key] = provider
+    return provider
+
+
 __all__ = [
     "METHODS",
     "BatchCoefficients",
@@ -367,6 +393,7 @@ __all__ = [
     "MBEProvider",
     "MSProvider",
     "ModelsUnavailable",
+    "get_fast_provider",
     "get_provider",
     "overlapping",
 ]

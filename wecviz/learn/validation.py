@@ -340,6 +340,30 @@ def run_validation(n_samples: int, ms_mbe_samples: int, ms_samples: int, site_id
     return summary
 
 
+def shipped_validation_errors(terms: Any, directory: Path = SUMMARY_DIR) -> dict[str, dict[str, float]]:
+    """p_v errors of other sm-mbe terms (e.g. the distilled students) on the shipped validation designs.
+
+    Regenerates the designs of ``directory``'s summary (its seed and count; checked against the
+    radius and draft in ``designs.csv``), evaluates them with ``terms`` (committee mean, no spread)
+    on the surrogate training grid the summary used, and compares with the recorded ms-mbe and ms
+    p_v. Returns :func:`error_stats` for ``vs_ms-mbe`` and ``vs_ms``.
+    """
+    summary = json.loads((Path(directory) / "summary.json").read_text())
+    with open(Path(directory) / "designs.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    designs = random_designs(len(rows), int(summary["seed"]))
+    recorded = np.array([[float(r["radius_m"]), float(r["draft_m"])] for r in rows])
+    if not np.allclose(recorded, [[d.radius, d.draft] for d in designs], rtol=1e-5):
+        raise ValueError(f"{directory}: designs.csv does not hold random_designs({len(rows)}, seed={summary['seed']})")
+    if int(summary["omega"]["points"]) != OMEGA_TRAIN.size:
+        raise ValueError(f"{directory}: the summary's grid has {summary['omega']['points']} points, not the "
+                         f"training grid's {OMEGA_TRAIN.size}")
+    ev = FarmEvaluator(load_site(summary["site"]), provider=MBEProvider(terms, "sm-mbe", spread=False), omega=OMEGA_TRAIN)
+    p_v = ev.evaluate_population(*design_arrays(designs)).p_v_kw_per_m3
+    reference = {m: np.array([float(r[f"p_v_{m.replace('-', '_')}"] or "nan") for r in rows]) for m in ("ms-mbe", "ms")}
+    return {f"vs_{m}": error_stats(p_v, ref) for m, ref in reference.items()}
+
+
 def _spread_vs_error(p_v: dict[str, NDArray], p_std: NDArray | None) -> dict[str, float] | None:
     """How often the sm-mbe error vs ms-mbe lies within 1 and 2 committee standard deviations."""
     if p_std is None:

@@ -30,7 +30,7 @@ from wecviz.design import FIXED_PTO_DAMPING, FIXED_PTO_STIFFNESS, FarmDesign
 from wecviz.evaluate import FarmEvaluator
 from wecviz.files import write_text_atomic
 from wecviz.hydro._threads import single_threaded_torch
-from wecviz.hydro.providers import MBEProvider, get_provider
+from wecviz.hydro.providers import MBEProvider, get_fast_provider, get_provider
 from wecviz.optimize.baselines import plot_layout
 from wecviz.optimize.grid_encoding import grid_baseline_layout
 from wecviz.optimize.pipeline import optimise
@@ -163,16 +163,19 @@ def make_evaluator(
     For ``sm-mbe`` with ``spread=False`` (the optimiser's hot path) the provider skips the
     committee members (``MBEProvider(spread=False)``), so each call evaluates the committee mean
     only instead of the mean plus every member (the spread is reported for final designs with
-    ``spread=True``), and, unless ``n_omega`` is given, on the site-placed ``omega="adaptive"``
-    grid (p_v within the 0.1 % p99 budget of the 200-point grid: docs/validation.md).
+    ``spread=True``), and, unless ``n_omega`` is given, the fast path: the site-placed
+    ``omega="adaptive"`` grid with the distilled students (:func:`wecviz.hydro.providers.get_fast_provider`;
+    p_v within the 0.1 % p99 budget of the 200-point grid and the full committee: docs/validation.md).
     """
     omega = None if n_omega is None else default_omega(int(n_omega))
     climate = load_site(site, scenario)
     if method == "sm-mbe" and not spread:
         base = get_provider("sm-mbe")
         if callable(getattr(getattr(base, "terms", None), "members", None)):
-            return FarmEvaluator(climate, omega="adaptive" if omega is None else omega,
-                                 provider=MBEProvider(base.terms, "sm-mbe", spread=False), bookkeeping=bookkeeping)
+            if omega is None:
+                return FarmEvaluator(climate, omega="adaptive", provider=get_fast_provider(), bookkeeping=bookkeeping)
+            return FarmEvaluator(climate, omega=omega, provider=MBEProvider(base.terms, "sm-mbe", spread=False),
+                                 bookkeeping=bookkeeping)
     return FarmEvaluator(climate, method=method, omega=omega, bookkeeping=bookkeeping)
 
 
