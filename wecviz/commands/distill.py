@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import tempfile
 from dataclasses import replace
 from pathlib import Path
@@ -25,7 +26,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="checkpoint directory (resumed if it holds checkpoints of the same settings; "
                              "default work-cache/distill, with --quick a temporary directory)")
     parser.add_argument("--quick", action="store_true", help="smoke configuration for tests (never writes data/models)")
-    parser.add_argument("--steps", type=int, default=None, help="optimiser steps per pair family (default 10000)")
+    parser.add_argument("--steps", type=int, default=None, help="optimiser steps per pair family (default 7000)")
     parser.add_argument("--single-steps", type=int, default=None, help="optimiser steps per one-body family (default 3000)")
     parser.add_argument("--budget-minutes", type=float, default=None,
                         help="stop after this many minutes of training (checkpointed; rerun resumes)")
@@ -52,7 +53,7 @@ def run(args: argparse.Namespace) -> int:
         out = source
     work = Path(args.work) if args.work else (tmp / "work" if tmp else Path("work-cache") / "distill")
     work.mkdir(parents=True, exist_ok=True)
-    log = _log_to(work / "distill.log")
+    log = _log_to(work / "distill.log", sys.stderr)  # stdout holds the result (--json)
     models = load_models(out)
     students, info = distill(models, cfg, work, log, args.budget_minutes)
     if students is None:

@@ -53,7 +53,7 @@ class DistillConfig:
         seed: base seed.
     """
 
-    steps: int = 10000
+    steps: int = 7000
     single_steps: int = 3000
     batch_rows: int = 2048
     pool_rows: int = 65536
@@ -184,14 +184,10 @@ def distill_family(teacher: Committee, family: str, config: DistillConfig, work:
     bs = [b[:1].clone().requires_grad_() for b in teacher.biases]
     params = Ws + bs
     opt = torch.optim.Adam(params, lr=config.lr)
-    floor = config.lr_floor
-    sched = torch.optim.lr_scheduler.LambdaLR(
-        opt, lambda s: floor + (1 - floor) * 0.5 * (1 + math.cos(math.pi * min(s / steps, 1.0))))
-    key = json.dumps([asdict(config), family, teacher.members, teacher.weights[0].shape[2]])
+    settings = {k: v for k, v in asdict(config).items() if k not in ("steps", "single_steps", "check_rows")}
+    key = json.dumps([settings, steps, family, teacher.members, teacher.weights[0].shape[2]])  # what this family's run depends on
     ckpt = None if work is None else _checkpoint_path(Path(work), family)
     done = 0 if ckpt is None else _load_checkpoint(ckpt, params, opt, key)
-    for _ in range(done):
-        sched.step()
     if done and log:
         log(f"  {family}: resumed at step {done}/{steps}")
     act = torch.nn.functional.silu if teacher.activation == "silu" else torch.tanh
@@ -207,7 +203,10 @@ def distill_family(teacher: Committee, family: str, config: DistillConfig, work:
         target = teacher_mean(teacher, x)
         xs = scale_inputs(x, teacher.x_lo, teacher.x_hi)
         end = min(steps, (pool_index + 1) * config.refresh)
-        for _ in range(done, end):
+        for step in range(done, end):
+            for group in opt.param_groups:  # cosine decay from lr to lr_floor * lr
+                group["lr"] = config.lr * (config.lr_floor + (1 - config.lr_floor) * 0.5
+                                           * (1 + math.cos(math.pi * step / steps)))
             idx = torch.randint(0, x.shape[0], (config.batch_rows,), generator=gen)
             h = xs[idx][None]
             for i, (W, b) in enumerate(zip(Ws, bs)):
@@ -216,7 +215,6 @@ def distill_family(teacher: Committee, family: str, config: DistillConfig, work:
             opt.zero_grad(set_to_none=True)
             loss.backward()
             opt.step()
-            sched.step()
         done = end
         if ckpt is not None:
             _save_checkpoint(ckpt, params, opt, done, key)

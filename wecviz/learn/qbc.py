@@ -71,10 +71,10 @@ SMOKE = TrainConfig(
 """A tiny configuration for CI (a few samples, coarse truncation, tiny nets)."""
 
 
-def _log_to(path: Path | None) -> Callable[[str], None]:
+def _log_to(path: Path | None, stream: Any = None) -> Callable[[str], None]:
     def log(msg: str) -> None:
         line = f"{time.strftime('%H:%M:%S')} {msg}"
-        print(line, flush=True)
+        print(line, flush=True, file=stream)
         if path is not None:
             with open(path, "a") as fh:
                 fh.write(line + "\n")
