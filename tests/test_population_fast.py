@@ -115,3 +115,24 @@ def test_fast_path_study_reports_each_lever_against_the_reference(terms):
     assert [r["nodes"] for r in study] == [200, 20, 80]
     assert study[0]["p99_percent"] == 0.0 and study[0]["cpu_s"] > 0
     assert study[1]["worst_percent"] > study[2]["worst_percent"] > 0  # coarser grid, larger change
+
+
+def test_the_ga_fast_path_with_the_students_stays_within_budget(site, terms):
+    from wecviz.hydro.providers import get_fast_provider
+
+    arrays = design_arrays(random_designs(8, seed=11))
+    reference = FarmEvaluator(site, provider=MBEProvider(terms, "sm-mbe", spread=False)).evaluate_population(*arrays)
+    provider = get_fast_provider()
+    assert provider.terms.models is not terms.models  # the students, not the committee
+    pv = FarmEvaluator(site, omega="adaptive", provider=provider).evaluate_population(*arrays).p_v_kw_per_m3
+    assert np.all(np.abs(pv / reference.p_v_kw_per_m3 - 1) <= BUDGET)
+
+
+def test_accuracy_over_seeds_pools_the_design_sets(terms):
+    from wecviz.bench.surrogate import Lever, accuracy_over_seeds
+
+    levers = (Lever("reference"), Lever("distilled + adaptive 80", "adaptive", 80, distilled=True))
+    rows = accuracy_over_seeds(levers, seeds=(11, 12), n_designs=3, terms=terms)
+    assert [r["designs"] for r in rows] == [6, 6]
+    assert rows[0]["worst_percent"] == 0.0 and set(rows[1]["by_seed"]) == {11, 12}
+    assert rows[1]["worst_percent"] == max(worst for _, worst in rows[1]["by_seed"].values()) > 0

@@ -27,7 +27,12 @@ stays within :data:`PAIR_CHUNK_BYTES`.
 Weights are stored with safetensors (no pickle) next to ``manifest.json``, which records
 their SHA-256: a tampered or malformed file raises :class:`SurrogateLoadError`.
 
-Public API: :func:`load_models`, :func:`load_default_terms`, :class:`SurrogateTerms`
+Distilled students (``student.safetensors``, the manifest's ``student`` entry; trained by
+:mod:`wecviz.learn.distill`): one network per family reproducing the committee mean, with the
+same inputs, outputs and checks (:func:`load_student`, :func:`load_student_terms`); only the GA's
+fast path uses them (:func:`wecviz.hydro.providers.get_fast_provider`).
+
+Public API: :func:`load_models`, :func:`load_default_terms`, :func:`load_student_terms`, :class:`SurrogateTerms`
 (an :class:`wecviz.hydro.mbe.MBETerms`: ``single``, ``pair``, ``members()``, ``spread``),
 and the target transforms used by training (:func:`single_targets`, :func:`pair_targets`).
 """
@@ -362,8 +367,9 @@ def _read_manifest(directory: Path) -> dict[str, Any]:
     return manifest
 
 
-def _read_committees(directory: Path, entry: dict[str, Any], where: str) -> tuple[dict[str, Committee], NDArray]:
-    """The verified committees and training grid of one weights file named by a manifest ``entry``.
+def _read_committees(directory: Path, entry: dict[str, Any], where: str, families: tuple[str, ...] = FAMILIES
+                     ) -> tuple[dict[str, Committee], NDArray]:
+    """The verified committees of ``families`` and the training grid of one weights file named by a manifest ``entry``.
 
     ``entry`` holds ``weights`` (file name), ``sha256`` and ``families`` (per family ``layers``,
     ``activation``); ``where`` names the entry in error messages.
@@ -384,7 +390,7 @@ def _read_committees(directory: Path, entry: dict[str, Any], where: str) -> tupl
         raise SurrogateLoadError(f"{wpath}: not a valid safetensors file ({exc})") from exc
     fams = entry.get("families", {})
     committees = {}
-    for name in FAMILIES:
+    for name in families:
         meta = fams.get(name) if isinstance(fams, dict) else None
         if meta is None:
             raise SurrogateLoadError(f"{where}: family {name!r} missing")
@@ -430,34 +436,42 @@ def load_models(directory: str | Path | None = None) -> SurrogateModels:
 
 
 def load_student(directory: str | Path | None = None) -> SurrogateModels | None:
-    """The distilled students of the shipped committees (manifest entry ``student``), or None if there are none.
+    """The committees with their distilled students in place (manifest entry ``student``), or None without students.
 
-    One network per family (a :class:`Committee` of one member) trained on the committee mean
-    (:mod:`wecviz.learn.distill`), with the committees' input box, output standardisation and
-    training grid. Verified like :func:`load_models` (safetensors, SHA-256, shapes), and it must
-    belong to these committees: the entry's ``teacher_sha256`` is the committees' weights hash.
+    A student is one network (a :class:`Committee` of one member) trained on the committee mean
+    of its family (:mod:`wecviz.learn.distill`), with the committee's input box, output
+    standardisation and training grid; the families without a student keep their committee.
+    Verified like :func:`load_models` (safetensors, SHA-256, shapes), and the students must belong
+    to these committees: the entry's ``teacher_sha256`` is the committees' weights hash.
+    ``manifest`` of the result is the ``student`` entry.
 
     Raises:
-        SurrogateLoadError: as :func:`load_models`, or a student of other committees (retrain it
-            with ``wecviz distill``), or one whose grid or input box differs from its teacher's.
+        SurrogateLoadError: as :func:`load_models`, or students of other committees (retrain them
+            with ``wecviz distill``), or ones whose grid, input box or output scaling differ from
+            their teachers'.
     """
     directory = _model_dir(directory)
-    manifest = _read_manifest(directory)
-    entry = manifest.get("student")
+    teacher = load_models(directory)
+    entry = teacher.manifest.get("student")
     if entry is None:
         return None
     where = f"{directory / 'manifest.json'}: student"
-    if not isinstance(entry, dict):
-        raise SurrogateLoadError(f"{where}: must be an object, got {type(entry).__name__}")
-    if entry.get("teacher_sha256") != manifest.get("sha256"):
+    fams = entry.get("families") if isinstance(entry, dict) else None
+    if not isinstance(fams, dict) or not fams or not set(fams) <= set(FAMILIES):
+        raise SurrogateLoadError(f"{where}: must be an object whose 'families' name some of {', '.join(FAMILIES)}")
+    if entry.get("teacher_sha256") != teacher.manifest.get("sha256"):
         raise SurrogateLoadError(f"{where}: distilled from other committees (teacher SHA-256 "
-                                 f"{str(entry.get('teacher_sha256'))[:12]}..., committees {str(manifest.get('sha256'))[:12]}...); "
-                                 "rerun `wecviz distill`")
-    committees, omega = _read_committees(directory, entry, where)
-    teacher_omega = np.asarray(manifest.get("omega", []), float)
-    if teacher_omega.shape != omega.shape or not np.allclose(teacher_omega, omega, rtol=1e-12, atol=0.0):
+                                 f"{str(entry.get('teacher_sha256'))[:12]}..., committees "
+                                 f"{str(teacher.manifest.get('sha256'))[:12]}...); rerun `wecviz distill`")
+    students, omega = _read_committees(directory, entry, where, tuple(f for f in FAMILIES if f in fams))
+    if omega.shape != teacher.omega.shape or not np.allclose(omega, teacher.omega, rtol=1e-12, atol=0.0):
         raise SurrogateLoadError(f"{where}: training grid differs from the committees' grid")
-    return SurrogateModels(committees, omega, entry, _environment(manifest))
+    for name, c in students.items():
+        t = teacher.committees[name]
+        if not all(bool((a == b).all()) for a, b in ((c.x_lo, t.x_lo), (c.x_hi, t.x_hi), (c.y_mean, t.y_mean),
+                                                    (c.y_scale, t.y_scale))):
+            raise SurrogateLoadError(f"{where}: family {name!r} has another input box or output scaling than its committee")
+    return SurrogateModels(teacher.committees | students, omega, entry, teacher.env)
 
 
 def _check_committee(name: str, c: Committee, path: Path) -> None:

@@ -3,7 +3,7 @@
 The GA's fast path evaluates the committee *mean*; K members cost K forward passes. A student
 (a :class:`~wecviz.hydro.surrogate.Committee` of one member, same input box, output
 standardisation and training grid as its teacher, so the rest of the pipeline is unchanged) is
-trained to reproduce the teacher's mean output. Teacher samples are unlimited: every
+trained to reproduce the teacher's mean output, for the pair families (:class:`DistillConfig`). Teacher samples are unlimited: every
 ``refresh`` steps a fresh pool of inputs is drawn (:func:`teacher_inputs`) and labelled by the
 committee. The student starts from the first member's weights (already within the committee
 spread of the mean), so the budget goes into closing the member-to-mean gap. Loss: mean
@@ -51,6 +51,11 @@ class DistillConfig:
             sampler (log-uniform gap, uniform wave angle).
         check_rows: held-out teacher samples per family for the reported errors.
         seed: base seed.
+        families: the families distilled. By default the pair families only: they are the
+            population's rows (20 per 5-WEC design against 1 for the one-body families) and its
+            forward cost; the one-body families stay the committee (its mean exactly, at no
+            measurable cost), since a one-body student's error goes straight into p_v (the
+            ``single_f`` student alone moved p_v by 0.1 % at p99, docs/validation.md).
     """
 
     steps: int = 7000
@@ -64,6 +69,7 @@ class DistillConfig:
     box_fraction: float = 0.1
     check_rows: int = 16384
     seed: int = 2027
+    families: tuple[str, ...] = PAIR_FAMILIES
 
     def steps_for(self, family: str) -> int:
         return self.steps if family in PAIR_FAMILIES else self.single_steps
@@ -184,7 +190,7 @@ def distill_family(teacher: Committee, family: str, config: DistillConfig, work:
     bs = [b[:1].clone().requires_grad_() for b in teacher.biases]
     params = Ws + bs
     opt = torch.optim.Adam(params, lr=config.lr)
-    settings = {k: v for k, v in asdict(config).items() if k not in ("steps", "single_steps", "check_rows")}
+    settings = {k: v for k, v in asdict(config).items() if k not in ("steps", "single_steps", "check_rows", "families")}
     key = json.dumps([settings, steps, family, teacher.members, teacher.weights[0].shape[2]])  # what this family's run depends on
     ckpt = None if work is None else _checkpoint_path(Path(work), family)
     done = 0 if ckpt is None else _load_checkpoint(ckpt, params, opt, key)
@@ -258,7 +264,7 @@ def student_errors(teacher: Committee, student: Committee, family: str, rows: in
 def distill(models: SurrogateModels, config: DistillConfig = DistillConfig(), work: Path | None = None,
             log: Callable[[str], None] | None = None, budget_minutes: float | None = None
             ) -> tuple[SurrogateModels | None, dict[str, Any]]:
-    """Distil every family of ``models``; returns (students or None if the budget ran out first, info).
+    """Distil the families ``config.families`` of ``models``; returns (students or None if the budget ran out first, info).
 
     ``info`` (for the manifest's ``student`` entry): ``config``, ``errors`` per family
     (:func:`student_errors`), ``training_s``.
@@ -266,7 +272,7 @@ def distill(models: SurrogateModels, config: DistillConfig = DistillConfig(), wo
     t0 = time.perf_counter()
     students: dict[str, Committee] = {}
     complete = True
-    for family in FAMILIES:
+    for family in config.families:
         left = None if budget_minutes is None else budget_minutes * 60 - (time.perf_counter() - t0)
         if left is not None and left <= 0:
             complete = False
@@ -276,12 +282,12 @@ def distill(models: SurrogateModels, config: DistillConfig = DistillConfig(), wo
             complete = False
             break
         students[family] = student
-    info: dict[str, Any] = {"config": asdict(config),
+    info: dict[str, Any] = {"config": asdict(config) | {"families": list(config.families)},
                             "training_s": time.perf_counter() - t0}
     if not complete:
         return None, info
     info["errors"] = {f: student_errors(models.committees[f], students[f], f, config.check_rows, config.seed + 1)
-                      for f in FAMILIES}
+                      for f in config.families}
     return SurrogateModels(students, models.omega, {}, models.env), info
 
 
