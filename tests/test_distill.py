@@ -77,9 +77,10 @@ def test_quick_command_writes_students_that_load_next_to_a_copy(tmp_path, capsys
     assert (out / "distill.log").exists()
     models_dir = entry["out"].rsplit("/", 1)[0]
     s = load_student(models_dir)
-    assert set(s.committees) == set(FAMILIES) and all(c.members == 1 for c in s.committees.values())
+    # students for the pair families, the committees themselves for the one-body families
+    assert {f: c.members for f, c in s.committees.items()} == {f: 1 if f in PAIR_FAMILIES else 5 for f in FAMILIES}
     assert entry["teacher_sha256"] == json.loads((DEFAULT_MODEL_DIR / "manifest.json").read_text())["sha256"]
-    assert set(entry["errors"]) == set(FAMILIES)
+    assert set(entry["errors"]) == set(PAIR_FAMILIES) == set(entry["families"])
     assert cli_main(["distill", "--quick", "--steps", "0"]) == 2
     assert cli_main(["distill", "--quick", "--budget-minutes", "-1"]) == 2
 
@@ -88,8 +89,11 @@ def test_shipped_student_matches_the_committee_mean(models, student):
     """On uniform inputs over the box and on GA-like ones: closer to the mean than a member, by a stated margin."""
     for family in FAMILIES:
         teacher, net = models.committees[family], student.committees[family]
+        if family not in PAIR_FAMILIES:
+            assert net.members == teacher.members and torch.equal(net.weights[-1], teacher.weights[-1])  # the committee
+            continue
         assert net.members == 1
-        for ga in (0.0, 0.9) if family in PAIR_FAMILIES else (0.0,):
+        for ga in (0.0, 0.9):
             x = torch.as_tensor(teacher_inputs(family, 4096, np.random.default_rng(5), _box(teacher), ga, 0.1),
                                 dtype=torch.float32)
             with torch.no_grad():

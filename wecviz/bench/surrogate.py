@@ -55,12 +55,13 @@ LEVERS: tuple[Lever, ...] = (
     Lever("baseline (200 uniform, 5 members)"),
     Lever("uniform 100", nodes=100),
     Lever("adaptive 60", "adaptive", 60),
-    Lever(f"adaptive {ADAPTIVE_NODES} (omega='adaptive', the GA default)", "adaptive", ADAPTIVE_NODES),
+    Lever(f"adaptive {ADAPTIVE_NODES} (omega='adaptive', committee)", "adaptive", ADAPTIVE_NODES),
     Lever("mean of 3 members", mean_members=3),
     Lever("mean of 1 member", mean_members=1),
     Lever(f"adaptive {ADAPTIVE_NODES} + mean of 3 members", "adaptive", ADAPTIVE_NODES, 3),
     Lever("adaptive 60 + mean of 1 member", "adaptive", 60, 1),
-    *(Lever(f"distilled + adaptive {k}", "adaptive", k, distilled=True) for k in (50, 60, 70, ADAPTIVE_NODES)),
+    *(Lever(f"distilled + adaptive {k}" + (" (the GA's fast path)" if k == ADAPTIVE_NODES else ""), "adaptive", k,
+            distilled=True) for k in (60, 70, ADAPTIVE_NODES)),
 )
 """The levers of issue 14 (Deliver 6), alone and combined; the first is the reference."""
 
@@ -189,6 +190,23 @@ def study_markdown(study: list[dict[str, Any]], n_designs: int, seed: int) -> st
             "changes against the first row.\n\n" + "\n".join(lines))
 
 
+def _verdict(ga: dict[str, Any], accuracy: dict[str, Any], base: dict[str, Any], networks_cpu: float,
+             student_cpu: float | None) -> str:
+    """The closing paragraph of the section: the GA's fast path against the 20 ms goal and the 0.1 % budget."""
+    ms, p99 = 1e3 * ga["cpu_s"], accuracy["p99_percent"]
+    within = p99 <= 0.1
+    text = (f"The GA's fast path ({ga['name']}) takes {ms:.1f} ms CPU for 200 designs ({ga['cpu_s'] / base['cpu_s']:.2f}x "
+            f"the baseline) at a p_v change of p99 {p99:.3f} % over {accuracy['designs']} designs "
+            f"({'within' if within else 'outside'} the 0.1 % budget). ")
+    if ms <= 20 and within:
+        return text + "The 20 ms goal is met."
+    nets = "" if student_cpu is None else (f" The students' forward passes take {1e3 * student_cpu:.1f} ms against "
+                                           f"the committee's {1e3 * networks_cpu:.1f} ms;")
+    return (text + "The 20 ms goal is not met." + nets + " what remains grows with the number of frequencies: the "
+            "phase/decay transforms of the pair terms (elementwise, in `terms`), the MBE assembly and the complex64 "
+            "solves with the metrics (`dynamics`), and fewer nodes leave the budget (the distilled rows above).")
+
+
 def bench_surrogate(quick: bool = False, repeat: int = 7, ms_repeat: int = 1) -> dict:
     """200 random designs by sm-mbe (median of ``repeat``) vs one by ms (quick: 8 designs, 8 omega, once)."""
     import torch  # heavy optional dependency of the surrogate path
@@ -245,7 +263,8 @@ def bench_surrogate(quick: bool = False, repeat: int = 7, ms_repeat: int = 1) ->
     student = load_student_terms()
     levers = tuple(lv for lv in LEVERS if student is not None or not lv.distilled)
     study = fast_path_study(n_designs, repeat=1 if quick else repeat, terms=terms, levers=levers, student=student)
-    fast_lever = next(lv for lv in LEVERS if "GA default" in lv.name)
+    fast_lever = next(lv for lv in LEVERS if lv.grid == "adaptive" and lv.nodes == ADAPTIVE_NODES
+                      and lv.mean_members is None and not lv.distilled)
     fast = next(r for r in study if r["name"] == fast_lever.name)
     ga_lever = next((lv for lv in levers if lv.distilled and lv.nodes == ADAPTIVE_NODES), fast_lever)
     ga = next(r for r in study if r["name"] == ga_lever.name)
@@ -284,7 +303,7 @@ def bench_surrogate(quick: bool = False, repeat: int = 7, ms_repeat: int = 1) ->
         {"name": "sm_mbe_population_200_best_s", "value": study[0]["wall_s"], "unit": "s",
          "note": f"baseline again, best of {repeat}; CPU {study[0]['cpu_s']:.4f} s (fast_path_study)"},
         {"name": "sm_mbe_population_200_fast_s", "value": fast["wall_s"], "unit": "s",
-         "note": f"omega='adaptive' ({fast['nodes']} nodes), full committee, best of {repeat}, same run; "
+         "note": f"omega='adaptive' ({fast['nodes']} nodes), full committee mean, best of {repeat}, same run; "
                  f"CPU {fast['cpu_s']:.4f} s; p_v change p99 {fast['p99_percent']:.3f} %, worst "
                  f"{fast['worst_percent']:.3f} %"},
         {"name": "sm_mbe_population_200_fast_cpu_ratio", "value": fast["cpu_s"] / study[0]["cpu_s"], "unit": "x",
@@ -317,10 +336,6 @@ def bench_surrogate(quick: bool = False, repeat: int = 7, ms_repeat: int = 1) ->
             "each seed against its own 200-point committee reference):\n\n" + "\n".join(accuracy_lines)
             + "\n\nWhere the CPU time goes (`stage_split`; terms = networks + spline + phase/decay transforms):\n\n"
             + "\n".join(split_lines)
-            + "\n\nThe 20 ms goal is not reached within the accuracy budget: the committee forward passes "
-            "(5 members on ~8,600 rows, whatever the grid) take about as long by themselves, and the fastest "
-            "combination measured (60 nodes, one member in the mean) is about 4x faster than the baseline but "
-            "changes p_v by 0.39 % at p99. Beyond the networks, `terms` holds the phase/decay transforms of the "
-            "pair terms; then come the MBE assembly and the complex64 solves with the metrics (`dynamics`).")
+            + "\n\n" + _verdict(ga, ga_accuracy, study[0], networks_cpu, student_cpu))
     return {"rows": table, "text": text, "study": study, "sm_mbe_population_200_s": t_mean, "ms_design_s": t_ms,
             "sm_mbe_population_200_with_spread_s": t_full, "speedup_per_design": speedup}

@@ -83,9 +83,10 @@ def _factor(kind: str, k: Any, L: Any, cos_psi: Any, xp: Any, boundary: Any = No
 
     ``k`` (nw,) rad/m; ``L`` and ``cos_psi`` (..., 1) broadcastable; returns (..., nw). With a
     ``boundary`` distance L_b (m, broadcastable), beyond it m(L_b) times the far-field law of
-    :func:`wecviz.hydro.farfield.continuation` (t is then the network's value at L_b).
+    :func:`wecviz.hydro.farfield.continuation` (t is then the network's value at L_b); when no
+    distance exceeds L_b (every 5-WEC layout of the Table 1 box) the law, exactly 1, is skipped.
     """
-    if boundary is not None:
+    if boundary is not None and bool((L > boundary).any()):
         mr, mi = _factor(kind, k, xp.minimum(L, boundary), cos_psi, xp)
         cr, ci = continuation(kind, k, L, boundary, cos_psi, xp)
         return mr * cr - mi * ci, mr * ci + mi * cr
