@@ -60,8 +60,7 @@ LEVERS: tuple[Lever, ...] = (
     Lever("mean of 1 member", mean_members=1),
     Lever(f"adaptive {ADAPTIVE_NODES} + mean of 3 members", "adaptive", ADAPTIVE_NODES, 3),
     Lever("adaptive 60 + mean of 1 member", "adaptive", 60, 1),
-    *(Lever(f"distilled + adaptive {k}" + (" (the GA's fast path)" if k == ADAPTIVE_NODES else ""), "adaptive", k,
-            distilled=True) for k in (60, 70, ADAPTIVE_NODES)),
+    *(Lever(f"distilled + adaptive {k}", "adaptive", k, distilled=True) for k in (60, 70, ADAPTIVE_NODES)),
 )
 """The levers of issue 14 (Deliver 6), alone and combined; the first is the reference."""
 
@@ -195,7 +194,7 @@ def _verdict(ga: dict[str, Any], accuracy: dict[str, Any], base: dict[str, Any],
     """The closing paragraph of the section: the GA's fast path against the 20 ms goal and the 0.1 % budget."""
     ms, p99 = 1e3 * ga["cpu_s"], accuracy["p99_percent"]
     within = p99 <= 0.1
-    text = (f"The GA's fast path ({ga['name']}) takes {ms:.1f} ms CPU for 200 designs ({ga['cpu_s'] / base['cpu_s']:.2f}x "
+    text = (f"The GA's fast path (`studies.make_evaluator`: {ga['name']}) takes {ms:.1f} ms CPU for 200 designs ({ga['cpu_s'] / base['cpu_s']:.2f}x "
             f"the baseline) at a p_v change of p99 {p99:.3f} % over {accuracy['designs']} designs "
             f"({'within' if within else 'outside'} the 0.1 % budget). ")
     if ms <= 20 and within:
@@ -285,7 +284,7 @@ def bench_surrogate(quick: bool = False, repeat: int = 7, ms_repeat: int = 1) ->
     pad = " |" * (len(split) - 1)
     split_lines.append(f"| of the terms: committee forward passes (5 members, training grid) | {1e3 * networks_cpu:.1f} |{pad}")
     if student_cpu is not None:
-        split_lines.append(f"| of the terms: student forward passes (1 network per family, training grid) | "
+        split_lines.append(f"| of the terms: student forward passes (pair families; one-body: the committee) | "
                            f"{1e3 * student_cpu:.1f} |{pad}")
     table = [
         {"name": "sm_mbe_population_200_s", "value": t_mean, "unit": "s",
@@ -309,7 +308,7 @@ def bench_surrogate(quick: bool = False, repeat: int = 7, ms_repeat: int = 1) ->
         {"name": "sm_mbe_population_200_fast_cpu_ratio", "value": fast["cpu_s"] / study[0]["cpu_s"], "unit": "x",
          "note": "CPU time of the fast path / the baseline's, same run"},
         {"name": "sm_mbe_population_200_ga_cpu_s", "value": ga["cpu_s"], "unit": "s",
-         "note": f"the GA's fast path ({ga_lever.name}: studies.make_evaluator), CPU, best of {repeat}, same run; "
+         "note": f"the GA's fast path (studies.make_evaluator: {ga_lever.name}), CPU, best of {repeat}, same run; "
                  f"p_v change p99 {ga_accuracy['p99_percent']:.3f} %, worst {ga_accuracy['worst_percent']:.3f} % over "
                  f"{ga_accuracy['designs']} designs (seeds {', '.join(map(str, ga_accuracy['by_seed']))})"},
     ]
