@@ -143,3 +143,15 @@ def test_the_ga_fast_path_uses_the_student_and_reported_paths_the_committee(stud
     for reported in (make_evaluator("N46229", spread=True), make_evaluator("N46229", n_omega=100),
                      backend.evaluator("N46229", "hist", "sm-mbe"), backend.evaluator("N46229", "hist", "sm-mbe", False)):
         assert reported.provider.terms.models is committee
+
+
+def test_student_error_against_ms_mbe_stays_the_committees(student):
+    """The shipped validation designs (2000, ms-mbe p_v recorded): the committee reproduces the summary, the student matches it."""
+    from wecviz.hydro.surrogate import SurrogateTerms, load_default_terms
+    from wecviz.learn.validation import SUMMARY_DIR, shipped_validation_errors
+
+    summary = json.loads((SUMMARY_DIR / "summary.json").read_text())["errors"]["sm-mbe_vs_ms-mbe"]
+    committee = shipped_validation_errors(load_default_terms())["vs_ms-mbe"]
+    assert committee["n"] == summary["n"] and committee["p99"] == pytest.approx(summary["p99"], rel=1e-3)
+    distilled = shipped_validation_errors(SurrogateTerms(student))["vs_ms-mbe"]
+    assert distilled["p99"] <= 1.1 * committee["p99"] and distilled["max"] <= 1.1 * committee["max"]
