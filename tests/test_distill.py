@@ -155,3 +155,8 @@ def test_student_error_against_ms_mbe_stays_the_committees(student):
     assert committee["n"] == summary["n"] and committee["p99"] == pytest.approx(summary["p99"], rel=1e-3)
     distilled = shipped_validation_errors(SurrogateTerms(student))["vs_ms-mbe"]
     assert distilled["p99"] <= 1.1 * committee["p99"] and distilled["max"] <= 1.1 * committee["max"]
+
+
+def test_distill_names_a_bad_models_folder(tmp_path, capsys):
+    assert cli_main(["distill", "--quick", "--models", str(tmp_path)]) == 2
+    assert "--models" in capsys.readouterr().err

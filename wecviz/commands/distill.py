@@ -10,7 +10,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from wecviz.cli import UsageError
-from wecviz.hydro.surrogate import DEFAULT_MODEL_DIR, load_models, save_student
+from wecviz.hydro.surrogate import DEFAULT_MODEL_DIR, SurrogateLoadError, load_models, save_student
 from wecviz.learn.distill import QUICK, DistillConfig, distill
 from wecviz.learn.qbc import _log_to
 
@@ -43,6 +43,10 @@ def run(args: argparse.Namespace) -> int:
     if args.budget_minutes is not None and not args.budget_minutes > 0:
         raise UsageError(f"--budget-minutes: must be > 0, got {args.budget_minutes}")
     source = Path(args.models) if args.models else DEFAULT_MODEL_DIR
+    try:
+        load_models(source)
+    except SurrogateLoadError as exc:
+        raise UsageError(f"--models: {exc}") from exc
     tmp = Path(tempfile.mkdtemp(prefix="wecviz-distill-")) if args.quick else None
     if tmp is not None:  # the students go next to a copy of the committees, never into data/models
         out = tmp / "models"

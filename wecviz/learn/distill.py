@@ -30,7 +30,7 @@ from numpy.typing import NDArray
 from wecviz.design import PAPER_BOUNDS
 from wecviz.files import atomic_path
 from wecviz.hydro.mbe import pair_geometry
-from wecviz.hydro.surrogate import FAMILIES, PAIR_FAMILIES, Committee, SurrogateModels, family_inputs, scale_inputs
+from wecviz.hydro.surrogate import FAMILIES, PAIR_FAMILIES, Committee, SurrogateModels, family_inputs
 from wecviz.learn.space import DOMAIN, N_DEVICES, TrainingDomain
 from wecviz.learn.validation import random_designs
 
@@ -196,7 +196,7 @@ def distill_family(teacher: Committee, family: str, config: DistillConfig, work:
     done = 0 if ckpt is None else _load_checkpoint(ckpt, params, opt, key)
     if done and log:
         log(f"  {family}: resumed at step {done}/{steps}")
-    act = torch.nn.functional.silu if teacher.activation == "silu" else torch.tanh
+    net = Committee(Ws, bs, teacher.x_lo, teacher.x_hi, teacher.y_mean, teacher.y_scale, teacher.activation)
     box = _box(teacher)
     fam_index = FAMILIES.index(family)
     t0 = time.perf_counter()
@@ -207,17 +207,13 @@ def distill_family(teacher: Committee, family: str, config: DistillConfig, work:
         raw = teacher_inputs(family, config.pool_rows, rng, box, config.ga_fraction, config.box_fraction)
         x = torch.as_tensor(raw, dtype=torch.float32)
         target = teacher_mean(teacher, x)
-        xs = scale_inputs(x, teacher.x_lo, teacher.x_hi)
         end = min(steps, (pool_index + 1) * config.refresh)
         for step in range(done, end):
             for group in opt.param_groups:  # cosine decay from lr to lr_floor * lr
                 group["lr"] = config.lr * (config.lr_floor + (1 - config.lr_floor) * 0.5
                                            * (1 + math.cos(math.pi * step / steps)))
             idx = torch.randint(0, x.shape[0], (config.batch_rows,), generator=gen)
-            h = xs[idx][None]
-            for i, (W, b) in enumerate(zip(Ws, bs)):
-                h = torch.baddbmm(b, h if i == 0 else act(h), W)
-            loss = ((h[0] - target[idx]) ** 2).mean()
+            loss = ((net.standardised(x[idx])[0] - target[idx]) ** 2).mean()
             opt.zero_grad(set_to_none=True)
             loss.backward()
             opt.step()
