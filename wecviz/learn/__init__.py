@@ -7,6 +7,7 @@ Modules:
   on-disk store (one NetCDF file per batch) and the Dask runner.
 * :mod:`wecviz.learn.train`: committee training (bootstrap + random initialisation).
 * :mod:`wecviz.learn.qbc`: the query-by-committee active-learning loop (``wecviz train``).
+* :mod:`wecviz.learn.distill`: one student network per pair family on the committee mean (``wecviz distill``).
 * :mod:`wecviz.learn.validation`: the p_v validation study (``wecviz validate``).
 
 Inference lives in :mod:`wecviz.hydro.surrogate` (the library never needs this package
