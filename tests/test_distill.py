@@ -57,12 +57,12 @@ def test_teacher_inputs_cover_the_box_and_the_ga_layouts(models):
 
 def test_distill_family_resumes_from_its_checkpoint_as_if_uninterrupted(models, tmp_path):
     teacher = models.committees["pair_cross"]
-    whole, done = distill_family(teacher, "pair_cross", QUICK)
+    whole, done, _ = distill_family(teacher, "pair_cross", QUICK)
     assert done == QUICK.steps
-    part, done = distill_family(teacher, "pair_cross", QUICK, work=tmp_path, budget_s=0.0)
+    part, done, first = distill_family(teacher, "pair_cross", QUICK, work=tmp_path, budget_s=0.0)
     assert 0 < done < QUICK.steps  # stopped after the first pool's checkpoint
-    resumed, done = distill_family(teacher, "pair_cross", QUICK, work=tmp_path)
-    assert done == QUICK.steps
+    resumed, done, total = distill_family(teacher, "pair_cross", QUICK, work=tmp_path)
+    assert done == QUICK.steps and total > first > 0  # training time adds up over the runs
     for a, b in zip(resumed.weights + resumed.biases, whole.weights + whole.biases):
         torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-6)
     assert not torch.equal(part.weights[-1], whole.weights[-1])

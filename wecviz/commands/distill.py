@@ -26,8 +26,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="checkpoint directory (resumed if it holds checkpoints of the same settings; "
                              "default work-cache/distill, with --quick a temporary directory)")
     parser.add_argument("--quick", action="store_true", help="smoke configuration for tests (never writes data/models)")
-    parser.add_argument("--steps", type=int, default=None, help="optimiser steps per pair family (default 7000)")
-    parser.add_argument("--single-steps", type=int, default=None, help="optimiser steps per one-body family (default 3000)")
+    parser.add_argument("--steps", type=int, default=None, help="optimiser steps per family (default 7000)")
     parser.add_argument("--budget-minutes", type=float, default=None,
                         help="stop after this many minutes of training (checkpointed; rerun resumes)")
     parser.add_argument("--json", action="store_true", help="print the manifest's student entry as JSON")
@@ -35,11 +34,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     cfg = QUICK if args.quick else DistillConfig()
-    for name, value in (("steps", args.steps), ("single_steps", args.single_steps)):
-        if value is not None:
-            if value < 1:
-                raise UsageError(f"--{name.replace('_', '-')}: must be >= 1, got {value}")
-            cfg = replace(cfg, **{name: value})
+    if args.steps is not None:
+        if args.steps < 1:
+            raise UsageError(f"--steps: must be >= 1, got {args.steps}")
+        cfg = replace(cfg, steps=args.steps)
     if args.budget_minutes is not None and not args.budget_minutes > 0:
         raise UsageError(f"--budget-minutes: must be > 0, got {args.budget_minutes}")
     source = Path(args.models) if args.models else DEFAULT_MODEL_DIR
@@ -61,14 +59,14 @@ def run(args: argparse.Namespace) -> int:
     models = load_models(out)
     students, info = distill(models, cfg, work, log, args.budget_minutes)
     if students is None:
-        log(f"budget spent after {info['training_s']:.0f} s; rerun the same command to resume from {work}")
+        log(f"budget spent after {info['wall_s']:.0f} s; rerun the same command to resume from {work}")
         return 0
     path = save_student(students, out, info)
     entry = json.loads((out / "manifest.json").read_text())["student"]
     if args.json:
         print(json.dumps({"out": str(path), **entry}, indent=2))
     else:
-        print(f"students written to {path} in {info['training_s']:.0f} s; RMS error against the committee mean "
+        print(f"students written to {path} ({sum(info['training_s'].values()):.0f} s of training); RMS error against the committee mean "
               "(standardised outputs, student / one member): "
               + ", ".join(f"{f} {e['student']:.4f}/{e['member']:.4f}" for f, e in entry["errors"].items()))
     return 0

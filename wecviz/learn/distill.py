@@ -40,8 +40,7 @@ class DistillConfig:
     """Student training settings.
 
     Attributes:
-        steps: optimiser steps per pair family (one-body families: ``single_steps``).
-        single_steps: optimiser steps per one-body family (2-D inputs, cheap to fit).
+        steps: optimiser steps per family.
         batch_rows: minibatch rows.  pool_rows: teacher samples per pool.
         refresh: steps per pool (a fresh pool, and a checkpoint, every ``refresh`` steps).
         lr: peak Adam rate (cosine decay to ``lr_floor`` times it).
@@ -59,7 +58,6 @@ class DistillConfig:
     """
 
     steps: int = 7000
-    single_steps: int = 3000
     batch_rows: int = 2048
     pool_rows: int = 65536
     refresh: int = 500
@@ -71,11 +69,8 @@ class DistillConfig:
     seed: int = 2027
     families: tuple[str, ...] = PAIR_FAMILIES
 
-    def steps_for(self, family: str) -> int:
-        return self.steps if family in PAIR_FAMILIES else self.single_steps
 
-
-QUICK = DistillConfig(steps=40, single_steps=20, batch_rows=256, pool_rows=2048, refresh=20, check_rows=512)
+QUICK = DistillConfig(steps=40, batch_rows=256, pool_rows=2048, refresh=20, check_rows=512)
 """Smoke configuration (seconds; never written to data/models by the command)."""
 
 
@@ -136,7 +131,7 @@ def _checkpoint_path(work: Path, family: str) -> Path:
     return work / f"{family}.safetensors"
 
 
-def _save_checkpoint(path: Path, params: list[Any], opt: Any, step: int, config_key: str) -> None:
+def _save_checkpoint(path: Path, params: list[Any], opt: Any, step: int, seconds: float, config_key: str) -> None:
     from safetensors.torch import save_file
 
     tensors = {f"p{i}": p.detach().contiguous() for i, p in enumerate(params)}
@@ -146,37 +141,38 @@ def _save_checkpoint(path: Path, params: list[Any], opt: Any, step: int, config_
             tensors[f"m{i}"] = state["exp_avg"].contiguous()
             tensors[f"v{i}"] = state["exp_avg_sq"].contiguous()
     with atomic_path(path) as tmp:
-        save_file(tensors, str(tmp), metadata={"step": str(step), "config": config_key})
+        save_file(tensors, str(tmp), metadata={"step": str(step), "seconds": f"{seconds:.1f}", "config": config_key})
 
 
-def _load_checkpoint(path: Path, params: list[Any], opt: Any, config_key: str) -> int:
-    """Restore weights and Adam moments from ``path``; returns the step reached (0: none or another config)."""
+def _load_checkpoint(path: Path, params: list[Any], opt: Any, config_key: str) -> tuple[int, float]:
+    """Restore weights and Adam moments from ``path``; returns (step reached, training seconds so far); (0, 0) if none."""
     import torch
     from safetensors import safe_open
 
     if not path.exists():
-        return 0
+        return 0, 0.0
     with safe_open(str(path), framework="pt") as fh:
         meta = fh.metadata() or {}
         if meta.get("config") != config_key:
-            return 0
+            return 0, 0.0
         step = int(meta["step"])
         keys = set(fh.keys())
         with torch.no_grad():
             for i, p in enumerate(params):
                 t = fh.get_tensor(f"p{i}")
                 if t.shape != p.shape:
-                    return 0
+                    return 0, 0.0
                 p.copy_(t)
                 if f"m{i}" in keys:
                     opt.state[p] = {"step": torch.tensor(float(step)), "exp_avg": fh.get_tensor(f"m{i}"),
                                     "exp_avg_sq": fh.get_tensor(f"v{i}")}
-    return step
+    return step, float(meta.get("seconds", 0.0))
 
 
 def distill_family(teacher: Committee, family: str, config: DistillConfig, work: Path | None = None,
-                   log: Callable[[str], None] | None = None, budget_s: float | None = None) -> tuple[Committee, int]:
-    """Train the student of one family; returns (student, steps done).
+                   log: Callable[[str], None] | None = None, budget_s: float | None = None
+                   ) -> tuple[Committee, int, float]:
+    """Train the student of one family; returns (student, steps done, training seconds including earlier runs).
 
     ``work``: checkpoint folder (resumed when it holds this family's checkpoint of the same
     configuration). ``budget_s``: stop (after a checkpoint) once this many seconds have passed;
@@ -185,15 +181,15 @@ def distill_family(teacher: Committee, family: str, config: DistillConfig, work:
     import torch
 
     torch.set_num_threads(1)
-    steps = config.steps_for(family)
+    steps = config.steps
     Ws = [W[:1].clone().requires_grad_() for W in teacher.weights]  # start from the first member
     bs = [b[:1].clone().requires_grad_() for b in teacher.biases]
     params = Ws + bs
     opt = torch.optim.Adam(params, lr=config.lr)
-    settings = {k: v for k, v in asdict(config).items() if k not in ("steps", "single_steps", "check_rows", "families")}
+    settings = {k: v for k, v in asdict(config).items() if k not in ("steps", "check_rows", "families")}
     key = json.dumps([settings, steps, family, teacher.members, teacher.weights[0].shape[2]])  # what this family's run depends on
     ckpt = None if work is None else _checkpoint_path(Path(work), family)
-    done = 0 if ckpt is None else _load_checkpoint(ckpt, params, opt, key)
+    done, before = (0, 0.0) if ckpt is None else _load_checkpoint(ckpt, params, opt, key)
     if done and log:
         log(f"  {family}: resumed at step {done}/{steps}")
     net = Committee(Ws, bs, teacher.x_lo, teacher.x_hi, teacher.y_mean, teacher.y_scale, teacher.activation)
@@ -218,15 +214,16 @@ def distill_family(teacher: Committee, family: str, config: DistillConfig, work:
             loss.backward()
             opt.step()
         done = end
+        seconds = before + time.perf_counter() - t0
         if ckpt is not None:
-            _save_checkpoint(ckpt, params, opt, done, key)
+            _save_checkpoint(ckpt, params, opt, done, seconds, key)
         if log:
-            log(f"  {family}: step {done}/{steps} loss {loss.item():.3e} ({time.perf_counter() - t0:.0f} s)")
+            log(f"  {family}: step {done}/{steps} loss {loss.item():.3e} ({seconds:.0f} s)")
         if budget_s is not None and time.perf_counter() - t0 > budget_s and done < steps:
             break
     student = Committee([W.detach().clone() for W in Ws], [b.detach().clone() for b in bs], teacher.x_lo,
                         teacher.x_hi, teacher.y_mean, teacher.y_scale, teacher.activation)
-    return student, done
+    return student, done, before + time.perf_counter() - t0
 
 
 def student_errors(teacher: Committee, student: Committee, family: str, rows: int, seed: int,
@@ -263,23 +260,25 @@ def distill(models: SurrogateModels, config: DistillConfig = DistillConfig(), wo
     """Distil the families ``config.families`` of ``models``; returns (students or None if the budget ran out first, info).
 
     ``info`` (for the manifest's ``student`` entry): ``config``, ``errors`` per family
-    (:func:`student_errors`), ``training_s``.
+    (:func:`student_errors`), ``training_s`` per family (optimiser time, earlier resumed runs
+    included) and ``wall_s`` (this call).
     """
     t0 = time.perf_counter()
     students: dict[str, Committee] = {}
+    training_s: dict[str, float] = {}
     complete = True
     for family in config.families:
         left = None if budget_minutes is None else budget_minutes * 60 - (time.perf_counter() - t0)
         if left is not None and left <= 0:
             complete = False
             break
-        student, done = distill_family(models.committees[family], family, config, work, log, left)
-        if done < config.steps_for(family):
+        student, done, training_s[family] = distill_family(models.committees[family], family, config, work, log, left)
+        if done < config.steps:
             complete = False
             break
         students[family] = student
     info: dict[str, Any] = {"config": asdict(config) | {"families": list(config.families)},
-                            "training_s": time.perf_counter() - t0}
+                            "training_s": training_s, "wall_s": time.perf_counter() - t0}
     if not complete:
         return None, info
     info["errors"] = {f: student_errors(models.committees[f], students[f], f, config.check_rows, config.seed + 1)
