@@ -141,7 +141,7 @@ def _save_checkpoint(path: Path, params: list[Any], opt: Any, step: int, seconds
             tensors[f"m{i}"] = state["exp_avg"].contiguous()
             tensors[f"v{i}"] = state["exp_avg_sq"].contiguous()
     with atomic_path(path) as tmp:
-        save_file(tensors, str(tmp), metadata={"step": str(step), "seconds": f"{seconds:.1f}", "config": config_key})
+        save_file(tensors, str(tmp), metadata={"step": str(step), "seconds": repr(float(seconds)), "config": config_key})
 
 
 def _load_checkpoint(path: Path, params: list[Any], opt: Any, config_key: str) -> tuple[int, float]:
@@ -196,6 +196,7 @@ def distill_family(teacher: Committee, family: str, config: DistillConfig, work:
     box = _box(teacher)
     fam_index = FAMILIES.index(family)
     t0 = time.perf_counter()
+    seconds = before
     while done < steps:
         pool_index = done // config.refresh
         rng = np.random.default_rng([config.seed, fam_index, pool_index])
@@ -223,7 +224,7 @@ def distill_family(teacher: Committee, family: str, config: DistillConfig, work:
             break
     student = Committee([W.detach().clone() for W in Ws], [b.detach().clone() for b in bs], teacher.x_lo,
                         teacher.x_hi, teacher.y_mean, teacher.y_scale, teacher.activation)
-    return student, done, before + time.perf_counter() - t0
+    return student, done, seconds
 
 
 def student_errors(teacher: Committee, student: Committee, family: str, rows: int, seed: int,
