@@ -27,7 +27,12 @@ stays within :data:`PAIR_CHUNK_BYTES`.
 Weights are stored with safetensors (no pickle) next to ``manifest.json``, which records
 their SHA-256: a tampered or malformed file raises :class:`SurrogateLoadError`.
 
-Public API: :func:`load_models`, :func:`load_default_terms`, :class:`SurrogateTerms`
+Distilled students (``student.safetensors``, the manifest's ``student`` entry; trained by
+:mod:`wecviz.learn.distill`): one network per family reproducing the committee mean, with the
+same inputs, outputs and checks (:func:`load_student`, :func:`load_student_terms`); only the GA's
+fast path uses them (:func:`wecviz.hydro.providers.get_fast_provider`).
+
+Public API: :func:`load_models`, :func:`load_default_terms`, :func:`load_student_terms`, :class:`SurrogateTerms`
 (an :class:`wecviz.hydro.mbe.MBETerms`: ``single``, ``pair``, ``members()``, ``spread``),
 and the target transforms used by training (:func:`single_targets`, :func:`pair_targets`).
 """
@@ -78,9 +83,10 @@ def _factor(kind: str, k: Any, L: Any, cos_psi: Any, xp: Any, boundary: Any = No
 
     ``k`` (nw,) rad/m; ``L`` and ``cos_psi`` (..., 1) broadcastable; returns (..., nw). With a
     ``boundary`` distance L_b (m, broadcastable), beyond it m(L_b) times the far-field law of
-    :func:`wecviz.hydro.farfield.continuation` (t is then the network's value at L_b).
+    :func:`wecviz.hydro.farfield.continuation` (t is then the network's value at L_b); when no
+    distance exceeds L_b (every 5-WEC layout of the Table 1 box) the law, exactly 1, is skipped.
     """
-    if boundary is not None:
+    if boundary is not None and bool((L > boundary).any()):
         mr, mi = _factor(kind, k, xp.minimum(L, boundary), cos_psi, xp)
         cr, ci = continuation(kind, k, L, boundary, cos_psi, xp)
         return mr * cr - mi * ci, mr * ci + mi * cr
@@ -288,14 +294,11 @@ def _sha256(path: Path) -> str:
     return h.hexdigest()
 
 
-def save_models(models: SurrogateModels, directory: Path, extra_manifest: dict[str, Any] | None = None) -> Path:
-    """Write ``surrogate.safetensors`` and ``manifest.json`` (with the weights' SHA-256)."""
+def _write_weights(models: SurrogateModels, path: Path) -> dict[str, Any]:
+    """Write the committees and grid of ``models`` to ``path`` (safetensors); returns the families' manifest entry."""
     import torch
     from safetensors.torch import save_file
 
-
-    directory = Path(directory)
-    directory.mkdir(parents=True, exist_ok=True)
     tensors: dict[str, Any] = {"omega": torch.as_tensor(np.asarray(models.omega, np.float64))}
     fams = {}
     for name, c in models.committees.items():
@@ -303,10 +306,22 @@ def save_models(models: SurrogateModels, directory: Path, extra_manifest: dict[s
         fams[name] = {"members": c.members, "layers": len(c.weights), "activation": c.activation,
                       "n_inputs": int(c.weights[0].shape[1]), "n_outputs": int(c.weights[-1].shape[2]),
                       "hidden": int(c.weights[0].shape[2])}
-    path = directory / "surrogate.safetensors"
+    path.parent.mkdir(parents=True, exist_ok=True)
     with atomic_path(path) as tmp:
         save_file(tensors, str(tmp))
-    manifest = dict(models.manifest)
+    return fams
+
+
+def save_models(models: SurrogateModels, directory: Path, extra_manifest: dict[str, Any] | None = None) -> Path:
+    """Write ``surrogate.safetensors`` and ``manifest.json`` (with the weights' SHA-256).
+
+    The new manifest has no ``student`` entry: a student distilled from earlier committees no
+    longer applies (rerun ``wecviz distill``).
+    """
+    directory = Path(directory)
+    path = directory / "surrogate.safetensors"
+    fams = _write_weights(models, path)
+    manifest = {k: v for k, v in models.manifest.items() if k != "student"}
     manifest.update(extra_manifest or {})
     manifest.update({"format": FORMAT, "weights": path.name, "sha256": _sha256(path), "families": fams,
                      "omega": [float(v) for v in models.omega],
@@ -315,18 +330,32 @@ def save_models(models: SurrogateModels, directory: Path, extra_manifest: dict[s
     return path
 
 
-def load_models(directory: str | Path | None = None) -> SurrogateModels:
-    """Load and verify the committees (safetensors, never pickle).
+STUDENT_WEIGHTS = "student.safetensors"
+"""File name of the distilled students next to the committees."""
 
-    Raises:
-        SurrogateLoadError: missing files, a manifest of another format, a SHA-256 mismatch
-            (tampered weights), a malformed safetensors file or missing/mis-shaped tensors.
+
+def save_student(student: SurrogateModels, directory: str | Path | None = None,
+                 info: dict[str, Any] | None = None) -> Path:
+    """Write the students to ``student.safetensors`` and record them as the manifest's ``student`` entry.
+
+    The entry holds the file name, its SHA-256, the committees' SHA-256 (``teacher_sha256``), the
+    families' shapes and ``info`` (training configuration, errors). The committees are not touched.
     """
-    import torch
-    from safetensors import SafetensorError
-    from safetensors.torch import load as st_load
+    directory = _model_dir(directory)
+    manifest = _read_manifest(directory)
+    path = directory / STUDENT_WEIGHTS
+    fams = _write_weights(student, path)
+    manifest["student"] = {**(info or {}), "weights": path.name, "sha256": _sha256(path),
+                           "teacher_sha256": manifest.get("sha256"), "families": fams}
+    write_text_atomic(directory / "manifest.json", json.dumps(manifest, indent=2) + "\n")
+    return path
 
-    directory = Path(directory or os.environ.get("WECVIZ_MODELS") or DEFAULT_MODEL_DIR)
+
+def _model_dir(directory: str | Path | None) -> Path:
+    return Path(directory or os.environ.get("WECVIZ_MODELS") or DEFAULT_MODEL_DIR)
+
+
+def _read_manifest(directory: Path) -> dict[str, Any]:
     mpath = directory / "manifest.json"
     if not mpath.exists():
         raise SurrogateLoadError(f"no surrogate manifest at {mpath}; run `wecviz train` or use --method ms-mbe")
@@ -336,23 +365,36 @@ def load_models(directory: str | Path | None = None) -> SurrogateModels:
         raise SurrogateLoadError(f"{mpath}: malformed JSON ({exc})") from exc
     if not isinstance(manifest, dict) or manifest.get("format") != FORMAT:
         raise SurrogateLoadError(f"{mpath}: format must be {FORMAT!r}, got {manifest.get('format') if isinstance(manifest, dict) else manifest!r}")
-    wpath = directory / str(manifest.get("weights", "surrogate.safetensors"))
+    return manifest
+
+
+def _read_committees(directory: Path, entry: dict[str, Any], where: str, families: tuple[str, ...] = FAMILIES
+                     ) -> tuple[dict[str, Committee], NDArray]:
+    """The verified committees of ``families`` and the training grid of one weights file named by a manifest ``entry``.
+
+    ``entry`` holds ``weights`` (file name), ``sha256`` and ``families`` (per family ``layers``,
+    ``activation``); ``where`` names the entry in error messages.
+    """
+    from safetensors import SafetensorError
+    from safetensors.torch import load as st_load
+
+    wpath = directory / Path(str(entry.get("weights", "surrogate.safetensors"))).name
     if not wpath.exists():
         raise SurrogateLoadError(f"missing weights file {wpath}")
     digest = _sha256(wpath)
-    if digest != manifest.get("sha256"):
+    if digest != entry.get("sha256"):
         raise SurrogateLoadError(f"{wpath}: SHA-256 {digest[:12]}... does not match the manifest "
-                                 f"({str(manifest.get('sha256'))[:12]}...): the weights were modified or corrupted")
+                                 f"({str(entry.get('sha256'))[:12]}...): the weights were modified or corrupted")
     try:
         tensors = st_load(wpath.read_bytes())
     except (SafetensorError, ValueError, RuntimeError) as exc:
         raise SurrogateLoadError(f"{wpath}: not a valid safetensors file ({exc})") from exc
-    fams = manifest.get("families", {})
+    fams = entry.get("families", {})
     committees = {}
-    for name in FAMILIES:
-        meta = fams.get(name)
+    for name in families:
+        meta = fams.get(name) if isinstance(fams, dict) else None
         if meta is None:
-            raise SurrogateLoadError(f"{mpath}: family {name!r} missing")
+            raise SurrogateLoadError(f"{where}: family {name!r} missing")
         try:
             nl = int(meta["layers"])
             W = [tensors[f"{name}.W{i}"].float() for i in range(nl)]
@@ -373,10 +415,64 @@ def load_models(directory: str | Path | None = None) -> SurrogateModels:
         want = (2 if COMPLEX[name] else 1) * nw
         if c.weights[-1].shape[2] != want:
             raise SurrogateLoadError(f"{wpath}: family {name!r} has {c.weights[-1].shape[2]} outputs, expected {want}")
+    return committees, omega_np
+
+
+def _environment(manifest: dict[str, Any]) -> Environment:
     env_d = manifest.get("environment", {})
-    env = Environment(**env_d) if env_d else Environment()
-    _ = torch  # torch is the tensor backend of the committees
-    return SurrogateModels(committees, omega_np, manifest, env)
+    return Environment(**env_d) if env_d else Environment()
+
+
+def load_models(directory: str | Path | None = None) -> SurrogateModels:
+    """Load and verify the committees (safetensors, never pickle).
+
+    Raises:
+        SurrogateLoadError: missing files, a manifest of another format, a SHA-256 mismatch
+            (tampered weights), a malformed safetensors file or missing/mis-shaped tensors.
+    """
+    directory = _model_dir(directory)
+    manifest = _read_manifest(directory)
+    committees, omega = _read_committees(directory, manifest, str(directory / "manifest.json"))
+    return SurrogateModels(committees, omega, manifest, _environment(manifest))
+
+
+def load_student(directory: str | Path | None = None) -> SurrogateModels | None:
+    """The committees with their distilled students in place (manifest entry ``student``), or None without students.
+
+    A student is one network (a :class:`Committee` of one member) trained on the committee mean
+    of its family (:mod:`wecviz.learn.distill`), with the committee's input box, output
+    standardisation and training grid; the families without a student keep their committee.
+    Verified like :func:`load_models` (safetensors, SHA-256, shapes), and the students must belong
+    to these committees: the entry's ``teacher_sha256`` is the committees' weights hash.
+    ``manifest`` of the result is the ``student`` entry.
+
+    Raises:
+        SurrogateLoadError: as :func:`load_models`, or students of other committees (retrain them
+            with ``wecviz distill``), or ones whose grid, input box or output scaling differ from
+            their teachers'.
+    """
+    directory = _model_dir(directory)
+    teacher = load_models(directory)
+    entry = teacher.manifest.get("student")
+    if entry is None:
+        return None
+    where = f"{directory / 'manifest.json'}: student"
+    fams = entry.get("families") if isinstance(entry, dict) else None
+    if not isinstance(fams, dict) or not fams or not set(fams) <= set(FAMILIES):
+        raise SurrogateLoadError(f"{where}: must be an object whose 'families' name some of {', '.join(FAMILIES)}")
+    if entry.get("teacher_sha256") != teacher.manifest.get("sha256"):
+        raise SurrogateLoadError(f"{where}: distilled from other committees (teacher SHA-256 "
+                                 f"{str(entry.get('teacher_sha256'))[:12]}..., committees "
+                                 f"{str(teacher.manifest.get('sha256'))[:12]}...); rerun `wecviz distill`")
+    students, omega = _read_committees(directory, entry, where, tuple(f for f in FAMILIES if f in fams))
+    if omega.shape != teacher.omega.shape or not np.allclose(omega, teacher.omega, rtol=1e-12, atol=0.0):
+        raise SurrogateLoadError(f"{where}: training grid differs from the committees' grid")
+    for name, c in students.items():
+        t = teacher.committees[name]
+        if not all(bool((a == b).all()) for a, b in ((c.x_lo, t.x_lo), (c.x_hi, t.x_hi), (c.y_mean, t.y_mean),
+                                                    (c.y_scale, t.y_scale))):
+            raise SurrogateLoadError(f"{where}: family {name!r} has another input box or output scaling than its committee")
+    return SurrogateModels(teacher.committees | students, omega, entry, teacher.env)
 
 
 def _check_committee(name: str, c: Committee, path: Path) -> None:
@@ -724,6 +820,12 @@ def load_default_terms(env: Environment = Environment(), directory: str | Path |
     return SurrogateTerms(load_models(directory), env)
 
 
+def load_student_terms(env: Environment = Environment(), directory: str | Path | None = None) -> SurrogateTerms | None:
+    """SM-MBE terms of the distilled students (:func:`load_student`), or None when none are shipped."""
+    student = load_student(directory)
+    return None if student is None else SurrogateTerms(student, env)
+
+
 __all__ = [
     "FAMILIES",
     "FORMAT",
@@ -735,9 +837,12 @@ __all__ = [
     "family_inputs",
     "load_default_terms",
     "load_models",
+    "load_student",
+    "load_student_terms",
     "pair_targets",
     "radiation_from_targets",
     "save_models",
+    "save_student",
     "single_targets",
     "spline_matrix",
 ]
