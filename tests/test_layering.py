@@ -26,6 +26,7 @@ LAYERS: dict[str, int] = {
     "wecviz.resources": 0,
     "wecviz.arrays": 0,
     "wecviz.files": 0,
+    "wecviz.cluster": 0,
     "wecviz.waves": 0,
     "wecviz.sites": 0,
     "wecviz.design": 0,

@@ -14,10 +14,11 @@ import numpy as np
 import pytest
 
 from wecviz.cli import main as cli_main
+from wecviz.cluster import open_client
 from wecviz.hydro.surrogate import SurrogateTerms, load_models
 from wecviz.learn.qbc import SMOKE, run_pipeline
 from wecviz.learn.space import DOMAIN, sobol
-from wecviz.learn.training_data import PlantTask, SampleStore, StoreError, open_client, plan_tasks, run_tasks
+from wecviz.learn.training_data import PlantTask, SampleStore, StoreError, plan_tasks, run_tasks
 from wecviz.learn.validation import ExactMBETerms, error_stats, random_designs
 
 OMEGA = np.linspace(0.3, 2.0, 6)

@@ -39,7 +39,7 @@ from wecviz.dynamics import absorbed_power, body_mass, hydrostatic_stiffness, is
 from wecviz.files import atomic_path
 from wecviz.hydro.interaction import wave_field
 from wecviz.hydro.mbe import POPULATION_CHUNK_BYTES, population_chunk
-from wecviz.hydro.providers import BatchCoefficients, HydroProvider, get_provider
+from wecviz.hydro.providers import BatchCoefficients, HydroProvider, Progress, get_provider
 from wecviz.metrics import (
     Efficiencies,
     annual_energy_mwh,
@@ -506,11 +506,14 @@ class FarmEvaluator:
 
     # ------------------------------------------------------------------ hydrodynamics
     def hydrodynamics(self, radius: Array, draft: Array, x: Array, y: Array, beta: float | Array | None = None,
-                      omega: Array | None = None) -> BatchCoefficients:
-        """Batched coefficients of P layouts from the provider, with the incident wave at the bodies."""
+                      omega: Array | None = None, progress: Progress | None = None) -> BatchCoefficients:
+        """Batched coefficients of P layouts from the provider, with the incident wave at the bodies.
+
+        ``progress(done, total)``: frequencies solved, passed to the provider (:class:`HydroProvider`).
+        """
         omega = self.omega if omega is None else omega
         beta = self.beta if beta is None else beta
-        coeffs = self.provider.batch(radius, draft, x, y, omega, beta)
+        coeffs = self.provider.batch(radius, draft, x, y, omega, beta, progress=progress)
         if array_namespace(x, y) is np:
             x, y = np.atleast_2d(np.asarray(x, dtype=float)), np.atleast_2d(np.asarray(y, dtype=float))
         return coeffs.with_incident_elevation(incident_elevation(omega, x, y, beta, self.env.depth, self.env.g))
@@ -612,7 +615,8 @@ class FarmEvaluator:
             raise ValueError(f"depth: the design's depth {design.depth:g} m differs from the evaluator's "
                              f"{self.env.depth:g} m; build FarmEvaluator(env=Environment(depth=...))")
 
-    def _farm_metrics(self, designs: list[FarmDesign], climate: ClimateGrid, omega: np.ndarray) -> list[FarmMetrics]:
+    def _farm_metrics(self, designs: list[FarmDesign], climate: ClimateGrid, omega: np.ndarray,
+                      progress: Progress | None = None) -> list[FarmMetrics]:
         """Designs with the same number of devices, evaluated as one population."""
         for d in designs:
             self._check_design(d)
@@ -623,7 +627,7 @@ class FarmEvaluator:
         kpto = np.array([d.pto_stiffness for d in designs])
         beta = np.array([d.beta for d in designs])
         coeffs = self.hydrodynamics(radius, draft, x, y, beta if np.any(beta != beta[0]) else float(beta[0]),
-                                    omega).as_double()  # reported numbers: double precision throughout
+                                    omega, progress).as_double()  # reported numbers: double precision throughout
         core = {k: to_numpy(v) for k, v in population_metrics(coeffs, radius, draft, bpto, kpto, climate,
                                                              self.efficiencies, self.env,
                                                              self.power_limit_w).items()}
@@ -665,9 +669,13 @@ class FarmEvaluator:
                 results[i] = m
         return results  # type: ignore[return-value]
 
-    def evaluate(self, design: FarmDesign) -> FarmMetrics:
-        """All lifetime metrics of one design at the evaluator's site (violations reported, not raised)."""
-        return self._farm_metrics([design], self._climate(None), self.omega)[0]
+    def evaluate(self, design: FarmDesign, progress: Progress | None = None) -> FarmMetrics:
+        """All lifetime metrics of one design at the evaluator's site (violations reported, not raised).
+
+        ``progress(done, total)``: optional, called as the provider solves the frequencies (from its
+        worker threads; for ``ms`` after each frequency or chunk); raising in it stops the evaluation.
+        """
+        return self._farm_metrics([design], self._climate(None), self.omega, progress)[0]
 
     def evaluate_regular(self, design: FarmDesign, omega: float) -> FarmMetrics:
         """Metrics for a unit-amplitude regular wave of frequency ``omega`` (rad/s).

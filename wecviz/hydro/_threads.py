@@ -7,6 +7,10 @@ slower on 2 loaded cores). The heavy sections therefore run with one BLAS thread
 frequency chunks run on ``WECVIZ_THREADS`` worker threads (default: the number of CPUs, at
 most 4; numpy releases the GIL in LAPACK and in the large element-wise operations).
 
+:class:`FrequencyProgress` turns the solver's per-chunk "frequencies done" counts into calls of a
+caller's ``progress(done, total)`` from whichever worker thread finishes a chunk; a callback that
+raises stops the solve (:func:`parallel_map` cancels the chunks not yet started).
+
 Torch gets the same treatment: the optimiser's and the surrogate's tensors are small (a
 population of designs x frequencies), and on a shared 2-core machine two intra-op threads made
 one sm-mbe generation of 200 designs 2-7x slower (:func:`single_threaded_torch` for a block,
@@ -16,6 +20,7 @@ one sm-mbe generation of 200 designs 2-7x slower (:func:`single_threaded_torch` 
 from __future__ import annotations
 
 import os
+import threading
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import ThreadPoolExecutor
 from contextlib import AbstractContextManager, contextmanager, nullcontext
@@ -62,7 +67,44 @@ def parallel_map(func: Callable[[int], T], items: Iterable[int]) -> list[T]:
     if n <= 1:
         return [func(i) for i in items]
     with ThreadPoolExecutor(max_workers=n) as pool:
-        return list(pool.map(func, items))
+        futures = [pool.submit(func, i) for i in items]
+        try:
+            return [f.result() for f in futures]
+        except BaseException:  # the first error stops the map: chunks not yet started never run
+            for f in futures:
+                f.cancel()
+            raise
+
+
+class FrequencyProgress:
+    """Counts solved frequencies and reports them to ``callback(done, total)`` (None: counts nothing).
+
+    :meth:`advance` may be called from any worker thread; the calls are serialised, so the callback
+    sees ``done`` increase and its last call is ``(total, total)``. Once the callback has raised,
+    every later :meth:`advance` re-raises that exception without calling it again, so each worker
+    stops at its next chunk boundary (a raising callback cancels the solve).
+    """
+
+    def __init__(self, callback: Callable[[int, int], object] | None, total: int) -> None:
+        self.callback = callback
+        self.total = int(total)
+        self.done = 0
+        self._lock = threading.Lock()
+        self._error: BaseException | None = None
+
+    def advance(self, count: int) -> None:
+        """``count`` more frequencies are solved."""
+        if self.callback is None:
+            return
+        with self._lock:
+            if self._error is not None:
+                raise self._error
+            self.done = min(self.done + int(count), self.total)
+            try:
+                self.callback(self.done, self.total)
+            except BaseException as exc:
+                self._error = exc
+                raise
 
 
 def set_torch_threads(n: int) -> int | None:

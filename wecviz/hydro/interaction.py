@@ -11,6 +11,7 @@ dense LU per frequency (the reference) or, for large arrays, by GMRES
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -19,7 +20,7 @@ from numpy.typing import ArrayLike, NDArray
 from wecviz.conventions import Environment, convention_attrs
 from wecviz.files import atomic_path
 from wecviz.hydro._bessel import evanescent_norms, hankel_orders, kve_orders, propagating_factors
-from wecviz.hydro._threads import blas_threads, parallel_map
+from wecviz.hydro._threads import FrequencyProgress, blas_threads, parallel_map
 from wecviz.hydro.cylinder import (
     SingleBodyOperators,
     Truncation,
@@ -174,8 +175,13 @@ def _solve(
     keep_fields: bool = False,
     solver: str = "direct",
     tol: float = GMRES_TOL,
+    solved: Callable[[int], None] | None = None,
 ) -> _ArraySolution:
-    """Array solution by the dense LU (``solver="direct"``) or GMRES (``"iterative"``; forces only)."""
+    """Array solution by the dense LU (``solver="direct"``) or GMRES (``"iterative"``; forces only).
+
+    ``solved(count)`` is called (from the worker threads) as each chunk of ``count`` frequencies is solved.
+    """
+    solved = solved or (lambda count: None)
     n = x.size
     iu = np.triu_indices(n, 1)
     min_gap = float(np.min(dist[iu]) - 2 * radius) if n > 1 else None
@@ -200,7 +206,7 @@ def _solve(
 
     nbeta = betas.size
     if solver == "iterative" and n > 1 and not keep_fields:
-        f_all, iterations = iterative_forces(ops, bdiag, amb, x, y, dist, tol)
+        f_all, iterations = iterative_forces(ops, bdiag, amb, x, y, dist, tol, solved=solved)
         return _array_coefficients(ops, omega, f_all, nbeta, iterations=iterations)
 
     # transfer matrices for p < q (receiver p, emitter q) and the reverse by symmetry
@@ -236,6 +242,7 @@ def _solve(
             b = rhs[sl].reshape(nwc, nbeta + n, n * kb).transpose(0, 2, 1)
             sol = np.linalg.solve(sysm, b)
             a_scat[sl] = sol.transpose(0, 2, 1).reshape(nwc, nbeta + n, n, nm, nv)
+            solved(nwc)
 
         parallel_map(solve_chunk, range(0, nw, chunk))
         # incident from the other bodies: (T a_S)_p[(l, n)] = sum_q sum_m t_pq[l, m, n] a_S,q[(m, n)]
@@ -244,6 +251,7 @@ def _solve(
             a_inc[:, :, q] += np.einsum("wlmn,wrmn->wrln", t_qp[:, k], a_scat[:, :, p])
     else:
         a_scat[:] = rhs
+        solved(nw)
 
     g_vec = ops.force  # (nw, nv), order m = 0
     f_all = np.einsum("wn,wrpn->wrp", g_vec, a_inc[:, :, :, mmax, :])  # (nw, nbeta+n, n)
@@ -289,6 +297,7 @@ def solve_array(
     truncation: Truncation | None = None,
     solver: str = "auto",
     tol: float = GMRES_TOL,
+    progress: Callable[[int, int], object] | None = None,
 ) -> HydroCoefficients:
     """Heave A (kg), B (N s/m) and excitation forces (N/m, phase at the global origin) of an array.
 
@@ -300,14 +309,22 @@ def solve_array(
         solver: "direct" (dense LU per frequency, the reference), "iterative" (GMRES,
             :mod:`wecviz.hydro.krylov`) or "auto" (iterative from ``ITERATIVE_MIN_BODIES`` bodies).
         tol: GMRES relative residual per right-hand side, 0 < tol < 1 (iterative solver only).
+        progress: optional ``progress(done, total)``, called with the number of frequencies solved
+            so far as each frequency (GMRES) or chunk of frequencies (LU) is done, from whichever
+            worker thread solved it; calls are serialised and monotone and the last is
+            ``(total, total)``. It must be cheap; the results do not depend on it. If it raises, the
+            solve stops (chunks not started are dropped) and the exception propagates: the way to
+            cancel a running solve (:class:`wecviz.hydro._threads.FrequencyProgress`).
     """
     _validate_body(radius, draft, env)
     w = _validate_omega(omega)
     xa, ya, dist = _validate_layout(radius, x, y)
     betas, is_array = _validate_beta(beta)
     method = _validate_solver(solver, tol, xa.size)
+    counter = FrequencyProgress(progress, w.size)
     with blas_threads():
-        sol = _solve(float(radius), float(draft), xa, ya, dist, w, betas, env, truncation, solver=method, tol=tol)
+        sol = _solve(float(radius), float(draft), xa, ya, dist, w, betas, env, truncation, solver=method, tol=tol,
+                     solved=counter.advance)
     exc = sol.excitation_force if is_array else sol.excitation_force[:, 0]
     return HydroCoefficients(
         omega=w.copy(),

@@ -286,6 +286,7 @@ def iterative_forces(
     y: NDArray,
     dist: NDArray,
     tol: float = GMRES_TOL,
+    solved: Callable[[int], None] | None = None,
 ) -> tuple[NDArray, NDArray]:
     """Forces from the incident waves of every diffraction and radiation problem, by GMRES.
 
@@ -295,6 +296,7 @@ def iterative_forces(
         amb: (nw, nbeta, n_body, 2M+1) ambient-wave incident coefficients (propagating mode).
         x, y: (n_body,) centres (m), n_body >= 2.  dist: (n_body, n_body) centre distances (m).
         tol: GMRES relative residual per right-hand side.
+        solved: optional ``solved(1)`` after each frequency (progress; may raise to stop the solve).
 
     Returns:
         f_all: (nw, nbeta + n_body, n_body) complex: G . a_I at each body, problems in the order
@@ -366,6 +368,8 @@ def iterative_forces(
         incident = exch.apply(scat.reshape(nv, n_body * nm, n_rhs)).reshape(nv, n_body, nm, n_rhs)
         incident[0, :, :, :nbeta] += np.moveaxis(amb[w], 0, -1)
         f_all[w] = np.einsum("n,npr->rp", ops.force[w], incident[:, :, mmax, :])
+        if solved is not None:
+            solved(1)
 
     parallel_map(one_frequency, range(nw))
     return f_all, iterations

@@ -23,6 +23,7 @@ truncation), so caches persist across evaluators in a process.
 from __future__ import annotations
 
 from collections import OrderedDict
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import Any, Protocol
 
@@ -31,10 +32,13 @@ import numpy as np
 from wecviz.arrays import to_numpy
 from wecviz.conventions import Environment
 from wecviz.hydro.cylinder import resolve_truncation
+from wecviz.hydro.dask_solve import solve_array_on_cluster
 from wecviz.hydro.interaction import HydroCoefficients, solve_array
 from wecviz.hydro.mbe import MBETerms, MSTerms, assemble
 
 Array = Any
+Progress = Callable[[int, int], object]
+"""``progress(done, total)``: frequencies solved so far (over every layout of a batch) and in all."""
 
 METHODS: tuple[str, ...] = ("ms", "ms-mbe", "sm-mbe")
 """Provider names accepted by :func:`get_provider`."""
@@ -104,8 +108,11 @@ class HydroProvider(Protocol):
     env: Environment
 
     def batch(self, radius: Array, draft: Array, x: Array, y: Array, omega: Array,
-              beta: float | Array = 0.0) -> BatchCoefficients:
-        """Coefficients of P layouts: radius, draft (P,) m; x, y (P, n) m; omega (nw,) rad/s."""
+              beta: float | Array = 0.0, progress: Progress | None = None) -> BatchCoefficients:
+        """Coefficients of P layouts: radius, draft (P,) m; x, y (P, n) m; omega (nw,) rad/s.
+
+        ``progress(done, total)`` (optional) follows the work in frequencies; raising in it stops the batch.
+        """
         ...
 
     def coefficients(self, radius: float, draft: float, x: Array, y: Array, omega: Array,
@@ -194,28 +201,35 @@ class MSProvider(_SingleLayout):
     """Full multiple scattering of every layout (exact; seconds per design).
 
     The isolated-body terms (for the q-factor) come from a one-body solve with the
-    layout's truncation, so they reuse the layout's single-body operators.
+    layout's truncation, so they reuse the layout's single-body operators. With a Dask
+    ``client`` each layout's frequency grid is solved in chunks on the cluster
+    (:func:`wecviz.hydro.dask_solve.solve_array_on_cluster`; same numbers).
     """
 
     name = "ms"
 
-    def __init__(self, env: Environment = Environment(), truncation: Any = None, cache_size: int = 64):
+    def __init__(self, env: Environment = Environment(), truncation: Any = None, cache_size: int = 64,
+                 client: Any = None):
         self.env = env
         self.truncation = truncation
         self.cache_size = cache_size
+        self.client = client
         self._cache: OrderedDict[tuple, tuple[np.ndarray, np.ndarray, np.ndarray]] = OrderedDict()
         self._isolated: dict[tuple, tuple[np.ndarray, ...]] = {}
         self.solves = 0
 
     def layout(self, radius: float, draft: float, x: np.ndarray, y: np.ndarray, omega: np.ndarray,
-               beta: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(A, B, F) of one layout, (nw, n, n), (nw, n, n), (nw, n); cached."""
+               beta: float, progress: Progress | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(A, B, F) of one layout, (nw, n, n), (nw, n, n), (nw, n); cached (a hit reports all frequencies done)."""
         key = (float(radius), float(draft), np.asarray(x, float).tobytes(), np.asarray(y, float).tobytes(),
                float(beta), np.asarray(omega, float).tobytes())
         hit = self._cache.get(key)
         if hit is None:
-            hc = solve_array(float(radius), float(draft), x, y, omega, beta=float(beta), env=self.env,
-                             truncation=self.layout_truncation(radius, draft, x, y, omega))
+            args = (float(radius), float(draft), x, y, omega)
+            kwargs = {"beta": float(beta), "env": self.env, "progress": progress,
+                      "truncation": self.layout_truncation(radius, draft, x, y, omega)}
+            hc = solve_array(*args, **kwargs) if self.client is None else solve_array_on_cluster(self.client, *args,
+                                                                                                  **kwargs)
             self.solves += 1
             hit = (np.asarray(hc.added_mass), np.asarray(hc.radiation_damping), np.asarray(hc.excitation_force))
             self._cache[key] = hit
@@ -223,6 +237,8 @@ class MSProvider(_SingleLayout):
                 self._cache.popitem(last=False)
         else:
             self._cache.move_to_end(key)
+            if progress is not None:
+                progress(len(omega), len(omega))
         return hit
 
     def layout_truncation(self, radius: float, draft: float, x: np.ndarray, y: np.ndarray, omega: np.ndarray) -> Any:
@@ -247,14 +263,23 @@ class MSProvider(_SingleLayout):
         return self._isolated[key]
 
     def batch(self, radius: Array, draft: Array, x: Array, y: Array, omega: Array,
-              beta: float | Array = 0.0) -> BatchCoefficients:
-        """Solve each layout in turn (beta scalar or (P,)); overlapping layouts get NaN."""
+              beta: float | Array = 0.0, progress: Progress | None = None) -> BatchCoefficients:
+        """Solve each layout in turn (beta scalar or (P,)); overlapping layouts get NaN.
+
+        ``progress(done, total)`` counts frequencies over the solvable layouts (total = their number x nw).
+        """
         radius, draft, x, y = _population(radius, draft, x, y)
         omega = np.asarray(omega, dtype=float)
 
         def solve(radius, draft, x, y, beta) -> BatchCoefficients:
             betas = np.broadcast_to(np.asarray(beta, dtype=float), radius.shape)
-            parts = [self.layout(radius[p], draft[p], x[p], y[p], omega, betas[p]) for p in range(radius.size)]
+            nw, total = omega.size, radius.size * omega.size
+
+            def layout_progress(p: int) -> Progress | None:  # layout p's frequencies, offset by those before it
+                return None if progress is None else (lambda done, _: progress(p * nw + done, total))
+
+            parts = [self.layout(radius[p], draft[p], x[p], y[p], omega, betas[p], layout_progress(p))
+                     for p in range(radius.size)]
             iso = [self.isolated(radius[p], draft[p],
                                  self.layout_truncation(radius[p], draft[p], x[p], y[p], omega), omega)
                    for p in range(radius.size)]
@@ -294,8 +319,11 @@ class MBEProvider(_SingleLayout):
         return BatchCoefficients(omega, A, B, F, A1, B1, F1)
 
     def batch(self, radius: Array, draft: Array, x: Array, y: Array, omega: Array,
-              beta: float | Array = 0.0) -> BatchCoefficients:
-        """MBE coefficients; numpy in -> numpy out (overlapping layouts get NaN), torch stays torch (autograd)."""
+              beta: float | Array = 0.0, progress: Progress | None = None) -> BatchCoefficients:
+        """MBE coefficients; numpy in -> numpy out (overlapping layouts get NaN), torch stays torch (autograd).
+
+        The expansion assembles every frequency at once: ``progress`` is called once, (nw, nw), at the end.
+        """
         omega = np.asarray(omega, dtype=float)
 
         def solve(radius, draft, x, y, beta) -> BatchCoefficients:
@@ -309,8 +337,12 @@ class MBEProvider(_SingleLayout):
             return main
 
         if _is_torch(radius, draft, x, y):
-            return solve(radius, draft, x, y, beta)
-        return _solvable_only(solve, *_population(radius, draft, x, y), omega, beta)
+            out = solve(radius, draft, x, y, beta)
+        else:
+            out = _solvable_only(solve, *_population(radius, draft, x, y), omega, beta)
+        if progress is not None:
+            progress(omega.size, omega.size)
+        return out
 
 
 def _is_torch(*arrays: Any) -> bool:

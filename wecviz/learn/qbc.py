@@ -27,10 +27,11 @@ from typing import Any
 import numpy as np
 
 import wecviz
+from wecviz.cluster import open_client
 from wecviz.hydro.surrogate import SINGLE_FAMILIES, family_inputs, save_models
 from wecviz.learn.space import DOMAIN, sobol
 from wecviz.learn.train import build_family_data, committee_errors, physical_errors, train_all
-from wecviz.learn.training_data import OMEGA_TRAIN, PlantTask, SampleStore, open_client, plan_tasks, run_tasks
+from wecviz.learn.training_data import OMEGA_TRAIN, PlantTask, SampleStore, plan_tasks, run_tasks
 
 
 @dataclass(frozen=True)

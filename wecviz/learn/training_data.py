@@ -40,6 +40,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from wecviz.cluster import open_client
 from wecviz.conventions import Environment
 from wecviz.files import atomic_path, write_text_atomic
 from wecviz.hydro import cylinder
@@ -55,9 +56,6 @@ PSI_GRID: NDArray = np.linspace(0.0, math.pi, 13)
 
 N_PSI_RANDOM = 4
 """Random extra angles per pair sample (their mirror partners pi - psi come for free)."""
-
-_THREAD_VARS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
-
 
 @dataclass(frozen=True)
 class PlantTask:
@@ -419,23 +417,6 @@ def _restore_sigterm(previous: Any) -> None:
         signal.signal(sig, h)
 
 
-def _limit_threads() -> None:
-    for var in _THREAD_VARS:
-        os.environ.setdefault(var, "1")
-
-
-def open_client(scheduler: str | None = None, n_workers: int = 2, processes: bool = True):
-    """A dask.distributed Client: ``scheduler`` address, else a LocalCluster (1 thread per worker)."""
-    from distributed import Client, LocalCluster
-
-    if scheduler:
-        return Client(scheduler)
-    _limit_threads()
-    cluster = LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=processes,
-                           dashboard_address=":0", silence_logs=40)
-    return Client(cluster)
-
-
 def run_tasks(store: SampleStore, tasks: Sequence[PlantTask], omega: NDArray = OMEGA_TRAIN,
               client: Any = None, scheduler: str | None = None, n_workers: int = 2, processes: bool = True,
               batch_size: int = 8, flush_seconds: float = 60.0, progress: bool = True,
@@ -527,7 +508,6 @@ __all__ = [
     "PlantTask",
     "SampleStore",
     "StoreError",
-    "open_client",
     "plan_tasks",
     "run_tasks",
     "solve_task",

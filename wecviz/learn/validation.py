@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from wecviz.cluster import open_client
 from wecviz.conventions import Environment
 from wecviz.design import PAPER_BOUNDS, DesignBounds, FarmDesign
 from wecviz.evaluate import FarmEvaluator
@@ -36,7 +37,7 @@ from wecviz.hydro.mbe import PairTerms
 from wecviz.hydro.providers import MBEProvider, get_provider
 from wecviz.hydro.surrogate import load_default_terms
 from wecviz.learn.space import DOMAIN
-from wecviz.learn.training_data import OMEGA_TRAIN, PlantTask, open_client, solve_task
+from wecviz.learn.training_data import OMEGA_TRAIN, PlantTask, solve_task
 from wecviz.resources import data_path
 from wecviz.sites import load_site
 from wecviz.waves import wavenumber
