@@ -235,16 +235,25 @@ class CountingEvaluator:
     ``ms`` differs from the other methods by 1 % and ``sm-mbe`` reports a committee spread.
     """
 
+    PROGRESS_STEPS = 20
+
     def __init__(self, method: str, delay_s: float = 0.0) -> None:
         self.method, self.calls, self.delay_s = method, 0, delay_s
+        self.progress_reports: list = []  # (design, done) of every progress report
         self.site_factor = 1.0
         self.lock = threading.Lock()
 
-    def evaluate(self, d):
+    def evaluate(self, d, progress=None):
+        """``progress(done, total)``: with a delay, called after each of PROGRESS_STEPS equal sleeps (may raise)."""
         with self.lock:
             self.calls += 1
         if self.delay_s:
-            time.sleep(self.delay_s)
+            steps = self.PROGRESS_STEPS if progress is not None else 1
+            for done in range(1, steps + 1):
+                time.sleep(self.delay_s / steps)
+                if progress is not None:
+                    self.progress_reports.append((d, done))
+                    progress(done, steps)
         x, y = np.asarray(d.x), np.asarray(d.y)
         dist = np.hypot(x[:, None] - x[None], y[:, None] - y[None])
         inter = np.cos(0.1 * dist[np.triu_indices(len(x), 1)]).sum() if len(x) > 1 else 0.0

@@ -121,6 +121,70 @@ def test_a_large_exact_check_runs_in_its_own_process_and_is_ended_when_cancelled
     assert multiprocessing.active_children() == []
 
 
+def test_a_large_exact_check_sends_its_progress_through_the_pipe_and_none_after_the_cancel():
+    design = FarmDesign.from_layout("grid", n=20)  # MS of 20 WECs: seconds, long after the first frequencies
+    cancelled, reports = threading.Event(), []
+
+    def progress(done: int, total: int) -> None:
+        reports.append((done, total))
+        if done >= 3:
+            cancelled.set()  # superseded while it runs
+
+    with pytest.raises(Cancelled):
+        backend.evaluate_cancellable("NAWC24", "hist", "ms", design, cancelled, progress=progress)
+    assert reports and all(total == 200 for _, total in reports) and reports[-1][0] < 200
+    assert [d for d, _ in reports] == sorted(d for d, _ in reports)
+    assert reports[-1][0] >= 3 and len([d for d, _ in reports if d >= 3]) == 1  # nothing after the cancel
+    assert multiprocessing.active_children() == []
+
+
+def test_a_small_exact_check_in_the_shared_worker_reports_its_progress():
+    design = FarmDesign.from_layout("row").replace(x=(0.0, 40.0), y=(0.0, 0.0), pto_damping=(5e5,) * 2,
+                                                        pto_stiffness=(-5e3,) * 2)
+    reports = []
+    metrics = backend.evaluate_cancellable("NAWC24", "hist", "ms", design, threading.Event(),
+                                           progress=lambda done, total: reports.append((done, total)))
+    assert metrics.method == "ms" and metrics.n_devices == 2
+    assert reports and all(total == 200 for _, total in reports) and [d for d, _ in reports] == sorted(
+        d for d, _ in reports)
+    assert backend._job_progress == {}  # nothing kept for a job nobody waits for
+
+
+def test_the_running_exact_check_shows_its_frequencies_and_a_superseded_one_stops_and_is_not_shown():
+    factory = evaluator_factory(delay_s=lambda method: 2.0 if method == "ms" else 0.0)
+    m = FarmModel(jobs=SessionJobs(), evaluator_factory=factory, method="sm-mbe", auto_exact=True, evaluation="sync")
+    ms = factory("NAWC24", "hist", "ms")
+    try:
+        first_design = m.design
+        deadline = time.monotonic() + 5.0
+        while len(ms.progress_reports) < 3 and time.monotonic() < deadline:
+            time.sleep(0.02)
+        m._exact_t0 -= 3.0
+        m.pump()
+        assert m.exact_total == 20 and 3 <= m.exact_done < 20
+        assert f"exact MS of 5 WECs: {m.exact_done}/20 frequencies, 3 s" in status_html(m)
+        old_check = m._exact_check
+        xs = list(m.x)
+        xs[4] += 5.0
+        m.set_positions(xs, list(m.y))  # a newer design supersedes the running check
+        m._exact_progress = (old_check, 19, 20)  # a late report of the old check
+        m._exact_t0 -= 1.0
+        m.pump()
+        assert m.exact_status == "running" and m.exact_done == 0 and m.exact_total == 0
+        assert "running in the background for 1 s" in status_html(m)
+        m.jobs.wait("exact", 10.0)
+        old = [done for d, done in ms.progress_reports if d is first_design]
+        assert old and max(old) < 20  # stopped at its next report, long before its end
+        deadline = time.monotonic() + 5.0
+        while m.exact_status == "running" and time.monotonic() < deadline:
+            m.pump()
+            time.sleep(0.02)
+        assert m.exact_status.startswith("done") and m.exact is not None
+        assert [done for d, done in ms.progress_reports if d is m.design][-1] == 20
+    finally:
+        m.jobs.shutdown()
+
+
 def test_the_optimise_tab_offers_the_relative_heave_and_stroke_limits_the_ga_honours(model, monkeypatch):
     made = []
     real = ga.make_problem

@@ -14,8 +14,10 @@ from __future__ import annotations
 import atexit
 import contextlib
 import functools
+import itertools
 import multiprocessing
 import threading
+from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
@@ -177,9 +179,21 @@ def torch_single_threaded_for_process() -> None:
 
 
 _pool: ProcessPoolExecutor | None = None
+_pool_progress: Any = None
+"""The shared worker's progress queue of (job, done, total) (parent side; created with the pool)."""
+_worker_progress: Any = None
+"""The same queue, in the worker process (set by :func:`_worker_init`)."""
+_job_ids = itertools.count(1)
+_job_progress: dict[int, tuple[int, int]] = {}
+"""Latest (done, total) of each shared-worker job still waited for (job id -> progress)."""
+
+Progress = Callable[[int, int], object]
+"""``progress(done, total)``: frequencies of the exact check solved so far, and in all."""
 
 
-def _worker_init() -> None:
+def _worker_init(progress_queue: Any = None) -> None:
+    global _worker_progress
+    _worker_progress = progress_queue
     torch_single_threaded_for_process()
 
 
@@ -189,16 +203,33 @@ def exact_pool() -> ProcessPoolExecutor:
     Running them in threads of the server process would hold the GIL for long stretches and
     starve the event loop that serves every session; a process does not.
     """
-    global _pool
+    global _pool, _pool_progress
     with _lock:
         if _pool is None:
-            _pool = ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"),
-                                        initializer=_worker_init)
+            ctx = multiprocessing.get_context("spawn")
+            _pool_progress = ctx.SimpleQueue()
+            _pool = ProcessPoolExecutor(max_workers=1, mp_context=ctx, initializer=_worker_init,
+                                        initargs=(_pool_progress,))
     return _pool
 
 
-def _evaluate_in_worker(site_id: str, scenario: str, method: str, design: Any) -> Any:
-    return evaluator(site_id, scenario, method).evaluate(design)
+def _evaluate_in_worker(site_id: str, scenario: str, method: str, design: Any, job: int | None = None) -> Any:
+    """The evaluation (in the shared worker); progress goes to the pool's queue tagged with ``job``."""
+    progress = None
+    if job is not None and _worker_progress is not None:
+        def progress(done: int, total: int) -> None:
+            _worker_progress.put((job, done, total))
+    return evaluator(site_id, scenario, method).evaluate(design, progress=progress)
+
+
+def _shared_worker_progress(job: int) -> tuple[int, int] | None:
+    """Read the shared worker's progress queue (every job's messages) and return job ``job``'s latest."""
+    with _lock:
+        while _pool_progress is not None and not _pool_progress.empty():
+            other, done, total = _pool_progress.get()
+            if other in _job_progress:  # messages of jobs nobody waits for any more are dropped
+                _job_progress[other] = (done, total)
+        return _job_progress.get(job)
 
 
 def evaluate_out_of_process(site_id: str, scenario: str, method: str, design: Any) -> Any:
@@ -207,10 +238,13 @@ def evaluate_out_of_process(site_id: str, scenario: str, method: str, design: An
 
 
 def _evaluate_to_pipe(conn: Any, site_id: str, scenario: str, method: str, design: Any) -> None:
-    """Child process: evaluate and send ("ok", metrics) or ("error", message) through ``conn``."""
+    """Child process: evaluate, sending ("progress", done, total) as it goes, then ("ok", metrics) or
+    ("error", message), through ``conn``."""
     torch_single_threaded_for_process()
     try:
-        conn.send(("ok", _evaluate_in_worker(site_id, scenario, method, design)))
+        metrics = evaluator(site_id, scenario, method).evaluate(
+            design, progress=lambda done, total: conn.send(("progress", done, total)))
+        conn.send(("ok", metrics))
     except Exception as exc:  # sent to the parent, which raises it in the session's job
         conn.send(("error", f"{type(exc).__name__}: {exc}"))
     finally:
@@ -218,36 +252,47 @@ def _evaluate_to_pipe(conn: Any, site_id: str, scenario: str, method: str, desig
 
 
 def evaluate_cancellable(site_id: str, scenario: str, method: str, design: Any,
-                         cancelled: threading.Event) -> Any:
+                         cancelled: threading.Event, progress: Progress | None = None) -> Any:
     """Like :func:`evaluate_out_of_process`, but stopped when ``cancelled`` is set (raises :class:`Cancelled`).
 
     Farms of at least :data:`OWN_PROCESS_MIN_WECS` WECs run in a process of their own that is
     terminated on cancel (a running MS solve cannot be interrupted otherwise, and the shared worker
     serves every session); smaller ones in the shared worker, where a cancel drops a pending request
     and a running one finishes (seconds) with its result discarded.
+
+    ``progress(done, total)`` is called in the calling thread with the frequencies solved so far, as
+    the worker's messages arrive (through the shared worker's queue, read every :data:`POLL_S`, or the
+    own process's pipe); never after a cancel.
     """
     if len(design.x) < OWN_PROCESS_MIN_WECS:
-        future = exact_pool().submit(_evaluate_in_worker, site_id, scenario, method, design)
-        while not future.done():
-            if cancelled.wait(POLL_S):
-                future.cancel()
-                raise Cancelled("superseded")
-        return future.result()
+        return _in_shared_worker(site_id, scenario, method, design, cancelled, progress)
     ctx = multiprocessing.get_context("spawn")
     parent, child = ctx.Pipe(duplex=False)
     proc = ctx.Process(target=_evaluate_to_pipe, args=(child, site_id, scenario, method, design), daemon=True)
     proc.start()
     child.close()
     try:
-        while not parent.poll(POLL_S):
+        while True:
             if cancelled.is_set():
                 raise Cancelled("superseded")
-            if not proc.is_alive() and not parent.poll(0):
-                raise RuntimeError(f"the exact-check process exited with code {proc.exitcode}")
-        try:
-            status, value = parent.recv()
-        except EOFError:
-            raise RuntimeError(f"the exact-check process exited with code {proc.exitcode}") from None
+            if not parent.poll(POLL_S):
+                if not proc.is_alive() and not parent.poll(0):
+                    raise RuntimeError(f"the exact-check process exited with code {proc.exitcode}")
+                continue
+            latest = None
+            try:
+                while parent.poll(0):  # every message that is there: the last progress, or the result
+                    message = parent.recv()
+                    if message[0] != "progress":
+                        break
+                    latest = message[1:]
+            except EOFError:
+                raise RuntimeError(f"the exact-check process exited with code {proc.exitcode}") from None
+            if message[0] != "progress":
+                status, value = message
+                break
+            if progress is not None and latest is not None and not cancelled.is_set():
+                progress(*latest)
     finally:
         if proc.is_alive():
             proc.terminate()
@@ -256,3 +301,27 @@ def evaluate_cancellable(site_id: str, scenario: str, method: str, design: Any,
     if status == "error":
         raise RuntimeError(value)
     return value
+
+
+def _in_shared_worker(site_id: str, scenario: str, method: str, design: Any, cancelled: threading.Event,
+                      progress: Progress | None) -> Any:
+    """:func:`evaluate_cancellable` of a small farm: the shared worker, its progress through the pool's queue."""
+    pool = exact_pool()
+    job = next(_job_ids)
+    with _lock:
+        _job_progress[job] = (0, 0)
+    try:
+        future = pool.submit(_evaluate_in_worker, site_id, scenario, method, design, job)
+        shown = None
+        while not future.done():
+            if cancelled.wait(POLL_S):
+                future.cancel()
+                raise Cancelled("superseded")
+            latest = _shared_worker_progress(job)
+            if progress is not None and latest != shown and latest[1]:
+                progress(*latest)
+                shown = latest
+        return future.result()
+    finally:
+        with _lock:
+            _job_progress.pop(job, None)

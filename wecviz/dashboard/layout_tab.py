@@ -140,8 +140,7 @@ def status_html(model: FarmModel) -> str:
     elif model.metrics_method == backend.EXACT_METHOD:
         ex = "metrics are exact (MS)"
     elif st == "running":
-        ex = (f"exact MS check of {model.n_wecs} WECs running in the background for {model.exact_elapsed_s} s "
-              "(a newer design cancels it)…")
+        ex = f"{model.exact_progress_text()} (a newer design cancels it)…"
     elif st.startswith(("done", "failed")):
         ex = f"exact MS check {st}"
     else:

@@ -13,8 +13,10 @@ the background; the newest request supersedes older ones.
 
 from __future__ import annotations
 
+import functools
 import math
 import re
+import threading
 import time
 from collections.abc import Callable
 from typing import Any
@@ -23,7 +25,7 @@ import numpy as np
 import param
 
 from wecviz.dashboard import backend
-from wecviz.dashboard.jobs import JobResult, SessionJobs
+from wecviz.dashboard.jobs import Cancelled, JobResult, SessionJobs
 from wecviz.design import (
     FIXED_PTO_DAMPING,
     FIXED_PTO_STIFFNESS,
@@ -121,6 +123,8 @@ class FarmModel(param.Parameterized):
     exact = param.Parameter(None, doc="FarmMetrics of `design` with MS, once the background check is done")
     exact_status = param.String("", doc="'', 'running', 'done', 'failed: ...'")
     exact_elapsed_s = param.Integer(0, doc="whole seconds the running exact check has run (updated by the pump)")
+    exact_done = param.Integer(0, doc="frequencies the running exact check has solved (updated by the pump)")
+    exact_total = param.Integer(0, doc="frequencies the running exact check solves in all; 0 until it reports")
     violations = param.List(default=[], doc="violations of the candidate design")
     violators = param.List(default=[], item_type=int, doc="0-based indices of devices that violate a constraint")
     message = param.String("", doc="every message that applies, one per line: why the shown metrics are not "
@@ -427,16 +431,31 @@ class FarmModel(param.Parameterized):
         design = self.design
         self._exact_for = (design, self.site, self.scenario)
         self._exact_t0 = time.monotonic()
-        self.param.update(exact_status="running", exact_elapsed_s=0)
-        self._submit("exact", backend.EXACT_METHOD, design)
+        self.param.update(exact_status="running", exact_elapsed_s=0, exact_done=0, exact_total=0)
+        self._submit("exact", backend.EXACT_METHOD, design, progress=self._exact_progress_reporter())
 
-    def _submit(self, key: str, method: str, design: Any) -> None:
+    def _exact_progress_reporter(self) -> Callable[[int, int], None]:
+        """A progress callback for a new exact check (any thread): it leaves (check, done, total) where the
+        pump finds it; the checks it supersedes have other numbers, so their late reports are ignored."""
+        check = self._exact_check = getattr(self, "_exact_check", 0) + 1
+
+        def report(done: int, total: int) -> None:
+            self._exact_progress = (check, done, total)
+        return report
+
+    def _submit(self, key: str, method: str, design: Any, progress: Callable[[int, int], None] | None = None) -> None:
         """Evaluate in the background, superseding the previous job under ``key``: for shipped sites in
         the shared worker process or, for large farms, in a process of its own that a newer request ends
-        (:func:`backend.evaluate_cancellable`); else in a thread."""
+        (:func:`backend.evaluate_cancellable`); else in a thread. ``progress(done, total)``: frequencies
+        solved, reported from the job's thread (an exact check's; a superseded one stops at its next report
+        in a thread)."""
         if self._evaluator_factory is None and self.site not in self.custom_sites:
-            self.jobs.submit(key, backend.evaluate_cancellable, self.site, self.scenario, method, design,
-                             heavy=len(design.x) >= backend.OWN_PROCESS_MIN_WECS, cancellable=True)
+            self.jobs.submit(key, functools.partial(backend.evaluate_cancellable, progress=progress), self.site,
+                             self.scenario, method, design, heavy=len(design.x) >= backend.OWN_PROCESS_MIN_WECS,
+                             cancellable=True)
+        elif progress is not None:
+            self.jobs.submit(key, _evaluate_in_thread, self.evaluator(method), design, progress,
+                             heavy=method != "sm-mbe", cancellable=True)
         else:
             self.jobs.submit(key, self.evaluator(method).evaluate, design, heavy=method != "sm-mbe")
 
@@ -445,8 +464,11 @@ class FarmModel(param.Parameterized):
         (event loop only); returns the other results (for the session)."""
         if self.exact_status == "running":
             elapsed = int(time.monotonic() - getattr(self, "_exact_t0", time.monotonic()))
-            if elapsed != self.exact_elapsed_s:
-                self.exact_elapsed_s = elapsed
+            if elapsed != self.exact_elapsed_s:  # once a second: the seconds and the frequencies done
+                check, done, total = getattr(self, "_exact_progress", (None, 0, 0))
+                if check != getattr(self, "_exact_check", None):
+                    done, total = 0, 0
+                self.param.update(exact_elapsed_s=elapsed, exact_done=done, exact_total=total)
         others = []
         for res in self.jobs.drain() if results is None else results:
             if res.key == "eval":
@@ -466,6 +488,15 @@ class FarmModel(param.Parameterized):
         return others
 
     # ------------------------------------------------------------------ helpers for views
+    def exact_progress_text(self) -> str:
+        """The running exact check's progress, e.g. 'exact MS: 37/200 frequencies, 12 s'; '' when none runs."""
+        if self.exact_status != "running":
+            return ""
+        if not self.exact_total:
+            return f"exact MS check of {self.n_wecs} WECs running in the background for {self.exact_elapsed_s} s"
+        return (f"exact MS of {self.n_wecs} WECs: {self.exact_done}/{self.exact_total} frequencies, "
+                f"{self.exact_elapsed_s} s")
+
     def summary(self) -> dict[str, float | None]:
         """Display numbers of the shown metrics (:data:`CARD_METRICS` keys, in the schema's display units),
         ``p_v_std``, and ``<key>_exact`` for the exact ones when known."""
@@ -495,3 +526,15 @@ class FarmModel(param.Parameterized):
             status[0] = "violates"
         return {"x": np.asarray(self.x, float), "y": np.asarray(self.y, float),
                 "wec": np.arange(n), "status": np.asarray(status)}
+
+
+def _evaluate_in_thread(evaluator: Any, design: Any, progress: Callable[[int, int], None],
+                        cancelled: threading.Event) -> Any:
+    """``evaluator.evaluate(design)`` reporting ``progress``; once ``cancelled`` is set, its next report
+    stops the solve (:class:`wecviz.dashboard.jobs.Cancelled`)."""
+    def report(done: int, total: int) -> None:
+        if cancelled.is_set():
+            raise Cancelled("superseded")
+        progress(done, total)
+
+    return evaluator.evaluate(design, progress=report)
