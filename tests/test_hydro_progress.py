@@ -131,3 +131,46 @@ def test_ms_provider_on_a_cluster_gives_the_local_numbers(client):
     for name in ("added_mass", "radiation_damping", "excitation_force"):
         ref, got = getattr(local, name), getattr(remote, name)
         assert np.max(np.abs(got - ref)) <= 1e-12 * np.max(np.abs(ref)), name
+
+
+def _design_file(tmp_path):
+    from wecviz.design import FarmDesign
+
+    design = FarmDesign(radius=3.0, draft=1.0, x=(0.0, 30.0, 60.0), y=(0.0, 10.0, 0.0), pto_damping=(5e5,) * 3,
+                        pto_stiffness=(-5e3,) * 3)
+    path = tmp_path / "design.json"
+    path.write_text(design.to_json())
+    return str(path)
+
+
+def test_evaluate_with_a_scheduler_gives_the_local_numbers(client, tmp_path, capsys):
+    import json
+
+    from wecviz.cli import main
+
+    args = ["evaluate", _design_file(tmp_path), "--site", "NAWC24", "--method", "ms", "--n-omega", "24", "--json"]
+    assert main(args) == 0
+    local = json.loads(capsys.readouterr().out)
+    assert main([*args, "--scheduler", client.scheduler.address]) == 0
+    remote = json.loads(capsys.readouterr().out)
+    assert remote["p_v_kw_per_m3"] == pytest.approx(local["p_v_kw_per_m3"], rel=1e-12)
+    np.testing.assert_allclose(remote["device_power_w"], local["device_power_w"], rtol=1e-12)
+
+
+@pytest.mark.parametrize("address, why", [("nonsense", "missing port"), ("tcp://127.0.0.1:1", "Timed out")])
+def test_evaluate_with_a_bad_scheduler_address_is_a_usage_error(address, why, tmp_path, capsys, monkeypatch):
+    from wecviz import cluster
+    from wecviz.cli import main
+
+    monkeypatch.setattr(cluster, "CONNECT_TIMEOUT_S", 0.5)
+    code = main(["evaluate", _design_file(tmp_path), "--site", "NAWC24", "--method", "ms", "--scheduler", address])
+    err = capsys.readouterr().err
+    assert code == 2 and err.startswith("wecviz evaluate: error: --scheduler: cannot reach a Dask scheduler")
+    assert address in err and why in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+
+
+def test_scheduler_needs_method_ms(tmp_path, capsys):
+    from wecviz.cli import main
+
+    code = main(["evaluate", _design_file(tmp_path), "--site", "NAWC24", "--method", "ms-mbe", "--scheduler", "local"])
+    assert code == 2 and "--scheduler" in capsys.readouterr().err

@@ -114,3 +114,24 @@ __all__ = [
     "output_file",
     "output_folder",
 ]
+
+
+LOCAL_SCHEDULER = "local"
+"""The ``--scheduler`` value that starts a LocalCluster instead of connecting to an address."""
+
+
+def scheduler_client(address: str, n_workers: int, name: str = "--scheduler"):
+    """A Dask client of the scheduler at ``address`` (``tcp://host:8786``), or of a new LocalCluster of
+    ``n_workers`` worker processes for ``"local"``; a malformed or unreachable address is a UsageError."""
+    import gc
+
+    from wecviz.cluster import CONNECT_TIMEOUT_S, open_client
+
+    if address == LOCAL_SCHEDULER:
+        return open_client(None, n_workers=n_workers)
+    try:
+        return open_client(address, timeout_s=CONNECT_TIMEOUT_S)
+    except (OSError, ValueError, TypeError) as exc:
+        gc.collect()  # close the half-made client now, while its event loop still runs (quiet exit)
+        raise UsageError(name, f"cannot reach a Dask scheduler at {address!r} ({exc}); give its address as "
+                         f"tcp://HOST:PORT, or {LOCAL_SCHEDULER!r} for a local cluster") from None

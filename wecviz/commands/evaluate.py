@@ -23,17 +23,20 @@ from wecviz.commands._args import (
     DEPTH_RANGE_M,
     OMEGA_RANGE,
     RADIUS_RANGE_M,
+    LOCAL_SCHEDULER,
     choice,
     device_count,
+    integer,
     n_omega,
     number,
     output_file,
+    scheduler_client,
 )
 from wecviz.commands.site import _load
 from wecviz.conventions import DEPTH, OMEGA_MAX, OMEGA_MIN, Environment, default_omega
 from wecviz.design import DesignError, designs_from_data, parse_json
 from wecviz.evaluate import FarmEvaluator, batch_to_xarray, write_netcdf
-from wecviz.hydro.providers import METHODS, overlapping
+from wecviz.hydro.providers import METHODS, MSProvider, overlapping
 from wecviz.hydro.trust import DEFAULT_TOLERANCE, fast_path_verdict
 from wecviz.metrics import RELATIVE_HEAVE_LIMIT, emergence_probability
 from wecviz.optimize.results import RESULT_SCHEMA
@@ -66,6 +69,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print JSON (fields in docs/dynamics.md)")
     parser.add_argument("--netcdf", default=None, metavar="FILE",
                         help="also write the metrics as NetCDF (xarray Dataset; a list of designs gets a design dim)")
+    parser.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                        help="--method ms only: solve each design's frequencies in chunks on the Dask cluster at "
+                        f"ADDRESS (tcp://host:8786), or on a new local cluster with '{LOCAL_SCHEDULER}'")
+    parser.add_argument("--workers", default="2", help=f"worker processes of --scheduler {LOCAL_SCHEDULER} (default 2)")
 
 
 def _read_designs(path: str):
@@ -204,7 +211,19 @@ def _check_options(args: argparse.Namespace) -> dict:
     power_limit = None if args.power_limit is None else number(args.power_limit, "--power-limit", 0, None, unit="W")
     if args.netcdf is not None:
         output_file(args.netcdf, "--netcdf")
-    return {"regular": regular, "n_omega": n_omega(args.n_omega), "power_limit": power_limit}
+    if args.scheduler is not None and args.method != "ms":
+        raise UsageError("--scheduler", f"solves the exact MS problem on a cluster: use it with --method ms, "
+                         f"not {args.method}")
+    workers = integer(args.workers, "--workers", 1, 256)
+    return {"regular": regular, "n_omega": n_omega(args.n_omega), "power_limit": power_limit, "workers": workers}
+
+
+def _close(client) -> None:
+    """Close a Dask client, and its LocalCluster when it started one (``--scheduler local``)."""
+    cluster = client.cluster  # None for a client of a scheduler address
+    client.close()
+    if cluster is not None:
+        cluster.close()
 
 
 def run(args: argparse.Namespace) -> int:
@@ -230,17 +249,23 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(label, f"infeasible design: {'; '.join(found[:5])}{more} "
                          "(use --allow-infeasible to evaluate it anyway)")
     site = None if opts["regular"] is not None else _load_site(args)
+    env = Environment(depth=depth)
+    client = None if args.scheduler is None else scheduler_client(args.scheduler, opts["workers"])
     try:
-        evaluator = FarmEvaluator(site, method=args.method, omega=default_omega(opts["n_omega"]),
-                                  env=Environment(depth=depth), power_limit_w=opts["power_limit"],
-                                  bookkeeping=args.bookkeeping)
-    except (RuntimeError, ValueError) as exc:  # models missing or incompatible
-        raise UsageError("--method", f"{args.method}: {exc}") from None
-    with np.errstate(invalid="ignore", divide="ignore"):  # overlapping designs come back as NaN, by design
-        if opts["regular"] is not None:
-            results = [evaluator.evaluate_regular(d, opts["regular"]) for d in designs]
-        else:
-            results = evaluator.evaluate_designs(designs)
+        try:
+            evaluator = FarmEvaluator(site, method=args.method, omega=default_omega(opts["n_omega"]), env=env,
+                                      power_limit_w=opts["power_limit"], bookkeeping=args.bookkeeping,
+                                      provider=None if client is None else MSProvider(env, client=client))
+        except (RuntimeError, ValueError) as exc:  # models missing or incompatible
+            raise UsageError("--method", f"{args.method}: {exc}") from None
+        with np.errstate(invalid="ignore", divide="ignore"):  # overlapping designs come back as NaN, by design
+            if opts["regular"] is not None:
+                results = [evaluator.evaluate_regular(d, opts["regular"]) for d in designs]
+            else:
+                results = evaluator.evaluate_designs(designs)
+    finally:
+        if client is not None:
+            _close(client)
     if args.netcdf is not None:
         try:
             write_netcdf(batch_to_xarray(results) if is_list else results[0].to_xarray(), args.netcdf)
