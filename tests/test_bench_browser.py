@@ -8,9 +8,41 @@ from wecviz import bench
 from wecviz.bench import browser
 
 
-def test_browser_section_is_registered_with_its_against_option():
+def test_browser_section_is_registered_with_its_options():
     sec = bench.SECTIONS["browser"]
-    assert sec.func is browser.bench_browser and sec.options == ("against",)
+    assert sec.func is browser.bench_browser and sec.options == ("against", "wecs", "repeats")
+
+
+@pytest.mark.parametrize("wecs", [6, 20, 50])
+def test_a_large_farm_opens_through_the_link_and_its_drag_spots_are_feasible(wecs):
+    from urllib.parse import parse_qs, urlsplit
+
+    from wecviz.dashboard.export import design_from_query
+
+    design, wec, spots = browser.grid_farm(wecs)
+    assert design.n == wecs and wec == wecs - 1 and spots[0] != spots[1]
+    for sx, sy in spots:
+        moved = design.replace(x=(*design.x[:-1], sx), y=(*design.y[:-1], sy))
+        assert moved.violations() == []
+    url = browser.page_url("http://localhost:5006/app", wecs)
+    context, opened, problem = design_from_query(parse_qs(urlsplit(url).query))
+    assert problem == "" and opened == design and context["method"] == "sm-mbe"
+    assert browser.page_url("http://localhost:5006/app", 5) == "http://localhost:5006/app"
+    assert browser.targets_s(wecs)["drag"] == 0.5 and browser.targets_s()["drag"] == 0.25
+
+
+def test_bench_browser_checks_wecs_and_repeats_before_starting():
+    with pytest.raises(ValueError, match=r"wecs: .* \[5, 50\]"):
+        browser.bench_browser(wecs=51)
+    with pytest.raises(ValueError, match="repeats"):
+        browser.bench_browser(repeats=0)
+
+
+def test_wecs_is_refused_for_other_sections(capsys):
+    from wecviz.cli import main
+
+    assert main(["bench", "hydro", "--wecs", "50"]) == 2
+    assert "--wecs: only with the browser section" in capsys.readouterr().err
 
 
 def test_against_is_refused_for_sections_that_do_not_take_it():

@@ -58,7 +58,8 @@ SECTIONS: dict[str, Section] = {
         Section("evaluate", "Farm evaluator (dynamics and metrics)", evaluate.bench_evaluate),
         Section("optimize", "Optimisation (GA and refinement)", optimize.bench_optimize),
         Section("dashboard", "Dashboard", dashboard.bench_dashboard),
-        Section("browser", "Dashboard in the browser", browser.bench_browser, options=("against",)),
+        Section("browser", "Dashboard in the browser", browser.bench_browser,
+                options=("against", "wecs", "repeats")),
         Section("scaling", "Cost versus N", scaling.bench_scaling, default=False),
     )
 }

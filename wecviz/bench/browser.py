@@ -8,7 +8,9 @@ sliders and changes the site. Every action is timed inside the page: from the in
 card's number changing, which a MutationObserver on the card's shadow root timestamps (a 50 ms
 poll of the text backs it up). No fixed waits: the next action starts once BokehJS is idle. ``against`` measures another checkout (a folder with ``app.py``,
 e.g. ``git worktree add /tmp/wecviz-base 9223116``) in the same run, alternating repetitions,
-so before and after see the same machine state.
+so before and after see the same machine state. ``wecs`` (more than the default 5) opens the page with
+a grid of that many WECs through the link's ``design`` query (:mod:`wecviz.dashboard.export`) and
+drags its last WEC between two empty cell centres of the grid.
 
 Playwright, Panel and the dashboard are imported inside the functions, so the rest of ``wecviz
 bench`` runs without them. ``python -m wecviz.bench.browser screenshots [DIR]`` saves a PNG of
@@ -17,6 +19,8 @@ each tab at 1440x900 (default docs/screenshots/).
 
 from __future__ import annotations
 
+import itertools
+import math
 import os
 import statistics
 import sys
@@ -37,6 +41,9 @@ LABELS = {"drag": "drag (mouse-up) -> p_v card", "B": "B slider -> p_v card", "K
           "site": "site change -> p_v card", "warm": "warm page load", "cold": "cold page load (first session)"}
 DRAG_SPOTS = ((110.0, -95.0), (80.0, -60.0))
 """Where WEC 4 of the default 5-WEC layout is dragged, alternately (m): both feasible."""
+DEFAULT_WECS = 5
+LARGE_DRAG_TARGET_S = 0.5
+"""Issue 14's target (s) for drag -> p_v card at N = 50 (a farm of more than :data:`DEFAULT_WECS` WECs)."""
 SLIDER_FRACTIONS = {"B": (0.5, 0.9), "K": (0.35, 0.65)}
 """Where on the B and K slider tracks the clicks land, alternately (fraction of the width)."""
 
@@ -131,15 +138,44 @@ def card_latency_s(page, kind: str, act, timeout_s: float = 60.0) -> float:
     return ms / 1e3
 
 
-def session_actions(page, drags: int, clicks: int) -> dict[str, list[float]]:
+def grid_farm(wecs: int):
+    """The ``wecs``-WEC grid the page opens with, the WEC dragged (its last) and two spots (m) for it: the
+    centres of the grid cells nearest to it where the moved farm stays feasible (a centre is pitch / sqrt 2
+    from its corners)."""
+    from wecviz.design import FarmDesign
+
+    design = FarmDesign.from_layout("grid", n=wecs)
+    xs, ys = sorted(set(design.x)), sorted(set(design.y))
+    centres = [((a + b) / 2, (c + d) / 2) for a, b in itertools.pairwise(xs) for c, d in itertools.pairwise(ys)]
+    centres.sort(key=lambda p: (math.hypot(p[0] - design.x[-1], p[1] - design.y[-1]), p))
+    feasible = [p for p in centres
+                if not design.replace(x=(*design.x[:-1], p[0]), y=(*design.y[:-1], p[1])).violations()]
+    if len(feasible) < 2:
+        raise ValueError(f"wecs: no two feasible drag spots in the {wecs}-WEC grid")
+    return design, wecs - 1, tuple(feasible[:2])
+
+
+def page_url(base: str, wecs: int) -> str:
+    """The dashboard's address, with a grid of ``wecs`` WECs in the link's design query beyond the default 5."""
+    if wecs == DEFAULT_WECS:
+        return base
+    from urllib.parse import urlencode
+
+    from wecviz.dashboard.export import query_state
+
+    return f"{base}?{urlencode(query_state('NAWC24', 'hist', 'sm-mbe', grid_farm(wecs)[0]))}"
+
+
+def session_actions(page, drags: int, clicks: int, wecs: int = DEFAULT_WECS) -> dict[str, list[float]]:
     """Time ``drags`` drags, ``clicks`` clicks on each of the B and K sliders and ``clicks`` site changes."""
     from wecviz.dashboard.loadtest import drag_wec
 
+    wec, spots = (4, DRAG_SPOTS) if wecs == DEFAULT_WECS else grid_farm(wecs)[1:]
     out: dict[str, list[float]] = {"drag": [], "B": [], "K": [], "site": []}
     for k in range(drags):
-        target = DRAG_SPOTS[k % 2]
+        target = spots[k % 2]
         out["drag"].append(card_latency_s(page, "drag", lambda: drag_wec(
-            page, 4, target, before_attempt=lambda: page.evaluate(WATCH, [P_V_CARD, "drag"]))))
+            page, wec, target, before_attempt=lambda: page.evaluate(WATCH, [P_V_CARD, "drag"]))))
     for key, title in SLIDER_TITLES.items():
         for k in range(clicks):
             box = page.evaluate(SLIDER_TRACK, [title])
@@ -196,16 +232,18 @@ RETRIES = 1
 """A failed repetition (its server died, a wait timed out) is repeated this many times."""
 
 
-def one_repetition(browser, checkout: Path, drags: int, clicks: int) -> tuple[float, float, dict[str, list[float]]]:
+def one_repetition(browser, checkout: Path, drags: int, clicks: int,
+                   wecs: int = DEFAULT_WECS) -> tuple[float, float, dict[str, list[float]]]:
     """A fresh server in ``checkout``: cold load, warm load, then the timed actions in the warm page."""
     from wecviz.dashboard.loadtest import PanelServer
 
     with PanelServer(checkout) as server:
-        context, _, cold = open_page(browser, server.url)
+        url = page_url(server.url, wecs)
+        context, _, cold = open_page(browser, url)
         context.close()
-        context, page, warm = open_page(browser, server.url)
+        context, page, warm = open_page(browser, url)
         try:
-            acts = session_actions(page, drags, clicks)
+            acts = session_actions(page, drags, clicks, wecs)
         except Exception as exc:
             if server.exit_code() is not None:
                 raise RuntimeError(f"the server exited ({server.exit_code()}); log tail:\n"
@@ -217,7 +255,7 @@ def one_repetition(browser, checkout: Path, drags: int, clicks: int) -> tuple[fl
 
 
 def measure(checkouts: dict[str, Path], repeats: int = 3, drags: int = 3,
-            clicks: int = 2) -> tuple[dict[str, dict], dict[str, int]]:
+            clicks: int = 2, wecs: int = DEFAULT_WECS) -> tuple[dict[str, dict], dict[str, int]]:
     """Per checkout label: every sample (s) of each action, and the number of repeated (failed) repetitions.
 
     Repetitions alternate between the checkouts."""
@@ -232,7 +270,7 @@ def measure(checkouts: dict[str, Path], repeats: int = 3, drags: int = 3,
                 for label, path in checkouts.items():
                     for attempt in range(1, RETRIES + 2):
                         try:
-                            cold, warm, acts = one_repetition(browser, path, drags, clicks)
+                            cold, warm, acts = one_repetition(browser, path, drags, clicks, wecs)
                             break
                         except Exception as exc:  # e.g. the server killed from outside: repeat, then give up
                             print(f"browser bench: {label} repetition {rep + 1} failed (try {attempt}): "
@@ -252,7 +290,12 @@ def measure(checkouts: dict[str, Path], repeats: int = 3, drags: int = 3,
     return samples, failed
 
 
-def side_by_side(samples: dict[str, dict]) -> str:
+def targets_s(wecs: int = DEFAULT_WECS) -> dict[str, float]:
+    """The target of each action (s): issue 13's, with issue 14's drag target for a larger farm."""
+    return TARGETS_S if wecs == DEFAULT_WECS else TARGETS_S | {"drag": LARGE_DRAG_TARGET_S}
+
+
+def side_by_side(samples: dict[str, dict], wecs: int = DEFAULT_WECS) -> str:
     """Markdown table: one row per action, median (min-max) per checkout, and the target."""
     labels = list(samples)
     out = ["| action | target | " + " | ".join(f"{label}: median (min-max)" for label in labels) + " |",
@@ -262,36 +305,52 @@ def side_by_side(samples: dict[str, dict]) -> str:
         for lab in labels:
             v = samples[lab][key]
             cells.append(f"{statistics.median(v):.2f} s ({min(v):.2f}-{max(v):.2f}, n = {len(v)})" if v else "-")
-        out.append(f"| {label} | <= {TARGETS_S[key]:g} s | " + " | ".join(cells) + " |")
+        out.append(f"| {label} | <= {targets_s(wecs)[key]:g} s | " + " | ".join(cells) + " |")
     return "\n".join(out)
 
 
-def bench_browser(quick: bool = False, against: str | None = None) -> dict:
-    """Median browser latencies of this checkout (and of ``against``, a checkout folder, when given)."""
+def bench_browser(quick: bool = False, against: str | None = None, wecs: int = DEFAULT_WECS,
+                  repeats: int | None = None) -> dict:
+    """Median browser latencies of this checkout (and of ``against``, a checkout folder, when given).
+
+    ``wecs``: farm size, 5 (the default layout) to 50 (a grid opened through the link's design query);
+    ``repeats``: repetitions per checkout (default 3, 1 with ``quick``).
+    """
+    from wecviz.dashboard.backend import MAX_WECS
+
+    if not (isinstance(wecs, int) and DEFAULT_WECS <= wecs <= MAX_WECS):
+        raise ValueError(f"wecs: the farm size must be an integer in [{DEFAULT_WECS}, {MAX_WECS}], got {wecs!r}")
+    if repeats is not None and not (isinstance(repeats, int) and repeats >= 1):
+        raise ValueError(f"repeats: must be an integer >= 1, got {repeats!r}")
     checkouts = {"this checkout": REPO}
     if against:
         ref = Path(against).resolve()
         if not (ref / "app.py").is_file():
             raise ValueError(f"against: {ref} is not a checkout with app.py (e.g. git worktree add {ref} <commit>)")
         checkouts = {f"against {ref.name}": ref, "this checkout": REPO}
-    repeats, drags, clicks = (1, 1, 1) if quick else (3, 3, 2)
+    default_repeats, drags, clicks = (1, 1, 1) if quick else (3, 3, 2)
+    repeats = repeats or default_repeats
     load0 = os.getloadavg()[0]
-    samples, failed = measure(checkouts, repeats, drags, clicks)
+    samples, failed = measure(checkouts, repeats, drags, clicks, wecs)
+    targets = targets_s(wecs)
     rows = []
     for lab, by_key in samples.items():
         for key, v in by_key.items():
             rows.append({"name": f"{LABELS[key]} ({lab})", "value": statistics.median(v), "unit": "s",
-                         "note": f"median of {len(v)}, min {min(v):.3f}, max {max(v):.3f}; target <= {TARGETS_S[key]:g} s"})
+                         "note": f"median of {len(v)}, min {min(v):.3f}, max {max(v):.3f}; target <= {targets[key]:g} s"})
     against_note = f" `against` = {Path(against).resolve()}." if against else ""
+    farm = ("default 5-WEC layout" if wecs == DEFAULT_WECS else
+            f"a {wecs}-WEC grid opened through the link's design query")
+    dragged = "WEC 4" if wecs == DEFAULT_WECS else f"WEC {wecs - 1} between two empty cell centres"
     text = (f"Chromium ({CHROMIUM}, software rendering, 1440x900) through Playwright against `panel serve app.py`, "
-            f"sm-mbe, default 5-WEC layout at NAWC24; {repeats} repetitions per checkout, alternating, each on a "
-            f"fresh server (cold = its first page, warm = the second page); in the warm page {drags} drags of WEC 4, "
+            f"sm-mbe, {farm} at NAWC24; {repeats} repetitions per checkout, alternating, each on a "
+            f"fresh server (cold = its first page, warm = the second page); in the warm page {drags} drags of {dragged}, "
             f"{clicks} clicks on each of the B and K slider tracks, {clicks} site changes (NAEC8 and back). Each "
             f"latency runs from the input event to the p_v card's number changing, both timed in the page (a "
             f"MutationObserver on the card); page loads run from navigation to the cards filled, the map drawn "
             f"and BokehJS idle. 1-min load average {load0:.2f} at the start, {os.getloadavg()[0]:.2f} at the end; "
             f"repetitions repeated after a failure: {failed}.{against_note}\n\n"
-            + side_by_side(samples))
+            + side_by_side(samples, wecs))
     return {"rows": rows, "text": text}
 
 

@@ -6,6 +6,7 @@ import argparse
 
 from wecviz import bench
 from wecviz.cli import UsageError
+from wecviz.commands._args import integer
 
 HELP = "Run benchmark sections (e.g. hydro), print a table or JSON, optionally update docs/benchmarks.md."
 
@@ -19,6 +20,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="small configuration of each section (seconds; a smoke test, not for the docs)")
     parser.add_argument("--against", metavar="REF",
                         help="browser section: also measure this checkout folder (with app.py), side by side")
+    parser.add_argument("--wecs", default=None, metavar="N",
+                        help="browser section: open the page with a grid of N WECs (5-50; default the 5-WEC layout)")
+    parser.add_argument("--repeats", default=None, metavar="N",
+                        help="browser section: repetitions per checkout, each on a fresh server (default 3)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -28,8 +33,11 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"SECTION: unknown section(s) {', '.join(unknown)}; available: {', '.join(bench.SECTIONS)}")
     if args.quick and args.write_docs:
         raise UsageError("--quick: cannot be combined with --write-docs (the docs hold the full measurements)")
-    if args.against and args.sections != ["browser"]:
-        raise UsageError("--against: only with the browser section (wecviz bench browser --against REF)")
+    for option, value in (("--against", args.against), ("--wecs", args.wecs), ("--repeats", args.repeats)):
+        if value is not None and args.sections != ["browser"]:
+            raise UsageError(f"{option}: only with the browser section (wecviz bench browser {option} ...)")
+    wecs = None if args.wecs is None else integer(args.wecs, "--wecs", 5, 50)
+    repeats = None if args.repeats is None else integer(args.repeats, "--repeats", 1, 100)
     bench.run(args.sections or None, as_json=args.json, docs=args.write_docs, quick=args.quick,
-              against=args.against)
+              against=args.against, wecs=wecs, repeats=repeats)
     return 0
