@@ -14,21 +14,31 @@ def test_browser_section_is_registered_with_its_options():
 
 
 @pytest.mark.parametrize("wecs", [6, 20, 50])
-def test_a_large_farm_opens_through_the_link_and_its_drag_spots_are_feasible(wecs):
+def test_a_large_farm_opens_through_the_link_and_its_cells_are_feasible(wecs):
     from urllib.parse import parse_qs, urlsplit
 
     from wecviz.dashboard.export import design_from_query
 
-    design, wec, spots = browser.grid_farm(wecs)
-    assert design.n == wecs and wec == wecs - 1 and spots[0] != spots[1]
-    for sx, sy in spots:
-        moved = design.replace(x=(*design.x[:-1], sx), y=(*design.y[:-1], sy))
-        assert moved.violations() == []
+    design, cells = browser.grid_farm(wecs)
+    assert design.n == wecs and len(cells) >= 2
+    assert all(browser.moved(design, cell).violations() == [] for cell in cells)
     url = browser.page_url("http://localhost:5006/app", wecs)
     context, opened, problem = design_from_query(parse_qs(urlsplit(url).query))
     assert problem == "" and opened == design and context["method"] == "sm-mbe"
     assert browser.page_url("http://localhost:5006/app", 5) == "http://localhost:5006/app"
     assert browser.targets_s(wecs)["drag"] == 0.5 and browser.targets_s()["drag"] == 0.25
+
+
+def test_the_drag_spots_of_the_50_wec_grid_change_the_p_v_card_each_time():
+    from wecviz.dashboard import backend
+    from wecviz.dashboard.layout_tab import _fmt
+
+    wec, (a, b) = browser.drag_spots(50)
+    design, cells = browser.grid_farm(50)
+    assert wec == 49 and {a, b} <= set(cells)
+    ev = backend.evaluator("NAWC24", "hist", "sm-mbe", spread=False)
+    shown = [_fmt(ev.evaluate(d).p_v_kw_per_m3) for d in (design, browser.moved(design, a), browser.moved(design, b))]
+    assert shown[0] != shown[1] != shown[2]
 
 
 def test_bench_browser_checks_wecs_and_repeats_before_starting():

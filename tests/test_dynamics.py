@@ -126,7 +126,10 @@ def test_batched_equals_single_and_torch_equals_numpy():
     assert Rt.grad is not None and torch.all(torch.isfinite(Rt.grad)) and torch.any(Rt.grad != 0)
 
 
-def test_elimination_matches_lapack_and_falls_back_on_a_vanishing_pivot():
+def test_elimination_matches_lapack_and_falls_back_on_a_vanishing_pivot(monkeypatch):
+    from wecviz import dynamics
+
+    monkeypatch.setattr(dynamics, "ELIMINATION_MIN_SYSTEMS", 0)  # the elimination even for this small batch
     omega, A, B, F, bp, kp = random_array(P=3)
     M, G = body_mass(2.0, 1.0), hydrostatic_stiffness(2.0)
     bp[:] = 0.0  # no PTO damping: only the radiation damping keeps the pivots away from zero
@@ -154,3 +157,21 @@ def test_one_body_impedance_matrix_is_the_heave_impedance():
     z = heave_impedance(omega, 1.4e4, 2.8e5, A, B, 5e5, -5e3)
     np.testing.assert_allclose(Z[:, 0, 0], z, rtol=1e-15)
     assert z[1] == pytest.approx(-(1.0**2) * (1.4e4 + 1.5e4) - 1j * 1.0 * (5e3 + 5e5) + (2.8e5 - 5e3), rel=1e-15)
+
+
+def test_few_systems_go_to_lapack_and_agree_with_the_elimination(monkeypatch):
+    from wecviz import dynamics
+
+    omega, A, B, F, bp, kp = random_array(P=2)
+    A32, B32 = A.astype(np.float32), B.astype(np.float32)
+    M, G = body_mass(2.0, 1.0), hydrostatic_stiffness(2.0)
+    assert omega.size * 2 < dynamics.ELIMINATION_MIN_SYSTEMS
+    calls = []
+    real = np.linalg.solve
+    monkeypatch.setattr(np.linalg, "solve", lambda *a: calls.append(a[0].dtype) or real(*a))
+    direct = solve_motion(omega, M, G, A32, B32, F, bp, kp)
+    assert calls == [np.complex64] and direct.dtype == np.complex64  # single-precision coefficients stay single
+    monkeypatch.setattr(dynamics, "ELIMINATION_MIN_SYSTEMS", 0)
+    eliminated = solve_motion(omega, M, G, A32, B32, F, bp, kp)
+    assert len(calls) == 1
+    np.testing.assert_allclose(direct, eliminated, rtol=1e-4, atol=1e-6 * float(np.abs(eliminated).max()))

@@ -115,6 +115,16 @@ def solve_motion(omega: Array, mass: Array, hydrostatic: Array, added_mass: Arra
     return xp.linalg.solve(Z, F[..., None])[..., 0]
 
 
+ELIMINATION_MIN_SYSTEMS = 2000
+"""Fewest systems (designs x frequencies) solved by the vectorised elimination; fewer go to LAPACK.
+
+The elimination makes about n^3/3 numpy calls whatever the batch, so it pays off only over many systems
+(a GA population); LAPACK's per-system cost is lower for one design. Measured here (2 cores, loaded):
+one design of 50 bodies at 80 frequencies 274 ms by elimination, 26 ms by ``numpy.linalg.solve``
+(20 bodies at 200: 23 ms vs 6 ms); 200 designs x 80 frequencies of 5, 20 and 50 bodies: the elimination
+1.3-2.7x faster in complex64."""
+
+
 def _solve_motion_numpy(omega: Array, mass: Array, hydrostatic: Array, added_mass: Array, radiation_damping: Array,
                         excitation_force: Array, pto_damping: Array, pto_stiffness: Array) -> np.ndarray:
     """:func:`solve_motion` for numpy inputs: Gaussian elimination vectorised over the batch.
@@ -125,7 +135,8 @@ def _solve_motion_numpy(omega: Array, mass: Array, hydrostatic: Array, added_mas
     needed: the imaginary part -omega (B + B_pto) of Z is negative definite for a physical
     array (B positive semi-definite, B_pto >= 0, B_ii > 0), so every leading block is
     non-singular and the Schur complements keep that property. If a pivot still vanishes (non-physical input),
-    the batch falls back to ``numpy.linalg.solve``.
+    the batch falls back to ``numpy.linalg.solve``, which also solves batches of fewer than
+    :data:`ELIMINATION_MIN_SYSTEMS` systems (one design: the dashboard's cards).
     """
     omega = np.asarray(omega, dtype=float)
     A, B, F = np.asarray(added_mass), np.asarray(radiation_damping), np.asarray(excitation_force)
@@ -136,6 +147,8 @@ def _solve_motion_numpy(omega: Array, mass: Array, hydrostatic: Array, added_mas
     # memory traffic, and round-off (1e-6) far below the networks' error; anything else in complex128
     single = A.dtype == B.dtype == np.float32
     dtype = np.complex64 if single else complex
+    if math.prod(lead) < ELIMINATION_MIN_SYSTEMS:
+        return _lapack_solve(omega, mass, hydrostatic, A, B, F, bpto, pto_stiffness, dtype)
     # Z and F batch-last: (n, n, *lead) and (n, *lead); Z is filled through a (*lead, n, n) view
     Z = np.empty((n, n) + lead, dtype=dtype)
     impedance_matrix(omega, mass, hydrostatic, A, B, bpto, pto_stiffness, out=np.moveaxis(Z, (0, 1), (-2, -1)))
@@ -155,10 +168,18 @@ def _solve_motion_numpy(omega: Array, mass: Array, hydrostatic: Array, added_mas
                 xi[k] -= np.multiply(Z[k, j], xi[j], out=product)
             xi[k] /= Z[k, k]
     if not np.isfinite(xi).all():
-        Zf = impedance_matrix(omega, mass, hydrostatic, A, B, bpto, pto_stiffness)
-        Zf, Ff = _broadcast_system(np, Zf, F)
-        return np.linalg.solve(Zf, Ff[..., None])[..., 0]
+        return _lapack_solve(omega, mass, hydrostatic, A, B, F, bpto, pto_stiffness)
     return np.moveaxis(xi, 0, -1)
+
+
+def _lapack_solve(omega: np.ndarray, mass: Array, hydrostatic: Array, A: np.ndarray, B: np.ndarray, F: np.ndarray,
+                  bpto: np.ndarray, pto_stiffness: Array, dtype: Any = None) -> np.ndarray:
+    """``numpy.linalg.solve`` (LAPACK, partial pivoting) of the stacked systems Z xi = F, in ``dtype``
+    (None: the precision of Z and F)."""
+    Z, F = _broadcast_system(np, impedance_matrix(omega, mass, hydrostatic, A, B, bpto, pto_stiffness), F)
+    if dtype is not None:
+        Z, F = Z.astype(dtype, copy=False), F.astype(dtype, copy=False)
+    return np.linalg.solve(Z, F[..., None])[..., 0]
 
 
 def _broadcast_system(xp: ModuleType, Z: Array, F: Array) -> tuple[Array, Array]:

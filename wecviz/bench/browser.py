@@ -10,7 +10,7 @@ poll of the text backs it up). No fixed waits: the next action starts once Bokeh
 e.g. ``git worktree add /tmp/wecviz-base 9223116``) in the same run, alternating repetitions,
 so before and after see the same machine state. ``wecs`` (more than the default 5) opens the page with
 a grid of that many WECs through the link's ``design`` query (:mod:`wecviz.dashboard.export`) and
-drags its last WEC between two empty cell centres of the grid.
+drags its last WEC between two empty cell centres of the grid, zoomed to the farm.
 
 Playwright, Panel and the dashboard are imported inside the functions, so the rest of ``wecviz
 bench`` runs without them. ``python -m wecviz.bench.browser screenshots [DIR]`` saves a PNG of
@@ -139,20 +139,54 @@ def card_latency_s(page, kind: str, act, timeout_s: float = 60.0) -> float:
 
 
 def grid_farm(wecs: int):
-    """The ``wecs``-WEC grid the page opens with, the WEC dragged (its last) and two spots (m) for it: the
-    centres of the grid cells nearest to it where the moved farm stays feasible (a centre is pitch / sqrt 2
-    from its corners)."""
+    """The ``wecs``-WEC grid the page opens with and the centres (m) of its cells where its last WEC can go,
+    nearest first (a centre is pitch / sqrt 2 from its corners; only those that keep the farm feasible)."""
     from wecviz.design import FarmDesign
 
     design = FarmDesign.from_layout("grid", n=wecs)
     xs, ys = sorted(set(design.x)), sorted(set(design.y))
     centres = [((a + b) / 2, (c + d) / 2) for a, b in itertools.pairwise(xs) for c, d in itertools.pairwise(ys)]
     centres.sort(key=lambda p: (math.hypot(p[0] - design.x[-1], p[1] - design.y[-1]), p))
-    feasible = [p for p in centres
-                if not design.replace(x=(*design.x[:-1], p[0]), y=(*design.y[:-1], p[1])).violations()]
-    if len(feasible) < 2:
-        raise ValueError(f"wecs: no two feasible drag spots in the {wecs}-WEC grid")
-    return design, wecs - 1, tuple(feasible[:2])
+    return design, [p for p in centres if not moved(design, p).violations()]
+
+
+def moved(design, spot: tuple[float, float]):
+    """``design`` with its last WEC at ``spot`` (m)."""
+    return design.replace(x=(*design.x[:-1], spot[0]), y=(*design.y[:-1], spot[1]))
+
+
+def drag_spots(wecs: int) -> tuple[int, tuple[tuple[float, float], ...]]:
+    """The WEC dragged in the ``wecs``-WEC grid (its last) and two cell centres to drag it to, alternately,
+    whose p_v, as its card shows it (4 significant digits, sm-mbe at NAWC24 as the page), differs from the
+    previous one: one WEC of 50 moved by a cell changes p_v by about 0.05 %, often not on the card."""
+    from wecviz.dashboard import backend
+    from wecviz.dashboard.layout_tab import _fmt  # the card's own format
+
+    design, cells = grid_farm(wecs)
+    evaluator = backend.evaluator("NAWC24", "hist", "sm-mbe", backend.with_spread(wecs))
+
+    def shown(d) -> str:
+        return _fmt(evaluator.evaluate(d).p_v_kw_per_m3)
+
+    spots, last = [], shown(design)
+    for cell in cells:  # the first differs from the grid's card, the second from the first's
+        text = shown(moved(design, cell))
+        if text != last:
+            spots.append(cell)
+            last = text
+            if len(spots) == 2:
+                return wecs - 1, tuple(spots)
+    raise ValueError(f"wecs: no two cells of the {wecs}-WEC grid change the p_v card in turn")
+
+
+def zoom_to_farm(page) -> None:
+    """Press "Zoom to farm", as a user of a large farm does first: in the whole-area view the markers of a
+    30 m grid overlap (13 px on about 14 px), and a press on one drags its neighbours with it."""
+    from wecviz.dashboard.loadtest import IDLE
+
+    page.locator(".wv-zoom button").first.click()
+    page.locator(".wv-zoom button", has_text="Show whole area").first.wait_for()
+    page.wait_for_function(IDLE)
 
 
 def page_url(base: str, wecs: int) -> str:
@@ -170,7 +204,7 @@ def session_actions(page, drags: int, clicks: int, wecs: int = DEFAULT_WECS) -> 
     """Time ``drags`` drags, ``clicks`` clicks on each of the B and K sliders and ``clicks`` site changes."""
     from wecviz.dashboard.loadtest import drag_wec
 
-    wec, spots = (4, DRAG_SPOTS) if wecs == DEFAULT_WECS else grid_farm(wecs)[1:]
+    wec, spots = (4, DRAG_SPOTS) if wecs == DEFAULT_WECS else drag_spots(wecs)
     out: dict[str, list[float]] = {"drag": [], "B": [], "K": [], "site": []}
     for k in range(drags):
         target = spots[k % 2]
@@ -243,6 +277,8 @@ def one_repetition(browser, checkout: Path, drags: int, clicks: int,
         context.close()
         context, page, warm = open_page(browser, url)
         try:
+            if wecs != DEFAULT_WECS:
+                zoom_to_farm(page)
             acts = session_actions(page, drags, clicks, wecs)
         except Exception as exc:
             if server.exit_code() is not None:
@@ -341,7 +377,7 @@ def bench_browser(quick: bool = False, against: str | None = None, wecs: int = D
     against_note = f" `against` = {Path(against).resolve()}." if against else ""
     farm = ("default 5-WEC layout" if wecs == DEFAULT_WECS else
             f"a {wecs}-WEC grid opened through the link's design query")
-    dragged = "WEC 4" if wecs == DEFAULT_WECS else f"WEC {wecs - 1} between two empty cell centres"
+    dragged = "WEC 4" if wecs == DEFAULT_WECS else f"WEC {wecs - 1} between two empty cell centres (zoomed to the farm)"
     text = (f"Chromium ({CHROMIUM}, software rendering, 1440x900) through Playwright against `panel serve app.py`, "
             f"sm-mbe, {farm} at NAWC24; {repeats} repetitions per checkout, alternating, each on a "
             f"fresh server (cold = its first page, warm = the second page); in the warm page {drags} drags of {dragged}, "

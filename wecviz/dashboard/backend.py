@@ -16,6 +16,7 @@ import contextlib
 import functools
 import itertools
 import multiprocessing
+import os
 import threading
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
@@ -70,6 +71,11 @@ at 50 WECs); smaller farms use the shared warm worker (seconds)."""
 
 POLL_S = 0.2
 """How often (s) a waiting exact check looks at its cancel flag."""
+
+EXACT_CHECK_NICENESS = 10
+"""Niceness the exact-check processes (the shared worker, a large farm's own process) add to their own: the
+server's interactive work (a drag's evaluation and the page update) then gets the CPU first on a busy
+machine, and the background check takes what is left."""
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 MODELS_DIR = data_path("models")
@@ -191,9 +197,16 @@ Progress = Callable[[int, int], object]
 """``progress(done, total)``: frequencies of the exact check solved so far, and in all."""
 
 
+def _background_priority() -> None:
+    """Lower this (exact-check) process's CPU priority by :data:`EXACT_CHECK_NICENESS` (POSIX only)."""
+    if hasattr(os, "nice"):
+        os.nice(EXACT_CHECK_NICENESS)
+
+
 def _worker_init(progress_queue: Any = None) -> None:
     global _worker_progress
     _worker_progress = progress_queue
+    _background_priority()
     torch_single_threaded_for_process()
 
 
@@ -240,6 +253,7 @@ def evaluate_out_of_process(site_id: str, scenario: str, method: str, design: An
 def _evaluate_to_pipe(conn: Any, site_id: str, scenario: str, method: str, design: Any) -> None:
     """Child process: evaluate, sending ("progress", done, total) as it goes, then ("ok", metrics) or
     ("error", message), through ``conn``."""
+    _background_priority()
     torch_single_threaded_for_process()
     try:
         metrics = evaluator(site_id, scenario, method).evaluate(
