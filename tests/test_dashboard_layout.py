@@ -228,3 +228,23 @@ def test_n_and_beta_sliders_apply_on_release(session):
         beta_slider.value_throttled = 40.0
     assert m.beta_deg == 40.0 and session.layout.layout_map.arrow_label.text == "waves 40°"
 
+
+
+def test_a_new_layout_is_evaluated_once_and_never_as_a_mix_of_old_and_new_positions():
+    factory = evaluator_factory()
+    s = DashboardSession(evaluator_factory=factory, method="sm-mbe", auto_exact=False, evaluation="sync")
+    s.template()
+    try:
+        m = s.model
+        ev = factory(m.site, m.scenario, "sm-mbe")
+        seen = []
+        real = ev.evaluate
+        ev.evaluate = lambda d, progress=None: seen.append((d.x, d.y)) or real(d, progress)
+        m.n_wecs = 12
+        seen.clear()
+        m.apply_layout("staggered")  # every x and y change at once: the map patches both columns
+        target = FarmDesign.from_layout("staggered", n=12)
+        assert seen == [(target.x, target.y)]
+        assert list(s.layout.layout_map.source.data["x"]) == list(target.x)
+    finally:
+        s.close()

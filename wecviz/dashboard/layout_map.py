@@ -121,10 +121,11 @@ class LayoutMap:
         cur = self.source.data
         if len(cur.get("x", [])) != len(cols["x"]):
             self.source.data = cols
-        else:
-            for name, values in cols.items():
-                if list(cur[name]) != values:
-                    self.source.data[name] = values
+        else:  # one patch of every changed column: column by column, a new x with the old y would come back
+            # through on_change as a drop of a layout nobody made (and be evaluated)
+            changed = {name: values for name, values in cols.items() if list(cur[name]) != values}
+            if changed:
+                self.source.data.update(changed)
         self.n = len(x)
         self.keep_out.glyph.radius = backend.min_spacing(radius) / 2
         self.bodies.glyph.radius = radius
