@@ -209,3 +209,18 @@ def test_the_optimise_tab_offers_the_relative_heave_and_stroke_limits_the_ga_hon
     problem = made[-1]
     assert problem.relative_heave_limit == 0.8 and problem.stroke_limit_m == 2.5
     assert {"relative_heave_over_draft", "pto_stroke"} <= set(problem.constraint_names)
+
+
+def test_a_design_of_another_size_moves_the_number_of_wecs_slider():
+    from wecviz.dashboard.session import DashboardSession
+
+    s = DashboardSession(evaluator_factory=evaluator_factory(), method="sm-mbe", auto_exact=False, evaluation="sync")
+    try:
+        slider = s.controls.farm._widgets["n_wecs"]
+        grid = FarmDesign.from_layout("grid", n=50)
+        revision = s.model.revision
+        s.model.apply_design(grid)  # e.g. a shared link's design
+        assert s.model.n_wecs == 50 and slider.value == 50
+        assert s.model.design.x == grid.x and s.model.revision == revision + 1  # one recompute, the design's own
+    finally:
+        s.close()

@@ -258,12 +258,10 @@ class FarmModel(param.Parameterized):
         self._verify_next = verify
         revision = self.revision
         n = len(design.x)
-        with param.discard_events(self):
-            self.n_wecs = n
         b, k = list(map(float, design.pto_damping)), list(map(float, design.pto_stiffness))
         uniform = len(set(b)) == 1 and len(set(k)) == 1
-        self.param.update(
-            radius=float(design.radius), aspect_ratio=float(design.radius / design.draft),
+        self.param.update(  # n with the positions in one batch: _on_n then finds them complete; the slider follows
+            n_wecs=n, radius=float(design.radius), aspect_ratio=float(design.radius / design.draft),
             x=[float(v) for v in design.x], y=[float(v) for v in design.y],
             control="farm" if uniform else "device", pto_damping=b[0], pto_stiffness=k[0],
             device_damping=b, device_stiffness=k, beta_deg=math.degrees(float(design.beta)), **context,
