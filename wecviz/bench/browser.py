@@ -373,14 +373,16 @@ def bench_browser(quick: bool = False, against: str | None = None, wecs: int = D
     for lab, by_key in samples.items():
         for key, v in by_key.items():
             rows.append({"name": f"{LABELS[key]} ({lab})", "value": statistics.median(v), "unit": "s",
-                         "note": f"median of {len(v)}, min {min(v):.3f}, max {max(v):.3f}; target <= {targets[key]:g} s"})
+                         "note": f"median of {len(v)}, min {min(v):.3f}, max {max(v):.3f}; "
+                                 f"target <= {targets[key]:g} s"})
     against_note = f" `against` = {Path(against).resolve()}." if against else ""
     farm = ("default 5-WEC layout" if wecs == DEFAULT_WECS else
             f"a {wecs}-WEC grid opened through the link's design query")
     dragged = "WEC 4" if wecs == DEFAULT_WECS else f"WEC {wecs - 1} between two empty cell centres (zoomed to the farm)"
     text = (f"Chromium ({CHROMIUM}, software rendering, 1440x900) through Playwright against `panel serve app.py`, "
             f"sm-mbe, {farm} at NAWC24; {repeats} repetitions per checkout, alternating, each on a "
-            f"fresh server (cold = its first page, warm = the second page); in the warm page {drags} drags of {dragged}, "
+            f"fresh server (cold = its first page, warm = the second page); in the warm page {drags} drags of "
+            f"{dragged}, "
             f"{clicks} clicks on each of the B and K slider tracks, {clicks} site changes (NAEC8 and back). Each "
             f"latency runs from the input event to the p_v card's number changing, both timed in the page (a "
             f"MutationObserver on the card); page loads run from navigation to the cards filled, the map drawn "

@@ -21,9 +21,9 @@ from wecviz.cli import UsageError
 from wecviz.commands._args import (
     COORDINATE_LIMIT_M,
     DEPTH_RANGE_M,
+    LOCAL_SCHEDULER,
     OMEGA_RANGE,
     RADIUS_RANGE_M,
-    LOCAL_SCHEDULER,
     choice,
     device_count,
     integer,
