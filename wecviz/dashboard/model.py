@@ -487,7 +487,7 @@ class FarmModel(param.Parameterized):
 
     # ------------------------------------------------------------------ helpers for views
     def exact_progress_text(self) -> str:
-        """The running exact check's progress, e.g. 'exact MS of 50 WECs: 37/200 frequencies, 12 s'; '' when none runs."""
+        """The running exact check's progress, e.g. 'exact MS of 50 WECs: 37/200 frequencies, 12 s'; '' if none."""
         if self.exact_status != "running":
             return ""
         if not self.exact_total:
