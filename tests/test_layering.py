@@ -28,6 +28,7 @@ LAYERS: dict[str, int] = {
     "wecviz.arrays": 0,
     "wecviz.files": 0,
     "wecviz.optional": 0,
+    "wecviz.cluster": 0,
     "wecviz.waves": 0,
     "wecviz.sites": 0,
     "wecviz.design": 0,

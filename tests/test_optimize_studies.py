@@ -172,7 +172,7 @@ def test_cli_study_names_an_unreachable_scheduler(tmp_path, capsys, monkeypatch)
     for address in ("nonsense", "tcp://127.0.0.1:9"):
         assert main(["study", "--sites", "NAWC24", "--studies", "I", "--scheduler", address, "--out", str(tmp_path)]) == 2
         err = capsys.readouterr().err.strip().splitlines()[-1]
-        assert err.startswith("wecviz study: error: --scheduler: cannot reach the Dask scheduler") and address in err
+        assert err.startswith("wecviz study: error: --scheduler: cannot reach a Dask scheduler at") and address in err
         assert "bug" not in err and "Traceback" not in err
 
 

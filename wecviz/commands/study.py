@@ -5,10 +5,9 @@ from __future__ import annotations
 import argparse
 import sys
 
-from wecviz import optional
 from wecviz.bookkeeping import BOOKKEEPINGS
 from wecviz.cli import UsageError
-from wecviz.commands._args import choice
+from wecviz.commands._args import choice, scheduler_client
 from wecviz.commands.optimize import _int
 from wecviz.hydro.providers import METHODS
 from wecviz.optimize.studies import _expand, run_batch
@@ -22,7 +21,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--sites", default="all", help="comma-separated site ids or 'all' (default all)")
     parser.add_argument("--studies", default="I,II,III", help="comma-separated studies (default I,II,III)")
     parser.add_argument(
-        "--scheduler", default=None, help="address of a running Dask scheduler (default: start a LocalCluster)"
+        "--scheduler", default=None, help="address of a running Dask scheduler, or 'local' (default: start a LocalCluster)"
     )
     parser.add_argument("--workers", default="2", help="LocalCluster worker processes (default 2)")
     parser.add_argument("--scenario", default="hist", help="climate scenario (default hist)")
@@ -41,14 +40,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--out", default="results/studies", help="output folder (default ./results/studies)")
 
-
-def connect_scheduler(address: str):
-    """A ``dask.distributed.Client`` of the running scheduler at ``address``; UsageError naming --scheduler if unreachable."""
-    distributed = optional.load("distributed", "--scheduler (a Dask cluster)")
-    try:
-        return distributed.Client(address)
-    except (OSError, ValueError) as exc:  # connect timeout / refused; a malformed address
-        raise UsageError("--scheduler", f"cannot reach the Dask scheduler {address!r}: {exc}") from None
 
 
 def run(args: argparse.Namespace) -> int:
@@ -80,7 +71,7 @@ def run(args: argparse.Namespace) -> int:
         f"wecviz study: {len(sites) * len(studies)} runs on {args.scheduler or f'a LocalCluster of {workers} workers'}",
         file=sys.stderr,
     )
-    client = connect_scheduler(args.scheduler) if args.scheduler else None
+    client = scheduler_client(args.scheduler, workers) if args.scheduler else None
     try:
         res = run_batch(
             sites,

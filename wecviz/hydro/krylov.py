@@ -299,6 +299,7 @@ def iterative_forces(
     y: NDArray,
     dist: NDArray,
     tol: float = GMRES_TOL,
+    solved: Callable[[int], None] | None = None,
 ) -> tuple[NDArray, NDArray]:
     """Forces from the incident waves of every diffraction and radiation problem, by GMRES.
 
@@ -308,6 +309,7 @@ def iterative_forces(
         amb: (nw, nbeta, n_body, 2M+1) ambient-wave incident coefficients (propagating mode).
         x, y: (n_body,) centres (m), n_body >= 2.  dist: (n_body, n_body) centre distances (m).
         tol: GMRES relative residual per right-hand side.
+        solved: optional ``solved(1)`` after each frequency (progress; may raise to stop the solve).
 
     Returns:
         f_all: (nw, nbeta + n_body, n_body) complex: G . a_I at each body, problems in the order
@@ -383,6 +385,8 @@ def iterative_forces(
             iterations[w] += count
         incident[0, :, :nbeta] += amb[w][:, :, mmax].T
         f_all[w] = np.einsum("n,npr->rp", ops.force[w], incident)
+        if solved is not None:
+            solved(1)
 
     parallel_map(one_frequency, range(nw))
     return f_all, iterations
