@@ -11,6 +11,7 @@ from fakes import FakeEvaluator
 
 from wecviz.design import PAPER_BOUNDS, FarmDesign
 from wecviz.optimize.baselines import (
+    grid_rank_check,
     layout_percentile,
     plot_layout,
     plot_percentile,
@@ -275,6 +276,57 @@ def test_layout_percentile_and_sensitivity_map(tmp_path):
     np.testing.assert_array_equal(np.isnan(smap.p_v), too_close)
     assert plot_sensitivity(smap, tmp_path / "sens.png").stat().st_size > 1000
     assert plot_layout(design, tmp_path / "layout.png").stat().st_size > 1000
+
+
+def _fake_farm(n: int = 5) -> FarmDesign:
+    """A design the fake evaluator ranks high (pairs near 60 m)."""
+    x = (0, 52, 52, 104, 104)[:n]
+    y = (0, 30, -30, 0, 60)[:n]
+    return FarmDesign(radius=3.0, draft=0.5, x=x, y=y, pto_damping=(2e5,) * n, pto_stiffness=(-1e5,) * n)
+
+
+def test_layout_percentile_extends_a_shorter_run_from_its_checkpoint(tmp_path):
+    design, ckpt = _fake_farm(), tmp_path / "ckpt.npz"
+    short = layout_percentile(FakeEvaluator(), design, n_layouts=30, seed=3, batch=7, checkpoint=ckpt)
+    counting = FakeEvaluator()
+    longer = layout_percentile(counting, design, n_layouts=60, seed=3, batch=7, checkpoint=ckpt)
+    assert counting.n_designs == 30 + 1  # only the 30 added layouts, and the optimum
+    np.testing.assert_array_equal(longer.p_v_random[:30], short.p_v_random)
+    np.testing.assert_array_equal(longer.p_v_random, layout_percentile(FakeEvaluator(), design, 60, seed=3).p_v_random)
+    assert longer.p90 == pytest.approx(np.percentile(longer.p_v_random, 90)) and longer.p90 <= longer.p99
+    # the same layouts with another control (or plant, or frequency grid) are evaluated again
+    other = FakeEvaluator()
+    layout_percentile(other, design.replace(pto_damping=(3e5,) * 5), n_layouts=30, seed=3, batch=7, checkpoint=ckpt)
+    assert other.n_designs == 31
+
+
+class _ReversedFake(FakeEvaluator):
+    """Ranks layouts the other way round (p_v -> 1 / p_v)."""
+
+    def evaluate_population(self, *args, **kwargs):
+        metrics = super().evaluate_population(*args, **kwargs)
+        metrics.p_v_kw_per_m3 = 1.0 / np.asarray(metrics.p_v_kw_per_m3)
+        return metrics
+
+
+def test_grid_rank_check_compares_the_optimum_and_the_first_layouts_on_two_grids(tmp_path):
+    design = _fake_farm()
+    res = layout_percentile(FakeEvaluator(), design, n_layouts=20, seed=1)
+    same = grid_rank_check(FakeEvaluator(scale=1.25), res, 6, checkpoint=tmp_path / "rank.npz")
+    np.testing.assert_allclose(same.p_v_coarse, [res.p_v_optimum, *res.p_v_random[:6]], rtol=1e-12)
+    np.testing.assert_allclose(same.p_v_fine, 1.25 * same.p_v_coarse, rtol=1e-12)
+    assert same.spearman_rho == pytest.approx(1.0)
+    assert same.max_relative_change == pytest.approx(0.25 / 1.25)
+    assert same.optimum_rank_coarse == same.optimum_rank_fine == 1
+    counting = FakeEvaluator(scale=1.25)
+    assert grid_rank_check(counting, res, 6, checkpoint=tmp_path / "rank.npz").to_dict() | {"elapsed_s": 0} == (
+        same.to_dict() | {"elapsed_s": 0}
+    )
+    assert counting.n_designs == 0  # resumed from the checkpoint
+    flipped = grid_rank_check(_ReversedFake(), res, 6)
+    assert flipped.spearman_rho == pytest.approx(-1.0) and flipped.optimum_rank_fine == 7
+    with pytest.raises(ValueError, match="n_layouts"):
+        grid_rank_check(FakeEvaluator(), res, 21)
 
 
 def test_autograd_gradients_match_finite_differences_and_drive_the_polish():

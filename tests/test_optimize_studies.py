@@ -210,6 +210,36 @@ def test_cli_baselines_from_a_result_file(tmp_path, monkeypatch, capsys):
     assert main(["optimize", "--from", str(tmp_path / "missing.json"), "--percentile", "5"]) == 2
 
 
+def test_cli_rank_check_of_the_baseline_grid(tmp_path, monkeypatch, capsys):
+    from wecviz.cli import main
+    from wecviz.optimize import studies
+
+    made: list = []
+    monkeypatch.setattr(studies, "make_evaluator", fake_make_evaluator(check_scale=0.9, made=made))
+    assert main(_short_ga("I", tmp_path)) == 0
+    first = str(tmp_path / "optimize-I-NAWC24-hist-sm-mbe-pop10-gen2-seed0.json")
+    quick = ["optimize", "--from", first, "--percentile", "8", "--baseline-n-omega", "20", "--rank-check", "4",
+             "--out", str(tmp_path / "b"), "--no-progress"]
+    capsys.readouterr()
+    made.clear()
+    assert main([*quick, "--json"]) == 0
+    b = json.loads(capsys.readouterr().out)["baselines"]
+    rc = b["rank_check"]
+    assert made == [("NAWC24", "hist", "ms")] * 2  # the baseline grid's evaluator, then the study's
+    assert rc["n_layouts"] == 4 and len(rc["p_v_fine_kw_per_m3"]) == 5
+    assert rc["p_v_coarse_kw_per_m3"][0] == b["percentile"]["p_v_optimum_kw_per_m3"]
+    assert rc["spearman_rho"] == pytest.approx(1.0) and rc["max_relative_change"] == pytest.approx(0.0, abs=1e-12)
+    assert b["percentile"]["p90_kw_per_m3"] <= b["percentile"]["p99_kw_per_m3"]
+    assert (tmp_path / "b" / "optimize-I-NAWC24-hist-sm-mbe-pop10-gen2-seed0-bnw20-rank-check.npz").exists()
+    assert main(quick) == 0
+    assert "rank check, " in capsys.readouterr().out
+    for bad, name in ((["--rank-check", "4"], "--percentile"), (["--percentile", "8", "--rank-check", "4"],
+                      "--baseline-n-omega"), (["--percentile", "3", "--baseline-n-omega", "20", "--rank-check", "4"],
+                      "--rank-check")):
+        assert main(["optimize", "--from", first, *bad, "--out", str(tmp_path / "c")]) == 2
+        assert name in capsys.readouterr().err
+
+
 def test_cli_refines_an_earlier_result_with_another_method(tmp_path, monkeypatch, capsys):
     from wecviz.cli import main
     from wecviz.optimize import studies

@@ -13,7 +13,13 @@ from wecviz.commands._args import choice, integer, n_omega, number, output_folde
 from wecviz.design import DesignError
 from wecviz.hydro.providers import METHODS
 from wecviz.optimize import studies  # run_study, make_evaluator, refine_record: looked up at call time
-from wecviz.optimize.baselines import layout_percentile, plot_percentile, plot_sensitivity, sensitivity_map
+from wecviz.optimize.baselines import (
+    grid_rank_check,
+    layout_percentile,
+    plot_percentile,
+    plot_sensitivity,
+    sensitivity_map,
+)
 from wecviz.optimize.problems import LAYOUT_ENCODINGS, OBJECTIVES, study_spec
 from wecviz.optimize.results import jsonable, read_result
 from wecviz.optimize.studies import MAX_STUDY_DEVICES, StudyRequest, single_threaded_torch
@@ -115,6 +121,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     base.add_argument(
         "--baseline-n-omega", default=None, help="frequency count of the baselines' grid (default: the study's, 200)"
     )
+    base.add_argument(
+        "--rank-check",
+        default=None,
+        metavar="K",
+        help="with --percentile and a smaller --baseline-n-omega: re-evaluate the optimum and the first K random "
+        "layouts on the study's grid (default 200) and report the rank correlation of the two grids",
+    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -128,6 +141,9 @@ MAX_LAYOUTS: int = 100000
 """Most random layouts of --percentile."""
 MAX_SENS_GRID: int = 201
 """Most points per axis of --sens-grid."""
+LARGE_FARM_BATCH: int = 5
+"""Random layouts per checkpoint above XY_ENCODING_MAX_N devices (one MS layout at N = 50 takes ~18 s on 20
+frequencies); smaller farms checkpoint every 50."""
 
 
 def _int(text: str, name: str, minimum: int, maximum: int | None = None) -> int:
@@ -286,7 +302,7 @@ def _ga_record(args: argparse.Namespace, request) -> tuple[StudyResult, bool]:
 
 def baseline_options(args: argparse.Namespace, n_devices: int) -> dict | None:
     """The baseline options, checked before the GA runs (None when no baseline is asked for)."""
-    if args.percentile is None and args.sensitivity is None:
+    if args.percentile is None and args.sensitivity is None and args.rank_check is None:
         return None
     choice(args.baseline_method, "--baseline-method", METHODS)
     opts: dict = {"n_omega": None if args.baseline_n_omega is None else n_omega(args.baseline_n_omega,
@@ -302,6 +318,13 @@ def baseline_options(args: argparse.Namespace, n_devices: int) -> dict | None:
                 raise UsageError("--sensitivity", f"device {device} does not exist (the design has {n_devices}; "
                                  f"give numbers in 1..{n_devices})")
         opts["devices"] = devices
+    if args.rank_check is not None:
+        if "percentile" not in opts:
+            raise UsageError("--rank-check", "needs --percentile N (it re-evaluates the first K of those layouts)")
+        if opts["n_omega"] is None:
+            raise UsageError("--rank-check", "needs --baseline-n-omega (a grid other than the study's, which it "
+                             "checks against)")
+        opts["rank_check"] = _int(args.rank_check, "--rank-check", 2, opts["percentile"])
     return opts
 
 
@@ -326,7 +349,7 @@ def _baselines(args: argparse.Namespace, opts: dict, request, record: StudyResul
             design,
             n_layouts=n,
             seed=request.seed or 0,
-            batch=50,
+            batch=50 if design.n <= XY_ENCODING_MAX_N else LARGE_FARM_BATCH,
             checkpoint=Path(out_dir) / f"{stem}-percentile.npz",
             progress=progress,
         )
@@ -336,6 +359,16 @@ def _baselines(args: argparse.Namespace, opts: dict, request, record: StudyResul
             title=f"Study {request.study} at {request.site}: optimum vs {n} random layouts",
         )
         out["percentile"] = res.to_dict() | {"png": str(png)}
+        if "rank_check" in opts:
+            fine = studies.make_evaluator(request.site, request.scenario, args.baseline_method, request.n_omega)
+
+            def rank_progress(done: int, total: int) -> None:
+                if not args.no_progress:
+                    print(f"  rank check on the study's grid: {done}/{total}", file=sys.stderr)
+
+            check = grid_rank_check(fine, res, opts["rank_check"], Path(out_dir) / f"{stem}-rank-check.npz",
+                                    rank_progress)
+            out["rank_check"] = check.to_dict()
     if "devices" in opts:
         maps = []
         for device in opts["devices"]:
@@ -416,7 +449,16 @@ def run(args: argparse.Namespace) -> int:
             pc = b["percentile"]
             print(
                 f"  vs {pc['n_layouts']} random layouts by {b['method']}: percentile {pc['percentile']:.1f} "
-                f"(99th pct {pc['p99_kw_per_m3']:.4g}, optimum {pc['p_v_optimum_kw_per_m3']:.4g} kW/m^3)"
+                f"(90th pct {pc['p90_kw_per_m3']:.4g}, 99th pct {pc['p99_kw_per_m3']:.4g}, "
+                f"optimum {pc['p_v_optimum_kw_per_m3']:.4g} kW/m^3)"
+            )
+        if "rank_check" in b:
+            rc = b["rank_check"]
+            print(
+                f"  rank check, {rc['n_omega_coarse']} vs {rc['n_omega_fine']} frequencies, optimum + "
+                f"{rc['n_layouts']} layouts: Spearman {rc['spearman_rho']:.3f}, p_v change <= "
+                f"{100 * rc['max_relative_change']:.2f} %, optimum ranked {rc['optimum_rank_coarse']} / "
+                f"{rc['optimum_rank_fine']}"
             )
         for m in b.get("sensitivity", []):
             print(

@@ -2,6 +2,8 @@
 
 * :func:`layout_percentile`: the optimum against N random feasible layouts with the same
   plant and control (the paper: 2,500 layouts by MS); reports the optimum's percentile.
+* :func:`grid_rank_check`: does the (coarse) frequency grid of a percentile run rank the optimum
+  and its first random layouts as a finer grid does (Spearman rho, largest p_v change)?
 * :func:`sensitivity_map`: p_v over a grid of positions of one device, the others fixed
   (the paper's Fig. 8, by MS); positions that break the spacing or box constraints are NaN.
 
@@ -24,8 +26,10 @@ from wecviz.files import atomic_path, save_figure
 from wecviz.optimize.problems import PopulationEvaluator, geometric_constraints
 
 __all__ = [
+    "GridRankCheck",
     "PercentileResult",
     "SensitivityMap",
+    "grid_rank_check",
     "layout_percentile",
     "plot_layout",
     "plot_percentile",
@@ -89,6 +93,59 @@ def _evaluate_layouts(
     return out
 
 
+def _n_omega(evaluator: PopulationEvaluator) -> int | None:
+    """Frequencies of the evaluator's grid (None for an evaluator without one)."""
+    omega = getattr(evaluator, "omega", None)
+    return None if omega is None else int(np.size(omega))
+
+
+def _checkpoint_key(evaluator: PopulationEvaluator, design: FarmDesign) -> np.ndarray:
+    """What a layout's p_v depends on besides the layout: plant, control and the evaluator's frequencies."""
+    omega = np.asarray(getattr(evaluator, "omega", ()), dtype=float).ravel()
+    return np.concatenate([[design.radius, design.draft], design.pto_damping, design.pto_stiffness, omega])
+
+
+def _evaluate_layouts_resumable(
+    evaluator: PopulationEvaluator,
+    design: FarmDesign,
+    x: np.ndarray,
+    y: np.ndarray,
+    batch: int,
+    checkpoint: str | Path | None = None,
+    progress: Any = None,
+) -> np.ndarray:
+    """p_v (kW/m^3) at each layout (N, n), saved to ``checkpoint`` after every batch.
+
+    The checkpoint (``.npz``, written atomically) holds ``key`` (plant, control, frequencies),
+    ``x``, ``y`` (the layouts, m) and ``p_v_random`` (their p_v, NaN where not yet evaluated).
+
+    A rerun reuses every saved layout that is row for row the same as one asked for, with the same
+    plant, control and frequencies, so a longer run of the same generator and seed only evaluates
+    the layouts it adds.
+    """
+    p_v = np.full(len(x), np.nan)
+    key = _checkpoint_key(evaluator, design)
+    ckpt = Path(checkpoint) if checkpoint is not None else None
+    if ckpt is not None:
+        ckpt.parent.mkdir(parents=True, exist_ok=True)
+        if ckpt.exists():
+            with np.load(ckpt) as saved:
+                if saved["key"].shape == key.shape and np.array_equal(saved["key"], key):
+                    m = min(len(x), len(saved["x"]))
+                    same = np.all(saved["x"][:m] == x[:m], axis=1) & np.all(saved["y"][:m] == y[:m], axis=1)
+                    p_v[:m][same] = saved["p_v_random"][:m][same]
+    missing = np.flatnonzero(np.isnan(p_v))
+    for s in range(0, missing.size, batch):
+        rows = missing[s : s + batch]
+        p_v[rows] = _evaluate_layouts(evaluator, design, x[rows], y[rows], batch)
+        if ckpt is not None:
+            with atomic_path(ckpt) as tmp, open(tmp, "wb") as fh:  # a file object: savez adds no suffix
+                np.savez(fh, key=key, p_v_random=p_v, x=x, y=y)
+        if progress is not None:
+            progress(int(np.sum(np.isfinite(p_v))), len(x))
+    return p_v
+
+
 @dataclass
 class PercentileResult:
     """The optimum vs random feasible layouts (same plant and control).
@@ -96,16 +153,22 @@ class PercentileResult:
     Attributes:
         p_v_optimum: the optimum's p_v (kW/m^3) by ``method``.
         p_v_random: (N,) p_v of the random layouts (kW/m^3).
+        x_random, y_random: (N, n) the random layouts (m).
         percentile: percentage of random layouts with p_v strictly below the optimum's.
-        p99: the 99th percentile of ``p_v_random``.
-        method: evaluator method; design: the optimum; elapsed_s: wall time (s).
+        p90, p99: the 90th and 99th percentiles of ``p_v_random`` (kW/m^3).
+        method: evaluator method; n_omega: its frequencies (None if it has no grid);
+        design: the optimum; elapsed_s: wall time (s).
     """
 
     p_v_optimum: float
     p_v_random: np.ndarray
+    x_random: np.ndarray
+    y_random: np.ndarray
     percentile: float
+    p90: float
     p99: float
     method: str
+    n_omega: int | None
     design: FarmDesign
     elapsed_s: float = 0.0
     seed: int | None = 0
@@ -115,12 +178,14 @@ class PercentileResult:
         return {
             "p_v_optimum_kw_per_m3": self.p_v_optimum,
             "percentile": self.percentile,
+            "p90_kw_per_m3": self.p90,
             "p99_kw_per_m3": self.p99,
             "n_layouts": int(r.size),
             "p_v_random_min": float(r.min()),
             "p_v_random_median": float(np.median(r)),
             "p_v_random_max": float(r.max()),
             "method": self.method,
+            "n_omega": self.n_omega,
             "seed": self.seed,
             "elapsed_s": self.elapsed_s,
             "design": self.design.to_dict(),
@@ -140,62 +205,117 @@ def layout_percentile(
 
     Args:
         checkpoint: optional ``.npz`` file updated (atomically) after every batch; a rerun with the
-            same design, seed and count resumes from it (long MS runs in the background).
+            same plant, control, frequencies and seed resumes from it, and a rerun with more layouts
+            evaluates only the ones added (while the generator draws the same first layouts: it does
+            for up to 64 layouts, whose draws come in the same blocks of 256).
         progress: optional callable ``progress(done, total)`` after each batch.
     """
     start = time.perf_counter()
     x, y = random_feasible_layouts(n_layouts, design.radius, design.n, seed)
-    p_random = np.full(n_layouts, np.nan)
-    key = np.array(
-        [
-            design.radius,
-            design.draft,
-            *design.x,
-            *design.y,
-            *design.pto_damping,
-            *design.pto_stiffness,
-            n_layouts,
-            -1 if seed is None else seed,
-        ],
-        dtype=float,
-    )
-    ckpt = Path(checkpoint) if checkpoint is not None else None
-    if ckpt is not None:
-        ckpt.parent.mkdir(parents=True, exist_ok=True)
-    if ckpt is not None and ckpt.exists():
-        with np.load(ckpt) as saved:
-            if saved["key"].shape == key.shape and np.allclose(saved["key"], key):
-                p_random = saved["p_v_random"].copy()
-    for s in range(0, n_layouts, batch):
-        e = min(n_layouts, s + batch)
-        if np.all(np.isfinite(p_random[s:e])):
-            continue
-        p_random[s:e] = _evaluate_layouts(evaluator, design, x[s:e], y[s:e], batch)
-        if ckpt is not None:
-            with atomic_path(ckpt) as tmp, open(tmp, "wb") as fh:  # a file object: savez adds no suffix
-                np.savez(fh, key=key, p_v_random=p_random, x=x, y=y)
-        if progress is not None:
-            progress(e, n_layouts)
+    p_random = _evaluate_layouts_resumable(evaluator, design, x, y, batch, checkpoint, progress)
     p_opt = float(_evaluate_layouts(evaluator, design, np.array([design.x]), np.array([design.y]), 1)[0])
     return PercentileResult(
         p_v_optimum=p_opt,
         p_v_random=p_random,
+        x_random=x,
+        y_random=y,
         percentile=float(100.0 * np.mean(p_random < p_opt)),
+        p90=float(np.percentile(p_random, 90)),
         p99=float(np.percentile(p_random, 99)),
         method=str(getattr(evaluator, "method", "?")),
+        n_omega=_n_omega(evaluator),
         design=design,
         elapsed_s=time.perf_counter() - start,
         seed=seed,
     )
 
 
+@dataclass
+class GridRankCheck:
+    """The optimum and the first random layouts of a percentile run on its grid and on a finer one.
+
+    Attributes:
+        p_v_coarse, p_v_fine: (k + 1,) p_v (kW/m^3) on the two grids, the optimum first.
+        n_omega_coarse, n_omega_fine: frequencies of the two grids (None: an evaluator without a grid).
+        spearman_rho: Spearman rank correlation of ``p_v_coarse`` and ``p_v_fine``.
+        max_relative_change: the largest |p_v_coarse - p_v_fine| / p_v_fine.
+        optimum_rank_coarse, optimum_rank_fine: the optimum's place on each grid (1 = best).
+        method: evaluator method; elapsed_s: wall time of the fine evaluations (s).
+    """
+
+    p_v_coarse: np.ndarray
+    p_v_fine: np.ndarray
+    n_omega_coarse: int | None
+    n_omega_fine: int | None
+    spearman_rho: float
+    max_relative_change: float
+    optimum_rank_coarse: int
+    optimum_rank_fine: int
+    method: str
+    elapsed_s: float = 0.0
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "n_layouts": int(self.p_v_fine.size - 1),
+            "n_omega_coarse": self.n_omega_coarse,
+            "n_omega_fine": self.n_omega_fine,
+            "p_v_coarse_kw_per_m3": self.p_v_coarse.tolist(),
+            "p_v_fine_kw_per_m3": self.p_v_fine.tolist(),
+            "spearman_rho": self.spearman_rho,
+            "max_relative_change": self.max_relative_change,
+            "optimum_rank_coarse": self.optimum_rank_coarse,
+            "optimum_rank_fine": self.optimum_rank_fine,
+            "method": self.method,
+            "elapsed_s": self.elapsed_s,
+        }
+
+
+def grid_rank_check(
+    fine_evaluator: PopulationEvaluator,
+    percentile: PercentileResult,
+    n_layouts: int,
+    checkpoint: str | Path | None = None,
+    progress: Any = None,
+) -> GridRankCheck:
+    """Re-evaluate the optimum and the first ``n_layouts`` random layouts of ``percentile`` with ``fine_evaluator``.
+
+    ``percentile`` was computed on a coarser frequency grid; the check says whether that grid ranks
+    the layouts as the fine one does. Evaluated one layout at a time, each
+    saved to ``checkpoint`` (resumable, as :func:`layout_percentile`).
+    """
+    from scipy.stats import spearmanr
+
+    if not 2 <= n_layouts <= percentile.p_v_random.size:
+        raise ValueError(f"n_layouts: must be in [2, {percentile.p_v_random.size}] (the percentile run's), "
+                         f"got {n_layouts}")
+    start = time.perf_counter()
+    design = percentile.design
+    x = np.vstack([np.asarray(design.x)[None, :], percentile.x_random[:n_layouts]])
+    y = np.vstack([np.asarray(design.y)[None, :], percentile.y_random[:n_layouts]])
+    fine = _evaluate_layouts_resumable(fine_evaluator, design, x, y, 1, checkpoint, progress)
+    coarse = np.concatenate([[percentile.p_v_optimum], percentile.p_v_random[:n_layouts]])
+    return GridRankCheck(
+        p_v_coarse=coarse,
+        p_v_fine=fine,
+        n_omega_coarse=percentile.n_omega,
+        n_omega_fine=_n_omega(fine_evaluator),
+        spearman_rho=float(spearmanr(coarse, fine).statistic),
+        max_relative_change=float(np.max(np.abs(coarse - fine) / np.abs(fine))),
+        optimum_rank_coarse=int(1 + np.sum(coarse[1:] > coarse[0])),
+        optimum_rank_fine=int(1 + np.sum(fine[1:] > fine[0])),
+        method=str(getattr(fine_evaluator, "method", "?")),
+        elapsed_s=time.perf_counter() - start,
+    )
+
+
 def plot_percentile(result: PercentileResult, path: str | Path, title: str = "") -> Path:
-    """Histogram of the random layouts' p_v with the optimum and the 99th percentile marked (PNG)."""
+    """Histogram of the random layouts' p_v with the optimum and the 90th and 99th percentiles marked (PNG)."""
     from matplotlib.figure import Figure
 
     fig = Figure(figsize=(6, 4), dpi=120)
     ax = fig.subplots()
     ax.hist(result.p_v_random, bins=50, color="#8fb3d9", edgecolor="#3d6a99")
+    ax.axvline(result.p90, color="0.4", ls=":", label=f"90th percentile {result.p90:.3f}")
     ax.axvline(result.p99, color="k", ls="--", label=f"99th percentile {result.p99:.3f}")
     ax.axvline(
         result.p_v_optimum,
