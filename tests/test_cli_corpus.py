@@ -359,6 +359,8 @@ def _optimize_cases() -> list:
         "sens-half-width": (["--sensitivity", "2", "--sens-half-width", "0"], "--sens-half-width"),
         "baseline-method": (["--percentile", "5", "--baseline-method", "bem"], "--baseline-method"),
         "baseline-n-omega": (["--percentile", "5", "--baseline-n-omega", "1"], "--baseline-n-omega"),
+        "rank-check-text": (["--percentile", "5", "--baseline-n-omega", "20", "--rank-check", "few"], "--rank-check"),
+        "rank-check-one": (["--percentile", "5", "--baseline-n-omega", "20", "--rank-check", "1"], "--rank-check"),
         "from-missing": (["--from", "{d}/missing.json"], "missing.json"),
         "from-list": (["--from", "{d}/result-list.json"], "result-list.json"),
         "from-no-design": (["--from", "{d}/result-no-design.json"], "result-no-design.json"),
