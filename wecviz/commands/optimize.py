@@ -142,8 +142,8 @@ MAX_LAYOUTS: int = 100000
 MAX_SENS_GRID: int = 201
 """Most points per axis of --sens-grid."""
 LARGE_FARM_BATCH: int = 5
-"""Random layouts per checkpoint above XY_ENCODING_MAX_N devices (one MS layout at N = 50 takes ~18 s on 20
-frequencies); smaller farms checkpoint every 50."""
+"""Random layouts per checkpoint above XY_ENCODING_MAX_N devices (one MS layout at N = 50 takes 5-18 s on 20
+frequencies on a loaded 2-core machine); smaller farms checkpoint every 50."""
 
 
 def _int(text: str, name: str, minimum: int, maximum: int | None = None) -> int:
