@@ -296,8 +296,13 @@ import wecviz.optimize.studies as studies
 from fakes import FakeEvaluator
 
 class Slow(FakeEvaluator):
+    calls = 0
+
     def evaluate_population(self, *a, **k):
         time.sleep(0.05)
+        Slow.calls += 1
+        if Slow.calls == 3:  # the GA is running: generations have been evaluated
+            print("running", file=sys.stderr, flush=True)
         return super().evaluate_population(*a, **k)
 
 studies.make_evaluator = lambda *a, **k: Slow(method="sm-mbe")
@@ -313,13 +318,16 @@ def test_cli_ctrl_c_stops_between_generations_and_writes_the_result(tmp_path, si
     import signal
     import subprocess
     import sys
-    import time
     from pathlib import Path
 
     script = _INTERRUPTIBLE.format(tests=str(Path(__file__).parent), out=str(tmp_path))
     proc = subprocess.Popen([sys.executable, "-c", script], stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
     assert proc.stderr.readline().strip() == "ready"
-    time.sleep(4.0)
+    seen = []
+    while not seen or seen[-1] != "running":  # wait on the GA's state, not for a fixed time
+        line = proc.stderr.readline()
+        assert line, f"the CLI ended before its GA ran: {seen}"
+        seen.append(line.strip())
     proc.send_signal(getattr(signal, signame))
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
