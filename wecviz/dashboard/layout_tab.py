@@ -13,7 +13,6 @@ import html as html_text
 import io
 from typing import Any
 
-import holoviews as hv
 import numpy as np
 import pandas as pd
 import panel as pn
@@ -22,6 +21,7 @@ import param
 from wecviz.dashboard import backend, export
 from wecviz.dashboard.jobs import JobResult
 from wecviz.dashboard.layout_map import LayoutMap
+from wecviz.dashboard.layout_plots import PLOT_HEIGHT, LayoutPlots
 from wecviz.dashboard.model import CARD_METRICS, FarmModel
 from wecviz.dashboard.style import html
 from wecviz.dashboard.tabs import TabDeferrer
@@ -43,7 +43,6 @@ def _fmt(v: float | None, key: str = "") -> str:
 TAB = 0
 """Index of this tab in the page's Tabs."""
 MAP_WIDTH = 400
-PLOT_HEIGHT = 240
 UPLOAD_JOB = "design-upload"
 LINEAR_HEAVE_LIMIT = 1.0
 """Significant relative heave over draft above which the float leaves the water or is submerged
@@ -58,31 +57,6 @@ def _pretty(text: str) -> str:
 def _card_title(name: str) -> str:
     label = get_metric(name).label
     return _pretty(label if label.startswith("p_v") else label[:1].upper() + label[1:])
-
-
-_COMMON = dict(responsive=True, height=PLOT_HEIGHT, tools=["hover"], fontsize={"title": "10pt"}, framewise=True)
-
-
-def _power_bars(data: dict) -> hv.Bars:
-    return hv.Bars((data["wec"], data["p"]), "WEC", "mean absorbed power (kW)").opts(
-        title="Per-device mean absorbed power (kW)", color="#1565c0", **_COMMON)
-
-
-def _q_bars(data: dict) -> hv.Bars:
-    q = data["q"]
-    lo, hi = (min(0.0, float(q.min()) - 0.05), max(1.1, float(q.max()) + 0.05)) if q.size else (0.0, 1.1)
-    return hv.Bars((data["wec"], q), "WEC", "q-factor (-)").opts(
-        title="Per-device q-factor (-)", color="#00897b", ylim=(lo, hi), **_COMMON)
-
-
-def _spectrum(data: dict) -> hv.Curve:
-    return hv.Curve((data["omega"], data["spec"]), "ω (rad/s)", "farm absorbed power per bin (kW)").opts(
-        color="#1565c0", line_width=2, title="Farm absorbed power vs frequency (kW per ω bin)", **_COMMON)
-
-
-def _weights(data: dict) -> hv.Area:
-    return hv.Area((data["omega"], data["weights"]), "ω (rad/s)", "W(ω) (m²)").opts(
-        color="#ef6c00", alpha=0.35, line_color="#ef6c00", title="Site lifetime weights W(ω) (m²)", **_COMMON)
 
 
 def method_label(method: str) -> str:
@@ -192,17 +166,10 @@ class LayoutTab(pn.viewable.Viewer):
             self._table_frame(), show_index=False, height=230, sizing_mode="stretch_width",
             editors={"WEC": None}, formatters={}, layout="fit_data_stretch", css_classes=["wv-table"])
         self.table.on_edit(self._on_table_edit)
-        # plots fed through Pipes: a drop updates their data sources, not whole figures
-        self.plot_pipe = hv.streams.Pipe(data=self._plot_data())
-        self.weights_pipe = hv.streams.Pipe(data=self._weights_data())
-        self.power_bars = pn.pane.HoloViews(hv.DynamicMap(_power_bars, streams=[self.plot_pipe]),
-                                            sizing_mode="stretch_width", height=PLOT_HEIGHT)
-        self.q_bars = pn.pane.HoloViews(hv.DynamicMap(_q_bars, streams=[self.plot_pipe]),
-                                        sizing_mode="stretch_width", height=PLOT_HEIGHT)
-        self.spectrum = pn.pane.HoloViews(hv.DynamicMap(_spectrum, streams=[self.plot_pipe]),
-                                          sizing_mode="stretch_width", height=PLOT_HEIGHT)
-        self.weights = pn.pane.HoloViews(hv.DynamicMap(_weights, streams=[self.weights_pipe]),
-                                         sizing_mode="stretch_width", height=PLOT_HEIGHT)
+        # plain Bokeh figures (layout_plots): a drop replaces their sources' data, not the figures
+        self.plots = LayoutPlots(self._plot_data(), self._weights_data())
+        self.power_bars, self.q_bars, self.spectrum, self.weights = (
+            pn.pane.Bokeh(fig, sizing_mode="stretch_width", height=PLOT_HEIGHT) for fig in self.plots.figures)
         self._weights_for = self._weights_key()
         self.verify = pn.widgets.Button(label="Verify with MS", color="primary", on_click=self._on_verify,
                                         description="Run the exact multiple-scattering solver for this design",
@@ -298,11 +265,11 @@ class LayoutTab(pn.viewable.Viewer):
         with pn.io.hold():
             self.table.value = self._table_frame()
             if self.model.metrics is not None:
-                self.plot_pipe.send(self._plot_data())
+                self.plots.show(self._plot_data())
             key = self._weights_key()
             if key != self._weights_for:
                 self._weights_for = key
-                self.weights_pipe.send(self._weights_data())
+                self.plots.show_weights(self._weights_data())
 
     # ------------------------------------------------------------ save / load
     def _design_file(self) -> io.StringIO:

@@ -17,7 +17,7 @@ from bokeh.settings import settings as bokeh_settings
 from panel.io.callbacks import PeriodicCallback
 from panel.io.resources import CDN_DIST, LOCAL_DIST
 
-from wecviz.dashboard import backend, compare_tab, export, site_tab
+from wecviz.dashboard import backend, compare_tab, export, layout_tab, site_tab
 from wecviz.dashboard.compare_tab import CompareTab
 from wecviz.dashboard.controls import Controls
 from wecviz.dashboard.ga import GASession
@@ -58,7 +58,7 @@ class DashboardSession:
         self.ga = GASession(evaluator_factory=factory, baseline_factory=lambda: self.model.design,
                             site=self.model.site if self.model.site in backend.SITES else backend.SITES[0],
                             method=self.model.method)
-        self.defer = TabDeferrer()
+        self.defer = TabDeferrer(opens_on=layout_tab.TAB)  # hidden tabs' plots wait until first shown
         self.controls = Controls(self.model)
         self.layout = LayoutTab(self.model, self.defer)
         self.site = SiteTab(self.model, on_upload=self.controls.refresh_sites, defer=self.defer)
@@ -131,13 +131,14 @@ class DashboardSession:
             self._pcb.stop()
 
     def template(self) -> pn.template.FastListTemplate:
-        """The page."""
+        """The page. Tabs are dynamic: a hidden tab's models are built when it is first shown, and the
+        Validation tab (static figures from the shipped study) is read then too."""
         tabs = pn.Tabs(
             ("Layout", self.layout),
             ("Sites", self.site),
             ("Optimise", self.optimise),
             ("Site comparison", self.compare),
-            ("Validation", validation_view()),
+            ("Validation", pn.param.ParamFunction(validation_view, lazy=True, sizing_mode="stretch_width")),
             dynamic=True, sizing_mode="stretch_width", css_classes=["wv-tabs"])
         self.defer.attach(tabs)
         self.tabs = tabs
