@@ -197,6 +197,12 @@ def exact_pool() -> ProcessPoolExecutor:
     return _pool
 
 
+EXACT_RESULTS_CACHED = 32
+"""Exact results a worker process keeps, per (site, scenario, method, design): every new session opens on the
+same default farm, whose check is then answered at once instead of taking a core for seconds."""
+
+
+@functools.lru_cache(maxsize=EXACT_RESULTS_CACHED)
 def _evaluate_in_worker(site_id: str, scenario: str, method: str, design: Any) -> Any:
     return evaluator(site_id, scenario, method).evaluate(design)
 

@@ -46,6 +46,11 @@ class Fast(pn.theme.Fast):
     _resources = {k: v for k, v in pn.theme.Fast._resources.items() if k != "font"}
 
 
+def in_server_session() -> bool:
+    """Whether this runs inside a browser session of ``panel serve`` (not a test or a script)."""
+    return pn.state.curdoc is not None and pn.state.curdoc.session_context is not None
+
+
 class DashboardSession:
     """Everything one browser session owns."""
 
@@ -53,7 +58,10 @@ class DashboardSession:
         if "bokeh" not in hv.Store.renderers:
             hv.extension("bokeh", logo=False)
         self.jobs = SessionJobs()
-        self.model = FarmModel(jobs=self.jobs, evaluator_factory=evaluator_factory, **model_params)
+        # in a server session, the first exact check waits until the page has loaded (start()): its
+        # worker would otherwise take a core from the page build and the browser's first render
+        self.model = FarmModel(jobs=self.jobs, evaluator_factory=evaluator_factory, hold_exact=in_server_session(),
+                               **model_params)
         factory = evaluator_factory or backend.evaluator
         self.ga = GASession(evaluator_factory=factory, baseline_factory=lambda: self.model.design,
                             site=self.model.site if self.model.site in backend.SITES else backend.SITES[0],
@@ -85,12 +93,14 @@ class DashboardSession:
             self.ga.drain()
 
     def start(self) -> None:
-        """Start the periodic pump, follow the URL and register clean-up (inside a server session).
+        """Start the periodic pump, follow the URL, register clean-up and, once the page has loaded,
+        the held exact check (inside a server session).
 
         The pump is a *background* periodic callback: it does not count as busy, so the header's
         busy indicator spins only while a user action is processed, not five times a second.
         """
-        if pn.state.curdoc is not None and pn.state.curdoc.session_context is not None:
+        if in_server_session():
+            pn.state.onload(self.model.release_exact)
             self._pcb = PeriodicCallback(callback=self.pump, period=PUMP_PERIOD_MS, background=True)
             self._pcb.start()
             pn.state.on_session_destroyed(lambda ctx: self.close())
