@@ -200,6 +200,37 @@ def test_site_comparison_loads_a_result_file(dash: Page, tmp_path: Path) -> None
     assert page.problems == []
 
 
+DRAWN = """([title]) => { const v = [...Bokeh.index.query(v => v.frame != null && v.canvas_view != null)].find(
+  v => v.model.title && v.model.title.text && v.model.title.text.startsWith(title));
+  if (!v) return null;
+  const n = Math.max(0, ...v.model.renderers.map(r => r.data_source ? r.data_source.get_length() || 0 : 0));
+  return [v.canvas_view.el.getBoundingClientRect().width, n]; }"""
+"""[width (px), rows of its fullest source] of the plot titled ``title`` once BokehJS has built it, else null."""
+
+
+def test_tabs_are_built_when_opened_and_the_exact_check_follows_the_load(browser, app_url: str) -> None:
+    """Hidden tabs are rendered (and their maps computed) only when opened; the Layout tab's four plots
+    are drawn with data; the exact check held during the page load starts once it has loaded."""
+    context = browser.new_context(viewport={"width": 1440, "height": 900})
+    page = context.new_page()
+    page.set_default_timeout(60_000)
+    wait_loaded(page, app_url)
+    page.wait_for_function(IDLE)
+    for title in ("Per-device mean absorbed power", "Per-device q-factor", "Farm absorbed power vs frequency",
+                  "Site lifetime weights"):
+        width, rows = page.evaluate(DRAWN, [title])
+        assert width >= 250 and rows >= 5, (title, width, rows)
+    assert page.evaluate(DRAWN, ["NAWC24: P(Tp, Hs)"]) is None  # the comparison tab not built yet
+    expect(page.locator(".wv-card .wv-badge", has_text="exact MS").first).to_be_visible(timeout=180_000)
+    show_tab(page, "Site comparison")
+    for site in ("NAWC24", "NAEC8", "PI14", "N46229"):
+        page.wait_for_function(f"() => {{ const d = ({DRAWN})(['{site}: P(Tp, Hs)']); return d && d[0] >= 250; }}")
+    show_tab(page, "Validation")
+    expect(page.locator(".wv-valtable")).to_be_visible()
+    page.wait_for_function(f"() => ({DRAWN})(['Parity: ']) !== null")
+    context.close()
+
+
 def wec_position(page: Page, wec: int) -> tuple[float, float]:
     """(x, y) of a WEC (m) as the layout table shows it."""
     row = page.locator(".wv-table .tabulator-row").nth(wec)

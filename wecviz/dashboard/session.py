@@ -58,9 +58,12 @@ class DashboardSession:
         if "bokeh" not in hv.Store.renderers:
             hv.extension("bokeh", logo=False)
         self.jobs = SessionJobs()
-        # in a server session, the first exact check waits until the page has loaded (start()): its
-        # worker would otherwise take a core from the page build and the browser's first render
-        self.model = FarmModel(jobs=self.jobs, evaluator_factory=evaluator_factory, hold_exact=in_server_session(),
+        served = in_server_session()
+        if served and evaluator_factory is None:
+            backend.start_exact_worker()  # its imports run beside this build, on the other core
+        # in a server session the first exact check waits until the page has loaded (start()): the
+        # solve would otherwise take a core from the page build and the browser's first render
+        self.model = FarmModel(jobs=self.jobs, evaluator_factory=evaluator_factory, hold_exact=served,
                                **model_params)
         factory = evaluator_factory or backend.evaluator
         self.ga = GASession(evaluator_factory=factory, baseline_factory=lambda: self.model.design,
