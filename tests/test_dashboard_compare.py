@@ -309,32 +309,6 @@ def test_slot_released_after_finish_and_error_with_one_view_update(fail):
     assert ga.status.startswith("GA failed: RuntimeError: boom" if fail else "Finished after 1 generations")
 
 
-def test_hidden_comparison_maps_and_validation_tab_are_built_when_first_shown():
-    from wecviz.dashboard import backend
-    from wecviz.dashboard.session import DashboardSession
-
-    s = DashboardSession(evaluator_factory=evaluator_factory(), method="ms-mbe", auto_exact=False, evaluation="sync")
-    s.template()
-    tab, validation = s.compare, s.tabs[4]
-    assert all(tab._heats[site].object is None and tab._thumbs[site].object is None for site in backend.SITES)
-    assert not validation._evaled  # the study is read when the tab is first rendered
-    s.tabs.active = 3
-    assert all(isinstance(tab._heats[site].object, hv.Element) for site in backend.SITES)
-    shown = tab._thumbs["NAWC24"].object
-    assert shown is not None
-    tab.study.value = "II"  # tab shown: its layout maps follow at once
-    assert tab._thumbs["NAWC24"].object is not shown
-    s.tabs.active = 0
-    hidden = tab._thumbs["NAWC24"].object
-    tab.study.value = "III"  # hidden again: redrawn when next shown
-    assert tab._thumbs["NAWC24"].object is hidden
-    s.tabs.active = 3
-    assert tab._thumbs["NAWC24"].object is not hidden
-    validation.get_root()
-    assert validation._evaled and "Surrogate validation" in str(validation._pane.objects[0].object)
-    s.close()
-
-
 def test_optima_table_of_a_hidden_tab_waits_until_shown():
     from wecviz.dashboard.session import DashboardSession
 

@@ -121,32 +121,6 @@ def test_background_exact_check_supersedes_older_runs(factory):
     m.jobs.shutdown()
 
 
-def test_held_exact_check_starts_when_released_for_the_shown_design(factory):
-    """A server session holds its first exact check until the page has loaded (DashboardSession.start)."""
-    slow = {}
-
-    def make(site, scenario, method):
-        return slow.setdefault(method, CountingEvaluator(method))
-
-    m = FarmModel(jobs=SessionJobs(), evaluator_factory=make, method="ms-mbe", auto_exact=True, evaluation="sync",
-                  hold_exact=True)
-    m.radius = 3.2  # a newer design while held: only the shown one is checked, once
-    time.sleep(0.2)
-    m.pump()
-    assert "ms" not in slow and m.exact is None and m.exact_status == ""
-    m.release_exact()
-    assert m.exact_status == "running"
-    deadline = time.time() + 10
-    while m.exact is None and time.time() < deadline:
-        m.pump()
-        time.sleep(0.05)
-    assert slow["ms"].calls == 1 and m.exact_status.startswith("done")
-    assert m.summary()["p_v_exact"] == pytest.approx(slow["ms"].evaluate(m.design).p_v_kw_per_m3)
-    m.release_exact()  # nothing held any more: no second check
-    assert slow["ms"].calls == 2  # (the direct call above)
-    m.jobs.shutdown()
-
-
 def test_exact_worker_answers_a_repeated_check_from_its_cache(monkeypatch):
     """Every new session opens on the same farm: the worker process evaluates it once."""
     from wecviz.dashboard import backend

@@ -208,9 +208,10 @@ DRAWN = """([title]) => { const v = [...Bokeh.index.query(v => v.frame != null &
 """[width (px), rows of its fullest source] of the plot titled ``title`` once BokehJS has built it, else null."""
 
 
-def test_tabs_are_built_when_opened_and_the_exact_check_follows_the_load(browser, app_url: str) -> None:
-    """Hidden tabs are rendered (and their maps computed) only when opened; the Layout tab's four plots
-    are drawn with data; the exact check held during the page load starts once it has loaded."""
+def test_tabs_are_built_when_opened_and_the_layout_plots_are_drawn(browser, app_url: str) -> None:
+    """The Layout tab's four plain Bokeh plots are drawn with data; hidden (dynamic) tabs are rendered
+    when opened, the comparison's four probability maps and the Validation parity plots included;
+    the exact check of the opening farm arrives (answered from the worker's cache after the first page)."""
     context = browser.new_context(viewport={"width": 1440, "height": 900})
     page = context.new_page()
     page.set_default_timeout(60_000)

@@ -207,22 +207,6 @@ def _evaluate_in_worker(site_id: str, scenario: str, method: str, design: Any) -
     return evaluator(site_id, scenario, method).evaluate(design)
 
 
-def _worker_ready() -> None:
-    """Nothing: run in the worker, its start-up (imports, :func:`_worker_init`) is the work."""
-
-
-def start_exact_worker() -> None:
-    """Start the shared worker process now if it is not running (its start-up takes seconds of a core).
-
-    Called while the first session is built: the server uses one core for that and the browser waits
-    for the page, so the worker's imports run beside it instead of later, when the page renders.
-    """
-    with _lock:
-        started = _pool is not None
-    if not started:
-        exact_pool().submit(_worker_ready)
-
-
 def evaluate_out_of_process(site_id: str, scenario: str, method: str, design: Any) -> Any:
     """``evaluator(site_id, scenario, method).evaluate(design)`` in the shared worker process (blocks)."""
     return exact_pool().submit(_evaluate_in_worker, site_id, scenario, method, design).result()

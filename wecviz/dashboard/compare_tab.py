@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import functools
 import json
 import math
 from dataclasses import dataclass
@@ -282,6 +281,8 @@ class CompareTab(pn.viewable.Viewer):
         self._evaluated: Any = None  # the design the shown current-design results are for
         model.result_handlers[RECHECK_KEY] = self._on_rechecked
         model.param.watch(self._on_design, ["design"])
+        self._tables_due: dict[int, tuple[pn.widgets.Tabulator, pd.DataFrame]] = {}
+        self._watching_tabs = False
         self.study.param.watch(self._refresh_optima, "value")
         ga.param.watch(self._refresh_optima, ["results"])
         self._build_grid()
@@ -394,7 +395,21 @@ class CompareTab(pn.viewable.Viewer):
         A Tabulator updated inside a hidden dynamic tab makes Panel emit CDN stylesheet URLs
         (``cdn.holoviz.org/.../tabulator_fast.min.css``), which fail offline (see ``tabs.py``).
         """
-        self.defer.call(id(table), lambda: setattr(table, "value", df), TAB)
+        tabs = self.defer.tabs
+        if tabs is None or tabs.active == TAB:
+            self._tables_due.pop(id(table), None)
+            table.value = df
+            return
+        self._tables_due[id(table)] = (table, df)
+        if not self._watching_tabs:
+            tabs.param.watch(self._on_tab, "active")
+            self._watching_tabs = True
+
+    def _on_tab(self, event: Any) -> None:
+        if event.new == TAB:
+            for table, df in self._tables_due.values():
+                table.value = df
+            self._tables_due.clear()
 
     def _refresh_optima(self, *_: Any) -> None:
         self._set_table(self.optima, optimum_table(self.ga, self.study.value, self.model.scenario, self.loaded,
@@ -402,19 +417,18 @@ class CompareTab(pn.viewable.Viewer):
         self._update_cells(thumbs=True)
 
     def _build_grid(self) -> None:
-        """Create the four site cells once, empty; their maps are drawn when the tab is first shown
-        (the probability maps need each site's sea states), and later updates change only their objects."""
+        """Create the four site cells once; later updates change only their objects."""
         self._names, self._heats, self._thumbs = {}, {}, {}
         cells = []
         for s in backend.SITES:
             self._names[s] = html(self._name_html(s), css_classes=["wv-site-name"])
-            self._heats[s] = pn.pane.HoloViews(height=HEAT_PX + 10, sizing_mode="stretch_width", linked_axes=False)
+            self._heats[s] = pn.pane.HoloViews(self._heat(s), height=HEAT_PX + 10, sizing_mode="stretch_width", linked_axes=False)
             self._thumbs[s] = pn.pane.HoloViews(height=THUMB_CELL_PX, sizing_mode="fixed", linked_axes=False)
+            self._thumbs[s].object = self._thumb(s)
             cells.append(pn.Column(self._names[s], self._heats[s], self._thumbs[s], sizing_mode="stretch_width",
                                    css_classes=["wv-site-cell"]))
         self._scenario = self.model.scenario
         self.grid.objects = cells
-        self._update_cells(heats=True, thumbs=True)
 
     def _name_html(self, s: str) -> str:
         m = self.results.get(s)
@@ -445,26 +459,17 @@ class CompareTab(pn.viewable.Viewer):
             return hv.Text(0, 0, "no valid design yet")
         return maps[0] if len(maps) == 1 else hv.Layout(maps).cols(1)
 
-    def _update_cells(self, names: bool = False, thumbs: bool = False, heats: bool = False) -> None:
-        """Redraw the cells' names, layout maps and (``heats``, or after a scenario change) probability maps,
-        now if this tab is shown, else when it is next shown."""
-        if self.model.scenario != self._scenario:
-            self._scenario = self.model.scenario
-            heats = True
+    def _update_cells(self, names: bool = False, thumbs: bool = False) -> None:
         with pn.io.hold():
+            if self.model.scenario != self._scenario:
+                self._scenario = self.model.scenario
+                for s in backend.SITES:
+                    self.defer.set(self._heats[s], self._heat(s), TAB)
             for s in backend.SITES:
-                if heats:
-                    self.defer.call(("compare-heat", s), functools.partial(self._draw_heat, s), TAB)
                 if names:
                     self.defer.set(self._names[s], self._name_html(s), TAB)
                 if thumbs:
-                    self.defer.call(("compare-thumb", s), functools.partial(self._draw_thumb, s), TAB)
-
-    def _draw_heat(self, s: str) -> None:
-        self._heats[s].object = self._heat(s)
-
-    def _draw_thumb(self, s: str) -> None:
-        self._thumbs[s].object = self._thumb(s)
+                    self.defer.set(self._thumbs[s], self._thumb(s), TAB)
 
     def __panel__(self) -> pn.viewable.Viewable:
         """The tab's layout."""

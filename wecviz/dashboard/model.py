@@ -130,9 +130,7 @@ class FarmModel(param.Parameterized):
     revision = param.Integer(0, doc="incremented after every recompute")
     layout_reset = param.Event(doc="fired when a drag was rejected and the map must show the model's positions")
 
-    def __init__(self, jobs: SessionJobs | None = None, evaluator_factory=None, hold_exact: bool = False,
-                 **params: Any) -> None:
-        """``hold_exact``: queue the background exact checks until :meth:`release_exact` (a page still loading)."""
+    def __init__(self, jobs: SessionJobs | None = None, evaluator_factory=None, **params: Any) -> None:
         params.setdefault("method", backend.default_method())
         super().__init__(**params)
         self.param.method.objects = list(backend.METHODS)
@@ -142,7 +140,6 @@ class FarmModel(param.Parameterized):
         self.result_handlers: dict[str, Callable[[JobResult], None]] = {}
         """Job key -> handler (event loop) for background results of views that share ``jobs``."""
         self._verify_next = False
-        self._exact_held, self._exact_due = hold_exact, False
         self._notices: list[str] = []
         """One-shot notices about the last input (snapped WEC 0, reverted values), shown with the problems."""
         self._problem = ""
@@ -427,21 +424,11 @@ class FarmModel(param.Parameterized):
         if self.method == backend.EXACT_METHOD:
             self.param.update(exact=self.metrics, exact_status="done")
             return
-        if self._exact_held:
-            self._exact_due = True
-            return
         design = self.design
         self._exact_for = (design, self.site, self.scenario)
         self._exact_t0 = time.monotonic()
         self.param.update(exact_status="running", exact_elapsed_s=0)
         self._submit("exact", backend.EXACT_METHOD, design)
-
-    def release_exact(self) -> None:
-        """Start the exact check held since construction (``hold_exact``), for the design shown now."""
-        self._exact_held = False
-        due, self._exact_due = self._exact_due, False
-        if due:
-            self.verify_exact()
 
     def _submit(self, key: str, method: str, design: Any) -> None:
         """Evaluate in the background, superseding the previous job under ``key``: for shipped sites in

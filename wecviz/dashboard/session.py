@@ -17,7 +17,7 @@ from bokeh.settings import settings as bokeh_settings
 from panel.io.callbacks import PeriodicCallback
 from panel.io.resources import CDN_DIST, LOCAL_DIST
 
-from wecviz.dashboard import backend, compare_tab, export, layout_tab, site_tab
+from wecviz.dashboard import backend, compare_tab, export, site_tab
 from wecviz.dashboard.compare_tab import CompareTab
 from wecviz.dashboard.controls import Controls
 from wecviz.dashboard.ga import GASession
@@ -46,11 +46,6 @@ class Fast(pn.theme.Fast):
     _resources = {k: v for k, v in pn.theme.Fast._resources.items() if k != "font"}
 
 
-def in_server_session() -> bool:
-    """Whether this runs inside a browser session of ``panel serve`` (not a test or a script)."""
-    return pn.state.curdoc is not None and pn.state.curdoc.session_context is not None
-
-
 class DashboardSession:
     """Everything one browser session owns."""
 
@@ -58,18 +53,12 @@ class DashboardSession:
         if "bokeh" not in hv.Store.renderers:
             hv.extension("bokeh", logo=False)
         self.jobs = SessionJobs()
-        served = in_server_session()
-        if served and evaluator_factory is None:
-            backend.start_exact_worker()  # its imports run beside this build, on the other core
-        # in a server session the first exact check waits until the page has loaded (start()): the
-        # solve would otherwise take a core from the page build and the browser's first render
-        self.model = FarmModel(jobs=self.jobs, evaluator_factory=evaluator_factory, hold_exact=served,
-                               **model_params)
+        self.model = FarmModel(jobs=self.jobs, evaluator_factory=evaluator_factory, **model_params)
         factory = evaluator_factory or backend.evaluator
         self.ga = GASession(evaluator_factory=factory, baseline_factory=lambda: self.model.design,
                             site=self.model.site if self.model.site in backend.SITES else backend.SITES[0],
                             method=self.model.method)
-        self.defer = TabDeferrer(opens_on=layout_tab.TAB)  # hidden tabs' plots wait until first shown
+        self.defer = TabDeferrer()
         self.controls = Controls(self.model)
         self.layout = LayoutTab(self.model, self.defer)
         self.site = SiteTab(self.model, on_upload=self.controls.refresh_sites, defer=self.defer)
@@ -96,14 +85,12 @@ class DashboardSession:
             self.ga.drain()
 
     def start(self) -> None:
-        """Start the periodic pump, follow the URL, register clean-up and, once the page has loaded,
-        the held exact check (inside a server session).
+        """Start the periodic pump, follow the URL and register clean-up (inside a server session).
 
         The pump is a *background* periodic callback: it does not count as busy, so the header's
         busy indicator spins only while a user action is processed, not five times a second.
         """
-        if in_server_session():
-            pn.state.onload(self.model.release_exact)
+        if pn.state.curdoc is not None and pn.state.curdoc.session_context is not None:
             self._pcb = PeriodicCallback(callback=self.pump, period=PUMP_PERIOD_MS, background=True)
             self._pcb.start()
             pn.state.on_session_destroyed(lambda ctx: self.close())
@@ -144,14 +131,13 @@ class DashboardSession:
             self._pcb.stop()
 
     def template(self) -> pn.template.FastListTemplate:
-        """The page. Tabs are dynamic: a hidden tab's models are built when it is first shown, and the
-        Validation tab (static figures from the shipped study) is read then too."""
+        """The page."""
         tabs = pn.Tabs(
             ("Layout", self.layout),
             ("Sites", self.site),
             ("Optimise", self.optimise),
             ("Site comparison", self.compare),
-            ("Validation", pn.param.ParamFunction(validation_view, lazy=True, sizing_mode="stretch_width")),
+            ("Validation", validation_view()),
             dynamic=True, sizing_mode="stretch_width", css_classes=["wv-tabs"])
         self.defer.attach(tabs)
         self.tabs = tabs
