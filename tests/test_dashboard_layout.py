@@ -228,3 +228,22 @@ def test_n_and_beta_sliders_apply_on_release(session):
         beta_slider.value_throttled = 40.0
     assert m.beta_deg == 40.0 and session.layout.layout_map.arrow_label.text == "waves 40°"
 
+
+
+def test_layout_plots_follow_the_shown_metrics_and_site(session):
+    """The four plain Bokeh plots: one bar per WEC (0-based), the q axis holds every q, ω curves of the metrics."""
+    m, plots = session.model, session.layout.plots
+    figures = plots.figures
+    with param.edit_constant(session.controls.farm._widgets["n_wecs"]):
+        session.controls.farm._widgets["n_wecs"].value_throttled = 7
+    settle(m)
+    assert list(plots.power_bars.x_range.factors) == [str(i) for i in range(7)]
+    assert list(plots.devices.data["p"]) == pytest.approx(list(m.metrics.device_power_w / 1e3))
+    q = m.metrics.device_q_factor
+    assert plots.q_bars.y_range.start <= min(q) and plots.q_bars.y_range.end >= max(q)
+    assert list(plots.spectrum_source.data["omega"]) == pytest.approx(list(m.metrics.omega))
+    weights = list(plots.weights_source.data["weights"])
+    m.site = "NAEC8"
+    settle(m)
+    assert list(plots.weights_source.data["weights"]) != weights
+    assert plots.figures == figures  # the same figures, their sources replaced

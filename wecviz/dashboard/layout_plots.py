@@ -2,9 +2,8 @@
 
 Per-device mean absorbed power (kW) and q-factor (-) as bars over the 0-based WEC numbers, the
 farm's absorbed power per ω bin (kW) and the site's lifetime weights W(ω) (m²). Built with
-``bokeh.plotting`` rather than HoloViews: a session builds them in a few milliseconds instead of
-about 0.1 s each (HoloViews' plotting machinery, and Panel linking the axes of every HoloViews pane
-of the page), with fewer Bokeh models for the browser to build; an update sends the new columns.
+``bokeh.plotting`` rather than HoloViews, which rendered them for every session (about 0.15 s of CPU
+for the four, and Panel linked their axes, another 0.1 s); an update sends the new columns.
 """
 
 from __future__ import annotations
@@ -19,7 +18,7 @@ PLOT_HEIGHT = 240
 TOOLS = "pan,box_zoom,reset,save"
 POWER_COLOR, Q_COLOR, WEIGHTS_COLOR = "#1565c0", "#00897b", "#ef6c00"
 Q_RANGE = (0.0, 1.1)
-"""Default q-factor axis (-), widened to hold every device's q with a 0.05 margin."""
+"""Default q-factor axis (-) (see :func:`q_range`)."""
 
 
 def q_range(q: np.ndarray) -> tuple[float, float]:
