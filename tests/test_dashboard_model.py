@@ -121,6 +121,22 @@ def test_background_exact_check_supersedes_older_runs(factory):
     m.jobs.shutdown()
 
 
+def test_exact_worker_answers_a_repeated_check_from_its_cache(monkeypatch):
+    """Every new session opens on the same farm: the worker process evaluates it once."""
+    from wecviz.dashboard import backend
+
+    ms = CountingEvaluator("ms")
+    monkeypatch.setattr(backend, "evaluator", lambda site, scenario, method: ms)
+    backend.clear_exact_results()
+    m = new_model(evaluator_factory())
+    first = backend._evaluate_in_worker("NAWC24", "hist", "ms", m.design)
+    again = backend._evaluate_in_worker("NAWC24", "hist", "ms", m.design)
+    other = backend._evaluate_in_worker("NAWC24", "hist", "ms", m.design.replace(radius=3.2))
+    assert again is first and ms.calls == 2 and other.p_v_kw_per_m3 != first.p_v_kw_per_m3
+    backend.clear_exact_results()
+    m.jobs.shutdown()
+
+
 def test_background_evaluation_for_slow_methods(factory):
     """ms-mbe / ms evaluate in the session worker; the page keeps the last good metrics meanwhile."""
     m = new_model(factory, evaluation="auto")  # ms-mbe -> background

@@ -18,6 +18,7 @@ import itertools
 import multiprocessing
 import os
 import threading
+from collections import OrderedDict
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
@@ -226,13 +227,33 @@ def exact_pool() -> ProcessPoolExecutor:
     return _pool
 
 
+EXACT_RESULTS_CACHED = 32
+"""Exact results a worker process keeps, per (site, scenario, method, design): every new session opens on the
+same default farm, whose check is then answered at once instead of taking a core for seconds."""
+
+_exact_results: OrderedDict[tuple, Any] = OrderedDict()
+
+
+def clear_exact_results() -> None:
+    """Forget this process's cached exact results."""
+    _exact_results.clear()
+
+
 def _evaluate_in_worker(site_id: str, scenario: str, method: str, design: Any, job: int | None = None) -> Any:
-    """The evaluation (in the shared worker); progress goes to the pool's queue tagged with ``job``."""
+    """The evaluation (in the shared worker), from the last ``EXACT_RESULTS_CACHED`` results when it was
+    already made; progress goes to the pool's queue tagged with ``job``."""
+    key = (site_id, scenario, method, design)
+    if key in _exact_results:
+        _exact_results.move_to_end(key)
+        return _exact_results[key]
     progress = None
     if job is not None and _worker_progress is not None:
         def progress(done: int, total: int) -> None:
             _worker_progress.put((job, done, total))
-    return evaluator(site_id, scenario, method).evaluate(design, progress=progress)
+    result = _exact_results[key] = evaluator(site_id, scenario, method).evaluate(design, progress=progress)
+    while len(_exact_results) > EXACT_RESULTS_CACHED:
+        _exact_results.popitem(last=False)
+    return result
 
 
 def _shared_worker_progress(job: int) -> tuple[int, int] | None:
