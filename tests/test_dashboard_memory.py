@@ -2,8 +2,13 @@
 
 from __future__ import annotations
 
+import asyncio
 import gc
+import sys
+import time
 import weakref
+
+import pytest
 
 from fakes import CountingEvaluator
 
@@ -21,3 +26,49 @@ def test_a_closed_session_is_garbage_collected():
     del s
     gc.collect()
     assert [r() is None for r in refs] == [True] * len(refs)
+
+
+def rss_mib() -> float:
+    """Resident memory of this process (MiB, Linux /proc)."""
+    with open("/proc/self/status") as fh:
+        return next(int(line.split()[1]) for line in fh if line.startswith("VmRSS")) / 1024
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc malloc_trim and /proc: Linux only")
+def test_freed_heap_memory_goes_back_to_the_os():
+    """What a closed session freed stays resident until the heap is trimmed (the load test's slow growth)."""
+    from wecviz.dashboard import backend
+
+    blocks = [bytearray(4096) for _ in range(25_000)]  # ~100 MiB from the C heap (below the mmap threshold)
+    for block in blocks:
+        block[::512] = b"x" * 8  # touch every page
+    keep = blocks[::64]  # a few live blocks pin the heap: freed pages between them stay mapped
+    del blocks
+    gc.collect()
+    before = rss_mib()
+    assert backend.release_freed_memory()
+    assert before - rss_mib() > 50.0  # most of the freed ~98 MiB returned
+    assert len(keep) == 391
+
+
+def test_memory_release_is_scheduled_once_for_sessions_closing_together(monkeypatch):
+    from wecviz.dashboard import backend
+
+    calls = []
+    monkeypatch.setattr(backend, "release_freed_memory", lambda: calls.append(time.monotonic()) or True)
+    monkeypatch.setattr(backend, "MEMORY_RELEASE_DELAY_S", 0.05)
+
+    async def close_four_sessions() -> None:
+        t0 = time.monotonic()
+        for _ in range(4):
+            backend.release_freed_memory_soon()
+        assert calls == []  # not yet: after the sessions' garbage collection
+        await asyncio.sleep(0.3)
+        assert len(calls) == 1 and calls[0] - t0 >= 0.05
+        backend.release_freed_memory_soon()  # a later close schedules another
+        await asyncio.sleep(0.3)
+        assert len(calls) == 2
+
+    asyncio.run(close_four_sessions())
+    backend.release_freed_memory_soon()  # no event loop: at once
+    assert len(calls) == 3

@@ -161,13 +161,16 @@ def test_ga_session_streams_generations_and_stops(factory):
     gens = [e.generation for e in ga.history]
     assert gens == list(range(1, len(gens) + 1))  # in order, none lost
     ga.stop()
+    assert ga.stop_generation >= 3  # what the worker had finished when Stop arrived
     ga.join(30)
     ga.drain()
     assert not ga.running and ga.result is not None and ga.result.stopped
-    assert ga.result.n_gen < 500 and ("I", "NAWC24", "hist") in ga.results
-    assert ga.status.startswith("Stopped")
+    assert ga.result.n_gen - ga.stop_generation <= 1  # Stop takes effect within one generation
+    assert ("I", "NAWC24", "hist") in ga.results
+    assert ga.status.startswith(f"Stopped after {ga.result.n_gen} generations")
+    assert f"Stop pressed after generation {ga.stop_generation}" in ga.status
     assert ga.start(), ga.status  # a new run can start after a stop
-    assert ga.running and ga.generation == 0 and ga.result is None
+    assert ga.running and ga.generation == 0 and ga.result is None and ga.stop_generation is None
     ga.stop()
     ga.join(30)
 

@@ -11,8 +11,11 @@ the library (``wecviz.sites``, ``wecviz.hydro.providers``); only their display l
 
 from __future__ import annotations
 
+import asyncio
 import atexit
 import contextlib
+import ctypes
+import ctypes.util
 import functools
 import multiprocessing
 import threading
@@ -174,6 +177,55 @@ def torch_single_threaded_for_process() -> None:
         with contextlib.suppress(ImportError):
             _process_torch.enter_context(single_threaded_torch())
         _torch_pinned = True
+
+
+MEMORY_RELEASE_DELAY_S = 2.0
+"""How long (s) after a session is destroyed the server hands freed heap memory back to the OS: after
+Bokeh's garbage collection of that session, and once for sessions that close together."""
+
+_release_pending = False
+
+
+def release_freed_memory() -> bool:
+    """Return the C heap's free pages to the OS (glibc ``malloc_trim(0)``); False where unavailable.
+
+    A closed session's objects are freed, but glibc keeps the freed pages of its heaps (one per
+    thread that allocated: the event loop, GA and job threads) mapped, so the server's resident
+    memory grew about 1 MiB per session over the load test's rounds with nothing of them alive
+    (docs/dashboard.md, "Memory").
+    """
+    name = ctypes.util.find_library("c")
+    try:
+        trim = ctypes.CDLL(name).malloc_trim if name else None
+    except (OSError, AttributeError):  # not glibc (macOS, musl without malloc_trim)
+        trim = None
+    if trim is None:
+        return False
+    trim(0)
+    return True
+
+
+def release_freed_memory_soon() -> None:
+    """Schedule :func:`release_freed_memory` :data:`MEMORY_RELEASE_DELAY_S` from now on the running
+    event loop (once for any number of calls meanwhile); runs it at once without a loop."""
+    global _release_pending
+    try:
+        loop = asyncio.get_running_loop()
+    except RuntimeError:  # no event loop in this thread (tests, scripts)
+        release_freed_memory()
+        return
+    with _lock:
+        if _release_pending:
+            return
+        _release_pending = True
+
+    def run() -> None:
+        global _release_pending
+        with _lock:
+            _release_pending = False
+        release_freed_memory()
+
+    loop.call_later(MEMORY_RELEASE_DELAY_S, run)
 
 
 _pool: ProcessPoolExecutor | None = None

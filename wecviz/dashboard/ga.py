@@ -97,6 +97,8 @@ class GASession(param.Parameterized):
     history = param.List(default=[], doc="GenerationEvent records received so far")
     best_design = param.Parameter(None, doc="best FarmDesign so far")
     best_p_v = param.Number(None, allow_None=True, doc="best p_v so far (kW/m^3)")
+    stop_generation = param.Integer(None, allow_None=True,
+                                    doc="generations the worker had finished when Stop reached the server (None: not stopped)")
     status = param.String("Idle.", doc="human-readable status")
     result = param.Parameter(None, doc="GAResult of the last finished run")
     results = param.Dict(default={}, doc="(study, site, scenario) -> best GAResult of the runs made in this session")
@@ -137,7 +139,7 @@ class GASession(param.Parameterized):
         self._run_method = self.method
         key = (self.study, self.site, self.scenario)
         self.param.update(running=True, generation=0, history=[], best_design=None, best_p_v=None,
-                          result=None, status=f"Starting {STUDY_LABELS[self.study]} at {self.site}…")
+                          result=None, stop_generation=None, status=f"Starting {STUDY_LABELS[self.study]} at {self.site}…")
         name = f"wecviz-ga-{id(self):x}-{self._run_id}"
         log.info("%s: start %s %s pop %d x %d gen", name, self.study, self.site, self.pop_size, self.n_gen)
         self._thread = threading.Thread(target=self._work, args=(run, self._queue, self._stop, key, name),
@@ -162,12 +164,21 @@ class GASession(param.Parameterized):
         return list(self._batch)
 
     def stop(self, _: Any = None) -> None:
-        """Ask the running GA to stop after the current generation (and drop any queued batch)."""
+        """Ask the running GA to stop after the current generation (and drop any queued batch).
+
+        Sets the stop event, then drains the queue (event loop only, like :meth:`drain`), so
+        :attr:`stop_generation` counts the generations the worker had finished when the click arrived;
+        the run ends with at most one more (the one in progress: :meth:`wecviz.optimize.runner.GARunner.run`
+        checks the event before each generation).
+        """
         self._batch, self._batch_due = [], False
-        log.info("session %x: stop requested (running=%s)", id(self), self.running)
+        if not self.running:
+            return
+        self._stop.set()  # first: a generation that ends during the drain below is then the last one
+        self.drain()
+        log.info("session %x: stop requested at generation %d", id(self), self.generation)
         if self.running:
-            self._stop.set()
-            self.status = "Stopping after the current generation…"
+            self.param.update(stop_generation=self.generation, status="Stopping after the current generation…")
 
     @staticmethod
     def _work(run: Callable[..., OptimiseResult], q: queue.SimpleQueue, stop: threading.Event, key: tuple,
@@ -261,11 +272,13 @@ class GASession(param.Parameterized):
         if not keep_earlier:
             self._result_methods[key] = self._run_method
         what = "Stopped" if result.stopped else "Finished"
+        pressed = (f", Stop pressed after generation {self.stop_generation}"
+                   if result.stopped and self.stop_generation is not None else "")
         note = (f"; the comparison keeps this session's earlier, better run here (p_v = {kept.best_p_v:.4g} kW/m³)"
                 if keep_earlier else "")
         return {"running": False, "result": result, "best_design": result.best_design, "best_p_v": result.best_p_v,
                 "results": self.results if keep_earlier else {**self.results, key: result},
-                "status": (f"{what} after {result.n_gen} generations ({result.n_evals} evaluations, "
+                "status": (f"{what} after {result.n_gen} generations ({result.n_evals} evaluations{pressed}, "
                            f"{result.elapsed_s:.1f} s): best p_v = {result.best_p_v:.4g} kW/m³"
                            f"{'' if result.feasible else ' (infeasible)'}{note}")}
 

@@ -85,7 +85,9 @@ class DashboardSession:
             self.ga.drain()
 
     def start(self) -> None:
-        """Start the periodic pump, follow the URL and register clean-up (inside a server session).
+        """Start the periodic pump, follow the URL and register clean-up (inside a server session): once
+        the session is destroyed and collected, the server returns the freed heap to the OS
+        (:func:`backend.release_freed_memory_soon`).
 
         The pump is a *background* periodic callback: it does not count as busy, so the header's
         busy indicator spins only while a user action is processed, not five times a second.
@@ -94,6 +96,7 @@ class DashboardSession:
             self._pcb = PeriodicCallback(callback=self.pump, period=PUMP_PERIOD_MS, background=True)
             self._pcb.start()
             pn.state.on_session_destroyed(lambda ctx: self.close())
+            pn.state.on_session_destroyed(lambda ctx: backend.release_freed_memory_soon())
             self.open_query(pn.state.session_args)
             self.model.param.watch(self._to_url, ["design", "site", "scenario", "method"])
             self._to_url()  # a link copied before any change opens this farm too
