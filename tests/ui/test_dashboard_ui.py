@@ -48,6 +48,27 @@ N_POINTS = """
 """
 
 
+WATCH_BUSY = """() => {
+  const spinners = () => [...Bokeh.documents[0].all_models].filter(m => m.css_classes && m.css_classes.includes('loader'));
+  if (window.__wv_busy == null) {
+    window.__wv_busy = {last: performance.now()};
+    setInterval(() => { if (spinners().some(m => m.css_classes.includes('spin'))) window.__wv_busy.last = performance.now(); }, 50);
+  }
+  window.__wv_busy.last = Math.max(window.__wv_busy.last, performance.now());
+  return spinners().length;
+}"""
+"""Arm a page-side watch of the header's busy spinner (Panel's ``pn.state.busy`` indicator, a model with
+CSS class ``loader``, plus ``spin`` while busy); returns how many spinners the page has."""
+SPINNER_QUIET = "([ms]) => performance.now() - window.__wv_busy.last > ms"
+
+
+def wait_spinner_idle(page: Page, quiet_ms: float = 2000.0, timeout_ms: float = 60_000.0) -> None:
+    """Wait until the header spinner has not spun for ``quiet_ms`` (an idle page; a spinner driven by a
+    periodic callback, 5 times a second, never gets there)."""
+    assert page.evaluate(WATCH_BUSY) == 1  # the template's busy indicator is on the page
+    page.wait_for_function(SPINNER_QUIET, arg=[quiet_ms], timeout=timeout_ms)
+
+
 @pytest.fixture(scope="module")
 def dash(browser, app_url: str):
     """One page for the module's scenario (a page load costs 10-20 s on a loaded 2-core machine)."""
@@ -106,6 +127,7 @@ def test_page_loads_without_console_errors(dash: Page, tmp_path: Path) -> None:
         show_tab(page, tab)
     expect(page.locator('.wv-card[data-key="p_v"] .wv-fast')).to_contain_text(re.compile(r"\d"), timeout=60_000)
     page.wait_for_function(f"() => ({PLOT_JS.strip()})(['Farm layout']) !== null", timeout=60_000)
+    wait_spinner_idle(page)  # idle after load: the header spinner stops
     shot = tmp_path / "layout.png"
     page.screenshot(path=str(shot))
     assert_not_blank(shot)
@@ -120,6 +142,7 @@ def test_drag_changes_pv_and_q(dash: Page, tmp_path: Path) -> None:
     q1 = card(page, "q")
     assert pv1 != pv0 and q1 != q0
     expect(page.locator(".wv-table")).to_contain_text("110")
+    wait_spinner_idle(page)  # and after a drag
     shot = tmp_path / "after_drag.png"
     page.screenshot(path=str(shot))
     assert_not_blank(shot)
@@ -160,10 +183,14 @@ def test_short_ga_streams_and_stops(dash: Page, tmp_path: Path) -> None:
     start_ga(page, population=8, generations=200)
     page.wait_for_function(f"() => ({N_POINTS.strip()})(['GA convergence']) >= 3", timeout=120_000)
     page.locator(".wv-stop button").click()
-    expect(page.locator(".wv-ga-status")).to_contain_text(re.compile("Stopped after"), timeout=60_000)
+    status = page.locator(".wv-ga-status")
+    expect(status).to_contain_text(re.compile("Stopped after"), timeout=60_000)
+    n_gen, pressed = map(int, re.search(r"Stopped after (\d+) generations .*Stop pressed after generation (\d+)",
+                                        page.locator(".wv-ga-status .gen").first.inner_text()).groups())
+    assert 3 <= pressed <= n_gen <= pressed + 1  # Stop took effect within one generation of reaching the server
     n_stop = page.evaluate(N_POINTS, ["GA convergence"])
-    page.wait_for_timeout(2000)
-    assert page.evaluate(N_POINTS, ["GA convergence"]) == n_stop >= 3
+    wait_spinner_idle(page)  # and after a GA: idle, and no generation arrives any more
+    assert page.evaluate(N_POINTS, ["GA convergence"]) == n_stop == n_gen
     shot = tmp_path / "ga.png"
     page.screenshot(path=str(shot))
     assert_not_blank(shot)
