@@ -186,6 +186,37 @@ Bokeh's garbage collection of that session, and once for sessions that close tog
 _release_pending = False
 
 
+HEAP_ARENAS = 2
+"""Most glibc heaps ("arenas") the server's threads allocate from (glibc's default: 8 per core). Each
+thread-attached heap keeps its own freed memory, which the event loop, GA and job threads of later
+sessions could not reuse: with the default, the load test's server kept ~3-5 MiB more per round
+while the memory in use stayed constant (glibc ``mallinfo2``, docs/dashboard.md "Memory")."""
+
+_heap_configured = False
+
+
+def _libc() -> Any:
+    name = ctypes.util.find_library("c")
+    try:
+        return ctypes.CDLL(name) if name else None
+    except OSError:
+        return None
+
+
+def limit_heap_arenas(arenas: int = HEAP_ARENAS) -> bool:
+    """Cap the process's glibc heaps at ``arenas`` (``mallopt(M_ARENA_MAX)``, once; like
+    ``MALLOC_ARENA_MAX``, for heaps created from now on). False where not glibc."""
+    global _heap_configured
+    with _lock:
+        if _heap_configured:
+            return True
+        mallopt = getattr(_libc(), "mallopt", None)
+        if mallopt is None or mallopt(-8, int(arenas)) != 1:  # -8: M_ARENA_MAX in glibc's malloc.h
+            return False
+        _heap_configured = True
+    return True
+
+
 def release_freed_memory() -> bool:
     """Return the C heap's free pages to the OS (glibc ``malloc_trim(0)``); False where unavailable.
 
@@ -194,12 +225,8 @@ def release_freed_memory() -> bool:
     memory grew about 1 MiB per session over the load test's rounds with nothing of them alive
     (docs/dashboard.md, "Memory").
     """
-    name = ctypes.util.find_library("c")
-    try:
-        trim = ctypes.CDLL(name).malloc_trim if name else None
-    except (OSError, AttributeError):  # not glibc (macOS, musl without malloc_trim)
-        trim = None
-    if trim is None:
+    trim = getattr(_libc(), "malloc_trim", None)
+    if trim is None:  # not glibc (macOS, musl)
         return False
     trim(0)
     return True
