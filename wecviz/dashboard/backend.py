@@ -15,7 +15,6 @@ import asyncio
 import atexit
 import contextlib
 import ctypes
-import ctypes.util
 import functools
 import multiprocessing
 import threading
@@ -179,26 +178,24 @@ def torch_single_threaded_for_process() -> None:
         _torch_pinned = True
 
 
+HEAP_ARENAS = 2
+"""Most glibc heaps ("arenas") the server's threads allocate from (glibc's default: 8 per core). Each
+thread-attached heap keeps its own freed memory, which the event loop, GA and job threads of later
+sessions could not reuse: with the default, the load test's server kept 3-5 MiB more per round
+while the bytes in use stayed constant (glibc ``mallinfo2``, docs/dashboard.md "Memory")."""
+
 MEMORY_RELEASE_DELAY_S = 2.0
 """How long (s) after a session is destroyed the server hands freed heap memory back to the OS: after
 Bokeh's garbage collection of that session, and once for sessions that close together."""
 
+_heap_configured = False
 _release_pending = False
 
 
-HEAP_ARENAS = 2
-"""Most glibc heaps ("arenas") the server's threads allocate from (glibc's default: 8 per core). Each
-thread-attached heap keeps its own freed memory, which the event loop, GA and job threads of later
-sessions could not reuse: with the default, the load test's server kept ~3-5 MiB more per round
-while the memory in use stayed constant (glibc ``mallinfo2``, docs/dashboard.md "Memory")."""
-
-_heap_configured = False
-
-
-def _libc() -> Any:
-    name = ctypes.util.find_library("c")
+def _c_library_function(name: str) -> Any:
+    """The C library's function ``name`` of this process, or None (``malloc_trim``, ``mallopt``: glibc only)."""
     try:
-        return ctypes.CDLL(name) if name else None
+        return getattr(ctypes.CDLL(None), name, None)
     except OSError:
         return None
 
@@ -210,7 +207,7 @@ def limit_heap_arenas(arenas: int = HEAP_ARENAS) -> bool:
     with _lock:
         if _heap_configured:
             return True
-        mallopt = getattr(_libc(), "mallopt", None)
+        mallopt = _c_library_function("mallopt")
         if mallopt is None or mallopt(-8, int(arenas)) != 1:  # -8: M_ARENA_MAX in glibc's malloc.h
             return False
         _heap_configured = True
@@ -220,12 +217,10 @@ def limit_heap_arenas(arenas: int = HEAP_ARENAS) -> bool:
 def release_freed_memory() -> bool:
     """Return the C heap's free pages to the OS (glibc ``malloc_trim(0)``); False where unavailable.
 
-    A closed session's objects are freed, but glibc keeps the freed pages of its heaps (one per
-    thread that allocated: the event loop, GA and job threads) mapped, so the server's resident
-    memory grew about 1 MiB per session over the load test's rounds with nothing of them alive
-    (docs/dashboard.md, "Memory").
+    A closed session's objects are freed, but glibc keeps the freed pages mapped inside its heaps
+    (resident) until something trims them.
     """
-    trim = getattr(_libc(), "malloc_trim", None)
+    trim = _c_library_function("malloc_trim")
     if trim is None:  # not glibc (macOS, musl)
         return False
     trim(0)
