@@ -9,7 +9,6 @@ import time
 import weakref
 
 import pytest
-
 from fakes import CountingEvaluator
 
 from wecviz.dashboard.session import DashboardSession
