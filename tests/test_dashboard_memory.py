@@ -72,38 +72,3 @@ def test_memory_release_is_scheduled_once_for_sessions_closing_together(monkeypa
     backend.release_freed_memory_soon()  # no event loop: at once
     assert len(calls) == 3
 
-
-HEAPS_OF_SIX_THREADS = """
-import ctypes, sys, threading
-from wecviz.dashboard import backend
-if sys.argv[2] == "limit":
-    assert backend.limit_heap_arenas()
-barrier, held = threading.Barrier(6), []
-def work():
-    held.append([bytearray(4096) for _ in range(500)])  # from the C heap this thread is given
-    barrier.wait()
-threads = [threading.Thread(target=work) for _ in range(6)]
-for t in threads: t.start()
-for t in threads: t.join()
-libc = ctypes.CDLL("libc.so.6")
-libc.fopen.restype = ctypes.c_void_p
-out = libc.fopen(sys.argv[1].encode(), b"w")
-libc.malloc_info(0, ctypes.c_void_p(out))
-libc.fclose(ctypes.c_void_p(out))
-"""
-
-
-@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc mallopt / malloc_info: Linux only")
-@pytest.mark.parametrize("limit", [True, False])
-def test_server_threads_share_at_most_two_heaps(tmp_path, limit):
-    """With ``limit_heap_arenas`` six threads allocating at once share backend.HEAP_ARENAS heaps (glibc's
-    default gives each its own, each keeping its own freed memory)."""
-    import subprocess
-
-    from wecviz.dashboard import backend
-
-    report = tmp_path / "malloc_info.xml"
-    subprocess.run([sys.executable, "-c", HEAPS_OF_SIX_THREADS, str(report), "limit" if limit else "default"],
-                   check=True, timeout=60)
-    heaps = report.read_text().count("<heap nr=")
-    assert heaps <= backend.HEAP_ARENAS if limit else heaps > backend.HEAP_ARENAS

@@ -178,47 +178,27 @@ def torch_single_threaded_for_process() -> None:
         _torch_pinned = True
 
 
-HEAP_ARENAS = 2
-"""Most glibc heaps ("arenas") the server's threads allocate from (glibc's default: 8 per core). Each
-thread-attached heap keeps its own freed memory, which the event loop, GA and job threads of later
-sessions could not reuse: with the default, the load test's server kept 3-5 MiB more per round
-while the bytes in use stayed constant (glibc ``mallinfo2``, docs/dashboard.md "Memory")."""
-
 MEMORY_RELEASE_DELAY_S = 2.0
 """How long (s) after a session is destroyed the server hands freed heap memory back to the OS: after
 Bokeh's garbage collection of that session, and once for sessions that close together."""
 
-_heap_configured = False
 _release_pending = False
 
 
 def _c_library_function(name: str) -> Any:
-    """The C library's function ``name`` of this process, or None (``malloc_trim``, ``mallopt``: glibc only)."""
+    """The C library's function ``name`` of this process, or None (``malloc_trim``: glibc only)."""
     try:
         return getattr(ctypes.CDLL(None), name, None)
     except OSError:
         return None
 
 
-def limit_heap_arenas(arenas: int = HEAP_ARENAS) -> bool:
-    """Cap the process's glibc heaps at ``arenas`` (``mallopt(M_ARENA_MAX)``, once; like
-    ``MALLOC_ARENA_MAX``, for heaps created from now on). False where not glibc."""
-    global _heap_configured
-    with _lock:
-        if _heap_configured:
-            return True
-        mallopt = _c_library_function("mallopt")
-        if mallopt is None or mallopt(-8, int(arenas)) != 1:  # -8: M_ARENA_MAX in glibc's malloc.h
-            return False
-        _heap_configured = True
-    return True
-
-
 def release_freed_memory() -> bool:
     """Return the C heap's free pages to the OS (glibc ``malloc_trim(0)``); False where unavailable.
 
     A closed session's objects are freed, but glibc keeps the freed pages mapped inside its heaps
-    (resident) until something trims them.
+    (resident) until something trims them: with nothing of the closed sessions alive, the load test's
+    server grew 3-5 MiB per round (glibc ``mallinfo2``, docs/dashboard.md "Memory").
     """
     trim = _c_library_function("malloc_trim")
     if trim is None:  # not glibc (macOS, musl)

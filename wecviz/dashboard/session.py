@@ -174,7 +174,6 @@ def create_app(**kwargs: Any) -> pn.template.FastListTemplate:
     """Build the dashboard for the current session (call once per session, e.g. from app.py)."""
     if pn.state.curdoc is not None:
         ensure_dist_url(pn.state.curdoc)
-    backend.limit_heap_arenas()  # the server's process, once (see backend.HEAP_ARENAS)
     session = DashboardSession(**kwargs)
     session.start()
     page = session.template()
