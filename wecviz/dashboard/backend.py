@@ -11,8 +11,10 @@ the library (``wecviz.sites``, ``wecviz.hydro.providers``); only their display l
 
 from __future__ import annotations
 
+import asyncio
 import atexit
 import contextlib
+import ctypes
 import functools
 import itertools
 import multiprocessing
@@ -183,6 +185,58 @@ def torch_single_threaded_for_process() -> None:
         with contextlib.suppress(ImportError):
             _process_torch.enter_context(single_threaded_torch())
         _torch_pinned = True
+
+
+MEMORY_RELEASE_DELAY_S = 2.0
+"""How long (s) after a session is destroyed the server hands freed heap memory back to the OS: after
+Bokeh's garbage collection of that session, and once for sessions that close together."""
+
+_release_pending = False
+
+
+def _c_library_function(name: str) -> Any:
+    """The C library's function ``name`` of this process, or None (``malloc_trim``: glibc only)."""
+    try:
+        return getattr(ctypes.CDLL(None), name, None)
+    except OSError:
+        return None
+
+
+def release_freed_memory() -> bool:
+    """Return the C heap's free pages to the OS (glibc ``malloc_trim(0)``); False where unavailable.
+
+    A closed session's objects are freed, but glibc keeps the freed pages mapped inside its heaps
+    (resident) until something trims them: with nothing of the closed sessions alive, the load test's
+    server grew 3-5 MiB per round (glibc ``mallinfo2``, docs/dashboard.md "Memory").
+    """
+    trim = _c_library_function("malloc_trim")
+    if trim is None:  # not glibc (macOS, musl)
+        return False
+    trim(0)
+    return True
+
+
+def release_freed_memory_soon() -> None:
+    """Schedule :func:`release_freed_memory` :data:`MEMORY_RELEASE_DELAY_S` from now on the running
+    event loop (once for any number of calls meanwhile); runs it at once without a loop."""
+    global _release_pending
+    try:
+        loop = asyncio.get_running_loop()
+    except RuntimeError:  # no event loop in this thread (tests, scripts)
+        release_freed_memory()
+        return
+    with _lock:
+        if _release_pending:
+            return
+        _release_pending = True
+
+    def run() -> None:
+        global _release_pending
+        with _lock:
+            _release_pending = False
+        release_freed_memory()
+
+    loop.call_later(MEMORY_RELEASE_DELAY_S, run)
 
 
 _pool: ProcessPoolExecutor | None = None
