@@ -87,11 +87,13 @@ def pytest_report_header(config: pytest.Config) -> str | None:
 
 
 def serve_app(log_path: Path, app: Path, extra: list[str] | None = None, timeout_s: float = 90.0):
-    """Start ``panel serve APP --port 0`` on localhost; returns (process, url, log file handle)."""
+    """Start ``panel serve APP --port 0`` on localhost, with the README's flags; returns (process, url, log file handle)."""
+    from wecviz.dashboard.loadtest import readme_serve_flags  # imports Panel: only for the browser tests
+
     log = open(log_path, "w")  # a file, not a pipe: an undrained pipe eventually blocks the server
     proc = subprocess.Popen(
         [sys.executable, "-m", "panel", "serve", str(app), "--port", "0", "--address", "127.0.0.1",
-         "--unused-session-lifetime", "2000", "--check-unused-sessions", "1000", *(extra or [])],
+         "--unused-session-lifetime", "2000", "--check-unused-sessions", "1000", *readme_serve_flags(), *(extra or [])],
         cwd=str(REPO), stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
     deadline = time.time() + timeout_s
     while not (m := APP_RE.search(log_path.read_text())):

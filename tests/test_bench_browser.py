@@ -95,3 +95,16 @@ def test_memory_table_lists_every_round_and_the_verdict():
     lines = memory_table(out).splitlines()
     assert lines[2] == "| 1 | 4/4 | 4 | 400 | 600 | 700 |" and lines[5].startswith("| 4 |")
     assert lines[-1] == "Growth after round 3: +2.4 % (plateau: yes, criterion <= 5 %)."
+
+
+def test_each_checkout_is_served_with_the_flags_its_readme_gives(tmp_path):
+    """The bench and the browser tests run `panel serve app.py` as the README says (this one: --warm)."""
+    from wecviz.dashboard.loadtest import REPO, PanelServer, readme_serve_flags
+
+    assert readme_serve_flags(REPO) == ("--warm",)
+    (tmp_path / "README.md").write_text("```bash\npython -m pip install -e . && panel serve app.py\n```\n")
+    assert readme_serve_flags(tmp_path) == ()
+    (tmp_path / "README.md").write_text("run: panel serve app.py --warm --num-procs 2 && echo done\n")
+    assert readme_serve_flags(tmp_path) == ("--warm", "--num-procs", "2")
+    assert readme_serve_flags(tmp_path / "missing") == ()
+    assert PanelServer(REPO, extra=("--dev",)).extra == ("--warm", "--dev")

@@ -374,7 +374,7 @@ def bench_browser(quick: bool = False, against: str | None = None, wecs: int = D
     farm = ("default 5-WEC layout" if wecs == DEFAULT_WECS else
             f"a {wecs}-WEC grid opened through the link's design query")
     dragged = "WEC 4" if wecs == DEFAULT_WECS else f"WEC {wecs - 1} between two empty cell centres (zoomed to the farm)"
-    text = (f"Chromium ({CHROMIUM}, software rendering, 1440x900) through Playwright against `panel serve app.py`, "
+    text = (f"Chromium ({CHROMIUM}, software rendering, 1440x900) through Playwright against `panel serve app.py` with the flags of the checkout's README, "
             f"sm-mbe, {farm} at NAWC24; {repeats} repetitions per checkout, alternating, each on a "
             f"fresh server (cold = its first page, warm = the second page); in the warm page {drags} drags of "
             f"{dragged}, "

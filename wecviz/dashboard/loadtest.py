@@ -31,6 +31,15 @@ from wecviz.dashboard.ga import GA_SLOTS_TOTAL
 
 REPO = Path(__file__).resolve().parents[2]
 APP_RE = re.compile(r"Bokeh app running at: http://[^:/]+:(\d+)/(\w+)")
+SERVE_RE = re.compile(r"panel serve app\.py((?: +--?[\w-]+(?:[ =][^\s-][^\s]*)?)*)")
+
+
+def readme_serve_flags(checkout: Path = REPO) -> tuple[str, ...]:
+    """The flags the README's set-up command gives ``panel serve app.py`` (e.g. ``--warm``), so that benchmarks
+    and browser tests serve a checkout the way its README tells users to; none when it gives none."""
+    readme = Path(checkout) / "README.md"
+    m = SERVE_RE.search(readme.read_text(encoding="utf-8")) if readme.is_file() else None
+    return tuple(m.group(1).split()) if m else ()
 TO_PX = """
 ([title, x, y]) => {
   const views = [...Bokeh.index.query(v => v.frame != null && v.canvas_view != null)];
@@ -199,7 +208,7 @@ class PanelServer:
                  start_timeout_s: float = 120.0) -> None:
         self.checkout = Path(checkout).resolve()
         self.app = app
-        self.extra = tuple(extra)
+        self.extra = (*readme_serve_flags(self.checkout), *extra)
         self.start_timeout_s = start_timeout_s
         self.log_path = Path(tempfile.mkdtemp(prefix="wecviz-serve-")) / "panel.log"
         self.url = ""
