@@ -72,3 +72,26 @@ def test_memory_release_is_scheduled_once_for_sessions_closing_together(monkeypa
     backend.release_freed_memory_soon()  # no event loop: at once
     assert len(calls) == 3
 
+
+
+def test_writes_to_a_closed_page_are_not_logged_as_server_errors(caplog):
+    """Issue 13, a quiet log: Bokeh still sending to a page the user closed is not an error; others are."""
+    from tornado.iostream import StreamClosedError
+    from tornado.websocket import WebSocketClosedError
+
+    from wecviz.dashboard import backend
+
+    loop = asyncio.new_event_loop()
+    try:
+        backend.quiet_closed_page_writes(loop)
+        handler = loop.get_exception_handler()
+        backend.quiet_closed_page_writes(loop)
+        assert loop.get_exception_handler() is handler  # installed once
+        with caplog.at_level("ERROR", logger="asyncio"):
+            for exc in (WebSocketClosedError(), StreamClosedError()):
+                loop.call_exception_handler({"message": "Task exception was never retrieved", "exception": exc})
+            assert not caplog.records
+            loop.call_exception_handler({"message": "Task exception was never retrieved", "exception": ValueError("real")})
+        assert len(caplog.records) == 1 and "real" in caplog.text
+    finally:
+        loop.close()

@@ -26,6 +26,9 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
+from tornado.iostream import StreamClosedError
+from tornado.websocket import WebSocketClosedError
+
 from wecviz.dashboard.jobs import Cancelled
 from wecviz.design import PAPER_BOUNDS, PRESCRIBED_LAYOUTS, SCALABLE_LAYOUTS
 from wecviz.evaluate import FarmEvaluator
@@ -237,6 +240,34 @@ def release_freed_memory_soon() -> None:
         release_freed_memory()
 
     loop.call_later(MEMORY_RELEASE_DELAY_S, run)
+
+
+
+def _is_closed_page_write(context: dict[str, Any]) -> bool:
+    """Whether an event-loop error is a write to a browser page's websocket that had already closed."""
+    return isinstance(context.get("exception"), (WebSocketClosedError, StreamClosedError))
+
+
+def quiet_closed_page_writes(loop: asyncio.AbstractEventLoop | None = None) -> None:
+    """Keep the server log free of "Task exception was never retrieved" for messages that Bokeh was still
+    sending to a page the user had just closed (Tornado's WebSocketClosedError / StreamClosedError):
+    nothing is wrong on the server. Every other event-loop error goes to the handler that was there.
+    Idempotent per loop; ``loop``: the running one by default."""
+    loop = loop or asyncio.get_running_loop()
+    if getattr(loop.get_exception_handler(), "wecviz_quiet", False):
+        return
+    previous = loop.get_exception_handler()
+
+    def handler(the_loop: asyncio.AbstractEventLoop, context: dict[str, Any]) -> None:
+        if _is_closed_page_write(context):
+            return
+        if previous is not None:
+            previous(the_loop, context)
+        else:
+            the_loop.default_exception_handler(context)
+
+    handler.wecviz_quiet = True  # type: ignore[attr-defined]
+    loop.set_exception_handler(handler)
 
 
 _pool: ProcessPoolExecutor | None = None

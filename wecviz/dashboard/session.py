@@ -6,6 +6,7 @@ shared between sessions (site data and evaluators are read-only process caches).
 
 from __future__ import annotations
 
+import contextlib
 import logging
 from pathlib import Path
 from typing import Any
@@ -97,6 +98,8 @@ class DashboardSession:
             self._pcb.start()
             pn.state.on_session_destroyed(lambda ctx: self.close())
             pn.state.on_session_destroyed(lambda ctx: backend.release_freed_memory_soon())
+            with contextlib.suppress(RuntimeError):  # no running loop: not served
+                backend.quiet_closed_page_writes()
             self.open_query(pn.state.session_args)
             self.model.param.watch(self._to_url, ["design", "site", "scenario", "method"])
             self._to_url()  # a link copied before any change opens this farm too
