@@ -25,6 +25,7 @@ from wecviz.hydro.interaction import (
     _validate_beta,
     _validate_layout,
     _validate_solver,
+    smallest_gap,
     solve_array,
 )
 from wecviz.hydro.krylov import GMRES_TOL
@@ -72,9 +73,7 @@ def solve_array_on_cluster(
     xa, ya, dist = _validate_layout(radius, x, y)
     _validate_beta(beta)
     method = _validate_solver(solver, tol, xa.size)
-    n = xa.size
-    min_gap = float(np.min(dist[np.triu_indices(n, 1)]) - 2 * radius) if n > 1 else None
-    resolved = resolve_truncation(float(radius), float(draft), w, env, truncation, min_gap)
+    resolved = resolve_truncation(float(radius), float(draft), w, env, truncation, smallest_gap(float(radius), dist))
     if chunks is None:
         chunks = CHUNKS_PER_THREAD * max(1, sum(client.nthreads().values()))
     slices = frequency_chunks(w.size, chunks)

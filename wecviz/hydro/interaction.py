@@ -107,6 +107,13 @@ class HydroCoefficients:
 # --- validation ---------------------------------------------------------------------------
 
 
+def smallest_gap(radius: float, dist: NDArray) -> float | None:
+    """The smallest wall-to-wall gap (m) between bodies of radius ``radius`` with centre distances ``dist``
+    ((n, n), m); None for a single body. It sets the automatic truncation's exchange orders."""
+    n = dist.shape[0]
+    return float(np.min(dist[np.triu_indices(n, 1)]) - 2 * radius) if n > 1 else None
+
+
 def _validate_layout(radius: float, x: ArrayLike, y: ArrayLike) -> tuple[NDArray, NDArray, NDArray]:
     xa = np.atleast_1d(np.asarray(x, dtype=float))
     ya = np.atleast_1d(np.asarray(y, dtype=float))
@@ -184,8 +191,7 @@ def _solve(
     solved = solved or (lambda count: None)
     n = x.size
     iu = np.triu_indices(n, 1)
-    min_gap = float(np.min(dist[iu]) - 2 * radius) if n > 1 else None
-    ops = single_body_operators(radius, draft, omega, env, truncation, min_gap)
+    ops = single_body_operators(radius, draft, omega, env, truncation, smallest_gap(radius, dist))
     mmax, nx = ops.truncation.n_angular, ops.truncation.n_exchange
     nm, nv = 2 * mmax + 1, nx + 1
     kb = nm * nv

@@ -35,7 +35,7 @@ from wecviz.arrays import to_numpy
 from wecviz.conventions import Environment
 from wecviz.hydro.cylinder import resolve_truncation
 from wecviz.hydro.dask_solve import solve_array_on_cluster
-from wecviz.hydro.interaction import HydroCoefficients, solve_array
+from wecviz.hydro.interaction import HydroCoefficients, smallest_gap, solve_array
 from wecviz.hydro.mbe import MBETerms, MSTerms, assemble
 
 Array = Any
@@ -246,12 +246,9 @@ class MSProvider(_SingleLayout):
     def layout_truncation(self, radius: float, draft: float, x: np.ndarray, y: np.ndarray, omega: np.ndarray) -> Any:
         """The truncation solve_array would choose for this layout (smallest gap), made explicit."""
         pos = np.column_stack([np.asarray(x, float), np.asarray(y, float)])
-        n = len(pos)
-        gap = None
-        if n > 1:
-            dist = np.hypot(*(pos[:, None, :] - pos[None, :, :]).transpose(2, 0, 1))
-            gap = float(np.min(dist[np.triu_indices(n, 1)]) - 2 * radius)
-        return resolve_truncation(float(radius), float(draft), omega, self.env, self.truncation, min_gap=gap)
+        dist = np.hypot(*(pos[:, None, :] - pos[None, :, :]).transpose(2, 0, 1))
+        return resolve_truncation(float(radius), float(draft), omega, self.env, self.truncation,
+                                  min_gap=smallest_gap(float(radius), dist))
 
     def isolated(self, radius: float, draft: float, truncation: Any, omega: np.ndarray) -> tuple[np.ndarray, ...]:
         """(A33, B33, F3) of one body, (nw,) each, from the same single-body operators as the layout."""
