@@ -6,7 +6,9 @@ propagating mode and N_int evanescent modes, normalised as in
 waves scattered by body q onto the incident waves of body p; the array system
 ``(I - B T) a_S = rhs`` is solved for every radiation and diffraction right-hand side with one
 dense LU per frequency (the reference) or, for large arrays, by GMRES
-(:mod:`wecviz.hydro.krylov`). Conventions: :mod:`wecviz.conventions`.
+(:mod:`wecviz.hydro.krylov`). For the power of a given design, :func:`solve_array_motion`
+eliminates the bodies' heave inside the system and solves one right-hand side per wave
+direction. Conventions: :mod:`wecviz.conventions`.
 """
 
 from __future__ import annotations
@@ -169,6 +171,23 @@ class _ArraySolution:
     iterations: NDArray | None = None  # (nw,) GMRES products per frequency (iterative solver)
 
 
+def _operators(radius: float, draft: float, x: NDArray, y: NDArray, dist: NDArray, omega: NDArray, betas: NDArray,
+               env: Environment, truncation: Truncation | None) -> tuple[SingleBodyOperators, NDArray, NDArray]:
+    """Single-body operators, diffraction blocks (nw, 2M+1, N_int+1, N_int+1) for orders -M..M and the
+    ambient-wave incident coefficients (nw, nbeta, n, 2M+1) of the propagating mode at each body."""
+    ops = single_body_operators(radius, draft, omega, env, truncation, smallest_gap(radius, dist))
+    mmax = ops.truncation.n_angular
+    orders = np.arange(-mmax, mmax + 1)
+    bdiag = ops.diffraction[:, np.abs(orders)].copy()
+    odd_neg = (orders < 0) & (np.abs(orders) % 2 == 1)
+    bdiag[:, odd_neg, :, 0] *= -1.0
+    ph = np.exp(1j * ops.k0[:, None, None] * (x[None, None, :] * np.cos(betas)[None, :, None]
+                                              + y[None, None, :] * np.sin(betas)[None, :, None]))
+    ang = (1j ** orders)[None, :] * np.exp(-1j * orders[None, :] * betas[:, None])  # (nbeta, m)
+    amb = ops.wave_coefficient[:, None, None, None] * ph[..., None] * ang[None, :, None, :]  # (nw,nb,n,m)
+    return ops, bdiag, amb
+
+
 def _solve(
     radius: float,
     draft: float,
@@ -191,25 +210,12 @@ def _solve(
     solved = solved or (lambda count: None)
     n = x.size
     iu = np.triu_indices(n, 1)
-    ops = single_body_operators(radius, draft, omega, env, truncation, smallest_gap(radius, dist))
+    ops, bdiag, amb = _operators(radius, draft, x, y, dist, omega, betas, env, truncation)
     mmax, nx = ops.truncation.n_angular, ops.truncation.n_exchange
     nm, nv = 2 * mmax + 1, nx + 1
     kb = nm * nv
     nw = omega.size
     orders = np.arange(-mmax, mmax + 1)
-
-    # Diffraction blocks for m = -M..M: (nw, m, n, l)
-    bdiag = ops.diffraction[:, np.abs(orders)].copy()
-    odd_neg = (orders < 0) & (np.abs(orders) % 2 == 1)
-    bdiag[:, odd_neg, :, 0] *= -1.0
-
-    # ambient wave incident coefficients (nw, nbeta, n, m) at (m, 0)
-    k0 = ops.k0
-    ph = np.exp(1j * k0[:, None, None] * (x[None, None, :] * np.cos(betas)[None, :, None]
-                                          + y[None, None, :] * np.sin(betas)[None, :, None]))
-    ang = (1j ** orders)[None, :] * np.exp(-1j * orders[None, :] * betas[:, None])  # (nbeta, m)
-    amb = ops.wave_coefficient[:, None, None, None] * ph[..., None] * ang[None, :, None, :]  # (nw,nb,n,m)
-
     nbeta = betas.size
     if solver == "iterative" and n > 1 and not keep_fields:
         f_all, iterations = iterative_forces(ops, bdiag, amb, x, y, dist, tol, solved=solved)
@@ -345,6 +351,64 @@ def solve_array(
         env=env,
         iterations=sol.iterations,
     )
+
+
+def solve_array_motion(
+    radius: float,
+    draft: float,
+    x: ArrayLike,
+    y: ArrayLike,
+    omega: ArrayLike,
+    beta: float | ArrayLike,
+    mechanical_impedance: ArrayLike,
+    env: Environment = Environment(),
+    truncation: Truncation | None = None,
+    tol: float = GMRES_TOL,
+    progress: Callable[[int, int], object] | None = None,
+) -> NDArray:
+    """Heave amplitudes xi (m per m of wave amplitude, phase at the global origin) of an array of given control.
+
+    The bodies' motion is eliminated inside the multiple-scattering system, so GMRES solves one
+    right-hand side per wave direction instead of n + n_beta (docs/hydrodynamics.md, "Power of
+    a given design"): the same xi as :func:`solve_array` followed by
+    :func:`wecviz.dynamics.solve_motion`, to the GMRES tolerance, at about N^2 cost instead of N^3.
+
+    Args:
+        radius, draft, x, y, omega, beta, env, truncation, tol, progress: as :func:`solve_array`
+            (always the iterative solver; one body is solved exactly).
+        mechanical_impedance: (nw, n) complex Z_mech = -omega^2 M - i omega B_pto + G + K_pto (N/m)
+            of each body without its hydrodynamic added mass and damping
+            (:func:`wecviz.dynamics.heave_impedance` with both zero); finite, with imaginary part
+            -omega B_pto <= 0 (passive PTO).
+
+    Returns:
+        (nw, n) complex when ``beta`` is a float, (nw, nb, n) when it is a 1-D array.
+    """
+    _validate_body(radius, draft, env)
+    w = _validate_omega(omega)
+    xa, ya, dist = _validate_layout(radius, x, y)
+    betas, is_array = _validate_beta(beta)
+    _validate_solver("iterative", tol, xa.size)
+    z_mech = np.asarray(mechanical_impedance, dtype=complex)
+    if z_mech.shape != (w.size, xa.size):
+        raise ValueError(f"mechanical_impedance must have shape (nw, n) = ({w.size}, {xa.size}), got {z_mech.shape}")
+    if not np.all(np.isfinite(z_mech)):
+        raise ValueError("mechanical_impedance must be finite (N/m)")
+    if np.any(z_mech.imag > 0):
+        raise ValueError("mechanical_impedance: the imaginary part -omega B_pto must be <= 0 (B_pto >= 0, N s/m)")
+    counter = FrequencyProgress(progress, w.size)
+    with blas_threads():
+        ops, bdiag, amb = _operators(float(radius), float(draft), xa, ya, dist, w, betas, env, truncation)
+        # u_i = (G . a_I,i) / Z_v,i, Z_v = (i / omega) Z_mech - f_iso, f_iso = i omega A_iso - B_iso (per unit velocity)
+        f_iso = 1j * w * ops.added_mass - ops.radiation_damping
+        response = 1.0 / (1j / w[:, None] * z_mech - f_iso[:, None])
+        if xa.size > 1:
+            force, _ = iterative_forces(ops, bdiag, amb, xa, ya, dist, tol, solved=counter.advance, response=response)
+        else:  # one body: the incident wave is the ambient one
+            force = ops.force[:, None, None, 0] * amb[..., ops.truncation.n_angular]
+            counter.advance(w.size)
+    xi = 1j * response[:, None, :] * force / w[:, None, None]  # xi = i u / omega
+    return xi if is_array else xi[:, 0]
 
 
 # --- free-surface elevation ---------------------------------------------------------------

@@ -300,8 +300,16 @@ def iterative_forces(
     dist: NDArray,
     tol: float = GMRES_TOL,
     solved: Callable[[int], None] | None = None,
+    response: NDArray | None = None,
 ) -> tuple[NDArray, NDArray]:
     """Forces from the incident waves of every diffraction and radiation problem, by GMRES.
+
+    With ``response`` (the bodies move with the waves, docs/hydrodynamics.md, "Power of a given
+    design") only the diffraction problems are solved: each body's heave velocity
+    u_i = response_i (G . a_I,i) is eliminated, so its scattered coefficients are
+    ``a_S = B a_I + R u = B_eff a_I`` with ``B_eff = B + R G^T response_i`` on angular order 0
+    (a rank-one change per body), and the same system ``(I - B_eff T) a_S = B_eff a_amb`` has
+    one right-hand side per direction.
 
     Args:
         ops: single-body operators on the frequency grid.
@@ -310,11 +318,14 @@ def iterative_forces(
         x, y: (n_body,) centres (m), n_body >= 2.  dist: (n_body, n_body) centre distances (m).
         tol: GMRES relative residual per right-hand side.
         solved: optional ``solved(1)`` after each frequency (progress; may raise to stop the solve).
+        response: optional (nw, n_body) complex heave velocity per unit force of the incident
+            waves, 1 / Z_v (m/s per N): the bodies respond and only the directions are solved.
 
     Returns:
         f_all: (nw, nbeta + n_body, n_body) complex: G . a_I at each body, problems in the order
             of :func:`wecviz.hydro.interaction._solve` (directions, then radiating body q;
-            the radiation part excludes the isolated-body force).
+            the radiation part excludes the isolated-body force); with ``response``
+            (nw, nbeta, n_body): G . a_I of the responding bodies, directions only.
         iterations: (nw,) products with the system matrix (preconditioned GMRES steps and
             double-precision residuals, all blocks of right-hand sides).
     """
@@ -322,7 +333,7 @@ def iterative_forces(
     mmax, nx = ops.truncation.n_angular, ops.truncation.n_exchange
     nm, nv = 2 * mmax + 1, nx + 1
     nw, nbeta = amb.shape[0], amb.shape[1]
-    n_rhs = nbeta + n_body
+    n_rhs = nbeta + (n_body if response is None else 0)
     f_all = np.empty((nw, n_rhs, n_body), dtype=complex)
     iterations = np.zeros(nw, dtype=int)
 
@@ -330,31 +341,45 @@ def iterative_forces(
         bd = bdiag[w]  # (m, n, l)
         exch = _exchange(ops, w, bd, x, y, dist)
 
-        def b_times(coeff: NDArray, blocks: NDArray = bd) -> NDArray:  # (nv, n_body, nm, r) -> same: B per order
+        # responding bodies: (R, G, response) of the rank-one term R G^T response_i of B_eff (order 0)
+        body = None if response is None else (ops.radiation[w, :nv], ops.force[w], response[w])
+
+        def b_times(coeff: NDArray, blocks: NDArray = bd, body: tuple | None = body) -> NDArray:
+            """(nv, n_body, nm, r) -> same: B (B_eff with ``body``) per order."""
             r = coeff.shape[-1]
             by_order = coeff.transpose(2, 0, 1, 3).reshape(nm, nv, n_body * r)
-            out = np.matmul(blocks, by_order).reshape(nm, nv, n_body, r)
-            return out.transpose(1, 2, 0, 3)
+            out = np.matmul(blocks, by_order).reshape(nm, nv, n_body, r).transpose(1, 2, 0, 3)
+            if body is not None:  # radiated wave of the velocity u_i = response_i (G . a_I,i)
+                rad, force, resp = body
+                out[:, :, mmax] += rad[:, None, None] * (resp[:, None] * np.tensordot(force, coeff[:, :, mmax], 1))
+            return out
 
-        def coupling_with(t: _Exchange, blocks: NDArray, seen: dict | None = None) -> Callable[[NDArray], NDArray]:
+        def coupling_with(t: _Exchange, blocks: NDArray, body: tuple | None,
+                          seen: dict | None = None) -> Callable[[NDArray], NDArray]:
             def coupling(rows: NDArray) -> NDArray:  # B T on rows flattened as (nv, n_body, nm)
                 vec = rows.T
                 r = vec.shape[-1]
                 incident = t.apply(vec.reshape(nv, n_body * nm, r)).reshape(nv, n_body, nm, r)
                 if seen is not None:  # the last T a, for the forces when a is the returned solution
                     seen["rows"], seen["incident"] = rows, incident
-                return b_times(incident, blocks).reshape(vec.shape).T
+                return b_times(incident, blocks, body).reshape(vec.shape).T
             return coupling
 
         seen: dict = {}
-        coupling = coupling_with(exch, bd, seen)  # K = B T, double precision
+        coupling = coupling_with(exch, bd, body, seen)  # K = B T, double precision
         exch32 = exch.single()
         bd32 = bd.astype(np.complex64)
-        coupling_rest = coupling_with(exch32.evanescent(), bd32)  # K - K_0 = B T_ev, what M leaves
+        body32 = None if body is None else tuple(v.astype(np.complex64) for v in body)
+        coupling_rest = coupling_with(exch32.evanescent(), bd32, body32)  # K - K_0 = B T_ev, what M leaves
         prop32 = exch32.modes[0]
-        lu = linalg.lu_factor(np.eye(prop32.shape[0], dtype=np.complex64)
-                              - np.tile(bd32[:, 0, 0], n_body)[:, None] * prop32, check_finite=False)
-        b_e0 = bd32[:, 1:, 0].T[:, None, :, None]  # (nv-1, 1, nm, 1): response of mode n to mode 0
+        b_00 = np.tile(bd32[:, 0, 0], (n_body, 1))  # (n_body, nm): response of mode 0 to mode 0
+        b_e0 = np.tile(bd32[:, 1:, 0].T[:, None, :, None], (1, n_body, 1, 1))  # (nv-1, n_body, nm, 1): mode n to 0
+        if body32 is not None:
+            rad, force, resp = body32
+            b_00[:, mmax] += rad[0] * force[0] * resp
+            b_e0[:, :, mmax, 0] += rad[1:, None] * force[0] * resp[None, :]
+        lu = linalg.lu_factor(np.eye(prop32.shape[0], dtype=np.complex64) - b_00.reshape(-1, 1) * prop32,
+                              check_finite=False)
 
         def propagating_inverse(rows: NDArray) -> NDArray:  # M^-1 = (I - B P_0 T_0)^-1 on rows (nv, n_body, nm)
             vec = rows.T
@@ -369,7 +394,8 @@ def iterative_forces(
         rhs = np.zeros((nv, n_body, nm, n_rhs), dtype=complex)
         rhs[0, :, :, :nbeta] = np.moveaxis(amb[w], 0, -1)  # ambient incident waves, B applied below
         rhs[:, :, :, :nbeta] = b_times(rhs[:, :, :, :nbeta])
-        rhs[:, np.arange(n_body), mmax, nbeta + np.arange(n_body)] = ops.radiation[w, :nv][:, None]
+        if response is None:
+            rhs[:, np.arange(n_body), mmax, nbeta + np.arange(n_body)] = ops.radiation[w, :nv][:, None]
         rhs = rhs.reshape(nv * n_body * nm, n_rhs)
         incident = np.empty((nv, n_body, n_rhs), dtype=complex)  # (T a_S) at order 0 of every body
         per_block = max(1, BASIS_BYTES // (8 * (GMRES_RESTART + 1) * rhs.shape[0]))  # complex64 basis
