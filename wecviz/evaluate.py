@@ -35,11 +35,18 @@ from wecviz.arrays import array_namespace, as_array, to_numpy
 from wecviz.bookkeeping import PHYSICAL, Bookkeeping, BookkeptClimate, bookkept_objective, get_bookkeeping
 from wecviz.conventions import HOURS_PER_YEAR, Environment, convention_attrs, default_omega
 from wecviz.design import PAPER_BOUNDS, DesignBounds, FarmDesign, Violation
-from wecviz.dynamics import absorbed_power, body_mass, hydrostatic_stiffness, isolated_motion, solve_motion
+from wecviz.dynamics import (
+    absorbed_power,
+    body_mass,
+    heave_impedance,
+    hydrostatic_stiffness,
+    isolated_motion,
+    solve_motion,
+)
 from wecviz.files import atomic_path
 from wecviz.hydro.interaction import wave_field
 from wecviz.hydro.mbe import POPULATION_CHUNK_BYTES, population_chunk
-from wecviz.hydro.providers import BatchCoefficients, HydroProvider, Progress, get_provider
+from wecviz.hydro.providers import BatchCoefficients, HydroProvider, MSProvider, Progress, get_provider, overlapping
 from wecviz.metrics import (
     Efficiencies,
     annual_energy_mwh,
@@ -349,19 +356,57 @@ def population_metrics(coeffs: BatchCoefficients, radius: Array, draft: Array, p
                        detail: bool = True) -> dict[str, Array]:
     """Every metric of P designs from their coefficients (numpy or torch, same namespace out).
 
+    Solves the coupled and the isolated motions (:mod:`wecviz.dynamics`), then :func:`motion_metrics`.
+
     Args:
         coeffs: batched coefficients (P designs, n devices) on ``climate.omega``.
         radius, draft: (P,) m.  pto_damping, pto_stiffness: (P, n) N s/m, N/m.
         climate: the discretised climate (or the regular-wave pseudo-climate).
         efficiencies: power-chain efficiencies.  env: fluid (mass and hydrostatics).
         power_limit_w: optional per-device limit on each sea state's mean absorbed power (W).
+        detail: as :func:`motion_metrics`.
+
+    The relative heave takes the incident wave at each device centre from
+    ``coeffs.incident_elevation`` (attached by :meth:`FarmEvaluator.hydrodynamics`).
+
+    Returns:
+        the dict of :func:`motion_metrics`.
+    """
+    A, B, F = coeffs.added_mass, coeffs.radiation_damping, coeffs.excitation_force
+    if coeffs.incident_elevation is None:
+        raise ValueError("coeffs: incident_elevation is missing (the relative heave needs the incident wave at "
+                         "the bodies); build the coefficients with FarmEvaluator.hydrodynamics or "
+                         "BatchCoefficients.with_incident_elevation")
+    xp = array_namespace(A, F, radius, draft, pto_damping, pto_stiffness)
+    radius, draft = as_array(xp, radius), as_array(xp, draft)
+    bpto, kpto = as_array(xp, pto_damping), as_array(xp, pto_stiffness)
+    M = body_mass(radius, draft, env)
+    G = hydrostatic_stiffness(radius, env)
+    xi = solve_motion(climate.omega, M, G, A, B, F, bpto, kpto)
+    xi_iso = isolated_motion(climate.omega, M, G, coeffs.isolated_added_mass, coeffs.isolated_damping,
+                             coeffs.isolated_force, bpto, kpto)
+    return motion_metrics(xi, xi_iso, coeffs.incident_elevation, radius, draft, bpto, climate, efficiencies,
+                          power_limit_w, detail)
+
+
+def motion_metrics(xi: Array, isolated_xi: Array, incident_elevation: Array, radius: Array, draft: Array,
+                   pto_damping: Array, climate: ClimateGrid, efficiencies: Efficiencies = Efficiencies(),
+                   power_limit_w: float | None = None, detail: bool = True) -> dict[str, Array]:
+    """Every metric of P designs from their heave motions (numpy or torch, same namespace out).
+
+    Args:
+        xi: (P, nw, n) complex heave amplitudes of the coupled farm (m per m of wave amplitude) on
+            ``climate.omega``.  isolated_xi: (P, nw, n) those of each device alone (q-factor).
+        incident_elevation: (P, nw, n) complex unit-amplitude incident wave at each device centre
+            (:func:`wecviz.waves.incident_elevation`, same phase reference as ``xi``).
+        radius, draft: (P,) m.  pto_damping: (P, n) N s/m.
+        climate, efficiencies, power_limit_w: as :func:`population_metrics`.
         detail: also return the per-sea-state arrays ``sea_state_power_w``, ``significant_heave_m``
             and ``significant_relative_heave_m``. Without them (the GA's hot path) the yearly means
             use the yearly weights directly when there is no power limit (the same sums,
             reassociated) and the worst heave is taken over the counted sea states only.
 
-    The relative heave is xi - eta_I with eta_I the incident wave at each device centre
-    (``coeffs.incident_elevation``, attached by :meth:`FarmEvaluator.hydrodynamics`); the PTO
+    The relative heave is xi - eta_I with eta_I the incident wave at each device centre; the PTO
     stroke is that of a heave PTO against a fixed (sea-bed) reference, i.e. the heave itself.
 
     Returns:
@@ -376,22 +421,11 @@ def population_metrics(coeffs: BatchCoefficients, radius: Array, draft: Array, p
         ``power_spectrum_w`` (P, nw, n) (lifetime power density per frequency bin, before any limit).
     """
     omega = climate.omega
-    A, B, F = coeffs.added_mass, coeffs.radiation_damping, coeffs.excitation_force
-    if coeffs.incident_elevation is None:
-        raise ValueError("coeffs: incident_elevation is missing (the relative heave needs the incident wave at "
-                         "the bodies); build the coefficients with FarmEvaluator.hydrodynamics or "
-                         "BatchCoefficients.with_incident_elevation")
-    xp = array_namespace(A, F, radius, draft, pto_damping, pto_stiffness)
-    radius, draft = as_array(xp, radius), as_array(xp, draft)
-    bpto, kpto = as_array(xp, pto_damping), as_array(xp, pto_stiffness)
+    xp = array_namespace(xi, isolated_xi, radius, draft, pto_damping)
+    radius, draft, bpto = as_array(xp, radius), as_array(xp, draft), as_array(xp, pto_damping)
     n = bpto.shape[-1]
-    M = body_mass(radius, draft, env)
-    G = hydrostatic_stiffness(radius, env)
-    xi = solve_motion(omega, M, G, A, B, F, bpto, kpto)
     p_unit = absorbed_power(omega, bpto, xi)
-    xi_iso = isolated_motion(omega, M, G, coeffs.isolated_added_mass, coeffs.isolated_damping,
-                             coeffs.isolated_force, bpto, kpto)
-    p_unit_iso = absorbed_power(omega, bpto, xi_iso)
+    p_unit_iso = absorbed_power(omega, bpto, isolated_xi)
 
     W = climate.spectral_weights
     prob = climate.probability
@@ -419,7 +453,7 @@ def population_metrics(coeffs: BatchCoefficients, radius: Array, draft: Array, p
         return None, xp.amax(significant_heave(motion, climate.heave_weights), -2)
 
     heave, device_heave = worst_motion(xi)
-    relative, device_relative = worst_motion(xi - as_array(xp, coeffs.incident_elevation))
+    relative, device_relative = worst_motion(xi - as_array(xp, incident_elevation))
     farm_by_year = xp.sum(device_by_year, -1)
     details = {"sea_state_power_w": per_state, "significant_heave_m": heave,
                "significant_relative_heave_m": relative} if detail else {}
@@ -447,6 +481,12 @@ def population_metrics(coeffs: BatchCoefficients, radius: Array, draft: Array, p
 
 
 # ----------------------------------------------------------------------------- the evaluator
+MOTION_MIN_BODIES: int = 20
+"""``method="ms"`` evaluates one design of this many devices or more by the motion path
+(:meth:`wecviz.hydro.providers.MSProvider.motion`: one GMRES right-hand side per frequency) instead of
+coefficients + dynamics: measured 2x faster at N = 20 and 4x at N = 40, equal at N = 10 (docs/benchmarks.md)."""
+
+
 class FarmEvaluator:
     """Evaluate farm designs at a site with one hydrodynamics provider.
 
@@ -626,13 +666,17 @@ class FarmEvaluator:
         bpto = np.array([d.pto_damping for d in designs])
         kpto = np.array([d.pto_stiffness for d in designs])
         beta = np.array([d.beta for d in designs])
-        coeffs = self.hydrodynamics(radius, draft, x, y, beta if np.any(beta != beta[0]) else float(beta[0]),
-                                    omega, progress).as_double()  # reported numbers: double precision throughout
-        core = {k: to_numpy(v) for k, v in population_metrics(coeffs, radius, draft, bpto, kpto, climate,
-                                                             self.efficiencies, self.env,
-                                                             self.power_limit_w).items()}
-        pop = self.metrics_from_coefficients(coeffs, radius, draft, bpto, kpto, climate) if coeffs.members else None
-        booked = {} if climate.regular else self._booked(coeffs, radius, draft, bpto, kpto)
+        if self._by_motion(designs, climate):
+            core = self._motion_metrics(designs[0], climate, omega, progress)
+            pop, booked = None, {}
+        else:
+            coeffs = self.hydrodynamics(radius, draft, x, y, beta if np.any(beta != beta[0]) else float(beta[0]),
+                                        omega, progress).as_double()  # reported numbers: double precision throughout
+            core = {k: to_numpy(v) for k, v in population_metrics(coeffs, radius, draft, bpto, kpto, climate,
+                                                                 self.efficiencies, self.env,
+                                                                 self.power_limit_w).items()}
+            pop = self.metrics_from_coefficients(coeffs, radius, draft, bpto, kpto, climate) if coeffs.members else None
+            booked = {} if climate.regular else self._booked(coeffs, radius, draft, bpto, kpto)
         regular = climate.regular
         settings = {"efficiency": self.efficiencies.total, "power_limit_w": self.power_limit_w,
                     "regular_omega": float(omega[0]) if regular else None}
@@ -656,6 +700,31 @@ class FarmEvaluator:
                                    climate=climate.label, n_devices=design.n, violations=design.violations(self.bounds),
                                    design=design, **values))
         return out
+
+    def _by_motion(self, designs: list[FarmDesign], climate: ClimateGrid) -> bool:
+        """Whether these designs take the motion path: one design of at least :data:`MOTION_MIN_BODIES` devices,
+        no overlap, the local ``ms`` provider, and no bookkeeping that needs the coefficients."""
+        design = designs[0]
+        return (len(designs) == 1 and design.n >= MOTION_MIN_BODIES and isinstance(self.provider, MSProvider)
+                and self.provider.client is None and (climate.regular or self.bookkept_climate is None)
+                and not overlapping(np.array([design.radius]), np.array([design.x]), np.array([design.y]))[0])
+
+    def _motion_metrics(self, design: FarmDesign, climate: ClimateGrid, omega: np.ndarray,
+                        progress: Progress | None) -> dict[str, np.ndarray]:
+        """:func:`motion_metrics` of one design from its MS heave (:meth:`MSProvider.motion`), as a population of one."""
+        radius, draft = np.array([design.radius]), np.array([design.draft])
+        x, y = np.array([design.x], dtype=float), np.array([design.y], dtype=float)
+        bpto, kpto = np.array([design.pto_damping], dtype=float), np.array([design.pto_stiffness], dtype=float)
+        M, G = body_mass(radius, draft, self.env), hydrostatic_stiffness(radius, self.env)
+        z_mech = heave_impedance(omega[:, None], M, G, 0.0, 0.0, bpto, kpto)  # (nw, n): no hydrodynamic terms
+        provider: MSProvider = self.provider  # type: ignore[assignment]
+        xi = provider.motion(design.radius, design.draft, x[0], y[0], omega, design.beta, z_mech, progress)
+        iso = provider.isolated(design.radius, design.draft,
+                                provider.layout_truncation(design.radius, design.draft, x[0], y[0], omega), omega)
+        xi_iso = isolated_motion(omega, M, G, *(term[None] for term in iso), bpto, kpto)
+        eta = incident_elevation(omega, x, y, design.beta, self.env.depth, self.env.g)
+        return motion_metrics(xi[None], xi_iso, eta, radius, draft, bpto, climate, self.efficiencies,
+                              self.power_limit_w)
 
     def evaluate_designs(self, designs: list[FarmDesign]) -> list[FarmMetrics]:
         """Many designs, batched per device count (one provider call and one solve per group)."""
@@ -715,6 +784,7 @@ class FarmEvaluator:
         return height.reshape(-1, n, n_points).max(axis=(0, 2))
 
 
-__all__ = ["ADAPTIVE_NODES", "ClimateGrid", "FarmEvaluator", "FarmMetrics", "PopulationMetrics", "adaptive_omega",
-           "batch_to_xarray", "json_value", "metrics_dataset", "population_metrics", "write_netcdf"]
+__all__ = ["ADAPTIVE_NODES", "MOTION_MIN_BODIES", "ClimateGrid", "FarmEvaluator", "FarmMetrics", "PopulationMetrics",
+           "adaptive_omega", "batch_to_xarray", "json_value", "metrics_dataset", "motion_metrics", "population_metrics",
+           "write_netcdf"]
 

@@ -35,7 +35,7 @@ from wecviz.arrays import to_numpy
 from wecviz.conventions import Environment
 from wecviz.hydro.cylinder import resolve_truncation
 from wecviz.hydro.dask_solve import solve_array_on_cluster
-from wecviz.hydro.interaction import HydroCoefficients, smallest_gap, solve_array
+from wecviz.hydro.interaction import HydroCoefficients, smallest_gap, solve_array, solve_array_motion
 from wecviz.hydro.mbe import MBETerms, MSTerms, assemble
 
 Array = Any
@@ -216,31 +216,56 @@ class MSProvider(_SingleLayout):
         self.truncation = truncation
         self.cache_size = cache_size
         self.client = client
-        self._cache: OrderedDict[tuple, tuple[np.ndarray, np.ndarray, np.ndarray]] = OrderedDict()
+        self._cache: OrderedDict[tuple, Any] = OrderedDict()  # layouts' (A, B, F) and designs' motions
         self._isolated: dict[tuple, tuple[np.ndarray, ...]] = {}
         self.solves = 0
 
     def layout(self, radius: float, draft: float, x: np.ndarray, y: np.ndarray, omega: np.ndarray,
                beta: float, progress: Progress | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(A, B, F) of one layout, (nw, n, n), (nw, n, n), (nw, n); cached (a hit reports all frequencies done)."""
-        key = (float(radius), float(draft), np.asarray(x, float).tobytes(), np.asarray(y, float).tobytes(),
-               float(beta), np.asarray(omega, float).tobytes())
-        hit = self._cache.get(key)
-        if hit is None:
+        def solve() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
             args = (float(radius), float(draft), x, y, omega)
             kwargs = {"beta": float(beta), "env": self.env, "progress": progress,
                       "truncation": self.layout_truncation(radius, draft, x, y, omega)}
             hc = solve_array(*args, **kwargs) if self.client is None else solve_array_on_cluster(self.client, *args,
                                                                                                   **kwargs)
             self.solves += 1
-            hit = (np.asarray(hc.added_mass), np.asarray(hc.radiation_damping), np.asarray(hc.excitation_force))
+            return np.asarray(hc.added_mass), np.asarray(hc.radiation_damping), np.asarray(hc.excitation_force)
+
+        key = (float(radius), float(draft), np.asarray(x, float).tobytes(), np.asarray(y, float).tobytes(),
+               float(beta), np.asarray(omega, float).tobytes())
+        return self._cached(key, solve, progress, len(omega))
+
+    def motion(self, radius: float, draft: float, x: np.ndarray, y: np.ndarray, omega: np.ndarray, beta: float,
+               mechanical_impedance: np.ndarray, progress: Progress | None = None) -> np.ndarray:
+        """Heave amplitudes xi (nw, n) of one layout with given bodies and control (m per m, phase at the origin).
+
+        :func:`wecviz.hydro.interaction.solve_array_motion` (one GMRES right-hand side per frequency)
+        with the layout's truncation; ``mechanical_impedance`` (nw, n) complex N/m as there. Solved
+        locally (also with a ``client``); cached with the layouts (a hit reports all frequencies done).
+        """
+        z_mech = np.asarray(mechanical_impedance, dtype=complex)
+
+        def solve() -> np.ndarray:
+            return solve_array_motion(float(radius), float(draft), x, y, omega, float(beta), z_mech, env=self.env,
+                                      truncation=self.layout_truncation(radius, draft, x, y, omega), progress=progress)
+
+        key = ("motion", float(radius), float(draft), np.asarray(x, float).tobytes(), np.asarray(y, float).tobytes(),
+               float(beta), np.asarray(omega, float).tobytes(), z_mech.tobytes())
+        return self._cached(key, solve, progress, len(omega))
+
+    def _cached(self, key: tuple, solve: Callable[[], Any], progress: Progress | None, n_omega: int) -> Any:
+        """``solve()`` once per key (the ``cache_size`` most recent kept); a hit reports all frequencies done."""
+        hit = self._cache.get(key)
+        if hit is None:
+            hit = solve()
             self._cache[key] = hit
             while len(self._cache) > self.cache_size:
                 self._cache.popitem(last=False)
         else:
             self._cache.move_to_end(key)
             if progress is not None:
-                progress(len(omega), len(omega))
+                progress(n_omega, n_omega)
         return hit
 
     def layout_truncation(self, radius: float, draft: float, x: np.ndarray, y: np.ndarray, omega: np.ndarray) -> Any:
