@@ -195,10 +195,12 @@ def test_scaling_benchmark_rows():
     x, y = grid_layout(5, PITCH)
     assert np.allclose(x, [0, 20, 40, 0, 20]) and np.allclose(y, [0, 0, 0, 20, 20])
     seen = []
-    rows, _ = cost_benchmark(ns=(2, 3, 4), n_omega=2, dense_max=3, paths=("direct", "iterative"),
+    rows, _ = cost_benchmark(ns=(2, 3, 4), n_omega=2, dense_max=3, paths=("direct", "iterative", "motion"),
                              progress=seen.append)
     assert seen == rows and all(set(r) == {"name", "value", "unit", "note"} for r in rows)
     names = {r["name"]: r["value"] for r in rows}
     assert names["iterative vs dense, N = 3: max deviation"] < 1e-3
+    assert 0 < names["motion vs dense, N = 3: max deviation"] < 1e-3
+    assert 0 < names["motion vs GMRES, N = 4: max deviation"] < 1e-3
     assert "MS direct, N = 4, 2 omega: wall" not in names and "MS direct, N = 4: extrapolated wall" in names
     assert np.isfinite(names["MS iterative: fitted exponent p (CPU = c N^p)"])

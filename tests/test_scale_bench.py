@@ -11,11 +11,12 @@ from wecviz.bench.scaling import PATHS, bench_scaling, cost_table
 def test_quick_run_times_every_path_and_fits_exponents():
     rows = bench_scaling(quick=True)["rows"]
     values = {r["name"]: r["value"] for r in rows}
-    for label in ("MS direct", "MS iterative", "ms-mbe", "sm-mbe"):
+    for label in ("MS direct", "MS iterative", "MS motion", "ms-mbe", "sm-mbe"):
         assert np.isfinite(values[f"{label}: fitted exponent p (CPU = c N^p)"]), label
         assert values[f"{label}, N = 3, 2 omega: CPU"] >= 0.0
     assert values["ms-mbe vs dense, N = 3: max deviation"] < 0.5  # the MBE misses 3-body terms only
     assert values["iterative vs dense, N = 3: max deviation"] < 1e-3
+    assert values["motion vs dense, N = 3: max deviation"] < 1e-3
     assert "MS direct, N = 4, 2 omega: wall" not in values and "MS direct, N = 4: extrapolated CPU" in values
 
 
