@@ -6,7 +6,8 @@ coupled equation of motion (one batched complex LU per design and frequency,
 :mod:`wecviz.dynamics`) -> absorbed power and heave per frequency -> sea-state
 means, power limit, per-year and lifetime means, efficiencies, p_v, q-factor,
 worst significant heave, relative heave (to the incident wave at the device) / draft and
-PTO stroke (:mod:`wecviz.metrics`).
+PTO stroke (:mod:`wecviz.metrics`). The metrics start from the heave (:func:`motion_metrics`), so
+``ms`` can give one large farm's heave directly (:data:`MOTION_MIN_BODIES`), without its coefficients.
 
 A single design is a population of one through the same code, so batched and
 single results agree to round-off. The core (:func:`population_metrics`) runs
@@ -484,7 +485,8 @@ def motion_metrics(xi: Array, isolated_xi: Array, incident_elevation: Array, rad
 MOTION_MIN_BODIES: int = 20
 """``method="ms"`` evaluates one design of this many devices or more by the motion path
 (:meth:`wecviz.hydro.providers.MSProvider.motion`: one GMRES right-hand side per frequency) instead of
-coefficients + dynamics: measured 2x faster at N = 20 and 4x at N = 40, equal at N = 10 (docs/benchmarks.md)."""
+coefficients + dynamics: 2.3x faster at N = 20, 3.6x at N = 40, 5.4x at N = 100, no faster at N = 10
+(docs/benchmarks.md, "MS cost versus N"). Smaller farms keep the coefficients (and their cache across controls)."""
 
 
 class FarmEvaluator:
@@ -493,7 +495,9 @@ class FarmEvaluator:
     Args:
         site: a :class:`wecviz.sites.SiteClimate` (or a :class:`ClimateGrid`), or None for
             regular-wave use only.
-        method: ``"ms"``, ``"ms-mbe"`` or ``"sm-mbe"`` (ignored when ``provider`` is given).
+        method: ``"ms"``, ``"ms-mbe"`` or ``"sm-mbe"`` (ignored when ``provider`` is given). With ``"ms"``,
+            one design of :data:`MOTION_MIN_BODIES` devices or more is solved for its heave directly
+            (:meth:`~wecviz.hydro.providers.MSProvider.motion`), without the coefficients.
         omega: frequency grid (rad/s), default 200 points in [0.3, 2.0]; ``"adaptive"``:
             :func:`adaptive_omega` of the site (fewer nodes, placed by its lifetime weights).
         efficiencies: power-chain efficiencies (paper: 0.8, 0.95, 0.98).

@@ -3,7 +3,8 @@
 * :mod:`wecviz.hydro.cylinder`: isolated body by eigenfunction matching
   (:func:`isolated_coefficients`, :func:`single_body_operators`, :class:`Truncation`).
 * :mod:`wecviz.hydro.interaction`: exact multiple scattering (:func:`solve_array`,
-  :class:`HydroCoefficients`, :func:`wave_field`).
+  :class:`HydroCoefficients`, :func:`wave_field`; :func:`solve_array_motion`: the heave of a
+  given design with one GMRES right-hand side per direction).
 
 Conventions: :mod:`wecviz.conventions` (Capytaine's). Method, truncation rule and
 accuracy: docs/hydrodynamics.md.
@@ -17,7 +18,7 @@ from wecviz.hydro.cylinder import (
     resolve_truncation,
     single_body_operators,
 )
-from wecviz.hydro.interaction import HydroCoefficients, solve_array, wave_field
+from wecviz.hydro.interaction import HydroCoefficients, solve_array, solve_array_motion, wave_field
 
 __all__ = [
     "HydroCoefficients",
@@ -28,5 +29,6 @@ __all__ = [
     "resolve_truncation",
     "single_body_operators",
     "solve_array",
+    "solve_array_motion",
     "wave_field",
 ]
