@@ -3,13 +3,15 @@ dense coefficients + dynamics, and its use by FarmEvaluator(method="ms")."""
 
 import numpy as np
 import pytest
+from scipy.special import hankel1
 from test_hydro_scaling import OMEGA, random_farm
 
 from wecviz import evaluate
+from wecviz.conventions import Environment
 from wecviz.design import FarmDesign
 from wecviz.dynamics import body_mass, heave_impedance, hydrostatic_stiffness, isolated_motion, solve_motion
 from wecviz.evaluate import FarmEvaluator
-from wecviz.hydro.interaction import solve_array, solve_array_motion
+from wecviz.hydro.interaction import _solve, _validate_layout, solve_array, solve_array_motion
 from wecviz.hydro.providers import MSProvider
 from wecviz.sites import load_site
 
@@ -67,6 +69,46 @@ def test_one_body_is_the_isolated_motion():
     iso = isolated_motion(OMEGA, body_mass(radius, draft), hydrostatic_stiffness(radius), one.added_mass[:, 0, 0],
                           one.radiation_damping[:, 0, 0], one.excitation_force[:, 0], bpto, kpto)
     np.testing.assert_allclose(xi, iso, rtol=1e-12)
+
+
+def power_from_the_incident_wave(radius, draft, x, y, omega, beta, xi):
+    """(nw,) W/m^2 taken from a unit incident wave by the farm heaving with xi, from the far field.
+
+    Outgoing propagating coefficients a_S = a_S,diffraction + sum_q u_q a_S,radiation(q) (dense fields,
+    basis H_|m|(k r)/H_|m|(k a) e^{i m theta} Z_0, int Z_0^2 dz = h) give the Kochin function
+    H(theta) = sum_p,m a_pm (-i)^|m| / H_|m|(k a) e^{i m theta} e^{-i k (x_p cos theta + y_p sin theta)};
+    the energy flux through a large circle (Wronskian of J_m, Y_m) is
+    P = -2 omega rho h [(1/2 pi) int |H|^2 dtheta + Re(conj(alpha) H(beta))], alpha the plane wave's coefficient.
+    """
+    env = Environment()
+    xa, ya, dist = _validate_layout(radius, x, y)
+    sol = _solve(radius, draft, xa, ya, dist, omega, np.array([beta]), env, None, keep_fields=True)
+    m = np.arange(-sol.ops.truncation.n_angular, sol.ops.truncation.n_angular + 1)
+    u = -1j * omega[:, None] * xi
+    a = sol.a_scat_diff[:, 0, :, :, 0] + np.einsum("wq,wqpm->wpm", u, sol.a_scat_rad[:, :, :, :, 0])  # (nw, n, m)
+    theta = np.append(np.linspace(0.0, 2 * np.pi, 1024, endpoint=False), beta)
+    power = []
+    for w, k in enumerate(sol.ops.k0):
+        c = a[w] * (-1j) ** np.abs(m) / hankel1(np.abs(m), k * radius)
+        kochin = np.einsum("pm,mt,pt->t", c, np.exp(1j * np.outer(m, theta)),
+                           np.exp(-1j * k * (np.outer(xa, np.cos(theta)) + np.outer(ya, np.sin(theta)))))
+        flux = np.mean(np.abs(kochin[:-1]) ** 2) + np.real(np.conj(sol.ops.wave_coefficient[w]) * kochin[-1])
+        power.append(-2.0 * omega[w] * env.rho * env.depth * flux)
+    return np.array(power)
+
+
+@pytest.mark.parametrize("n, seed", [(3, 9), (8, 10)])
+def test_absorbed_power_is_the_power_taken_from_the_incident_wave(n, seed):
+    rng = np.random.default_rng(seed)
+    radius, draft, beta = 2.5, 1.2, rng.uniform(-np.pi, np.pi)
+    x, y = random_farm(n, radius, rng)
+    bpto, kpto = rng.uniform(1e4, 8e4, n), rng.uniform(0.0, 2e4, n)
+    xi = solve_array_motion(radius, draft, x, y, OMEGA, beta, mechanical(OMEGA, radius, draft, bpto, kpto))
+    absorbed = (0.5 * OMEGA[:, None] ** 2 * bpto * np.abs(xi) ** 2).sum(axis=1)
+    np.testing.assert_allclose(power_from_the_incident_wave(radius, draft, x, y, OMEGA, beta, xi), absorbed, rtol=1e-4)
+    lossless = solve_array_motion(radius, draft, x, y, OMEGA, beta, mechanical(OMEGA, radius, draft, 0 * bpto, kpto))
+    taken = power_from_the_incident_wave(radius, draft, x, y, OMEGA, beta, lossless)
+    assert np.max(np.abs(taken)) < 1e-6 * np.max(absorbed)  # without PTO damping the farm takes nothing
 
 
 def test_held_bodies_do_not_move_and_free_ones_do():
