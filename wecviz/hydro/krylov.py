@@ -26,6 +26,10 @@ products and basis: half the memory traffic) and are refined in double precision
 (:func:`refined_gmres`: residuals, tolerance and the returned solution are complex128). The
 forces take ``T a_S`` from the last double-precision residual, that of the returned solution.
 Frequencies run on worker threads (:func:`wecviz.hydro._threads.parallel_map`).
+
+For the motion of a given design (``iterative_forces(..., response=...)``) the bodies' heave is
+eliminated into a rank-one change of B on angular order 0 per body, and only the wave directions
+are solved: one right-hand side per direction instead of n_body + n_beta.
 """
 
 from __future__ import annotations
