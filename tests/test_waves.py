@@ -10,6 +10,7 @@ from wecviz.waves import (
     evanescent_wavenumbers,
     frequency_weights,
     group_velocity,
+    incident_elevation,
     jonswap_spectrum,
     wavenumber,
 )
@@ -79,3 +80,26 @@ def test_energy_period_of_a_pierson_moskowitz_sea_is_the_closed_form():
 def test_energy_period_rejects_bad_input(omega, weights, field):
     with pytest.raises(ValueError, match=field):
         energy_period(np.array(omega), np.array(weights))
+
+
+def test_a_cached_grid_gives_the_solved_wavenumbers_and_cannot_be_corrupted():
+    omega = np.linspace(0.3, 2.0, 37)
+    first = wavenumber(omega, 50.0)
+    np.testing.assert_allclose(first, wavenumber(omega[:, None], 50.0)[:, 0], rtol=1e-14)  # 2-D: not cached
+    first[:] = -1.0  # the caller owns its copy: the cache keeps the solved roots
+    again = wavenumber(omega, 50.0)
+    assert np.all(again > 0)
+    np.testing.assert_allclose(G * again * np.tanh(50.0 * again), omega**2, rtol=1e-12)
+
+
+def test_single_precision_incident_wave_matches_double_to_1e_6():
+    rng = np.random.default_rng(3)
+    x, y = rng.uniform(-150, 150, (7, 5)), rng.uniform(-150, 150, (7, 5))
+    omega = np.linspace(0.3, 2.0, 40)
+    double = incident_elevation(omega, x, y, 0.4, 50.0)
+    single = incident_elevation(omega, x, y, 0.4, 50.0, dtype=np.complex64)
+    assert double.dtype == np.complex128 and single.dtype == np.complex64
+    k = wavenumber(omega, 50.0)
+    np.testing.assert_allclose(double, np.exp(1j * k[:, None] * (x * np.cos(0.4) + y * np.sin(0.4))[:, None, :]),
+                               rtol=0, atol=1e-12)
+    np.testing.assert_allclose(single, double, rtol=0, atol=1e-6)

@@ -510,10 +510,14 @@ class FarmEvaluator:
         """Batched coefficients of P layouts from the provider, with the incident wave at the bodies.
 
         ``progress(done, total)``: frequencies solved, passed to the provider (:class:`HydroProvider`).
+        A provider that attaches the incident wave itself (the MBE providers: they need it for the
+        phase of F) in this evaluator's environment is trusted with it.
         """
         omega = self.omega if omega is None else omega
         beta = self.beta if beta is None else beta
         coeffs = self.provider.batch(radius, draft, x, y, omega, beta, progress=progress)
+        if coeffs.incident_elevation is not None and getattr(self.provider, "env", None) == self.env:
+            return coeffs
         if array_namespace(x, y) is np:
             x, y = np.atleast_2d(np.asarray(x, dtype=float)), np.atleast_2d(np.asarray(y, dtype=float))
         return coeffs.with_incident_elevation(incident_elevation(omega, x, y, beta, self.env.depth, self.env.g))

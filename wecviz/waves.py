@@ -14,6 +14,7 @@ converge raises instead of returning an inaccurate root.
 
 from __future__ import annotations
 
+import functools
 import itertools
 from collections.abc import Callable
 
@@ -79,6 +80,26 @@ def wavenumber(omega: ArrayLike, depth: ArrayLike, g: float = GRAVITY) -> NDArra
         g: gravitational acceleration (m/s^2).
     """
     omega_arr, depth_arr = _validate(omega, depth, g)
+    if omega_arr.ndim == 1 and depth_arr.ndim == 1 and omega_arr.size <= _GRID_CACHE_SIZE_LIMIT \
+            and np.all(depth_arr == depth_arr[0]):
+        # a frequency grid at one depth (the evaluators' hot path asks for the same grids over and over)
+        return _grid_wavenumber(omega_arr.tobytes(), float(depth_arr[0]), float(g)).copy()
+    return _solve_wavenumber(omega_arr, depth_arr, g)
+
+
+_GRID_CACHE_SIZE_LIMIT = 4096
+"""Longest 1-D frequency grid whose wavenumbers :func:`wavenumber` keeps (in :func:`_grid_wavenumber`)."""
+
+
+@functools.lru_cache(maxsize=64)
+def _grid_wavenumber(omega_bytes: bytes, depth: float, g: float) -> NDArray:
+    """k0 of a 1-D grid (its float64 bytes) at one depth, cached: the result is never handed out itself."""
+    omega = np.frombuffer(omega_bytes, dtype=float)
+    return _solve_wavenumber(omega, np.full_like(omega, depth), g)
+
+
+def _solve_wavenumber(omega_arr: NDArray, depth_arr: NDArray, g: float) -> NDArray:
+    """The Newton solve of :func:`wavenumber` on validated, broadcast arrays."""
     y = omega_arr**2 * depth_arr / g  # nu h
 
     def func(x: NDArray) -> tuple[NDArray, NDArray]:
@@ -94,7 +115,7 @@ def wavenumber(omega: ArrayLike, depth: ArrayLike, g: float = GRAVITY) -> NDArra
 
 
 def incident_elevation(omega: ArrayLike, x: Array, y: Array, beta: float | Array = 0.0, depth: float = DEPTH,
-                       g: float = GRAVITY) -> Array:
+                       g: float = GRAVITY, dtype: type | None = None) -> Array:
     """Complex elevation of the unit-amplitude incident wave at points (x, y), phased at the origin.
 
     eta_I = exp(i k0 (x cos beta + y sin beta)) (m per m of wave amplitude; docs/conventions.md).
@@ -105,6 +126,9 @@ def incident_elevation(omega: ArrayLike, x: Array, y: Array, beta: float | Array
         x, y: (P, n) point coordinates (m), e.g. the device centres of P layouts.
         beta: wave direction (rad), scalar or (P,).
         depth: water depth (m); g: gravity (m/s^2).
+        dtype: numpy only: ``numpy.complex64`` for single precision (the phase k0 x is formed and
+            reduced modulo 2 pi in float64, its cosine and sine taken in float32: within 1e-6 of
+            complex128, several times faster), else complex128.
 
     Returns:
         (P, nw, n) complex.
@@ -116,7 +140,16 @@ def incident_elevation(omega: ArrayLike, x: Array, y: Array, beta: float | Array
     if beta.ndim:
         cb, sb = cb[:, None], sb[:, None]
     travel = x * cb + y * sb  # (P, n) distance along the direction of travel
-    return xp.exp(1j * k[:, None] * travel[..., None, :])
+    phase = k[:, None] * travel[..., None, :]
+    if xp is not np:
+        return xp.exp(1j * phase)
+    single = np.dtype(dtype or np.complex128) == np.complex64
+    if single:  # reduced to [0, 2 pi) in float64 first, so that float32 keeps 5e-7 rad at any distance
+        phase = np.remainder(phase, 2.0 * np.pi, out=phase).astype(np.float32)
+    out = np.empty(phase.shape, dtype=np.complex64 if single else np.complex128)
+    np.cos(phase, out=out.real)
+    np.sin(phase, out=out.imag)
+    return out
 
 
 def evanescent_wavenumbers(omega: ArrayLike, depth: float, n_modes: int, g: float = GRAVITY) -> NDArray:

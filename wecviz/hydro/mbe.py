@@ -111,7 +111,8 @@ def pair_geometry(x: Array, y: Array, beta: float | Array) -> tuple[Array, Array
 
 
 def assemble(terms: MBETerms, radius: Array, draft: Array, x: Array, y: Array, beta: float | Array,
-             omega: Array, env: Environment = Environment()) -> tuple[Array, Array, Array]:
+             omega: Array, env: Environment = Environment(), incident: Array | None = None
+             ) -> tuple[Array, Array, Array]:
     """Second-order MBE coefficients for P layouts.
 
     Args:
@@ -121,6 +122,9 @@ def assemble(terms: MBETerms, radius: Array, draft: Array, x: Array, y: Array, b
         beta: wave direction (rad), scalar or (P,).
         omega: (nw,) rad/s.
         env: fluid and depth (the wavenumber of the phase factors).
+        incident: the incident wave at the bodies (P, nw, n) complex
+            (:func:`wecviz.waves.incident_elevation` of these layouts in ``env``), when the caller
+            has it already; by default computed here in the precision of the one-body terms.
 
     Returns:
         added_mass (P, nw, n, n) kg, radiation_damping (P, nw, n, n) N s/m,
@@ -133,8 +137,10 @@ def assemble(terms: MBETerms, radius: Array, draft: Array, x: Array, y: Array, b
     x, y = as_array(xp, x), as_array(xp, y)
     P, n = x.shape
     nw = omega_np.shape[0]
+    if incident is None:
+        incident = incident_elevation(omega_np, x, y, beta, env.depth, env.g, dtype=getattr(F1, "dtype", None))
     # incident-wave phase at each body, stored device-first (n, P, nw) like every output below
-    phase = xp.moveaxis(incident_elevation(omega_np, x, y, beta, env.depth, env.g), -1, 0)
+    phase = xp.moveaxis(as_array(xp, incident), -1, 0)
 
     if n == 1:
         A, B = A1[:, :, None, None], B1[:, :, None, None]

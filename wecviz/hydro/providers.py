@@ -37,6 +37,7 @@ from wecviz.hydro.cylinder import resolve_truncation
 from wecviz.hydro.dask_solve import solve_array_on_cluster
 from wecviz.hydro.interaction import HydroCoefficients, smallest_gap, solve_array
 from wecviz.hydro.mbe import MBETerms, MSTerms, assemble
+from wecviz.waves import incident_elevation
 
 Array = Any
 Progress = Callable[[int, int], object]
@@ -313,9 +314,11 @@ class MBEProvider(_SingleLayout):
 
     def _one(self, terms: MBETerms, radius: Array, draft: Array, x: Array, y: Array, omega: np.ndarray,
              beta: float | Array) -> BatchCoefficients:
-        A, B, F = assemble(terms, radius, draft, x, y, beta, omega, self.env)
         A1, B1, F1 = terms.single(radius, draft, omega)
-        return BatchCoefficients(omega, A, B, F, A1, B1, F1)
+        # the incident wave at the bodies, once: the phase of F here and the relative heave in the evaluator
+        eta = incident_elevation(omega, x, y, beta, self.env.depth, self.env.g, dtype=getattr(F1, "dtype", None))
+        A, B, F = assemble(terms, radius, draft, x, y, beta, omega, self.env, incident=eta)
+        return BatchCoefficients(omega, A, B, F, A1, B1, F1, incident_elevation=eta)
 
     def batch(self, radius: Array, draft: Array, x: Array, y: Array, omega: Array,
               beta: float | Array = 0.0, progress: Progress | None = None) -> BatchCoefficients:
@@ -330,9 +333,7 @@ class MBEProvider(_SingleLayout):
             members_fn = getattr(self.terms, "members", None)
             if self.spread and callable(members_fn):
                 members = tuple(self._one(m, radius, draft, x, y, omega, beta) for m in members_fn())
-                main = BatchCoefficients(main.omega, main.added_mass, main.radiation_damping, main.excitation_force,
-                                         main.isolated_added_mass, main.isolated_damping, main.isolated_force,
-                                         members or None)
+                main = replace(main, members=members or None)
             return main
 
         if _is_torch(radius, draft, x, y):
