@@ -81,19 +81,23 @@ def impedance_matrix(omega: Array, mass: Array, hydrostatic: Array, added_mass: 
     # identical bodies: a per-design scalar gets a device axis; (..., n) is per device already
     mass = mass if mass.ndim == bpto.ndim else mass[..., None]
     hydro = hydro if hydro.ndim == bpto.ndim else hydro[..., None]
+    if xp is np:  # filled in place in the precision of Z: the hot path of the batched evaluator
+        shape = np.broadcast_shapes(A.shape, B.shape, bpto.shape[:-1] + (omega.size, n, n))
+        Z = np.empty(shape, dtype=complex) if out is None else out
+        real = Z.real.dtype  # float32 for a complex64 Z: no float64 temporaries of the (..., nw, n, n) system
+        w = omega.astype(real)[:, None]
+        np.multiply(A, -(w * w)[:, :, None], out=Z.real)
+        np.multiply(B, -w[:, :, None], out=Z.imag)
+        diag = heave_impedance(w, *(v.astype(real)[..., None, :] for v in (mass, hydro)), 0.0, 0.0,
+                               *(v.astype(real)[..., None, :] for v in (bpto, kpto)))
+        for i in range(n):  # the diagonal (..., nw, n): inertia, PTO and hydrostatics of each body
+            Z[..., i, i] += diag[..., i]
+        return Z
     w = omega[:, None]  # (nw, 1)
     # diagonal (..., nw, n): inertia, PTO and hydrostatics of each body (A and B are added below)
     diag = heave_impedance(w, mass[..., None, :], hydro[..., None, :], 0.0, 0.0, bpto[..., None, :],
                            kpto[..., None, :])
     w3 = omega[:, None, None]
-    if xp is np:  # fill real and imaginary parts in place: the hot path of the batched evaluator
-        shape = np.broadcast_shapes(A.shape, B.shape, diag.shape + (n,))
-        Z = np.empty(shape, dtype=complex) if out is None else out
-        Z.real = -(w3**2) * A
-        Z.imag = -(w3 * B)
-        idx = np.arange(n)
-        Z[..., idx, idx] += diag
-        return Z
     return -(w3**2) * A - 1j * (w3 * B) + xp.diag_embed(diag)
 
 
