@@ -14,6 +14,7 @@ from wecviz.metrics import (
     q_factor,
     sea_state_power,
     significant_heave,
+    worst_significant_heave,
     yearly_mean_power,
 )
 from wecviz.waves import frequency_weights, jonswap_spectrum
@@ -66,3 +67,14 @@ def test_units_and_efficiencies():
         Efficiencies(oa=1.5)
     assert power_per_volume_kw(1.0e6, 5, 2.0, 1.0) == pytest.approx(1.0e6 / (5 * math.pi * 4) / 1e3)
     assert annual_energy_mwh(1.0e6) == pytest.approx(8760.0)
+
+
+def test_worst_significant_heave_is_the_largest_height_over_the_sea_states():
+    rng = np.random.default_rng(5)
+    xi = (rng.normal(size=(3, 40, 4)) + 1j * rng.normal(size=(3, 40, 4))).astype(np.complex64)
+    W = rng.uniform(0.0, 0.1, (25, 40))
+    worst = worst_significant_heave(xi, W)
+    assert worst.shape == (3, 4)
+    np.testing.assert_allclose(worst, significant_heave(xi, W).max(-2), rtol=1e-6)
+    t = torch.as_tensor(xi.astype(np.complex128), dtype=torch.complex128)
+    np.testing.assert_allclose(worst_significant_heave(t, W).numpy(), worst, rtol=1e-6)

@@ -228,15 +228,18 @@ def isolated_motion(omega: Array, mass: Array, hydrostatic: Array, added_mass: A
     """
     xp = array_namespace(omega, mass, added_mass, excitation_force, pto_damping, pto_stiffness)
     omega = as_array(xp, omega)
-    w = omega[:, None]
     mass = as_array(xp, mass)
     hydro = as_array(xp, hydrostatic)
     a = as_array(xp, added_mass)[..., None]
     b = as_array(xp, radiation_damping)[..., None]
     f = as_array(xp, excitation_force)[..., None]
-    bpto = as_array(xp, pto_damping)[..., None, :]
-    kpto = as_array(xp, pto_stiffness)[..., None, :]
-    return f / heave_impedance(w, mass[..., None, None], hydro[..., None, None], a, b, bpto, kpto)
+    bpto = as_array(xp, pto_damping)
+    kpto = as_array(xp, pto_stiffness)
+    if xp is np and a.dtype == b.dtype == np.float32:  # single-precision terms: solved in complex64 (as solve_motion)
+        omega, mass, hydro, bpto, kpto = (v.astype(np.float32) for v in (omega, mass, hydro, bpto, kpto))
+    w = omega[:, None]
+    return f / heave_impedance(w, mass[..., None, None], hydro[..., None, None], a, b, bpto[..., None, :],
+                               kpto[..., None, :])
 
 
 def optimal_control(omega: Array, mass: Array, hydrostatic: Array, added_mass: Array,

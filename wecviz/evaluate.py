@@ -49,6 +49,7 @@ from wecviz.metrics import (
     q_factor,
     sea_state_power,
     significant_heave,
+    worst_significant_heave,
     yearly_mean_power,
 )
 from wecviz.schema import DIMENSIONS, METRICS, Metric, get_metric, population_metrics_names
@@ -416,7 +417,7 @@ def population_metrics(coeffs: BatchCoefficients, radius: Array, draft: Array, p
         if detail:
             height = significant_heave(motion, W)
             return height, xp.amax(height * as_array(xp, climate.heave_mask)[:, None], -2)
-        return None, xp.amax(significant_heave(motion, climate.heave_weights), -2)
+        return None, worst_significant_heave(motion, climate.heave_weights)
 
     heave, device_heave = worst_motion(xi)
     relative, device_relative = worst_motion(xi - as_array(xp, coeffs.incident_elevation))

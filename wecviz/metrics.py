@@ -93,7 +93,31 @@ def significant_heave(xi: Array, spectral_weights: Array) -> Array:
         (..., ns, n) m.
     """
     xp = array_namespace(xi, spectral_weights)
-    m0 = 0.5 * (as_array(xp, spectral_weights) @ (xp.abs(xi) ** 2))
+    return _height(xp, _heave_variance(xp, xi, spectral_weights, sea_states_last=False))
+
+
+def worst_significant_heave(xi: Array, spectral_weights: Array) -> Array:
+    """The largest significant heave height over the sea states, per device (m).
+
+    The same numbers as ``significant_heave(xi, W).max(-2)`` without forming the heights: the
+    variances m0 are formed sea states last (a contiguous maximum) and the square root taken of
+    the largest only. Args as :func:`significant_heave`; returns (..., n) m.
+    """
+    xp = array_namespace(xi, spectral_weights)
+    return _height(xp, xp.amax(_heave_variance(xp, xi, spectral_weights, sea_states_last=True), -1))
+
+
+def _heave_variance(xp: Any, xi: Array, spectral_weights: Array, sea_states_last: bool) -> Array:
+    """m0 = 1/2 sum_j W_sj |xi_j|^2 (m^2): (..., ns, n), or (..., n, ns) with ``sea_states_last``."""
+    W = as_array(xp, spectral_weights)
+    squared = xp.abs(xi) ** 2
+    if sea_states_last:
+        return 0.5 * (xp.swapaxes(squared, -1, -2) @ xp.swapaxes(W, -1, -2))
+    return 0.5 * (W @ squared)
+
+
+def _height(xp: Any, m0: Array) -> Array:
+    """4 sqrt(m0) (m) of heave variances m0 (m^2)."""
     # a floor far below any physical variance keeps the torch gradient of sqrt finite at m0 = 0
     floor = 1e-300
     m0 = np.maximum(m0, floor) if xp is np else xp.clamp(m0, min=floor)
@@ -191,5 +215,6 @@ __all__ = [
     "q_factor",
     "sea_state_power",
     "significant_heave",
+    "worst_significant_heave",
     "yearly_mean_power",
 ]
