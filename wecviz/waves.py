@@ -144,8 +144,10 @@ def incident_elevation(omega: ArrayLike, x: Array, y: Array, beta: float | Array
     if xp is not np:
         return xp.exp(1j * phase)
     single = np.dtype(dtype or np.complex128) == np.complex64
-    if single:  # reduced to [0, 2 pi) in float64 first, so that float32 keeps 5e-7 rad at any distance
-        phase = np.remainder(phase, 2.0 * np.pi, out=phase).astype(np.float32)
+    if single:  # reduced to [-pi, pi] in float64 first, so that float32 keeps 5e-7 rad at any distance
+        turns = np.rint(phase * (0.5 / np.pi))
+        turns *= 2.0 * np.pi
+        phase = np.subtract(phase, turns, out=phase).astype(np.float32)
     out = np.empty(phase.shape, dtype=np.complex64 if single else np.complex128)
     np.cos(phase, out=out.real)
     np.sin(phase, out=out.imag)

@@ -529,6 +529,13 @@ def _unordered_columns(L: Any) -> tuple[Any, Any]:
     return first, back
 
 
+def _joined(parts: list[Any]) -> Any:
+    """The chunks of pair columns (..., c, nw) side by side (the one chunk itself, uncopied)."""
+    import torch
+
+    return parts[0] if len(parts) == 1 else torch.cat(parts, -2)
+
+
 PAIR_CHUNK_BYTES = 64 * 2**20
 """Working-memory budget of one chunk of pair terms (network activations and transforms), bytes."""
 
@@ -746,15 +753,17 @@ class SurrogateTerms:
                 Lb = self.distance_boundary(fam, R32)[:, None, None]
                 parts = [self._radiation_chunk(fam, R, D, Lu[:, c:c + step], S, k, w, sa, Lb, per_member)
                          for c in range(0, Lu.shape[1], step)]
-                a, b = (torch.cat([pt[i] for pt in parts], -2) for i in (0, 1))
-                out[fam] = (a, b) if back is None else (a[..., back, :], b[..., back, :])
+                out[fam] = tuple(_joined([pt[i] for pt in parts]) for i in (0, 1))
+            # totals of the self terms, then every unordered pair's terms copied to its two ordered pairs
+            out["pair_self"] = (A1[..., None, :] + out["pair_self"][0], B1[..., None, :] + out["pair_self"][1])
+            if back is not None:
+                index = torch.as_tensor(back)
+                out = {fam: tuple(v.index_select(-2, index) for v in vs) for fam, vs in out.items()}
             Lb = self.distance_boundary("pair_exc", R32)[:, None, None]
-            f = F1[..., None, :] + torch.cat(
+            f = F1[..., None, :] + _joined(
                 [self._excitation_chunk(R, D, L[:, c:c + step], ps[:, c:c + step], S, k, sf, Lb, per_member)
-                 for c in range(0, K, step)], -2)
-            a_self = A1[..., None, :] + out["pair_self"][0]
-            b_self = B1[..., None, :] + out["pair_self"][1]
-            a_cross, b_cross = out["pair_cross"]
+                 for c in range(0, K, step)])
+            (a_self, b_self), (a_cross, b_cross) = out["pair_self"], out["pair_cross"]
         vals = (a_self, a_cross, b_self, b_cross, f)
         if is_torch:
             vals = tuple(v.to(torch.complex128) if v.is_complex() else v.double() for v in vals)
