@@ -86,20 +86,40 @@ def _factor(kind: str, k: Any, L: Any, cos_psi: Any, xp: Any, boundary: Any = No
     :func:`wecviz.hydro.farfield.continuation` (t is then the network's value at L_b); when no
     distance exceeds L_b (every 5-WEC layout of the Table 1 box) the law, exactly 1, is skipped.
     """
-    if boundary is not None and bool((L > boundary).any()):
-        mr, mi = _factor(kind, k, xp.minimum(L, boundary), cos_psi, xp)
-        cr, ci = continuation(kind, k, L, boundary, cos_psi, xp)
-        return mr * cr - mi * ci, mr * ci + mi * cr
+    amp, c, s = _multiplier(kind, k, L, cos_psi, xp, boundary)
+    return amp * c, amp * s
+
+
+def _multiplier(kind: str, k: Any, L: Any, cos_psi: Any, xp: Any, boundary: Any = None) -> tuple[Any, Any, Any]:
+    """m of :func:`_factor` as amp (c + i s): amplitude and unit phasor, (..., nw) each."""
+    beyond = boundary is not None and bool((L > boundary).any())
+    amp, phase = _amplitude_phase(kind, k, xp.minimum(L, boundary) if beyond else L, cos_psi, xp)
+    c, s = xp.cos(phase), xp.sin(phase)
+    if not beyond:
+        return amp, c, s
+    # times the far-field law, exactly (1, 0) within L_b: those entries keep c and s bit for bit
+    cr, ci = continuation(kind, k, L, boundary, cos_psi, xp)
+    return amp, c * cr - s * ci, c * ci + s * cr
+
+
+def _amplitude_phase(kind: str, k: Any, L: Any, cos_psi: Any, xp: Any) -> tuple[Any, Any]:
+    """m = amp e^{i phase} inside the training range: (amp, phase), (..., nw) each."""
     kL = k * L
     if kind == "pair_self":
-        phase, amp = 2.0 * kL, 1.0 / (1.0 + kL)
-    elif kind == "pair_cross":
-        phase, amp = kL, 1.0 / xp.sqrt(1.0 + kL)
-    elif kind == "pair_exc":
-        phase, amp = kL * (1.0 + cos_psi), 1.0 / xp.sqrt(1.0 + kL)
-    else:
-        raise ValueError(f"unknown pair family {kind!r}")
-    return amp * xp.cos(phase), amp * xp.sin(phase)
+        return 1.0 / (1.0 + kL), 2.0 * kL
+    if kind == "pair_cross":
+        return 1.0 / xp.sqrt(1.0 + kL), kL
+    if kind == "pair_exc":
+        return 1.0 / xp.sqrt(1.0 + kL), kL * (1.0 + cos_psi)
+    raise ValueError(f"unknown pair family {kind!r}")
+
+
+def _scaled_product(kind: str, tr: Any, ti: Any, k: Any, L: Any, cos_psi: Any, scale: Any, xp: Any,
+                    boundary: Any) -> tuple[Any, Any]:
+    """(Re, Im) of scale t m (m of :func:`_factor`), the scale folded into the amplitude (fewer passes)."""
+    amp, c, s = _multiplier(kind, k, L, cos_psi, xp, boundary)
+    gain = amp * scale
+    return gain * (tr * c - ti * s), gain * (tr * s + ti * c)
 
 
 def radiation_from_targets(family: str, tr: Any, ti: Any, k: Any, L: Any, omega: Any, scale_a: Any,
@@ -110,9 +130,8 @@ def radiation_from_targets(family: str, tr: Any, ti: Any, k: Any, L: Any, omega:
     rho pi R^3 (broadcastable); ``k``, ``omega`` (nw,) on the target grid; ``L`` broadcastable;
     ``boundary``: far-field continuation beyond this distance (m), see :func:`_factor`.
     """
-    mr, mi = _factor(family, k, L, None, xp, boundary)
-    zr, zi = tr * mr - ti * mi, tr * mi + ti * mr  # z = i A_n - B_n / omega
-    return zi * scale_a, -zr * omega * scale_a
+    zr, zi = _scaled_product(family, tr, ti, k, L, None, scale_a, xp, boundary)  # z = i A_n - B_n / omega, scaled
+    return zi, zr * -omega
 
 
 def excitation_from_targets(tr: Any, ti: Any, k: Any, L: Any, cos_psi: Any, scale_f: Any, xp: Any = np,
@@ -121,8 +140,7 @@ def excitation_from_targets(tr: Any, ti: Any, k: Any, L: Any, cos_psi: Any, scal
 
     ``boundary``: far-field continuation beyond this distance (m), see :func:`_factor`.
     """
-    mr, mi = _factor("pair_exc", k, L, cos_psi, xp, boundary)
-    re, im = (tr * mr - ti * mi) * scale_f, (tr * mi + ti * mr) * scale_f
+    re, im = _scaled_product("pair_exc", tr, ti, k, L, cos_psi, scale_f, xp, boundary)
     return xp.complex(re, im) if xp is not np else re + 1j * im
 
 
