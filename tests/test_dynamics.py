@@ -175,3 +175,17 @@ def test_few_systems_go_to_lapack_and_agree_with_the_elimination(monkeypatch):
     eliminated = solve_motion(omega, M, G, A32, B32, F, bp, kp)
     assert len(calls) == 1
     np.testing.assert_allclose(direct, eliminated, rtol=1e-4, atol=1e-6 * float(np.abs(eliminated).max()))
+
+
+def test_single_precision_impedance_and_isolated_motion_match_double_to_1e_6():
+    omega, A, B, F, bp, kp = random_array(P=4, nw=6)
+    M, G = body_mass(2.0, 1.0), hydrostatic_stiffness(2.0)
+    Z64 = impedance_matrix(omega, M, G, A, B, bp, kp)
+    Z32 = np.empty(Z64.shape, dtype=np.complex64)
+    assert impedance_matrix(omega, M, G, A.astype(np.float32), B.astype(np.float32), bp, kp, out=Z32) is Z32
+    np.testing.assert_allclose(Z32, Z64, rtol=1e-6, atol=1e-6 * np.abs(Z64).max())
+    a, b, f = A[..., 0, 0], B[..., 0, 0], F[..., 0]
+    iso64 = isolated_motion(omega, M, G, a, b, f, bp, kp)
+    iso32 = isolated_motion(omega, M, G, a.astype(np.float32), b.astype(np.float32), f.astype(np.complex64), bp, kp)
+    assert iso64.dtype == np.complex128 and iso32.dtype == np.complex64
+    np.testing.assert_allclose(iso32, iso64, rtol=1e-5)

@@ -136,3 +136,17 @@ def test_accuracy_over_seeds_pools_the_design_sets(terms):
     assert [r["designs"] for r in rows] == [6, 6]
     assert rows[0]["worst_percent"] == 0.0 and set(rows[1]["by_seed"]) == {11, 12}
     assert rows[1]["worst_percent"] == max(worst for _, worst in rows[1]["by_seed"].values()) > 0
+
+
+def test_the_provider_attaches_the_incident_wave_the_evaluator_would_compute(site, terms):
+    from wecviz.hydro.mbe import assemble
+    from wecviz.waves import incident_elevation
+
+    R, D, x, y, _, _ = design_arrays(random_designs(6, seed=4))
+    ev = FarmEvaluator(site, omega="adaptive", provider=MBEProvider(terms, "sm-mbe", spread=False))
+    coeffs = ev.hydrodynamics(R, D, x, y, 0.3)
+    exact = incident_elevation(ev.omega, x, y, 0.3, ev.env.depth, ev.env.g)
+    assert coeffs.incident_elevation.dtype == np.complex64  # single-precision terms: single-precision phase
+    np.testing.assert_allclose(coeffs.incident_elevation, exact, rtol=0, atol=1e-6)
+    _, _, F = assemble(terms, R, D, x, y, 0.3, ev.omega, ev.env, incident=exact)  # the phase in double precision
+    np.testing.assert_allclose(coeffs.excitation_force, F, rtol=0, atol=2e-6 * np.abs(F).max())
