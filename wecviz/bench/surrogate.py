@@ -18,6 +18,7 @@ import numpy as np
 
 from wecviz.bench.timing import best_of_wall_cpu, median_time
 from wecviz.conventions import default_omega
+from wecviz.dynamics import body_mass, hydrostatic_stiffness, solve_motion
 from wecviz.evaluate import ADAPTIVE_NODES, FarmEvaluator, adaptive_omega
 from wecviz.hydro._threads import single_threaded_torch
 from wecviz.hydro.mbe import pair_geometry
@@ -140,40 +141,60 @@ def fast_path_study(n_designs: int = 200, seed: int = 11, site_id: str = SITE, l
     return out
 
 
+STAGES: tuple[tuple[str, str], ...] = (
+    ("single", "one-body terms (committee, spline)"),
+    ("pair", "pair terms (networks, spline, phase/decay transforms, ordering)"),
+    ("assembly", "MBE assembly and the incident wave at the bodies"),
+    ("solve", "impedance and the 5x5 complex solves"),
+    ("metrics", "power, isolated bodies, climate weighting, worst heave"),
+    ("total", "total (evaluate_population)"),
+)
+"""Keys and table labels of :func:`stage_split`, in the order of the data flow."""
+
+
 def stage_split(lever: Lever, site: Any, arrays: tuple, terms: Any, repeat: int = 7, student: Any = None
                 ) -> dict[str, float]:
     """Best-of-``repeat`` process CPU time (s) of each stage of one lever's population path.
 
-    Keys: ``terms`` (surrogate one- and two-body terms: networks, spline, transforms),
-    ``assembly`` (MBE assembly = provider call minus terms), ``dynamics`` (coupled solves and
-    metrics = evaluation minus provider call), ``total``. Call inside :func:`single_threaded_torch`.
+    Keys (:data:`STAGES`): ``single`` (one-body terms, from scratch), ``pair`` (pair terms, the
+    one-body terms cached), ``assembly`` (provider call with the incident wave minus both),
+    ``solve`` (:func:`wecviz.dynamics.solve_motion` of the coefficients), ``metrics`` (the metrics
+    minus the solve), ``total``; plus ``terms`` = single + pair and ``dynamics`` = solve + metrics.
+    Call inside :func:`single_threaded_torch`.
     """
-    R, D, x, y = arrays[:4]
+    R, D, x, y, bpto, kpto = arrays
     lever_terms = _lever_terms(lever, terms, student)
     provider = MBEProvider(lever_terms, "sm-mbe", spread=False)
     ev = FarmEvaluator(site, omega=lever.omega(site), provider=provider)
     omega = ev.omega
     _, _, L, psi = pair_geometry(x, y, 0.0)
+    coeffs = ev.hydrodynamics(R, D, x, y)
+    mass, hydrostatic = body_mass(R, D, ev.env), hydrostatic_stiffness(R, ev.env)
 
-    def terms_only() -> None:
-        lever_terms.clear_single_cache()
-        lever_terms.single(R, D, omega)
-        lever_terms.pair(R, D, L, psi, omega)
+    def cold(func: Any) -> Any:
+        def run() -> None:
+            lever_terms.clear_single_cache()  # no reuse between repeats: every call computes its plants
+            func()
+        return run
 
-    def coefficients() -> None:
-        lever_terms.clear_single_cache()
-        ev.hydrodynamics(R, D, x, y)
-
-    def total() -> None:
-        lever_terms.clear_single_cache()
-        ev.evaluate_population(*arrays)
-
+    calls = {
+        "single": cold(lambda: lever_terms.single(R, D, omega)),
+        "pair": lambda: lever_terms.pair(R, D, L, psi, omega),  # after a single(): its plants are cached
+        "coefficients": cold(lambda: ev.hydrodynamics(R, D, x, y)),
+        "solve": lambda: solve_motion(omega, mass, hydrostatic, coeffs.added_mass, coeffs.radiation_damping,
+                                      coeffs.excitation_force, bpto, kpto),
+        "evaluation": lambda: ev.metrics_from_coefficients(coeffs, R, D, bpto, kpto),
+        "total": cold(lambda: ev.evaluate_population(*arrays)),
+    }
     times = {}
-    for name, func in (("terms", terms_only), ("coefficients", coefficients), ("total", total)):
+    for name, func in calls.items():
+        lever_terms.single(R, D, omega)
         func()
         times[name] = best_of_wall_cpu(func, repeat)[1]
-    return {"terms": times["terms"], "assembly": times["coefficients"] - times["terms"],
-            "dynamics": times["total"] - times["coefficients"], "total": times["total"]}
+    out = {"single": times["single"], "pair": times["pair"],
+           "assembly": times["coefficients"] - times["single"] - times["pair"], "solve": times["solve"],
+           "metrics": times["evaluation"] - times["solve"], "total": times["total"]}
+    return out | {"terms": out["single"] + out["pair"], "dynamics": out["solve"] + out["metrics"]}
 
 
 def study_markdown(study: list[dict[str, Any]], n_designs: int, seed: int) -> str:
@@ -201,9 +222,9 @@ def _verdict(ga: dict[str, Any], accuracy: dict[str, Any], base: dict[str, Any],
         return text + "The 20 ms goal is met."
     nets = "" if student_cpu is None else (f" The students' forward passes take {1e3 * student_cpu:.1f} ms against "
                                            f"the committee's {1e3 * networks_cpu:.1f} ms;")
-    return (text + "The 20 ms goal is not met." + nets + " what remains grows with the number of frequencies: the "
-            "phase/decay transforms of the pair terms (elementwise, in `terms`), the MBE assembly and the complex64 "
-            "solves with the metrics (`dynamics`), and fewer nodes leave the budget (the distilled rows above).")
+    return (text + "The 20 ms goal is not met." + nets + " the rest is per-frequency work, mostly the elementwise "
+            "phase/decay transforms of the pair terms (the stage table), and fewer nodes leave the budget (the "
+            "distilled rows above).")
 
 
 def bench_surrogate(quick: bool = False, repeat: int = 7, ms_repeat: int = 1) -> dict:
@@ -279,8 +300,8 @@ def bench_surrogate(quick: bool = False, repeat: int = 7, ms_repeat: int = 1) ->
                  for lv in dict.fromkeys((LEVERS[0], fast_lever, ga_lever))}
     split_lines = ["| stage (CPU ms, best of the repeats) | " + " | ".join(split) + " |",
                    "|---|" + "---|" * len(split)]
-    for stage in ("terms", "assembly", "dynamics", "total"):
-        split_lines.append(f"| {stage} | " + " | ".join(f"{1e3 * v[stage]:.1f}" for v in split.values()) + " |")
+    for stage, label in STAGES:
+        split_lines.append(f"| {label} | " + " | ".join(f"{1e3 * v[stage]:.1f}" for v in split.values()) + " |")
     pad = " |" * (len(split) - 1)
     split_lines.append(f"| of the terms: committee forward passes (5 members, training grid) | {1e3 * networks_cpu:.1f} |{pad}")
     if student_cpu is not None:
@@ -323,8 +344,8 @@ def bench_surrogate(quick: bool = False, repeat: int = 7, ms_repeat: int = 1) ->
             "cubic-spline matrix to the 200-point grid built before timing. The committee-mean time is what the GA "
             "pays; `with_spread` adds p_v of each of the 5 members (`p_v_std_kw_per_m3`), which the `sm-mbe` "
             "provider computes by default because the terms expose `members()`. One torch thread (two were "
-            "5-20x slower on this shared machine). The 20 ms target for 200 designs is not met: the committee "
-            "forward passes alone (`sm_mbe_networks_200_s`: 5 members x 3 layers of 64 SiLU units over "
+            "5-20x slower on this shared machine). The committee path (200 points, 5 members) cannot reach the 20 ms "
+            "target for 200 designs: the committee forward passes alone (`sm_mbe_networks_200_s`: 5 members x 3 layers of 64 SiLU units over "
             "~8,600 input rows, ~1 GFLOP in float32) already take longer on one core of this machine; the "
             "rest is the spline to 200 frequencies, the phase/decay transforms, the MBE assembly and "
             "40,000 5x5 complex solves (see docs/surrogates.md, Speed).\n\n"
@@ -333,7 +354,8 @@ def bench_surrogate(quick: bool = False, repeat: int = 7, ms_repeat: int = 1) ->
             "docs/validation.md, with hold-out design sets): " + study_markdown(study, n_designs, 11)
             + f"\n\nAccuracy over {accuracy[0]['designs']} designs (`accuracy_over_seeds`, {n_designs} per seed, "
             "each seed against its own 200-point committee reference):\n\n" + "\n".join(accuracy_lines)
-            + "\n\nWhere the CPU time goes (`stage_split`; terms = networks + spline + phase/decay transforms):\n\n"
+            + "\n\nWhere the CPU time goes (`stage_split`: each stage timed on its own, best of the repeats, so the "
+            "stages need not add up to the total exactly):\n\n"
             + "\n".join(split_lines)
             + "\n\n" + _verdict(ga, ga_accuracy, study[0], networks_cpu, student_cpu))
     return {"rows": table, "text": text, "study": study, "sm_mbe_population_200_s": t_mean, "ms_design_s": t_ms,
