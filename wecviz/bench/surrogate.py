@@ -116,7 +116,7 @@ def fast_path_study(n_designs: int = 200, seed: int = 11, site_id: str = SITE, l
 
     The reference is ``levers[0]``. Changes are |p_v / p_v_ref - 1| in percent (p99 and worst over
     the designs); times are the best of ``repeat`` calls (wall and process CPU, one torch thread,
-    models loaded and grids built before timing). Returns one dict per lever: name, nodes,
+    models loaded and grids built before timing, the one-body terms recomputed in every call). Returns one dict per lever: name, nodes,
     mean_members, p99_percent, worst_percent, wall_s, cpu_s.
     """
     site = load_site(site_id)
@@ -133,7 +133,13 @@ def fast_path_study(n_designs: int = 200, seed: int = 11, site_id: str = SITE, l
             pv = ev.evaluate_population(*arrays).p_v_kw_per_m3  # also the warm-up
             reference = pv if reference is None else reference
             change = 100 * np.abs(pv / reference - 1)
-            wall, cpu = best_of_wall_cpu(lambda ev=ev: ev.evaluate_population(*arrays), repeat)
+            lever_terms = provider.terms
+
+            def call(ev: FarmEvaluator = ev, lever_terms: Any = lever_terms) -> None:
+                lever_terms.clear_single_cache()  # a GA's next population has new plants: no reuse between repeats
+                ev.evaluate_population(*arrays)
+
+            wall, cpu = best_of_wall_cpu(call, repeat)
             out.append({"name": lever.name, "nodes": ev.omega.size,
                         "mean_members": "1 (distilled)" if lever.distilled else lever.mean_members or terms.models.members,
                         "p99_percent": float(np.percentile(change, 99)), "worst_percent": float(change.max()),
