@@ -747,7 +747,9 @@ class SurrogateTerms:
 
         is_torch, (R, D, L, ps) = self._to_torch(radius, draft, distance, psi)
         R, D = torch.atleast_1d(R).double(), torch.atleast_1d(D).double()
-        L, ps = torch.atleast_2d(L).double(), torch.atleast_2d(ps).double()
+        # row-major (design, pair): pair_geometry's fancy indexing gives pair-major memory, and mixed layouts
+        # make every elementwise transform below a strided one
+        L, ps = torch.atleast_2d(L).double().contiguous(), torch.atleast_2d(ps).double().contiguous()
         P, K = L.shape
         S, k_np = self._interp(omega)
         # float32 from the networks to the physical terms (phases kL <= 300 rad: 2e-5 rad error), float64 out
@@ -778,9 +780,9 @@ class SurrogateTerms:
                 index = torch.as_tensor(back)
                 out = {fam: tuple(v.index_select(-2, index) for v in vs) for fam, vs in out.items()}
             Lb = self.distance_boundary("pair_exc", R32)[:, None, None]
-            f = F1[..., None, :] + _joined(
-                [self._excitation_chunk(R, D, L[:, c:c + step], ps[:, c:c + step], S, k, sf, Lb, per_member)
-                 for c in range(0, K, step)])
+            f = _joined([self._excitation_chunk(R, D, L[:, c:c + step], ps[:, c:c + step], S, k, sf, Lb, per_member)
+                         for c in range(0, K, step)])
+            f += F1[..., None, :]  # in place: keeps the pairs' row-major layout (a broadcast sum would put K first)
             (a_self, b_self), (a_cross, b_cross) = out["pair_self"], out["pair_cross"]
         vals = (a_self, a_cross, b_self, b_cross, f)
         if is_torch:
