@@ -150,3 +150,15 @@ def test_the_provider_attaches_the_incident_wave_the_evaluator_would_compute(sit
     np.testing.assert_allclose(coeffs.incident_elevation, exact, rtol=0, atol=1e-6)
     _, _, F = assemble(terms, R, D, x, y, 0.3, ev.omega, ev.env, incident=exact)  # the phase in double precision
     np.testing.assert_allclose(coeffs.excitation_force, F, rtol=0, atol=2e-6 * np.abs(F).max())
+
+
+def test_single_precision_metrics_match_the_double_precision_ones(site, terms):
+    R, D, x, y, bpto, kpto = design_arrays(random_designs(12, seed=5))
+    ev = FarmEvaluator(site, omega="adaptive", provider=MBEProvider(terms, "sm-mbe", spread=False))
+    coeffs = ev.hydrodynamics(R, D, x, y)
+    assert coeffs.added_mass.dtype == np.float32 and coeffs.excitation_force.dtype == np.complex64
+    single = ev.metrics_from_coefficients(coeffs, R, D, bpto, kpto)
+    double = ev.metrics_from_coefficients(coeffs.as_double(), R, D, bpto, kpto)
+    for name in ("p_v_kw_per_m3", "q_factor", "max_significant_heave_over_draft",
+                 "max_significant_relative_heave_over_draft", "device_power_w"):
+        np.testing.assert_allclose(getattr(single, name), getattr(double, name), rtol=2e-5, err_msg=name)
