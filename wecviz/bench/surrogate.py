@@ -228,9 +228,9 @@ def _verdict(ga: dict[str, Any], accuracy: dict[str, Any], base: dict[str, Any],
         return text + "The 20 ms goal is met."
     nets = "" if student_cpu is None else (f" The students' forward passes take {1e3 * student_cpu:.1f} ms against "
                                            f"the committee's {1e3 * networks_cpu:.1f} ms;")
-    return (text + "The 20 ms goal is not met." + nets + " the rest is per-frequency work, mostly the elementwise "
-            "phase/decay transforms of the pair terms (the stage table), and fewer nodes leave the budget (the "
-            "distilled rows above).")
+    return (text + "The 20 ms goal is not met." + nets + " the rest is per-frequency work on the nodes (the stage "
+            "table: the pair terms' elementwise transforms, the assembly, the solves and the metrics), and fewer "
+            "nodes leave the budget (the distilled rows above).")
 
 
 def bench_surrogate(quick: bool = False, repeat: int = 7, ms_repeat: int = 1) -> dict:
