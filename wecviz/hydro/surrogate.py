@@ -782,7 +782,7 @@ class SurrogateTerms:
             Lb = self.distance_boundary("pair_exc", R32)[:, None, None]
             f = _joined([self._excitation_chunk(R, D, L[:, c:c + step], ps[:, c:c + step], S, k, sf, Lb, per_member)
                          for c in range(0, K, step)])
-            f += F1[..., None, :]  # in place: keeps the pairs' row-major layout (a broadcast sum would put K first)
+            f += F1[..., None, :]  # in place: no second (P, K, nw) complex array
             (a_self, b_self), (a_cross, b_cross) = out["pair_self"], out["pair_cross"]
         vals = (a_self, a_cross, b_self, b_cross, f)
         if is_torch:
