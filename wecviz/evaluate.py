@@ -57,6 +57,7 @@ from wecviz.metrics import (
     q_factor,
     sea_state_power,
     significant_heave,
+    worst_significant_heave,
     yearly_mean_power,
 )
 from wecviz.schema import DIMENSIONS, METRICS, Metric, get_metric, population_metrics_names
@@ -451,7 +452,7 @@ def motion_metrics(xi: Array, isolated_xi: Array, incident_elevation: Array, rad
         if detail:
             height = significant_heave(motion, W)
             return height, xp.amax(height * as_array(xp, climate.heave_mask)[:, None], -2)
-        return None, xp.amax(significant_heave(motion, climate.heave_weights), -2)
+        return None, worst_significant_heave(motion, climate.heave_weights)
 
     heave, device_heave = worst_motion(xi)
     relative, device_relative = worst_motion(xi - as_array(xp, incident_elevation))
@@ -554,10 +555,14 @@ class FarmEvaluator:
         """Batched coefficients of P layouts from the provider, with the incident wave at the bodies.
 
         ``progress(done, total)``: frequencies solved, passed to the provider (:class:`HydroProvider`).
+        A provider that attaches the incident wave itself (the MBE providers: they need it for the
+        phase of F) in this evaluator's environment is trusted with it.
         """
         omega = self.omega if omega is None else omega
         beta = self.beta if beta is None else beta
         coeffs = self.provider.batch(radius, draft, x, y, omega, beta, progress=progress)
+        if coeffs.incident_elevation is not None and getattr(self.provider, "env", None) == self.env:
+            return coeffs
         if array_namespace(x, y) is np:
             x, y = np.atleast_2d(np.asarray(x, dtype=float)), np.atleast_2d(np.asarray(y, dtype=float))
         return coeffs.with_incident_elevation(incident_elevation(omega, x, y, beta, self.env.depth, self.env.g))

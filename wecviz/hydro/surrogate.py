@@ -86,20 +86,40 @@ def _factor(kind: str, k: Any, L: Any, cos_psi: Any, xp: Any, boundary: Any = No
     :func:`wecviz.hydro.farfield.continuation` (t is then the network's value at L_b); when no
     distance exceeds L_b (every 5-WEC layout of the Table 1 box) the law, exactly 1, is skipped.
     """
-    if boundary is not None and bool((L > boundary).any()):
-        mr, mi = _factor(kind, k, xp.minimum(L, boundary), cos_psi, xp)
-        cr, ci = continuation(kind, k, L, boundary, cos_psi, xp)
-        return mr * cr - mi * ci, mr * ci + mi * cr
+    amp, c, s = _multiplier(kind, k, L, cos_psi, xp, boundary)
+    return amp * c, amp * s
+
+
+def _multiplier(kind: str, k: Any, L: Any, cos_psi: Any, xp: Any, boundary: Any = None) -> tuple[Any, Any, Any]:
+    """m of :func:`_factor` as amp (c + i s): amplitude and unit phasor, (..., nw) each."""
+    beyond = boundary is not None and bool((L > boundary).any())
+    amp, phase = _amplitude_phase(kind, k, xp.minimum(L, boundary) if beyond else L, cos_psi, xp)
+    c, s = xp.cos(phase), xp.sin(phase)
+    if not beyond:
+        return amp, c, s
+    # times the far-field law, exactly (1, 0) within L_b: those entries keep c and s bit for bit
+    cr, ci = continuation(kind, k, L, boundary, cos_psi, xp)
+    return amp, c * cr - s * ci, c * ci + s * cr
+
+
+def _amplitude_phase(kind: str, k: Any, L: Any, cos_psi: Any, xp: Any) -> tuple[Any, Any]:
+    """m = amp e^{i phase} inside the training range: (amp, phase), (..., nw) each."""
     kL = k * L
     if kind == "pair_self":
-        phase, amp = 2.0 * kL, 1.0 / (1.0 + kL)
-    elif kind == "pair_cross":
-        phase, amp = kL, 1.0 / xp.sqrt(1.0 + kL)
-    elif kind == "pair_exc":
-        phase, amp = kL * (1.0 + cos_psi), 1.0 / xp.sqrt(1.0 + kL)
-    else:
-        raise ValueError(f"unknown pair family {kind!r}")
-    return amp * xp.cos(phase), amp * xp.sin(phase)
+        return 1.0 / (1.0 + kL), 2.0 * kL
+    if kind == "pair_cross":
+        return 1.0 / xp.sqrt(1.0 + kL), kL
+    if kind == "pair_exc":
+        return 1.0 / xp.sqrt(1.0 + kL), kL * (1.0 + cos_psi)
+    raise ValueError(f"unknown pair family {kind!r}")
+
+
+def _scaled_product(kind: str, tr: Any, ti: Any, k: Any, L: Any, cos_psi: Any, scale: Any, xp: Any,
+                    boundary: Any) -> tuple[Any, Any]:
+    """(Re, Im) of scale t m (m of :func:`_factor`), the scale folded into the amplitude (fewer passes)."""
+    amp, c, s = _multiplier(kind, k, L, cos_psi, xp, boundary)
+    gain = amp * scale
+    return gain * (tr * c - ti * s), gain * (tr * s + ti * c)
 
 
 def radiation_from_targets(family: str, tr: Any, ti: Any, k: Any, L: Any, omega: Any, scale_a: Any,
@@ -110,9 +130,8 @@ def radiation_from_targets(family: str, tr: Any, ti: Any, k: Any, L: Any, omega:
     rho pi R^3 (broadcastable); ``k``, ``omega`` (nw,) on the target grid; ``L`` broadcastable;
     ``boundary``: far-field continuation beyond this distance (m), see :func:`_factor`.
     """
-    mr, mi = _factor(family, k, L, None, xp, boundary)
-    zr, zi = tr * mr - ti * mi, tr * mi + ti * mr  # z = i A_n - B_n / omega
-    return zi * scale_a, -zr * omega * scale_a
+    zr, zi = _scaled_product(family, tr, ti, k, L, None, scale_a, xp, boundary)  # z = i A_n - B_n / omega, scaled
+    return zi, zr * -omega
 
 
 def excitation_from_targets(tr: Any, ti: Any, k: Any, L: Any, cos_psi: Any, scale_f: Any, xp: Any = np,
@@ -121,8 +140,7 @@ def excitation_from_targets(tr: Any, ti: Any, k: Any, L: Any, cos_psi: Any, scal
 
     ``boundary``: far-field continuation beyond this distance (m), see :func:`_factor`.
     """
-    mr, mi = _factor("pair_exc", k, L, cos_psi, xp, boundary)
-    re, im = (tr * mr - ti * mi) * scale_f, (tr * mi + ti * mr) * scale_f
+    re, im = _scaled_product("pair_exc", tr, ti, k, L, cos_psi, scale_f, xp, boundary)
     return xp.complex(re, im) if xp is not np else re + 1j * im
 
 
@@ -529,6 +547,13 @@ def _unordered_columns(L: Any) -> tuple[Any, Any]:
     return first, back
 
 
+def _joined(parts: list[Any]) -> Any:
+    """The chunks of pair columns (..., c, nw) side by side (the one chunk itself, uncopied)."""
+    import torch
+
+    return parts[0] if len(parts) == 1 else torch.cat(parts, -2)
+
+
 PAIR_CHUNK_BYTES = 64 * 2**20
 """Working-memory budget of one chunk of pair terms (network activations and transforms), bytes."""
 
@@ -722,7 +747,9 @@ class SurrogateTerms:
 
         is_torch, (R, D, L, ps) = self._to_torch(radius, draft, distance, psi)
         R, D = torch.atleast_1d(R).double(), torch.atleast_1d(D).double()
-        L, ps = torch.atleast_2d(L).double(), torch.atleast_2d(ps).double()
+        # row-major (design, pair): pair_geometry's fancy indexing gives pair-major memory, and mixed layouts
+        # make every elementwise transform below a strided one
+        L, ps = torch.atleast_2d(L).double().contiguous(), torch.atleast_2d(ps).double().contiguous()
         P, K = L.shape
         S, k_np = self._interp(omega)
         # float32 from the networks to the physical terms (phases kL <= 300 rad: 2e-5 rad error), float64 out
@@ -746,15 +773,17 @@ class SurrogateTerms:
                 Lb = self.distance_boundary(fam, R32)[:, None, None]
                 parts = [self._radiation_chunk(fam, R, D, Lu[:, c:c + step], S, k, w, sa, Lb, per_member)
                          for c in range(0, Lu.shape[1], step)]
-                a, b = (torch.cat([pt[i] for pt in parts], -2) for i in (0, 1))
-                out[fam] = (a, b) if back is None else (a[..., back, :], b[..., back, :])
+                out[fam] = tuple(_joined([pt[i] for pt in parts]) for i in (0, 1))
+            # totals of the self terms, then every unordered pair's terms copied to its two ordered pairs
+            out["pair_self"] = (A1[..., None, :] + out["pair_self"][0], B1[..., None, :] + out["pair_self"][1])
+            if back is not None:
+                index = torch.as_tensor(back)
+                out = {fam: tuple(v.index_select(-2, index) for v in vs) for fam, vs in out.items()}
             Lb = self.distance_boundary("pair_exc", R32)[:, None, None]
-            f = F1[..., None, :] + torch.cat(
-                [self._excitation_chunk(R, D, L[:, c:c + step], ps[:, c:c + step], S, k, sf, Lb, per_member)
-                 for c in range(0, K, step)], -2)
-            a_self = A1[..., None, :] + out["pair_self"][0]
-            b_self = B1[..., None, :] + out["pair_self"][1]
-            a_cross, b_cross = out["pair_cross"]
+            f = _joined([self._excitation_chunk(R, D, L[:, c:c + step], ps[:, c:c + step], S, k, sf, Lb, per_member)
+                         for c in range(0, K, step)])
+            f += F1[..., None, :]  # in place: no second (P, K, nw) complex array
+            (a_self, b_self), (a_cross, b_cross) = out["pair_self"], out["pair_cross"]
         vals = (a_self, a_cross, b_self, b_cross, f)
         if is_torch:
             vals = tuple(v.to(torch.complex128) if v.is_complex() else v.double() for v in vals)
