@@ -121,10 +121,19 @@ def show_tab(page: Page, name: str) -> None:
     page.wait_for_function(IDLE)
 
 
+TEX_TEXTS = r"""() => { const tex = /\$\$[\s\S]*?\$\$|\\\[[\s\S]*?\\\]|\\\([\s\S]*?\\\)/;
+  return [...Bokeh.documents[0].all_models].flatMap(m => ['text', 'title', 'axis_label'].map(k => m.properties[k]
+    ? m.properties[k].get_value() : null)).filter(t => typeof t === 'string' && tex.test(t)); }"""
+"""Every text, title and axis label of the page's models with TeX in MathJax's delimiters ($$, \\[ \\], \\( \\))."""
+
+
 def test_page_loads_without_console_errors(dash: Page, tmp_path: Path) -> None:
     page = dash
     for tab in ("Sites", "Optimise", "Site comparison", "Validation", "Layout"):
         show_tab(page, tab)
+    # no MathJax bundle (1.8 MB; wecviz.dashboard.page_resources), and no text on any tab that it would typeset
+    assert [u for u in page.evaluate("performance.getEntriesByType('resource').map(r => r.name)") if "mathjax" in u] == []
+    assert page.evaluate(TEX_TEXTS) == []
     expect(page.locator('.wv-card[data-key="p_v"] .wv-fast')).to_contain_text(re.compile(r"\d"), timeout=60_000)
     page.wait_for_function(f"() => ({PLOT_JS.strip()})(['Farm layout']) !== null", timeout=60_000)
     wait_spinner_idle(page)  # idle after load: the header spinner stops

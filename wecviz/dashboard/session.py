@@ -18,7 +18,7 @@ from bokeh.settings import settings as bokeh_settings
 from panel.io.callbacks import PeriodicCallback
 from panel.io.resources import CDN_DIST, LOCAL_DIST
 
-from wecviz.dashboard import backend, compare_tab, export, site_tab
+from wecviz.dashboard import backend, compare_tab, export, page_resources, site_tab
 from wecviz.dashboard.compare_tab import CompareTab
 from wecviz.dashboard.controls import Controls
 from wecviz.dashboard.ga import GASession
@@ -175,6 +175,7 @@ def ensure_dist_url(doc: Document) -> None:
 
 def create_app(**kwargs: Any) -> pn.template.FastListTemplate:
     """Build the dashboard for the current session (call once per session, e.g. from app.py)."""
+    page_resources.load_mathjax_only_for_tex()  # no 1.8 MB MathJax bundle: nothing on the page is TeX
     if pn.state.curdoc is not None:
         ensure_dist_url(pn.state.curdoc)
     session = DashboardSession(**kwargs)

@@ -1,0 +1,60 @@
+"""What the dashboard's page loads (issue 13, warm page load): no MathJax bundle, as nothing on it is TeX."""
+
+from __future__ import annotations
+
+import panel as pn
+import panel.io.resources as panel_resources
+import pytest
+from bokeh.document import Document
+from bokeh.resources import Resources
+from fakes import evaluator_factory
+from panel.models.markup import HTML
+
+from wecviz.dashboard import page_resources
+from wecviz.dashboard.session import create_app
+
+
+def loads_mathjax(models) -> bool:
+    """Whether Panel's page bundle for ``models`` (as roots: Panel and Bokeh look at the roots only) has MathJax."""
+    bundle = panel_resources.bundle_resources(list(models), Resources(mode="server"))
+    return any("bokeh-mathjax" in str(url) for url in bundle.js_files)
+
+
+@pytest.fixture(scope="module")
+def page():
+    page = create_app(evaluator_factory=evaluator_factory(), method="sm-mbe", auto_exact=False, evaluation="sync")
+    yield page
+    page._wecviz_session.close()
+
+
+def test_the_page_leaves_out_mathjax_and_no_tab_needs_it(page):
+    doc = Document()
+    page.server_doc(doc)
+    # Panel's own rule adds MathJax for any Panel HTML root; the template's js_area and busy indicator are such roots
+    assert any(isinstance(root, HTML) for root in doc.roots)
+    assert panel_resources._panel_use_mathjax is page_resources.needs_mathjax
+    assert not loads_mathjax(doc.roots)
+    tabs = page._wecviz_session.tabs  # dynamic tabs: built as each is opened, so each is checked in full here
+    assert tabs._names == ["Layout", "Sites", "Optimise", "Site comparison", "Validation"]
+    for name, view in zip(tabs._names, tabs.objects):
+        models = view.get_root(Document()).references()
+        assert sum(isinstance(m, HTML) for m in models) >= 1, name
+        assert not loads_mathjax(models), name  # neither a pane (ours) nor a Bokeh model (Bokeh's rule) has TeX
+
+
+@pytest.mark.parametrize("pane, text, disable_math, needed", [
+    (pn.pane.Markdown, "$$P = \\frac{1}{2} \\rho g H^2$$", False, True),
+    (pn.pane.HTML, "inline <b>\\(a < b\\)</b> in a sentence", False, True),  # Markdown would unescape the \(
+    (pn.pane.HTML, "$$x^2$$", True, False),  # the HTML pane's default; Markdown's disable_math stays in Python
+    (pn.pane.Markdown, "p_v 1.55 kW/m³, costs in $ and $", False, False),
+])
+def test_a_pane_with_tex_still_brings_mathjax(page, pane, text, disable_math, needed):
+    nested = pn.Column(pn.Row(pane(text, disable_math=disable_math))).get_root(Document())
+    assert page_resources.needs_mathjax([nested]) is needed
+    assert loads_mathjax(nested.references()) is needed
+
+
+def test_a_panel_without_the_predicate_is_left_as_it_is(monkeypatch):
+    monkeypatch.delattr(panel_resources, page_resources.PANEL_PREDICATE)
+    assert page_resources.load_mathjax_only_for_tex() is False
+    assert not hasattr(panel_resources, page_resources.PANEL_PREDICATE)
