@@ -58,3 +58,49 @@ def test_a_panel_without_the_predicate_is_left_as_it_is(monkeypatch):
     monkeypatch.delattr(panel_resources, page_resources.PANEL_PREDICATE)
     assert page_resources.load_mathjax_only_for_tex() is False
     assert not hasattr(panel_resources, page_resources.PANEL_PREDICATE)
+
+
+def test_sessions_share_the_comparison_thumbnails_and_a_new_design_gets_its_own():
+    from wecviz.dashboard.compare_tab import CompareTab
+    from wecviz.dashboard.ga import GASession
+    from wecviz.dashboard.jobs import SessionJobs
+    from wecviz.dashboard.model import FarmModel
+
+    def tab() -> CompareTab:
+        factory = evaluator_factory()
+        model = FarmModel(jobs=SessionJobs(), evaluator_factory=factory, method="ms-mbe", auto_exact=False,
+                          evaluation="sync")
+        return CompareTab(model, GASession(evaluator_factory=factory, method="ms-mbe"))
+
+    first, second = tab(), tab()
+    shown = {s: pane.object for s, pane in first._thumbs.items()}
+    assert len({id(o) for o in shown.values()}) == 1  # one opening design at the four sites: built once
+    assert all(second._thumbs[s].object is o for s, o in shown.items())  # and once for every session
+    m = second.model
+    m.set_positions([*m.x[:-1], m.x[-1] + 10.0], list(m.y))
+    moved = second._thumb("NAWC24")
+    assert moved is not shown["NAWC24"]
+    assert list(moved.get(len(moved) - 1).data["x"]) == list(m.design.x)  # the points are the moved design's
+    assert first._thumbs["NAWC24"].object is shown["NAWC24"]
+
+
+def test_sessions_share_the_validation_figures_until_the_study_files_change(tmp_path):
+    import json
+    import os
+    import shutil
+
+    from wecviz.dashboard import backend
+    from wecviz.dashboard.validation_tab import validation_view
+
+    for name in ("summary.json", "designs.csv"):
+        shutil.copy(backend.VALIDATION_DIR / name, tmp_path / name)
+    first, second = validation_view(tmp_path), validation_view(tmp_path)
+    assert first is not second and first[1] is not second[1]  # panes are per session
+    assert [p.object for p in first[1]] and all(a.object is b.object for a, b in zip(first[1], second[1]))
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    summary["site"] = "PI14"  # a new study written in place (`wecviz validate`), then a page reload
+    (tmp_path / "summary.json").write_text(json.dumps(summary))
+    stat = (tmp_path / "summary.json").stat()
+    os.utime(tmp_path / "summary.json", ns=(stat.st_atime_ns, stat.st_mtime_ns + 1_000_000))
+    third = validation_view(tmp_path)
+    assert "site PI14" in third[0].object and "site PI14" not in first[0].object

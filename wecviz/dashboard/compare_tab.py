@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 from dataclasses import dataclass
@@ -67,9 +68,20 @@ TITLE_CHARS = 26
 """Longest file name shown in a thumbnail title (the table shows it in full)."""
 
 
+@functools.lru_cache(maxsize=64)
+def shared_thumbnail(design: FarmDesign, title: str) -> hv.Overlay:
+    """:func:`layout_thumbnail` at this tab's size, built once per process for each (design, title).
+
+    Every new session shows the same opening design at all four sites; HoloViews elements are
+    data (a pane renders them without changing them), so the sessions share them.
+    """
+    return layout_thumbnail(design, title, THUMB_PX)
+
+
 def short_name(name: str, limit: int = TITLE_CHARS) -> str:
     """``name`` cut to ``limit`` characters with an ellipsis, so a plot title fits its frame."""
     return name if len(name) <= limit else name[: limit - 1] + "…"
+
 
 SESSION_SOURCE = "this session"
 """Source label of the optima found by this session's GA runs."""
@@ -452,8 +464,8 @@ class CompareTab(pn.viewable.Viewer):
         design = r.best_design if r is not None and r.best_design is not None else self.model.design
         loaded = [o for o in self.loaded if (o.study, o.site, o.scenario) == key]
         session_title = f"This session, Study {self.study.value}" if r is not None else "Current design"
-        maps = [] if design is None else [layout_thumbnail(design, f"{session_title} (m)", THUMB_PX)]
-        maps += [layout_thumbnail(o.design, f"{short_name(o.source)}, {o.method} (m)", THUMB_PX) for o in loaded]
+        maps = [] if design is None else [shared_thumbnail(design, f"{session_title} (m)")]
+        maps += [shared_thumbnail(o.design, f"{short_name(o.source)}, {o.method} (m)") for o in loaded]
         self._thumbs[s].height = THUMB_CELL_PX * max(len(maps), 1)
         if not maps:
             return hv.Text(0, 0, "no valid design yet")

@@ -9,6 +9,7 @@ per-design p_v of the same study (``designs.csv``: every design by sm-mbe and ms
 
 from __future__ import annotations
 
+import functools
 import json
 from html import escape
 from pathlib import Path
@@ -77,15 +78,22 @@ def summary_table(summary: dict) -> str:
             + "".join(rows) + "</table>")
 
 
-def validation_view(directory: Path = backend.VALIDATION_DIR) -> pn.viewable.Viewable:
-    """The shipped study's error table, histograms and parity plots, or a clear 'not available yet'."""
+def study_stamp(directory: Path) -> tuple[int, int] | None:
+    """Modification times (ns) of the study's two files, or None when either is missing."""
+    try:
+        return (directory / SUMMARY_FILE).stat().st_mtime_ns, (directory / DESIGNS_FILE).stat().st_mtime_ns
+    except OSError:
+        return None
+
+
+@functools.lru_cache(maxsize=4)
+def study_figures(directory: Path, stamp: tuple[int, int] | None) -> tuple[str, tuple[hv.Element, ...]] | None:
+    """The tab's heading HTML (with the error table) and its histograms and parity plots, or None without a
+    study; built once per process for each version (``stamp``, :func:`study_stamp`) of the files, as every
+    session shows the same (HoloViews elements are data, which a pane renders without changing)."""
     summary, designs = load_study(directory)
     if summary is None:
-        return html(
-            '<div class="wv-alert validation-missing">Validation data not available yet: no '
-            f'<code>{SUMMARY_FILE}</code> and <code>{DESIGNS_FILE}</code> in <code>{directory.name}/</code>. Run '
-            '<code>wecviz validate --samples N</code> (shipped with the surrogate models) and reload.</div>',
-            sizing_mode="stretch_width")
+        return None
     plots = []
     for a, b, meaning in COMPARISONS:
         if p_v_column(a) not in designs or p_v_column(b) not in designs:
@@ -99,8 +107,22 @@ def validation_view(directory: Path = backend.VALIDATION_DIR) -> pn.viewable.Vie
             title=f"{meaning}: {a} vs {b} (%), {err.size} designs", color="#1565c0", responsive=True, height=260))
         plots.append(parity_plot(ref, est, a, b))
     site, when = escape(str(summary.get("site", "?"))), escape(str(summary.get("date", "?")))
-    head = html(f'<div class="wv-section">Surrogate validation: relative p<sub>v</sub> error on random designs '
-                f"(site {site}, {when})</div>{summary_table(summary)}", sizing_mode="stretch_width")
-    return pn.Column(head, pn.GridBox(*[pn.pane.HoloViews(p, sizing_mode="stretch_width", height=270)
-                                        for p in plots], ncols=2, sizing_mode="stretch_width"),
+    head = (f'<div class="wv-section">Surrogate validation: relative p<sub>v</sub> error on random designs '
+            f"(site {site}, {when})</div>{summary_table(summary)}")
+    return head, tuple(plots)
+
+
+def validation_view(directory: Path = backend.VALIDATION_DIR) -> pn.viewable.Viewable:
+    """The shipped study's error table, histograms and parity plots, or a clear 'not available yet'."""
+    figures = study_figures(directory, study_stamp(directory))
+    if figures is None:
+        return html(
+            '<div class="wv-alert validation-missing">Validation data not available yet: no '
+            f'<code>{SUMMARY_FILE}</code> and <code>{DESIGNS_FILE}</code> in <code>{directory.name}/</code>. Run '
+            '<code>wecviz validate --samples N</code> (shipped with the surrogate models) and reload.</div>',
+            sizing_mode="stretch_width")
+    head, plots = figures
+    return pn.Column(html(head, sizing_mode="stretch_width"),
+                     pn.GridBox(*[pn.pane.HoloViews(p, sizing_mode="stretch_width", height=270) for p in plots],
+                                ncols=2, sizing_mode="stretch_width"),
                      sizing_mode="stretch_width")
