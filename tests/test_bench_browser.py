@@ -98,13 +98,13 @@ def test_memory_table_lists_every_round_and_the_verdict():
 
 
 def test_each_checkout_is_served_with_the_flags_its_readme_gives(tmp_path):
-    """The bench and the browser tests run `panel serve app.py` as the README says (this one: --warm)."""
+    """The bench and the browser tests run `panel serve app.py` as the README says (this one: --warm --reuse-sessions warm)."""
     from wecviz.dashboard.loadtest import REPO, PanelServer, readme_serve_flags
 
-    assert readme_serve_flags(REPO) == ("--warm",)
+    assert readme_serve_flags(REPO) == ("--warm", "--reuse-sessions", "warm")
     (tmp_path / "README.md").write_text("```bash\npython -m pip install -e . && panel serve app.py\n```\n")
     assert readme_serve_flags(tmp_path) == ()
     (tmp_path / "README.md").write_text("run: panel serve app.py --warm --num-procs 2 && echo done\n")
     assert readme_serve_flags(tmp_path) == ("--warm", "--num-procs", "2")
     assert readme_serve_flags(tmp_path / "missing") == ()
-    assert PanelServer(REPO, extra=("--dev",)).extra == ("--warm", "--dev")
+    assert PanelServer(REPO, extra=("--dev",)).extra == ("--warm", "--reuse-sessions", "warm", "--dev")
