@@ -46,7 +46,7 @@ def load_mathjax_only_for_tex() -> bool:
     Returns whether the hook is in place; where Panel has no such predicate (a later version), nothing
     is changed and pages load MathJax as Panel decides.
     """
-    import panel.io.resources as resources
+    from panel.io import resources
 
     if not callable(getattr(resources, PANEL_PREDICATE, None)):
         return False
