@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import holoviews as hv
 import panel as pn
 import panel.io.resources as panel_resources
 import pytest
@@ -18,6 +19,13 @@ def loads_mathjax(models) -> bool:
     """Whether Panel's page bundle for ``models`` (as roots: Panel and Bokeh look at the roots only) has MathJax."""
     bundle = panel_resources.bundle_resources(list(models), Resources(mode="server"))
     return any("bokeh-mathjax" in str(url) for url in bundle.js_files)
+
+
+@pytest.fixture(autouse=True, scope="module")
+def bokeh_plotting() -> None:
+    """The HoloViews figures need the Bokeh backend, loaded by a session or here (a test run alone)."""
+    if "bokeh" not in hv.Store.renderers:
+        hv.extension("bokeh", logo=False)
 
 
 @pytest.fixture(scope="module")
