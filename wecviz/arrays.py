@@ -48,3 +48,41 @@ def to_numpy(value: Any) -> np.ndarray:
     if type(value).__module__.startswith("torch"):
         return value.detach().cpu().numpy()
     return np.asarray(value)
+
+
+class Workspace:
+    """Reusable torch buffers for the large temporaries of a hot path, held for the last shape only.
+
+    A hot path called again and again on arrays of the same shape (the GA's populations) would
+    otherwise allocate and free megabytes per call: glibc maps such blocks afresh (and unmaps or trims
+    them on free), so every call pays a minor page fault per 4 KiB touched. :meth:`begin` starts a
+    call for a shape key (a different key drops every buffer, so memory is bounded by one shape's
+    needs); :meth:`get` returns a named buffer of that call, grown to the largest size asked for under
+    the key. A buffer is overwritten by the next call: results handed to callers must not be views of it.
+
+    Attributes:
+        nbytes: bytes held (the sum over the named buffers).
+    """
+
+    def __init__(self) -> None:
+        self._key: Any = None
+        self._buffers: dict[str, Any] = {}
+
+    def begin(self, key: Any) -> None:
+        """Start a call for the shape ``key`` (hashable); a new key frees the buffers of the last one."""
+        if key != self._key:
+            self._key, self._buffers = key, {}
+
+    def get(self, name: str, shape: tuple[int, ...], dtype: Any) -> Any:
+        """A contiguous torch tensor ``shape`` of ``dtype`` (uninitialised) backed by the buffer ``name``."""
+        import torch
+
+        numel = int(np.prod(shape))
+        buffer = self._buffers.get(name)
+        if buffer is None or buffer.dtype != dtype or buffer.numel() < numel:
+            buffer = self._buffers[name] = torch.empty(numel, dtype=dtype)
+        return buffer[:numel].view(shape)
+
+    @property
+    def nbytes(self) -> int:
+        return sum(b.numel() * b.element_size() for b in self._buffers.values())

@@ -50,6 +50,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from wecviz.arrays import Workspace
 from wecviz.conventions import Environment
 from wecviz.files import atomic_path, write_text_atomic
 from wecviz.hydro.farfield import continuation
@@ -90,11 +91,40 @@ def _factor(kind: str, k: Any, L: Any, cos_psi: Any, xp: Any, boundary: Any = No
     return amp * c, amp * s
 
 
-def _multiplier(kind: str, k: Any, L: Any, cos_psi: Any, xp: Any, boundary: Any = None) -> tuple[Any, Any, Any]:
-    """m of :func:`_factor` as amp (c + i s): amplitude and unit phasor, (..., nw) each."""
+@dataclass(frozen=True)
+class TransformBuffers:
+    """(..., nw) float32 torch buffers the transforms compute into (no autograd), from a :class:`Workspace`.
+
+    ``kl``, ``amp``, ``phase``, ``c``, ``s``: the multiplier's temporaries; ``re``, ``im``: the result.
+    Without buffers (None) every function below allocates its results (numpy, autograd).
+    """
+
+    kl: Any
+    amp: Any
+    phase: Any
+    c: Any
+    s: Any
+    re: Any
+    im: Any
+
+    @classmethod
+    def of(cls, workspace: Workspace, shape: tuple[int, ...], re: Any, im: Any) -> TransformBuffers:
+        """The temporaries of ``shape`` from ``workspace`` (shared by every call), results into ``re``, ``im``."""
+        import torch
+
+        return cls(*(workspace.get(f"transform.{name}", shape, torch.float32) for name in ("kl", "amp", "phase", "c", "s")),
+                   re, im)
+
+
+def _multiplier(kind: str, k: Any, L: Any, cos_psi: Any, xp: Any, boundary: Any = None,
+                out: TransformBuffers | None = None) -> tuple[Any, Any, Any]:
+    """m of :func:`_factor` as amp (c + i s): amplitude and unit phasor, (..., nw) each (into ``out``)."""
     beyond = boundary is not None and bool((L > boundary).any())
-    amp, phase = _amplitude_phase(kind, k, xp.minimum(L, boundary) if beyond else L, cos_psi, xp)
-    c, s = xp.cos(phase), xp.sin(phase)
+    if beyond:
+        out = None  # the far-field branch (no 5-WEC layout of the Table 1 box) allocates
+    amp, phase = _amplitude_phase(kind, k, xp.minimum(L, boundary) if beyond else L, cos_psi, xp, out)
+    c = xp.cos(phase, out=None if out is None else out.c)
+    s = xp.sin(phase, out=None if out is None else out.s)
     if not beyond:
         return amp, c, s
     # times the far-field law, exactly (1, 0) within L_b: those entries keep c and s bit for bit
@@ -102,46 +132,61 @@ def _multiplier(kind: str, k: Any, L: Any, cos_psi: Any, xp: Any, boundary: Any 
     return amp, c * cr - s * ci, c * ci + s * cr
 
 
-def _amplitude_phase(kind: str, k: Any, L: Any, cos_psi: Any, xp: Any) -> tuple[Any, Any]:
-    """m = amp e^{i phase} inside the training range: (amp, phase), (..., nw) each."""
-    kL = k * L
+def _amplitude_phase(kind: str, k: Any, L: Any, cos_psi: Any, xp: Any, out: TransformBuffers | None = None
+                     ) -> tuple[Any, Any]:
+    """m = amp e^{i phase} inside the training range: (amp, phase), (..., nw) each (into ``out``)."""
+    kl, amp, phase = (None, None, None) if out is None else (out.kl, out.amp, out.phase)
+    kL = xp.multiply(L, k, out=kl)
     if kind == "pair_self":
-        return 1.0 / (1.0 + kL), 2.0 * kL
+        return xp.reciprocal(xp.add(kL, 1.0, out=amp), out=amp), xp.multiply(kL, 2.0, out=phase)
     if kind == "pair_cross":
-        return 1.0 / xp.sqrt(1.0 + kL), kL
+        return xp.reciprocal(xp.sqrt(xp.add(kL, 1.0, out=amp), out=amp), out=amp), kL
     if kind == "pair_exc":
-        return 1.0 / xp.sqrt(1.0 + kL), kL * (1.0 + cos_psi)
+        return (xp.reciprocal(xp.sqrt(xp.add(kL, 1.0, out=amp), out=amp), out=amp),
+                xp.multiply(kL, 1.0 + cos_psi, out=phase))
     raise ValueError(f"unknown pair family {kind!r}")
 
 
 def _scaled_product(kind: str, tr: Any, ti: Any, k: Any, L: Any, cos_psi: Any, scale: Any, xp: Any,
-                    boundary: Any) -> tuple[Any, Any]:
-    """(Re, Im) of scale t m (m of :func:`_factor`), the scale folded into the amplitude (fewer passes)."""
-    amp, c, s = _multiplier(kind, k, L, cos_psi, xp, boundary)
-    gain = amp * scale
-    return gain * (tr * c - ti * s), gain * (tr * s + ti * c)
+                    boundary: Any, out: TransformBuffers | None = None) -> tuple[Any, Any]:
+    """(Re, Im) of scale t m (m of :func:`_factor`), the scale folded into the amplitude (fewer passes).
+
+    With ``out`` the same operations in the same order write into its buffers (bit for bit the
+    allocating result); the result is then (``out.re``, ``out.im``).
+    """
+    o = out if out is not None else TransformBuffers(*(None,) * 7)
+    amp, c, s = _multiplier(kind, k, L, cos_psi, xp, boundary, out)
+    gain = xp.multiply(amp, scale, out=o.amp if o.amp is amp else None)
+    scratch = o.kl if o.kl is not c and o.kl is not s else None  # kL is spent once c and s are known
+    re = xp.multiply(gain, xp.subtract(xp.multiply(tr, c, out=o.re), xp.multiply(ti, s, out=scratch), out=o.re),
+                     out=o.re)
+    im = xp.multiply(gain, xp.add(xp.multiply(tr, s, out=o.im), xp.multiply(ti, c, out=scratch), out=o.im), out=o.im)
+    return re, im
 
 
 def radiation_from_targets(family: str, tr: Any, ti: Any, k: Any, L: Any, omega: Any, scale_a: Any,
-                           xp: Any = np, boundary: Any = None) -> tuple[Any, Any]:
+                           xp: Any = np, boundary: Any = None, out: TransformBuffers | None = None
+                           ) -> tuple[Any, Any]:
     """Inverse transform of ``pair_self`` / ``pair_cross``: (A kg, B N s/m) from target (Re, Im).
 
     For ``pair_self`` these are the corrections A_pp^(pq) - A1 and B_pp^(pq) - B1. ``scale_a`` is
     rho pi R^3 (broadcastable); ``k``, ``omega`` (nw,) on the target grid; ``L`` broadcastable;
-    ``boundary``: far-field continuation beyond this distance (m), see :func:`_factor`.
+    ``boundary``: far-field continuation beyond this distance (m), see :func:`_factor`; ``out``:
+    torch buffers to compute into (A in ``out.im``, B in ``out.re``).
     """
-    zr, zi = _scaled_product(family, tr, ti, k, L, None, scale_a, xp, boundary)  # z = i A_n - B_n / omega, scaled
-    return zi, zr * -omega
+    zr, zi = _scaled_product(family, tr, ti, k, L, None, scale_a, xp, boundary, out)  # z = i A_n - B_n / omega, scaled
+    return zi, xp.multiply(zr, -omega, out=None if out is None else zr)
 
 
 def excitation_from_targets(tr: Any, ti: Any, k: Any, L: Any, cos_psi: Any, scale_f: Any, xp: Any = np,
-                            boundary: Any = None) -> Any:
+                            boundary: Any = None, out: TransformBuffers | None = None, result: Any = None) -> Any:
     """Inverse transform of ``pair_exc``: the correction f_p^(pq) - F1 (complex N/m, phased at p).
 
-    ``boundary``: far-field continuation beyond this distance (m), see :func:`_factor`.
+    ``boundary``: far-field continuation beyond this distance (m), see :func:`_factor`; torch only:
+    ``out`` buffers for the transform, ``result`` a complex tensor (or view) to write into.
     """
-    re, im = _scaled_product("pair_exc", tr, ti, k, L, cos_psi, scale_f, xp, boundary)
-    return xp.complex(re, im) if xp is not np else re + 1j * im
+    re, im = _scaled_product("pair_exc", tr, ti, k, L, cos_psi, scale_f, xp, boundary, out)
+    return xp.complex(re, im, out=result) if xp is not np else re + 1j * im
 
 
 def single_targets(radius: NDArray, omega: NDArray, A1: NDArray, B1: NDArray, F1: NDArray,
@@ -600,6 +645,7 @@ class SurrogateTerms:
         self._folded: dict[tuple, tuple[Any, Any, Any]] = {}  # (family, members, id(S)) -> (S, W, b)
         self._last_single: tuple[tuple, tuple[NDArray, NDArray, NDArray]] | None = None
         self.chunk_bytes = PAIR_CHUNK_BYTES
+        self.workspace = Workspace()
 
     def clear_single_cache(self) -> None:
         """Forget the last single-body result, so the next call recomputes its plants.
@@ -646,8 +692,10 @@ class SurrogateTerms:
             self._grid[key] = hit
         return hit
 
-    def _predict(self, family: str, x: Any, S: Any, per_member: bool = False) -> Any:
+    def _predict(self, family: str, x: Any, S: Any, per_member: bool = False, out: Any = None) -> Any:
         """Targets on the caller's grid: (N, [2,] nw) float32, mean (or (K, N, ...) per member).
+
+        ``out``: a (N, [2 *] nw) float32 tensor the mean is written into (no autograd).
 
         The mean folds the output scaling, the member average and the spline S into the last layer
         (:meth:`Committee.folded_mean`, cached per S): one GEMM from the members' hidden units to the
@@ -673,7 +721,7 @@ class SurrogateTerms:
             hit = self._folded[key] = (S, *committee.folded_mean(S, select))
         _, W, b = hit
         h = committee.hidden(x, select)  # (k, N, H)
-        return torch.addmm(b, h.transpose(0, 1).reshape(h.shape[1], -1), W).reshape(-1, *parts, nw)
+        return torch.addmm(b, h.transpose(0, 1).reshape(h.shape[1], -1), W, out=out).reshape(-1, *parts, nw)
 
     @staticmethod
     def _to_torch(*arrays: Any) -> tuple[bool, list[Any]]:
@@ -768,20 +816,43 @@ class SurrogateTerms:
             sa = (self.env.rho * math.pi * R32**3)[:, None, None]
             sf = (self.env.rho * self.env.g * math.pi * R32**2)[:, None, None]
             step = max(1, self.chunk_rows(w.numel(), per_member, self.chunk_bytes) // P)  # pair columns per chunk
+            # numpy callers (the GA's populations): the temporaries live in the workspace of this shape
+            ws = None if is_torch or per_member else self.workspace
+            if ws is not None:
+                ws.begin((P, K, w.numel()))
             out = {}
             for fam in ("pair_self", "pair_cross"):
                 Lb = self.distance_boundary(fam, R32)[:, None, None]
-                parts = [self._radiation_chunk(fam, R, D, Lu[:, c:c + step], S, k, w, sa, Lb, per_member)
-                         for c in range(0, Lu.shape[1], step)]
-                out[fam] = tuple(_joined([pt[i] for pt in parts]) for i in (0, 1))
+                if ws is None:
+                    parts = [self._radiation_chunk(fam, R, D, Lu[:, c:c + step], S, k, w, sa, Lb, per_member)
+                             for c in range(0, Lu.shape[1], step)]
+                    out[fam] = tuple(_joined([pt[i] for pt in parts]) for i in (0, 1))
+                    continue
+                # the unordered pairs' terms: workspace when copied to the ordered pairs below, else returned
+                shape = (P, Lu.shape[1], w.numel())
+                A, B = ((ws.get(f"{fam}.{v}", shape, torch.float32) for v in "AB") if back is not None
+                        else (torch.empty(shape, dtype=torch.float32), torch.empty(shape, dtype=torch.float32)))
+                for c in range(0, Lu.shape[1], step):
+                    self._radiation_chunk(fam, R, D, Lu[:, c:c + step], S, k, w, sa, Lb, per_member, ws,
+                                          (A[:, c:c + step], B[:, c:c + step]))
+                out[fam] = (A, B)
             # totals of the self terms, then every unordered pair's terms copied to its two ordered pairs
-            out["pair_self"] = (A1[..., None, :] + out["pair_self"][0], B1[..., None, :] + out["pair_self"][1])
+            if ws is None:
+                out["pair_self"] = (A1[..., None, :] + out["pair_self"][0], B1[..., None, :] + out["pair_self"][1])
+            else:
+                out["pair_self"] = (out["pair_self"][0].add_(A1[..., None, :]), out["pair_self"][1].add_(B1[..., None, :]))
             if back is not None:
                 index = torch.as_tensor(back)
                 out = {fam: tuple(v.index_select(-2, index) for v in vs) for fam, vs in out.items()}
             Lb = self.distance_boundary("pair_exc", R32)[:, None, None]
-            f = _joined([self._excitation_chunk(R, D, L[:, c:c + step], ps[:, c:c + step], S, k, sf, Lb, per_member)
-                         for c in range(0, K, step)])
+            if ws is None:
+                f = _joined([self._excitation_chunk(R, D, L[:, c:c + step], ps[:, c:c + step], S, k, sf, Lb,
+                                                    per_member) for c in range(0, K, step)])
+            else:
+                f = torch.empty((P, K, w.numel()), dtype=torch.complex64)
+                for c in range(0, K, step):
+                    self._excitation_chunk(R, D, L[:, c:c + step], ps[:, c:c + step], S, k, sf, Lb, per_member, ws,
+                                           f[:, c:c + step])
             f += F1[..., None, :]  # in place: no second (P, K, nw) complex array
             (a_self, b_self), (a_cross, b_cross) = out["pair_self"], out["pair_cross"]
         vals = (a_self, a_cross, b_self, b_cross, f)
@@ -795,31 +866,43 @@ class SurrogateTerms:
         return (self.models.members,) if per_member and self.member is None else ((1,) if per_member else ())
 
     def _radiation_chunk(self, family: str, R: Any, D: Any, L: Any, S: Any, k: Any, w: Any, scale_a: Any,
-                         boundary: Any, per_member: bool) -> tuple[Any, Any]:
-        """(A kg, B N s/m) of a radiation family for the pair columns ``L`` (P, c), float32."""
+                         boundary: Any, per_member: bool, workspace: Workspace | None = None,
+                         result: tuple[Any, Any] | None = None) -> tuple[Any, Any]:
+        """(A kg, B N s/m) of a radiation family for the pair columns ``L`` (P, c), float32.
+
+        With a ``workspace`` (numpy callers, mean only) the temporaries are its buffers and (A, B) are
+        written into the (P, c, nw) tensors (or views) ``result``.
+        """
         import torch
 
         P, c = L.shape
         x = family_inputs(family, R[:, None].expand(P, c).reshape(-1), D[:, None].expand(P, c).reshape(-1),
                           L.reshape(-1), xp=torch).float()
-        t = self._predict(family, x, S, per_member)  # ([K,] P c, 2, nw)
+        nw = S.shape[1]
+        targets = None if workspace is None else workspace.get("targets", (P * c, 2 * nw), torch.float32)
+        t = self._predict(family, x, S, per_member, targets)  # ([K,] P c, 2, nw)
         shape = self._lead(per_member) + (P, c, -1)
+        buffers = None if workspace is None else TransformBuffers.of(workspace, (P, c, nw), result[1], result[0])
         return radiation_from_targets(family, t[..., 0, :].reshape(shape), t[..., 1, :].reshape(shape), k,
-                                      L.float()[..., None], w, scale_a, torch, boundary)
+                                      L.float()[..., None], w, scale_a, torch, boundary, buffers)
 
     def _excitation_chunk(self, R: Any, D: Any, L: Any, psi: Any, S: Any, k: Any, scale_f: Any, boundary: Any,
-                          per_member: bool) -> Any:
-        """f_p^(pq) - F1 (complex64) for the pair columns ``L``, ``psi`` (P, c)."""
+                          per_member: bool, workspace: Workspace | None = None, result: Any = None) -> Any:
+        """f_p^(pq) - F1 (complex64) for the pair columns ``L``, ``psi`` (P, c) (into ``result`` with a workspace)."""
         import torch
 
         P, c = L.shape
         x = family_inputs("pair_exc", R[:, None].expand(P, c).reshape(-1), D[:, None].expand(P, c).reshape(-1),
                           L.reshape(-1), psi.reshape(-1), xp=torch).float()
-        t = self._predict("pair_exc", x, S, per_member)
+        nw = S.shape[1]
+        targets = None if workspace is None else workspace.get("targets", (P * c, 2 * nw), torch.float32)
+        t = self._predict("pair_exc", x, S, per_member, targets)
         shape = self._lead(per_member) + (P, c, -1)
+        buffers = None if workspace is None else TransformBuffers.of(
+            workspace, (P, c, nw), *(workspace.get(f"exc.{v}", (P, c, nw), torch.float32) for v in ("re", "im")))
         return excitation_from_targets(t[..., 0, :].reshape(shape), t[..., 1, :].reshape(shape), k,
                                        L.float()[..., None], torch.cos(psi).float()[..., None], scale_f, torch,
-                                       boundary)
+                                       boundary, buffers, result)
 
     def spread(self, radius: Any, draft: Any, omega: Any, distance: Any = None, psi: Any = None) -> dict[str, NDArray]:
         """Committee standard deviation (over the K members) of every term, numpy.
