@@ -21,11 +21,19 @@ import resource
 import statistics
 import subprocess
 import sys
+import tarfile
+import tempfile
 import time
 from pathlib import Path
 from typing import Any
 
 SITE = "N46229"
+
+BASELINES: tuple[tuple[str, str], ...] = (
+    ("97a562b", "before issue 14 Deliver 6 round one"),
+    ("cf1215a", "after round one (popfast5 merged)"),
+)
+"""Baseline commits of :func:`compare_trees` (git ref, label)."""
 
 
 def ga_call_times(calls: int = 30, n_designs: int = 200, seed: int = 1000, warmup: int = 3,
@@ -76,6 +84,49 @@ def measure_tree(tree: str | Path | None = None, calls: int = 30, n_designs: int
     if done.returncode != 0:
         raise RuntimeError(f"ga_calls in {root} failed ({done.returncode}): {done.stderr[-2000:]}")
     return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def checkout(ref: str, directory: str | Path) -> Path | None:
+    """The files of commit ``ref`` of this package's git repository under ``directory`` (None without git)."""
+    root = Path(__file__).resolve().parents[2]
+    target = Path(directory) / ref
+    with tempfile.TemporaryFile() as archive:
+        done = subprocess.run(["git", "-C", str(root), "archive", "--format=tar", ref], stdout=archive,
+                              stderr=subprocess.DEVNULL, check=False)
+        if done.returncode != 0:
+            return None
+        archive.seek(0)
+        with tarfile.open(fileobj=archive) as tar:
+            tar.extractall(target, filter="data")
+    return target
+
+
+def compare_trees(baselines: tuple[tuple[str, str], ...] = BASELINES, calls: int = 30, n_designs: int = 200,
+                  seed: int = 1000) -> list[dict[str, Any]]:
+    """:func:`measure_tree` of each baseline commit and of this tree, one after the other, same populations.
+
+    Returns one dict per tree (the :func:`ga_call_times` keys plus ``ref`` and ``label``); a baseline
+    that cannot be checked out (no git repository) is left out.
+    """
+    out = []
+    with tempfile.TemporaryDirectory(prefix="wecviz-ga-calls-") as tmp:
+        for ref, label in baselines:
+            tree = checkout(ref, tmp)
+            if tree is not None:
+                out.append({"ref": ref, "label": label} | measure_tree(tree, calls, n_designs, seed))
+        out.append({"ref": "this tree", "label": "the code under test"} | measure_tree(None, calls, n_designs, seed))
+    return out
+
+
+def compare_markdown(rows: list[dict[str, Any]]) -> str:
+    """Markdown table of :func:`compare_trees` (CPU and wall ms, minor page faults per call)."""
+    lines = ["| code | CPU ms median / best | wall ms median / best | minor page faults per call, median / best |",
+             "|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['ref']} ({r['label']}) | {1e3 * r['cpu_s_median']:.1f} / {1e3 * r['cpu_s_best']:.1f} | "
+                     f"{1e3 * r['wall_s_median']:.1f} / {1e3 * r['wall_s_best']:.1f} | "
+                     f"{r['minflt_median']:.0f} / {r['minflt_best']:.0f} |")
+    return "\n".join(lines)
 
 
 if __name__ == "__main__":

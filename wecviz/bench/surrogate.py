@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from wecviz.bench.ga_calls import compare_markdown, compare_trees
 from wecviz.bench.timing import best_of_wall_cpu, median_time
 from wecviz.conventions import default_omega
 from wecviz.dynamics import body_mass, hydrostatic_stiffness, solve_motion
@@ -64,6 +65,9 @@ LEVERS: tuple[Lever, ...] = (
     *(Lever(f"distilled + adaptive {k}", "adaptive", k, distilled=True) for k in (60, 70, ADAPTIVE_NODES)),
 )
 """The levers of issue 14 (Deliver 6), alone and combined; the first is the reference."""
+
+GA_CALLS = 30
+"""Timed GA calls (new populations) per code version in :func:`wecviz.bench.ga_calls.compare_trees`."""
 
 ACCURACY_SEEDS: tuple[int, ...] = (11, 12, 13)
 """Design sets of :func:`accuracy_over_seeds`: seed 11 is the timed set, 12 and 13 are hold-outs."""
@@ -216,14 +220,15 @@ def study_markdown(study: list[dict[str, Any]], n_designs: int, seed: int) -> st
             "changes against the first row.\n\n" + "\n".join(lines))
 
 
-def _verdict(ga: dict[str, Any], accuracy: dict[str, Any], base: dict[str, Any], networks_cpu: float,
+def _verdict(ga_calls: dict[str, Any], ga_name: str, accuracy: dict[str, Any], networks_cpu: float,
              student_cpu: float | None) -> str:
-    """The closing paragraph of the section: the GA's fast path against the 20 ms goal and the 0.1 % budget."""
-    ms, p99 = 1e3 * ga["cpu_s"], accuracy["p99_percent"]
+    """The closing paragraph of the section: what the GA pays against the 20 ms goal and the 0.1 % budget."""
+    ms, p99 = 1e3 * ga_calls["cpu_s_median"], accuracy["p99_percent"]
     within = p99 <= 0.1
-    text = (f"The GA's fast path (`studies.make_evaluator`: {ga['name']}) takes {ms:.1f} ms CPU for 200 designs ({ga['cpu_s'] / base['cpu_s']:.2f}x "
-            f"the baseline) at a p_v change of p99 {p99:.3f} % over {accuracy['designs']} designs "
-            f"({'within' if within else 'outside'} the 0.1 % budget). ")
+    text = (f"The GA's fast path (`studies.make_evaluator`: {ga_name}) costs the GA {ms:.1f} ms CPU (median; best "
+            f"{1e3 * ga_calls['cpu_s_best']:.1f} ms) per population of {ga_calls['designs']} designs at a p_v change "
+            f"of p99 {p99:.3f} % over {accuracy['designs']} designs ({'within' if within else 'outside'} the 0.1 % "
+            "budget). ")
     if ms <= 20 and within:
         return text + "The 20 ms goal is met."
     nets = "" if student_cpu is None else (f" The students' forward passes take {1e3 * student_cpu:.1f} ms against "
@@ -239,6 +244,9 @@ def bench_surrogate(quick: bool = False, repeat: int = 7, ms_repeat: int = 1) ->
 
     n_designs, n_omega = (8, 8) if quick else (200, 200)
     repeat = 1 if quick else repeat
+    # first, what the GA pays: new populations, each code version in its own fresh process
+    ga_calls = compare_trees(calls=3 if quick else GA_CALLS, n_designs=n_designs)
+    ga_now = ga_calls[-1]
     omega = default_omega(n_omega)
     site = load_site(SITE)
     designs = random_designs(n_designs, seed=11)
@@ -339,6 +347,20 @@ def bench_surrogate(quick: bool = False, repeat: int = 7, ms_repeat: int = 1) ->
                  f"p_v change p99 {ga_accuracy['p99_percent']:.3f} %, worst {ga_accuracy['worst_percent']:.3f} % over "
                  f"{ga_accuracy['designs']} designs (seeds {', '.join(map(str, ga_accuracy['by_seed']))})"},
     ]
+    table += [
+        {"name": "sm_mbe_population_200_ga_calls_cpu_s", "value": ga_now["cpu_s_median"], "unit": "s",
+         "note": f"what the GA pays: median CPU of {ga_now['calls']} calls of studies.make_evaluator, each on a new "
+                 f"population of {n_designs} designs, fresh process; best {ga_now['cpu_s_best']:.4f} s"},
+        {"name": "sm_mbe_population_200_ga_calls_wall_s", "value": ga_now["wall_s_median"], "unit": "s",
+         "note": f"same calls, median wall; best {ga_now['wall_s_best']:.4f} s"},
+        {"name": "sm_mbe_population_200_ga_calls_minflt", "value": ga_now["minflt_median"], "unit": "faults",
+         "note": "same calls, median minor page faults per call (resource.getrusage ru_minflt)"},
+    ]
+    for r in ga_calls[:-1]:
+        table.append({"name": f"sm_mbe_population_200_ga_calls_cpu_s_{r['ref']}", "value": r["cpu_s_median"],
+                      "unit": "s", "note": f"the same calls with the code of {r['ref']} ({r['label']}), its own "
+                                          f"fresh process; best {r['cpu_s_best']:.4f} s, {r['minflt_median']:.0f} "
+                                          "minor faults per call"})
     accuracy_lines = ["| lever | " + " | ".join(f"seed {seed} p99 / worst" for seed in accuracy[0]["by_seed"])
                       + " | all designs p99 / worst |", "|---|" + "---|" * (len(accuracy[0]["by_seed"]) + 1)]
     for r in accuracy:
@@ -355,6 +377,14 @@ def bench_surrogate(quick: bool = False, repeat: int = 7, ms_repeat: int = 1) ->
             "~8,600 input rows, ~1 GFLOP in float32) already take longer on one core of this machine; the "
             "rest is the spline to 200 frequencies, the phase/decay transforms, the MBE assembly and "
             "40,000 5x5 complex solves (see docs/surrogates.md, Speed).\n\n"
+            f"**What the GA pays** (`wecviz.bench.ga_calls`): {ga_now['calls']} successive calls of the GA's evaluator "
+            f"(`studies.make_evaluator`: distilled + adaptive 80), each on a new random population of {n_designs} "
+            "designs (`random_designs`, seeds 1000 + i, drawn before timing, after 3 warm-up calls), each code "
+            "version in its own fresh process (one thread), one after the other in this run:\n\n"
+            + compare_markdown(ga_calls) + "\n\n"
+            "The tables below are measured in this one process after the other configurations (best of the "
+            "repeats on the same population, the one-body terms recomputed): their rows compare with each other, "
+            "not with the table above.\n\n"
             "**Fast population path** (`wecviz.bench.surrogate.fast_path_study`, each lever alone and "
             "combined, measured side by side in this run; accuracy budget p99 <= 0.1 % of p_v, "
             "docs/validation.md, with hold-out design sets): " + study_markdown(study, n_designs, 11)
@@ -363,6 +393,6 @@ def bench_surrogate(quick: bool = False, repeat: int = 7, ms_repeat: int = 1) ->
             + "\n\nWhere the CPU time goes (`stage_split`: each stage timed on its own, best of the repeats, so the "
             "stages need not add up to the total exactly):\n\n"
             + "\n".join(split_lines)
-            + "\n\n" + _verdict(ga, ga_accuracy, study[0], networks_cpu, student_cpu))
+            + "\n\n" + _verdict(ga_now, ga_lever.name, ga_accuracy, networks_cpu, student_cpu))
     return {"rows": table, "text": text, "study": study, "sm_mbe_population_200_s": t_mean, "ms_design_s": t_ms,
             "sm_mbe_population_200_with_spread_s": t_full, "speedup_per_design": speedup}

@@ -1,0 +1,103 @@
+"""The GA's fast path reuses per-shape workspaces: same results as fresh evaluators, no aliasing."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from wecviz.arrays import Workspace
+from wecviz.evaluate import FarmEvaluator
+from wecviz.hydro.mbe import pair_geometry
+from wecviz.hydro.providers import MBEProvider
+from wecviz.hydro.surrogate import (
+    TransformBuffers,
+    excitation_from_targets,
+    load_student_terms,
+    radiation_from_targets,
+)
+from wecviz.learn.validation import design_arrays, random_designs
+from wecviz.sites import load_site
+from wecviz.waves import wavenumber
+
+
+def test_workspace_reuses_grows_and_drops_buffers_by_shape():
+    ws = Workspace()
+    ws.begin((2, 3))
+    a = ws.get("x", (4, 5), torch.float32)
+    assert a.shape == (4, 5) and ws.nbytes == 80
+    assert ws.get("x", (2, 5), torch.float32).data_ptr() == a.data_ptr()  # smaller: the same storage
+    bigger = ws.get("x", (8, 5), torch.float32)
+    assert ws.nbytes == 160 and bigger.shape == (8, 5)
+    ws.begin((2, 3))  # same shape key: kept
+    assert ws.get("x", (8, 5), torch.float32).data_ptr() == bigger.data_ptr()
+    ws.begin((7, 3))  # a new shape: the last one's buffers are freed
+    assert ws.nbytes == 0
+
+
+@pytest.mark.parametrize("family", ["pair_self", "pair_cross", "pair_exc"])
+def test_buffered_transforms_equal_the_allocating_ones_bit_for_bit(family):
+    gen = torch.Generator().manual_seed(3)
+    P, c, nw = 4, 3, 11
+    omega = torch.linspace(0.3, 2.0, nw)
+    k = torch.as_tensor(wavenumber(omega.double().numpy(), 50.0, 9.81)).float()
+    tr, ti = torch.randn(P, c, nw, generator=gen), torch.randn(P, c, nw, generator=gen)
+    L = (10 + 40 * torch.rand(P, c, 1, generator=gen))
+    cos_psi = torch.cos(torch.rand(P, c, 1, generator=gen) * 6)
+    scale = 1e3 * (1 + torch.rand(P, 1, 1, generator=gen))
+    ws = Workspace()
+    ws.begin((P, c, nw))
+    re, im = torch.empty(P, c, nw), torch.empty(P, c, nw)
+    buffers = TransformBuffers.of(ws, (P, c, nw), re, im)
+    if family == "pair_exc":
+        expected = excitation_from_targets(tr, ti, k, L, cos_psi, scale, torch)
+        result = torch.empty(P, c, nw, dtype=torch.complex64)
+        got = excitation_from_targets(tr, ti, k, L, cos_psi, scale, torch, out=buffers, result=result)
+        assert got.data_ptr() == result.data_ptr() and torch.equal(got, expected)
+        return
+    expected = radiation_from_targets(family, tr, ti, k, L, omega, scale, torch)
+    got = radiation_from_targets(family, tr, ti, k, L, omega, scale, torch, out=buffers)
+    assert got[0].data_ptr() == im.data_ptr() and got[1].data_ptr() == re.data_ptr()
+    assert all(torch.equal(g, e) for g, e in zip(got, expected))
+
+
+@pytest.fixture(scope="module")
+def student():
+    terms = load_student_terms()
+    if terms is None:
+        pytest.skip("no distilled students shipped")
+    return terms
+
+
+def _evaluator(terms):
+    return FarmEvaluator(load_site("N46229"), omega="adaptive", provider=MBEProvider(terms, "sm-mbe", spread=False))
+
+
+def test_successive_populations_of_other_sizes_match_fresh_evaluators(student):
+    populations = [design_arrays(random_designs(n, seed=seed)) for n, seed in ((12, 1), (7, 2), (12, 3))]
+    reused = _evaluator(student)
+    first = [reused.evaluate_population(*arrays) for arrays in populations]
+    kept = [(m.p_v_kw_per_m3.copy(), m.q_factor.copy()) for m in first]
+    for arrays, got, (pv, q) in zip(populations, first, kept):
+        fresh = _evaluator(load_student_terms()).evaluate_population(*arrays)
+        np.testing.assert_array_equal(got.p_v_kw_per_m3, fresh.p_v_kw_per_m3)
+        np.testing.assert_array_equal(got.q_factor, fresh.q_factor)
+        # the later calls (other populations, same workspace) left the earlier results alone
+        np.testing.assert_array_equal(got.p_v_kw_per_m3, pv)
+        np.testing.assert_array_equal(got.q_factor, q)
+
+
+def test_pair_terms_do_not_alias_the_workspace(student):
+    omega = np.linspace(0.4, 1.8, 9)
+    results = []
+    for seed in (4, 5):
+        R, D, x, y, _, _ = design_arrays(random_designs(6, seed=seed))
+        _, _, L, psi = pair_geometry(x, y, 0.0)
+        results.append(student.pair(R, D, L, psi, omega))
+    snapshot = [v.copy() for v in results[0].__dict__.values()]
+    R, D, x, y, _, _ = design_arrays(random_designs(6, seed=6))
+    _, _, L, psi = pair_geometry(x, y, 0.0)
+    student.pair(R, D, L, psi, omega)
+    assert student.workspace.nbytes > 0
+    for before, now in zip(snapshot, results[0].__dict__.values()):
+        np.testing.assert_array_equal(before, now)
