@@ -101,3 +101,13 @@ def test_pair_terms_do_not_alias_the_workspace(student):
     assert student.workspace.nbytes > 0
     for before, now in zip(snapshot, results[0].__dict__.values()):
         np.testing.assert_array_equal(before, now)
+
+
+def test_ga_call_times_counts_each_new_population_and_its_faults(student):
+    from wecviz.bench.ga_calls import compare_markdown, ga_call_times
+
+    out = ga_call_times(calls=3, n_designs=4, warmup=1)
+    assert len(out["cpu_s"]) == len(out["wall_s"]) == len(out["minflt"]) == 3
+    assert 0 < out["cpu_s_best"] <= out["cpu_s_median"] and min(out["minflt"]) >= 0
+    table = compare_markdown([{"ref": "this tree", "label": "test"} | out])
+    assert table.count("\n") == 2 and f"{1e3 * out['cpu_s_median']:.1f}" in table
