@@ -343,7 +343,8 @@ def bench_surrogate(quick: bool = False, repeat: int = 7, ms_repeat: int = 1) ->
         {"name": "sm_mbe_population_200_fast_cpu_ratio", "value": fast["cpu_s"] / study[0]["cpu_s"], "unit": "x",
          "note": "CPU time of the fast path / the baseline's, same run"},
         {"name": "sm_mbe_population_200_ga_cpu_s", "value": ga["cpu_s"], "unit": "s",
-         "note": f"the GA's fast path (studies.make_evaluator: {ga_lever.name}), CPU, best of {repeat}, same run; "
+         "note": f"the GA's fast path (studies.make_evaluator: {ga_lever.name}), CPU, best of {repeat} on one "
+                 "population in this process after the other levers (what the GA pays: the ga_calls rows); "
                  f"p_v change p99 {ga_accuracy['p99_percent']:.3f} %, worst {ga_accuracy['worst_percent']:.3f} % over "
                  f"{ga_accuracy['designs']} designs (seeds {', '.join(map(str, ga_accuracy['by_seed']))})"},
     ]
