@@ -111,3 +111,14 @@ def test_ga_call_times_counts_each_new_population_and_its_faults(student):
     assert 0 < out["cpu_s_best"] <= out["cpu_s_median"] and min(out["minflt"]) >= 0
     table = compare_markdown([{"ref": "this tree", "label": "test"} | out])
     assert table.count("\n") == 2 and f"{1e3 * out['cpu_s_median']:.1f}" in table
+
+
+def test_a_claimed_workspace_is_not_shared_by_a_second_call():
+    ws = Workspace()
+    with ws.claimed() as first:
+        with ws.claimed() as second:  # e.g. another thread meanwhile: it must allocate its own
+            assert first is ws and second is None
+    with ws.claimed(False) as unwanted:
+        assert unwanted is None
+    with ws.claimed() as again:
+        assert again is ws

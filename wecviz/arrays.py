@@ -7,6 +7,9 @@ never pay for it.
 
 from __future__ import annotations
 
+import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
 from types import ModuleType
 from typing import Any
 
@@ -59,6 +62,7 @@ class Workspace:
     call for a shape key (a different key drops every buffer, so memory is bounded by one shape's
     needs); :meth:`get` returns a named buffer of that call, grown to the largest size asked for under
     the key. A buffer is overwritten by the next call: results handed to callers must not be views of it.
+    One call at a time uses the buffers (:meth:`claimed`); a concurrent call allocates its own.
 
     Attributes:
         nbytes: bytes held (the sum over the named buffers).
@@ -67,6 +71,17 @@ class Workspace:
     def __init__(self) -> None:
         self._key: Any = None
         self._buffers: dict[str, Any] = {}
+        self._lock = threading.Lock()
+
+    @contextmanager
+    def claimed(self, wanted: bool = True) -> Iterator[Workspace | None]:
+        """This workspace for one call, or None when not ``wanted`` or another thread holds it."""
+        got = wanted and self._lock.acquire(blocking=False)
+        try:
+            yield self if got else None
+        finally:
+            if got:
+                self._lock.release()
 
     def begin(self, key: Any) -> None:
         """Start a call for the shape ``key`` (hashable); a new key frees the buffers of the last one."""

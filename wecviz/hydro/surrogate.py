@@ -804,7 +804,9 @@ class SurrogateTerms:
         w = torch.as_tensor(np.asarray(omega, float)).float()
         k = torch.as_tensor(k_np).float()
         ctx = torch.enable_grad() if is_torch else torch.no_grad()
-        with ctx:
+        # numpy callers (the GA's populations): the temporaries live in the workspace of this shape,
+        # unless another thread is using it (then this call allocates them)
+        with ctx, self.workspace.claimed(not (is_torch or per_member)) as ws:
             A1, B1, F1 = self._single(R if is_torch else R.numpy(), D if is_torch else D.numpy(), omega,
                                       per_member)
             A1, B1, F1 = (torch.as_tensor(v) for v in (A1, B1, F1))
@@ -816,8 +818,6 @@ class SurrogateTerms:
             sa = (self.env.rho * math.pi * R32**3)[:, None, None]
             sf = (self.env.rho * self.env.g * math.pi * R32**2)[:, None, None]
             step = max(1, self.chunk_rows(w.numel(), per_member, self.chunk_bytes) // P)  # pair columns per chunk
-            # numpy callers (the GA's populations): the temporaries live in the workspace of this shape
-            ws = None if is_torch or per_member else self.workspace
             if ws is not None:
                 ws.begin((P, K, w.numel()))
             out = {}
