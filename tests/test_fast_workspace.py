@@ -115,9 +115,8 @@ def test_ga_call_times_counts_each_new_population_and_its_faults(student):
 
 def test_a_claimed_workspace_is_not_shared_by_a_second_call():
     ws = Workspace()
-    with ws.claimed() as first:
-        with ws.claimed() as second:  # e.g. another thread meanwhile: it must allocate its own
-            assert first is ws and second is None
+    with ws.claimed() as first, ws.claimed() as second:  # e.g. another thread meanwhile: it allocates its own
+        assert first is ws and second is None
     with ws.claimed(False) as unwanted:
         assert unwanted is None
     with ws.claimed() as again:

@@ -157,7 +157,7 @@ def _scaled_product(kind: str, tr: Any, ti: Any, k: Any, L: Any, cos_psi: Any, s
     o = out if out is not None else TransformBuffers(*(None,) * 7)
     amp, c, s = _multiplier(kind, k, L, cos_psi, xp, boundary, out)
     gain = xp.multiply(amp, scale, out=o.amp if o.amp is amp else None)
-    scratch = o.kl if o.kl is not c and o.kl is not s else None  # kL is spent once c and s are known
+    scratch = o.kl  # kL is spent once c and s are known
     re = xp.multiply(gain, xp.subtract(xp.multiply(tr, c, out=o.re), xp.multiply(ti, s, out=scratch), out=o.re),
                      out=o.re)
     im = xp.multiply(gain, xp.add(xp.multiply(tr, s, out=o.im), xp.multiply(ti, c, out=scratch), out=o.im), out=o.im)
