@@ -27,6 +27,11 @@ import time
 from pathlib import Path
 from typing import Any
 
+import wecviz
+from wecviz.hydro._threads import single_threaded_torch
+from wecviz.learn.validation import design_arrays, random_designs
+from wecviz.optimize.studies import make_evaluator
+
 SITE = "N46229"
 
 BASELINES: tuple[tuple[str, str], ...] = (
@@ -43,11 +48,6 @@ def ga_call_times(calls: int = 30, n_designs: int = 200, seed: int = 1000, warmu
     Returns ``cpu_s``, ``wall_s``, ``minflt`` (lists, one per timed call), their ``*_median`` and
     ``*_best``, ``calls``, ``designs`` and ``wecviz`` (the path of the package that ran).
     """
-    import wecviz
-    from wecviz.hydro._threads import single_threaded_torch
-    from wecviz.learn.validation import design_arrays, random_designs
-    from wecviz.optimize.studies import make_evaluator
-
     evaluator = make_evaluator(site_id)
     populations = [design_arrays(random_designs(n_designs, seed=seed + i)) for i in range(warmup + calls)]
     cpu, wall, faults = [], [], []
