@@ -274,25 +274,27 @@ def _ga_record(args: argparse.Namespace, request) -> tuple[StudyResult, bool]:
         finally:
             done.set()
 
-    def on_sigterm(signum, frame) -> None:  # SIGTERM (kill, a batch scheduler) stops like Ctrl-C
-        raise KeyboardInterrupt
+    requested: list[int] = []
+
+    def on_signal(signum, frame) -> None:  # Ctrl-C (SIGINT) or SIGTERM (kill, a batch scheduler)
+        requested.append(signum)  # only recorded: an exception raised inside Event.wait could leave its lock held
 
     in_main = threading.current_thread() is threading.main_thread()
-    previous = signal.signal(signal.SIGTERM, on_sigterm) if in_main else None
+    stop_signals = (signal.SIGINT, signal.SIGTERM)
+    previous = {s: signal.signal(s, on_signal) for s in stop_signals} if in_main else {}
     thread = threading.Thread(target=work, name="wecviz-optimize", daemon=True)
     thread.start()
     interrupted = False
     try:
-        while not done.is_set():  # an Event, not Thread.join: a KeyboardInterrupt inside join can corrupt is_alive
-            try:
-                done.wait(0.2)
-            except KeyboardInterrupt:
+        while not done.is_set():  # an Event, not Thread.join, checked for signals every 0.2 s
+            done.wait(0.2)
+            if requested and not interrupted:
                 interrupted = True
                 stop.set()
                 print("\nwecviz optimize: stopping after the current generation...", file=sys.stderr)
     finally:
-        if in_main:
-            signal.signal(signal.SIGTERM, previous)
+        for s, handler in previous.items():
+            signal.signal(s, handler)
     if bar is not None:
         bar.close()
     if "error" in box:
