@@ -99,6 +99,22 @@ def test_fast_population_path_equals_the_per_sea_state_path(smooth, limit):
         np.testing.assert_allclose(fast[key], full[key], rtol=1e-11, err_msg=key)
 
 
+def test_worst_heave_weights_keep_every_sea_state_that_can_be_the_worst(site):
+    """The envelope's rows are the undominated counted sea states: the same maximum for any motion."""
+    climate = ClimateGrid.from_site(site, OMEGA)
+    W, kept = climate.heave_weights, climate.worst_heave_weights
+    assert 0 < len(kept) < len(W)
+    for row in W:  # every counted sea state is at or below a kept one everywhere
+        assert np.any(np.all(row <= kept, axis=1))
+    for i, row in enumerate(kept):  # no kept row is at or below another kept one
+        assert not np.any(np.all(row <= np.delete(kept, i, axis=0), axis=1))
+    squared = np.abs(np.random.default_rng(4).normal(size=(50, W.shape[1]))) ** 2
+    np.testing.assert_allclose((squared @ kept.T).max(1), (squared @ W.T).max(1), rtol=1e-14)
+    twice = ClimateGrid(climate.omega, np.concatenate([W, W]), np.full((1, 2 * len(W)), 0.5 / len(W)),
+                        np.ones(2 * len(W)), np.ones(2 * len(W)), np.zeros(1), climate.yearly_weights[:1],
+                        climate.lifetime_weights)
+    np.testing.assert_array_equal(twice.worst_heave_weights, kept)  # of identical rows one is kept
+
 def test_power_limit_clips_each_sea_state(smooth, site):
     d = FarmDesign.from_layout("row", radius=3.0, draft=1.0)
     free = smooth.evaluate(d)

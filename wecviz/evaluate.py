@@ -124,6 +124,22 @@ class ClimateGrid:
         """(n_active, nw) m^2: the spectral weights of the sea states counted in the worst-heave metric."""
         return self.spectral_weights[self.heave_mask > 0]
 
+    @cached_property
+    def worst_heave_weights(self) -> np.ndarray:
+        """(n_envelope, nw) m^2: the rows of :attr:`heave_weights` that can set the worst heave.
+
+        A sea state whose weights are nowhere above another counted sea state's (W_s <= W_t at every
+        frequency) has the smaller heave variance sum_j W_sj |xi_j|^2 / 2 whatever the motion, so
+        it never sets the maximum and is left out (of identical rows the first is kept); the
+        maximum over the rest is the maximum over all (e.g. 6 of N46229's 92 counted sea states).
+        """
+        W = self.heave_weights
+        below = np.all(W[:, None, :] <= W[None, :, :], axis=-1)  # below[s, t]: W_s <= W_t everywhere
+        equal = np.all(W[:, None, :] == W[None, :, :], axis=-1)
+        earlier = np.tri(len(W), k=-1, dtype=bool)  # earlier[s, t]: t < s
+        dominated = (below & ~equal | equal & earlier).any(axis=1)
+        return W[~dominated]
+
     @classmethod
     def regular_wave(cls, omega: float) -> ClimateGrid:
         """One unit-amplitude regular wave of frequency ``omega`` (rad/s)."""
@@ -452,7 +468,7 @@ def motion_metrics(xi: Array, isolated_xi: Array, incident_elevation: Array, rad
         if detail:
             height = significant_heave(motion, W)
             return height, xp.amax(height * as_array(xp, climate.heave_mask)[:, None], -2)
-        return None, worst_significant_heave(motion, climate.heave_weights)
+        return None, worst_significant_heave(motion, climate.worst_heave_weights)
 
     heave, device_heave = worst_motion(xi)
     relative, device_relative = worst_motion(xi - as_array(xp, incident_elevation))
