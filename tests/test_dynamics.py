@@ -10,6 +10,7 @@ from wecviz.conventions import Environment
 from wecviz.dynamics import (
     absorbed_power,
     body_mass,
+    heave_impedance,
     hydrostatic_stiffness,
     impedance_matrix,
     isolated_motion,
@@ -95,6 +96,21 @@ def test_zero_damping_gives_zero_power_and_positive_damping_positive_power():
     p = absorbed_power(omega, bp, solve_motion(omega, M, G, A, B, F, bp, kp))
     assert np.all(p > 0)
 
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+def test_impedance_diagonal_is_the_heave_impedance_of_each_body(dtype):
+    """The filled diagonal (real and imaginary parts added separately) is heave_impedance, bit for bit."""
+    omega, A, B, _, bp, kp = random_array()
+    A, B = A.astype(dtype), B.astype(dtype)
+    M, G = body_mass(2.0, 1.0), hydrostatic_stiffness(2.0)
+    Z = impedance_matrix(omega, M, G, A, B, bp, kp, out=np.empty(A.shape, np.complex64 if dtype == np.float32
+                                                                  else complex))
+    w = omega.astype(dtype)[:, None]
+    interaction = (-(w * w)[..., None] * A - 1j * (w[..., None] * B)).astype(Z.dtype)
+    body = heave_impedance(w, dtype(M), dtype(G), 0.0, 0.0, bp.astype(dtype)[:, None, :], kp.astype(dtype)[:, None, :])
+    np.testing.assert_array_equal(np.diagonal(Z, 0, -2, -1), np.diagonal(interaction, 0, -2, -1) + body)
+    off = ~np.eye(5, dtype=bool)
+    np.testing.assert_array_equal(Z[..., off], interaction[..., off])
 
 def test_coupled_solve_satisfies_the_equation_and_differs_from_row_sums():
     omega, A, B, F, bp, kp = random_array()

@@ -7,6 +7,7 @@ never pay for it.
 
 from __future__ import annotations
 
+import math
 import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -92,7 +93,7 @@ class Workspace:
         """A contiguous torch tensor ``shape`` of ``dtype`` (uninitialised) backed by the buffer ``name``."""
         import torch
 
-        numel = int(np.prod(shape))
+        numel = math.prod(shape)
         buffer = self._buffers.get(name)
         if buffer is None or buffer.dtype != dtype or buffer.numel() < numel:
             buffer = self._buffers[name] = torch.empty(numel, dtype=dtype)

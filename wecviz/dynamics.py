@@ -88,10 +88,13 @@ def impedance_matrix(omega: Array, mass: Array, hydrostatic: Array, added_mass: 
         w = omega.astype(real)[:, None]
         np.multiply(A, -(w * w)[:, :, None], out=Z.real)
         np.multiply(B, -w[:, :, None], out=Z.imag)
-        diag = heave_impedance(w, *(v.astype(real)[..., None, :] for v in (mass, hydro)), 0.0, 0.0,
-                               *(v.astype(real)[..., None, :] for v in (bpto, kpto)))
-        for i in range(n):  # the diagonal (..., nw, n): inertia, PTO and hydrostatics of each body
-            Z[..., i, i] += diag[..., i]
+        # the diagonal (..., nw, n): inertia, PTO and hydrostatics of each body, as real and imaginary
+        # parts (no complex temporaries; the same numbers as adding heave_impedance(w, M, G, 0, 0, B_pto, K_pto))
+        m, g, b, k = (v.astype(real)[..., None, :] for v in (mass, hydro, bpto, kpto))
+        diag_re, diag_im = -(w * w) * m + (g + k), -(w * b)
+        for i in range(n):
+            Z.real[..., i, i] += diag_re[..., i]
+            Z.imag[..., i, i] += diag_im[..., i]
         return Z
     w = omega[:, None]  # (nw, 1)
     # diagonal (..., nw, n): inertia, PTO and hydrostatics of each body (A and B are added below)
