@@ -233,16 +233,18 @@ def isolated_motion(omega: Array, mass: Array, hydrostatic: Array, added_mass: A
     omega = as_array(xp, omega)
     mass = as_array(xp, mass)
     hydro = as_array(xp, hydrostatic)
-    a = as_array(xp, added_mass)[..., None]
-    b = as_array(xp, radiation_damping)[..., None]
-    f = as_array(xp, excitation_force)[..., None]
+    # computed devices first, frequencies last (..., n, nw), so that every broadcast runs along the long
+    # frequency axis, and returned as a (..., nw, n) view
+    a = as_array(xp, added_mass)[..., None, :]
+    b = as_array(xp, radiation_damping)[..., None, :]
+    f = as_array(xp, excitation_force)[..., None, :]
     bpto = as_array(xp, pto_damping)
     kpto = as_array(xp, pto_stiffness)
     if xp is np and a.dtype == b.dtype == np.float32:  # single-precision terms: solved in complex64 (as solve_motion)
         omega, mass, hydro, bpto, kpto = (v.astype(np.float32) for v in (omega, mass, hydro, bpto, kpto))
-    w = omega[:, None]
-    return f / heave_impedance(w, mass[..., None, None], hydro[..., None, None], a, b, bpto[..., None, :],
-                               kpto[..., None, :])
+    xi = f / heave_impedance(omega, mass[..., None, None], hydro[..., None, None], a, b, bpto[..., None],
+                             kpto[..., None])
+    return xp.swapaxes(xi, -1, -2)
 
 
 def optimal_control(omega: Array, mass: Array, hydrostatic: Array, added_mass: Array,
