@@ -212,7 +212,8 @@ def absorbed_power(omega: Array, pto_damping: Array, xi: Array) -> Array:
     xp = array_namespace(omega, pto_damping, xi)
     omega = as_array(xp, omega)
     bpto = as_array(xp, pto_damping)
-    return 0.5 * omega[:, None] ** 2 * bpto[..., None, :] * xp.abs(xi) ** 2
+    # 1/2 omega^2 B_pto formed (..., n, nw), the frequency axis innermost in the broadcast, then viewed (..., nw, n)
+    return xp.swapaxes(0.5 * omega**2 * bpto[..., None], -1, -2) * xp.abs(xi) ** 2
 
 
 def isolated_motion(omega: Array, mass: Array, hydrostatic: Array, added_mass: Array, radiation_damping: Array,
