@@ -88,13 +88,15 @@ def impedance_matrix(omega: Array, mass: Array, hydrostatic: Array, added_mass: 
         w = omega.astype(real)[:, None]
         np.multiply(A, -(w * w)[:, :, None], out=Z.real)
         np.multiply(B, -w[:, :, None], out=Z.imag)
-        # the diagonal (..., nw, n): inertia, PTO and hydrostatics of each body, as real and imaginary
-        # parts (no complex temporaries; the same numbers as adding heave_impedance(w, M, G, 0, 0, B_pto, K_pto))
-        m, g, b, k = (v.astype(real)[..., None, :] for v in (mass, hydro, bpto, kpto))
-        diag_re, diag_im = -(w * w) * m + (g + k), -(w * b)
+        # the diagonal: inertia, PTO and hydrostatics of each body, as real and imaginary parts formed
+        # (..., n, nw), frequencies innermost (no complex temporaries; the same numbers as adding
+        # heave_impedance(w, M, G, 0, 0, B_pto, K_pto))
+        m, g, b, k = (v.astype(real)[..., None] for v in (mass, hydro, bpto, kpto))
+        wn = w[:, 0]
+        diag_re, diag_im = -(wn * wn) * m + (g + k), -(wn * b)
         for i in range(n):
-            Z.real[..., i, i] += diag_re[..., i]
-            Z.imag[..., i, i] += diag_im[..., i]
+            Z.real[..., i, i] += diag_re[..., i, :]
+            Z.imag[..., i, i] += diag_im[..., i, :]
         return Z
     w = omega[:, None]  # (nw, 1)
     # diagonal (..., nw, n): inertia, PTO and hydrostatics of each body (A and B are added below)
