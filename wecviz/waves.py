@@ -140,9 +140,10 @@ def incident_elevation(omega: ArrayLike, x: Array, y: Array, beta: float | Array
     if beta.ndim:
         cb, sb = cb[:, None], sb[:, None]
     travel = x * cb + y * sb  # (P, n) distance along the direction of travel
-    phase = k[:, None] * travel[..., None, :]
+    # formed (P, n, nw), frequencies innermost (the long axis in every pass), returned as a (P, nw, n) view
+    phase = travel[..., None] * k
     if xp is not np:
-        return xp.exp(1j * phase)
+        return xp.swapaxes(xp.exp(1j * phase), -1, -2)
     single = np.dtype(dtype or np.complex128) == np.complex64
     if single:  # reduced to [-pi, pi] in float64 first, so that float32 keeps 5e-7 rad at any distance
         turns = np.rint(phase * (0.5 / np.pi))
@@ -151,7 +152,7 @@ def incident_elevation(omega: ArrayLike, x: Array, y: Array, beta: float | Array
     out = np.empty(phase.shape, dtype=np.complex64 if single else np.complex128)
     np.cos(phase, out=out.real)
     np.sin(phase, out=out.imag)
-    return out
+    return np.swapaxes(out, -1, -2)
 
 
 def evanescent_wavenumbers(omega: ArrayLike, depth: float, n_modes: int, g: float = GRAVITY) -> NDArray:
