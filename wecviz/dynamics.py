@@ -88,10 +88,15 @@ def impedance_matrix(omega: Array, mass: Array, hydrostatic: Array, added_mass: 
         w = omega.astype(real)[:, None]
         np.multiply(A, -(w * w)[:, :, None], out=Z.real)
         np.multiply(B, -w[:, :, None], out=Z.imag)
-        diag = heave_impedance(w, *(v.astype(real)[..., None, :] for v in (mass, hydro)), 0.0, 0.0,
-                               *(v.astype(real)[..., None, :] for v in (bpto, kpto)))
-        for i in range(n):  # the diagonal (..., nw, n): inertia, PTO and hydrostatics of each body
-            Z[..., i, i] += diag[..., i]
+        # the diagonal: inertia, PTO and hydrostatics of each body, as real and imaginary parts formed
+        # (..., n, nw), frequencies innermost (no complex temporaries; the same numbers as adding
+        # heave_impedance(w, M, G, 0, 0, B_pto, K_pto))
+        m, g, b, k = (v.astype(real)[..., None] for v in (mass, hydro, bpto, kpto))
+        wn = w[:, 0]
+        diag_re, diag_im = -(wn * wn) * m + (g + k), -(wn * b)
+        for i in range(n):
+            Z.real[..., i, i] += diag_re[..., i, :]
+            Z.imag[..., i, i] += diag_im[..., i, :]
         return Z
     w = omega[:, None]  # (nw, 1)
     # diagonal (..., nw, n): inertia, PTO and hydrostatics of each body (A and B are added below)
@@ -209,7 +214,8 @@ def absorbed_power(omega: Array, pto_damping: Array, xi: Array) -> Array:
     xp = array_namespace(omega, pto_damping, xi)
     omega = as_array(xp, omega)
     bpto = as_array(xp, pto_damping)
-    return 0.5 * omega[:, None] ** 2 * bpto[..., None, :] * xp.abs(xi) ** 2
+    # 1/2 omega^2 B_pto formed (..., n, nw), the frequency axis innermost in the broadcast, then viewed (..., nw, n)
+    return xp.swapaxes(0.5 * omega**2 * bpto[..., None], -1, -2) * xp.abs(xi) ** 2
 
 
 def isolated_motion(omega: Array, mass: Array, hydrostatic: Array, added_mass: Array, radiation_damping: Array,
@@ -230,16 +236,18 @@ def isolated_motion(omega: Array, mass: Array, hydrostatic: Array, added_mass: A
     omega = as_array(xp, omega)
     mass = as_array(xp, mass)
     hydro = as_array(xp, hydrostatic)
-    a = as_array(xp, added_mass)[..., None]
-    b = as_array(xp, radiation_damping)[..., None]
-    f = as_array(xp, excitation_force)[..., None]
+    # computed devices first, frequencies last (..., n, nw), so that every broadcast runs along the long
+    # frequency axis, and returned as a (..., nw, n) view
+    a = as_array(xp, added_mass)[..., None, :]
+    b = as_array(xp, radiation_damping)[..., None, :]
+    f = as_array(xp, excitation_force)[..., None, :]
     bpto = as_array(xp, pto_damping)
     kpto = as_array(xp, pto_stiffness)
     if xp is np and a.dtype == b.dtype == np.float32:  # single-precision terms: solved in complex64 (as solve_motion)
         omega, mass, hydro, bpto, kpto = (v.astype(np.float32) for v in (omega, mass, hydro, bpto, kpto))
-    w = omega[:, None]
-    return f / heave_impedance(w, mass[..., None, None], hydro[..., None, None], a, b, bpto[..., None, :],
-                               kpto[..., None, :])
+    xi = f / heave_impedance(omega, mass[..., None, None], hydro[..., None, None], a, b, bpto[..., None],
+                             kpto[..., None])
+    return xp.swapaxes(xi, -1, -2)
 
 
 def optimal_control(omega: Array, mass: Array, hydrostatic: Array, added_mass: Array,
