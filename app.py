@@ -6,10 +6,10 @@ is private to that session (see wecviz/dashboard/session.py).
 
 import panel as pn
 
-from wecviz.dashboard import create_app
+from wecviz.dashboard import serve_app
 from wecviz.dashboard.backend import torch_single_threaded_for_process
 
 torch_single_threaded_for_process()  # sessions run in parallel; see the function's docstring
 pn.extension("tabulator", sizing_mode="stretch_width", notifications=False)
 
-create_app().servable()
+serve_app()  # built at once, or in steps for a page served from a reused session (see its docstring)

@@ -44,7 +44,9 @@ def test_the_page_leaves_out_mathjax_and_no_tab_needs_it(page):
     assert not loads_mathjax(doc.roots)
     tabs = page._wecviz_session.tabs  # dynamic tabs: built as each is opened, so each is checked in full here
     assert tabs._names == ["Layout", "Sites", "Optimise", "Site comparison", "Validation"]
-    for name, view in zip(tabs._names, tabs.objects):
+    for index, name in enumerate(tabs._names):
+        tabs.active = index  # a tab after Layout is built when first shown
+        view = tabs.objects[index]
         models = view.get_root(Document()).references()
         assert sum(isinstance(m, HTML) for m in models) >= 1, name
         assert not loads_mathjax(models), name  # neither a pane (ours) nor a Bokeh model (Bokeh's rule) has TeX

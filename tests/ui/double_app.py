@@ -13,7 +13,7 @@ import panel as pn
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from fakes import CountingEvaluator
 
-from wecviz.dashboard import create_app
+from wecviz.dashboard import serve_app
 
 pn.extension("tabulator", sizing_mode="stretch_width", notifications=False)
 
@@ -29,4 +29,4 @@ def factory(site: str, scenario: str, method: str) -> CountingEvaluator:
     return _evaluators[key]
 
 
-create_app(evaluator_factory=factory, evaluation="sync").servable()
+serve_app(evaluator_factory=factory, evaluation="sync")
