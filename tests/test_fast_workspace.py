@@ -12,6 +12,7 @@ from wecviz.hydro.mbe import pair_geometry
 from wecviz.hydro.providers import MBEProvider
 from wecviz.hydro.surrogate import (
     TransformBuffers,
+    _cos_sin,
     excitation_from_targets,
     load_student_terms,
     radiation_from_targets,
@@ -59,6 +60,21 @@ def test_buffered_transforms_equal_the_allocating_ones_bit_for_bit(family):
     got = radiation_from_targets(family, tr, ti, k, L, omega, scale, torch, out=buffers)
     assert got[0].data_ptr() == im.data_ptr() and got[1].data_ptr() == re.data_ptr()
     assert all(torch.equal(g, e) for g, e in zip(got, expected))
+
+
+def test_cos_sin_by_numpy_matches_torch_and_keeps_autograd():
+    phase = 300 * torch.rand(7, 5, 33, generator=torch.Generator().manual_seed(4))
+    c, s = _cos_sin(phase, torch)  # float32, no autograd: numpy's kernels on the tensor's memory
+    torch.testing.assert_close(c, torch.cos(phase), rtol=0, atol=2e-6)
+    torch.testing.assert_close(s, torch.sin(phase), rtol=0, atol=2e-6)
+    ws = Workspace()
+    buffers = TransformBuffers.of(ws, tuple(phase.shape), None, None)
+    bc, bs = _cos_sin(phase, torch, buffers)
+    assert bc.data_ptr() == buffers.c.data_ptr() and torch.equal(bc, c) and torch.equal(bs, s)
+    wanted = phase.clone().requires_grad_()
+    gc, _ = _cos_sin(wanted, torch)
+    gc.sum().backward()
+    torch.testing.assert_close(wanted.grad, -torch.sin(phase))
 
 
 @pytest.fixture(scope="module")

@@ -123,13 +123,28 @@ def _multiplier(kind: str, k: Any, L: Any, cos_psi: Any, xp: Any, boundary: Any 
     if beyond:
         out = None  # the far-field branch (no 5-WEC layout of the Table 1 box) allocates
     amp, phase = _amplitude_phase(kind, k, xp.minimum(L, boundary) if beyond else L, cos_psi, xp, out)
-    c = xp.cos(phase, out=None if out is None else out.c)
-    s = xp.sin(phase, out=None if out is None else out.s)
+    c, s = _cos_sin(phase, xp, out)
     if not beyond:
         return amp, c, s
     # times the far-field law, exactly (1, 0) within L_b: those entries keep c and s bit for bit
     cr, ci = continuation(kind, k, L, boundary, cos_psi, xp)
     return amp, c * cr - s * ci, c * ci + s * cr
+
+
+def _cos_sin(phase: Any, xp: Any, out: TransformBuffers | None = None) -> tuple[Any, Any]:
+    """(cos, sin) of a phase (rad), into ``out.c``, ``out.s`` when given.
+
+    A float32 torch tensor outside autograd goes through numpy's float32 SIMD kernels on the same
+    memory (about 2.5x faster than torch's on this CPU: 0.13 against 0.33 ms per 160 000 values;
+    both within about 1 ulp); numpy arrays and tensors that need gradients use their own library.
+    """
+    if xp is np or phase.requires_grad or phase.dtype != xp.float32:
+        return xp.cos(phase, out=None if out is None else out.c), xp.sin(phase, out=None if out is None else out.s)
+    c, s = (xp.empty_like(phase) for _ in range(2)) if out is None else (out.c, out.s)
+    values = phase.numpy()
+    np.cos(values, out=c.numpy())
+    np.sin(values, out=s.numpy())
+    return c, s
 
 
 def _amplitude_phase(kind: str, k: Any, L: Any, cos_psi: Any, xp: Any, out: TransformBuffers | None = None
