@@ -8,6 +8,7 @@ import torch
 
 from wecviz.metrics import (
     Efficiencies,
+    _frequency_sums,
     annual_energy_mwh,
     limit_power,
     power_per_volume_kw,
@@ -78,3 +79,16 @@ def test_worst_significant_heave_is_the_largest_height_over_the_sea_states():
     np.testing.assert_allclose(worst, significant_heave(xi, W).max(-2), rtol=1e-6)
     t = torch.as_tensor(xi.astype(np.complex128), dtype=torch.complex128)
     np.testing.assert_allclose(worst_significant_heave(t, W).numpy(), worst, rtol=1e-6)
+
+
+def test_frequency_sums_by_one_gemm_equal_the_batched_products():
+    rng = np.random.default_rng(8)
+    W = rng.random((6, 11))
+    values = np.swapaxes(rng.random((3, 4, 11)).astype(np.float32), -1, -2)  # (P, nw, n), devices-first memory
+    expected = np.swapaxes(values, -1, -2) @ W.T
+    got = _frequency_sums(values, W)
+    assert got.shape == (3, 4, 6)
+    np.testing.assert_allclose(got, expected, rtol=1e-12)
+    np.testing.assert_allclose(sea_state_power(values, W), W @ values, rtol=1e-12)
+    np.testing.assert_allclose(_frequency_sums(torch.as_tensor(values).double(), torch.as_tensor(W)).numpy(), expected,
+                               rtol=1e-12)

@@ -78,8 +78,21 @@ def sea_state_power(power_unit: Array, spectral_weights: Array) -> Array:
     Returns:
         (..., ns, n) W.
     """
-    xp = array_namespace(power_unit, spectral_weights)
-    return as_array(xp, spectral_weights) @ power_unit  # (ns, nw) @ (..., nw, n): one batched GEMM
+    return _frequency_sums(power_unit, spectral_weights).swapaxes(-1, -2)
+
+
+def _frequency_sums(values: Array, weights: Array) -> Array:
+    """sum_j values[..., j, i] weights[s, j] as (..., n, ns), for values (..., nw, n) and weights (ns, nw).
+
+    numpy: one GEMM of every (design, device) row, frequencies contiguous, against weights^T
+    (a batched matmul of (nw, n) blocks makes one small product per design: 2x slower at 200 designs).
+    """
+    xp = array_namespace(values, weights)
+    W = as_array(xp, weights)
+    if xp is not np:
+        return xp.swapaxes(values, -1, -2) @ xp.swapaxes(W, -1, -2)
+    rows = np.ascontiguousarray(np.swapaxes(values, -1, -2))  # (..., n, nw)
+    return (rows.reshape(-1, rows.shape[-1]) @ W.T).reshape(*rows.shape[:-1], W.shape[0])
 
 
 def significant_heave(xi: Array, spectral_weights: Array) -> Array:
@@ -109,11 +122,10 @@ def worst_significant_heave(xi: Array, spectral_weights: Array) -> Array:
 
 def _heave_variance(xp: Any, xi: Array, spectral_weights: Array, sea_states_last: bool) -> Array:
     """m0 = 1/2 sum_j W_sj |xi_j|^2 (m^2): (..., ns, n), or (..., n, ns) with ``sea_states_last``."""
-    W = as_array(xp, spectral_weights)
     squared = xp.abs(xi) ** 2
     if sea_states_last:
-        return 0.5 * (xp.swapaxes(squared, -1, -2) @ xp.swapaxes(W, -1, -2))
-    return 0.5 * (W @ squared)
+        return 0.5 * _frequency_sums(squared, spectral_weights)
+    return 0.5 * (as_array(xp, spectral_weights) @ squared)
 
 
 def _height(xp: Any, m0: Array) -> Array:
