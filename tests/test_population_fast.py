@@ -8,8 +8,9 @@ import torch
 
 from wecviz.conventions import default_omega
 from wecviz.evaluate import ADAPTIVE_NODES, FarmEvaluator, adaptive_omega
+from wecviz.hydro.mbe import pair_geometry
 from wecviz.hydro.providers import MBEProvider
-from wecviz.hydro.surrogate import load_default_terms
+from wecviz.hydro.surrogate import Committee, load_default_terms
 from wecviz.learn.validation import design_arrays, random_designs
 from wecviz.sites import load_site
 from wecviz.waves import frequency_weights, placed_grid
@@ -162,3 +163,34 @@ def test_single_precision_metrics_match_the_double_precision_ones(site, terms):
     for name in ("p_v_kw_per_m3", "q_factor", "max_significant_heave_over_draft",
                  "max_significant_relative_heave_over_draft", "device_power_w"):
         np.testing.assert_allclose(getattr(single, name), getattr(double, name), rtol=2e-5, err_msg=name)
+
+
+def test_stacked_hidden_layers_equal_each_committee_alone(terms):
+    committees = [terms.models.committees[f] for f in ("single_a", "single_b", "single_f")]
+    x = torch.rand(30, 2) * (committees[0].x_hi - committees[0].x_lo) + committees[0].x_lo
+    with torch.no_grad():
+        for select in (None, slice(0, 3), 1):
+            stack = Committee.stacked_hidden(committees, select)
+            parts = stack.hidden(x).split([c.hidden(x, select).shape[0] for c in committees])
+            for c, part in zip(committees, parts):
+                torch.testing.assert_close(part, c.hidden(x, select), rtol=1e-6, atol=1e-6)
+    other = Committee(committees[0].weights, committees[0].biases, committees[0].x_lo - 1.0, committees[0].x_hi,
+                      committees[0].y_mean, committees[0].y_scale)
+    assert Committee.stacked_hidden([committees[0], other]) is None  # another input box: no shared pass
+
+
+def test_shared_hidden_pass_gives_the_per_family_terms(terms):
+    R, D, x, y, _, _ = design_arrays(random_designs(6, seed=9))
+    _, _, L, psi = pair_geometry(x, y, 0.0)
+    omega = default_omega(30)
+    shared = terms.with_mean_members(None)
+    alone = terms.with_mean_members(None)
+    # no stacks: every family's hidden layers alone
+    alone._stacks = {(("single_a", "single_b", "single_f"), ("first", None)): (None, [5, 5, 5]),
+                     (("pair_self", "pair_cross"), ("first", None)): (None, [5, 5])}
+    for got, want in zip(shared.single(R, D, omega), alone.single(R, D, omega)):
+        np.testing.assert_allclose(got, want, rtol=1e-5, atol=1e-6 * np.abs(want).max())
+    got, want = shared.pair(R, D, L, psi, omega), alone.pair(R, D, L, psi, omega)
+    for name in ("a_self", "a_cross", "b_self", "b_cross", "f_self"):
+        np.testing.assert_allclose(getattr(got, name), getattr(want, name), rtol=1e-5,
+                                   atol=1e-6 * np.abs(getattr(want, name)).max())

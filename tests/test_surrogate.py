@@ -196,9 +196,9 @@ def test_gradients_flow(model_dir):
     (pt.f_self.abs().sum() + pt.a_cross.sum() / 1e3 + pt.b_self.sum() / 1e3).backward()
     for t in (R, D, L, psi):
         assert t.grad is not None and torch.all(torch.isfinite(t.grad)) and t.grad.abs().sum() > 0
-    # numpy in -> numpy out, same numbers
+    # numpy in -> numpy out, the same numbers to float32 round-off (numpy's float32 cos and sin outside autograd)
     pn = terms.pair(R.detach().numpy(), D.detach().numpy(), L.detach().numpy(), psi.detach().numpy(), OMEGA)
-    np.testing.assert_allclose(pn.f_self, pt.f_self.detach().numpy())
+    np.testing.assert_allclose(pn.f_self, pt.f_self.detach().numpy(), rtol=1e-6)
 
 
 def test_bad_grid_and_environment(model_dir):

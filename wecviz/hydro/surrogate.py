@@ -318,10 +318,33 @@ class Committee:
         h = scale_inputs(x, self.x_lo, self.x_hi)
         if len(Ws) == 1:
             return h.expand(Ws[0].shape[0], *h.shape)
-        h = torch.einsum("ni,kio->kno", h, Ws[0]) + bs[0]
+        h = torch.baddbmm(bs[0], h.expand(Ws[0].shape[0], *h.shape), Ws[0])
         for W, b in zip(Ws[1:-1], bs[1:-1]):
             h = torch.baddbmm(b, act(h), W)
         return act(h)
+
+    @classmethod
+    def stacked_hidden(cls, committees: list[Committee], member: int | slice | None = None) -> Committee | None:
+        """The hidden layers of several committees' selected members as one committee (no output layer), or None.
+
+        For families evaluated on the same raw inputs: :meth:`hidden` of the result is theirs side by
+        side along the member axis, in one pass per layer. None when their input boxes, activations or
+        hidden layer shapes differ.
+        """
+        import torch
+
+        first = committees[0]
+        if not all(c.activation == first.activation and len(c.weights) == len(first.weights)
+                   and bool((c.x_lo == first.x_lo).all()) and bool((c.x_hi == first.x_hi).all())
+                   and all(W.shape[1:] == V.shape[1:] for W, V in zip(c.weights[:-1], first.weights[:-1]))
+                   for c in committees):
+            return None
+        layers = [c._layers(member) for c in committees]
+        Ws = [torch.cat([Ws[i] for Ws, _ in layers]) for i in range(len(first.weights) - 1)]
+        bs = [torch.cat([bs[i] for _, bs in layers]) for i in range(len(first.weights) - 1)]
+        members, hidden = Ws[-1].shape[0], Ws[-1].shape[2]
+        return cls(Ws + [torch.empty(members, hidden, 0)], bs + [torch.empty(members, 1, 0)], first.x_lo, first.x_hi,
+                   torch.empty(0), torch.empty(0), first.activation)
 
     def folded_mean(self, S: Any, member: int | slice | None = None) -> tuple[Any, Any]:
         """The last layer, output scaling, member mean and a linear map S (n_src, nw) in one.
@@ -658,6 +681,7 @@ class SurrogateTerms:
         self.mean_members = None if mean_members is None else int(mean_members)
         self._grid: dict[bytes, tuple[Any, NDArray]] = {}
         self._folded: dict[tuple, tuple[Any, Any, Any]] = {}  # (family, members, id(S)) -> (S, W, b)
+        self._stacks: dict[tuple, tuple[Committee | None, list[int]]] = {}  # (families, members) -> hidden stack
         self._last_single: tuple[tuple, tuple[NDArray, NDArray, NDArray]] | None = None
         self.chunk_bytes = PAIR_CHUNK_BYTES
         self.workspace = Workspace()
@@ -673,7 +697,7 @@ class SurrogateTerms:
     def with_mean_members(self, count: int | None) -> SurrogateTerms:
         """The same terms whose mean uses the first ``count`` committee members (None: all); spread unchanged."""
         out = SurrogateTerms(self.models, self.env, member=self.member, mean_members=count)
-        out._grid, out._folded = self._grid, self._folded
+        out._grid, out._folded, out._stacks = self._grid, self._folded, self._stacks
         out.chunk_bytes = self.chunk_bytes
         return out
 
@@ -683,7 +707,7 @@ class SurrogateTerms:
         out = []
         for k in range(self.models.members):
             t = SurrogateTerms(self.models, self.env, member=k)
-            t._grid, t._folded = self._grid, self._folded
+            t._grid, t._folded, t._stacks = self._grid, self._folded, self._stacks
             t.chunk_bytes = self.chunk_bytes
             out.append(t)
         return out
@@ -707,10 +731,36 @@ class SurrogateTerms:
             self._grid[key] = hit
         return hit
 
-    def _predict(self, family: str, x: Any, S: Any, per_member: bool = False, out: Any = None) -> Any:
+    def _selection(self) -> tuple[int | slice | None, tuple]:
+        """The members of the mean (None: all) and their cache key."""
+        select: int | slice | None = self.member
+        if select is None and self.mean_members is not None:
+            select = slice(0, self.mean_members)
+        return select, (("member", select) if isinstance(select, int) else ("first", self.mean_members))
+
+    def _hidden(self, families: tuple[str, ...], x: Any) -> list[Any]:
+        """Each family's last-layer inputs (k, N, H) of the mean for the same raw inputs ``x`` (N, n_in).
+
+        One pass of the families' stacked hidden layers (:meth:`Committee.stacked_hidden`, cached)
+        when they share the input box and shapes, else one pass per family.
+        """
+        select, selection = self._selection()
+        committees = [self.models.committees[f] for f in families]
+        key = (families, selection)
+        if key not in self._stacks:
+            sizes = [int(c._layers(select)[0][0].shape[0]) for c in committees]
+            self._stacks[key] = (Committee.stacked_hidden(committees, select), sizes)
+        stack, sizes = self._stacks[key]
+        if stack is None:
+            return [c.hidden(x, select) for c in committees]
+        return list(stack.hidden(x).split(sizes, 0))
+
+    def _predict(self, family: str, x: Any, S: Any, per_member: bool = False, out: Any = None,
+                 hidden: Any = None) -> Any:
         """Targets on the caller's grid: (N, [2,] nw) float32, mean (or (K, N, ...) per member).
 
-        ``out``: a (N, [2 *] nw) float32 tensor the mean is written into (no autograd).
+        ``out``: a (N, [2 *] nw) float32 tensor the mean is written into (no autograd); ``hidden``:
+        the mean's last-layer inputs when known (:meth:`_hidden`).
 
         The mean folds the output scaling, the member average and the spline S into the last layer
         (:meth:`Committee.folded_mean`, cached per S): one GEMM from the members' hidden units to the
@@ -725,17 +775,15 @@ class SurrogateTerms:
         if per_member:
             y = committee(x, self.member)  # (K, N, n_out) float32
             return (y.reshape(-1, n_src) @ S).reshape(*y.shape[:-1], *parts, nw)
-        select: int | slice | None = self.member
-        if select is None and self.mean_members is not None:
-            select = slice(0, self.mean_members)
-        key = (family, ("member", select) if isinstance(select, int) else ("first", self.mean_members), id(S))
+        select, selection = self._selection()
+        key = (family, selection, id(S))
         hit = self._folded.get(key)
         if hit is None or hit[0] is not S:  # the entry holds S, so its id cannot be reused meanwhile
             if len(self._folded) > 96:
                 self._folded.clear()
             hit = self._folded[key] = (S, *committee.folded_mean(S, select))
         _, W, b = hit
-        h = committee.hidden(x, select)  # (k, N, H)
+        h = committee.hidden(x, select) if hidden is None else hidden  # (k, N, H)
         return torch.addmm(b, h.transpose(0, 1).reshape(h.shape[1], -1), W, out=out).reshape(-1, *parts, nw)
 
     @staticmethod
@@ -769,9 +817,8 @@ class SurrogateTerms:
             R32 = R.float()
             sa = (self.env.rho * math.pi * R32**3)[:, None]
             sf = (self.env.rho * self.env.g * math.pi * R32**2)[:, None]
-            ta = self._predict("single_a", x, S, per_member)
-            tb = self._predict("single_b", x, S, per_member)
-            tf = self._predict("single_f", x, S, per_member)
+            hidden = [None] * len(SINGLE_FAMILIES) if per_member else self._hidden(SINGLE_FAMILIES, x)
+            ta, tb, tf = (self._predict(f, x, S, per_member, hidden=h) for f, h in zip(SINGLE_FAMILIES, hidden))
             A1, B1, F1 = ta * sa, tb * w * sa, torch.complex(tf[..., 0, :], tf[..., 1, :]) * sf
         if is_torch:
             return A1.double(), B1.double(), F1.to(torch.complex128)
@@ -835,22 +882,20 @@ class SurrogateTerms:
             step = max(1, self.chunk_rows(w.numel(), per_member, self.chunk_bytes) // P)  # pair columns per chunk
             if ws is not None:
                 ws.begin((P, K, w.numel()))
-            out = {}
-            for fam in ("pair_self", "pair_cross"):
-                Lb = self.distance_boundary(fam, R32)[:, None, None]
-                if ws is None:
-                    parts = [self._radiation_chunk(fam, R, D, Lu[:, c:c + step], S, k, w, sa, Lb, per_member)
-                             for c in range(0, Lu.shape[1], step)]
-                    out[fam] = tuple(_joined([pt[i] for pt in parts]) for i in (0, 1))
-                    continue
+            families = ("pair_self", "pair_cross")
+            bounds = {fam: self.distance_boundary(fam, R32)[:, None, None] for fam in families}
+            if ws is None:
+                parts = [self._radiation_chunk(R, D, Lu[:, c:c + step], S, k, w, sa, bounds, per_member)
+                         for c in range(0, Lu.shape[1], step)]
+                out = {fam: tuple(_joined([pt[fam][i] for pt in parts]) for i in (0, 1)) for fam in families}
+            else:
                 # the unordered pairs' terms: workspace when copied to the ordered pairs below, else returned
                 shape = (P, Lu.shape[1], w.numel())
-                A, B = ((ws.get(f"{fam}.{v}", shape, torch.float32) for v in "AB") if back is not None
-                        else (torch.empty(shape, dtype=torch.float32), torch.empty(shape, dtype=torch.float32)))
+                out = {fam: tuple(ws.get(f"{fam}.{v}", shape, torch.float32) if back is not None
+                                  else torch.empty(shape, dtype=torch.float32) for v in "AB") for fam in families}
                 for c in range(0, Lu.shape[1], step):
-                    self._radiation_chunk(fam, R, D, Lu[:, c:c + step], S, k, w, sa, Lb, per_member, ws,
-                                          (A[:, c:c + step], B[:, c:c + step]))
-                out[fam] = (A, B)
+                    self._radiation_chunk(R, D, Lu[:, c:c + step], S, k, w, sa, bounds, per_member, ws,
+                                          {fam: (A[:, c:c + step], B[:, c:c + step]) for fam, (A, B) in out.items()})
             # totals of the self terms, then every unordered pair's terms copied to its two ordered pairs
             if ws is None:
                 out["pair_self"] = (A1[..., None, :] + out["pair_self"][0], B1[..., None, :] + out["pair_self"][1])
@@ -880,26 +925,33 @@ class SurrogateTerms:
     def _lead(self, per_member: bool) -> tuple[int, ...]:
         return (self.models.members,) if per_member and self.member is None else ((1,) if per_member else ())
 
-    def _radiation_chunk(self, family: str, R: Any, D: Any, L: Any, S: Any, k: Any, w: Any, scale_a: Any,
-                         boundary: Any, per_member: bool, workspace: Workspace | None = None,
-                         result: tuple[Any, Any] | None = None) -> tuple[Any, Any]:
-        """(A kg, B N s/m) of a radiation family for the pair columns ``L`` (P, c), float32.
+    def _radiation_chunk(self, R: Any, D: Any, L: Any, S: Any, k: Any, w: Any, scale_a: Any, boundaries: dict[str, Any],
+                         per_member: bool, workspace: Workspace | None = None,
+                         results: dict[str, tuple[Any, Any]] | None = None) -> dict[str, tuple[Any, Any]]:
+        """(A kg, B N s/m) of each radiation family (the keys of ``boundaries``) for the pair columns ``L`` (P, c), float32.
 
-        With a ``workspace`` (numpy callers, mean only) the temporaries are its buffers and (A, B) are
-        written into the (P, c, nw) tensors (or views) ``result``.
+        The families share their inputs, and for the mean one stacked pass of their hidden layers
+        (:meth:`_hidden`). With a ``workspace`` (numpy callers, mean only) the temporaries are its buffers
+        and each family's (A, B) are written into the (P, c, nw) tensors (or views) ``results[family]``.
         """
         import torch
 
         P, c = L.shape
-        x = family_inputs(family, R[:, None].expand(P, c).reshape(-1), D[:, None].expand(P, c).reshape(-1),
+        families = tuple(boundaries)
+        x = family_inputs(families[0], R[:, None].expand(P, c).reshape(-1), D[:, None].expand(P, c).reshape(-1),
                           L.reshape(-1), xp=torch).float()
+        hidden = [None] * len(families) if per_member else self._hidden(families, x)
         nw = S.shape[1]
-        targets = None if workspace is None else workspace.get("targets", (P * c, 2 * nw), torch.float32)
-        t = self._predict(family, x, S, per_member, targets)  # ([K,] P c, 2, nw)
         shape = self._lead(per_member) + (P, c, -1)
-        buffers = None if workspace is None else TransformBuffers.of(workspace, (P, c, nw), result[1], result[0])
-        return radiation_from_targets(family, t[..., 0, :].reshape(shape), t[..., 1, :].reshape(shape), k,
-                                      L.float()[..., None], w, scale_a, torch, boundary, buffers)
+        out = {}
+        for family, h in zip(families, hidden):
+            targets = None if workspace is None else workspace.get("targets", (P * c, 2 * nw), torch.float32)
+            t = self._predict(family, x, S, per_member, targets, h)  # ([K,] P c, 2, nw)
+            buffers = None if workspace is None else TransformBuffers.of(workspace, (P, c, nw), results[family][1],
+                                                                          results[family][0])
+            out[family] = radiation_from_targets(family, t[..., 0, :].reshape(shape), t[..., 1, :].reshape(shape), k,
+                                                 L.float()[..., None], w, scale_a, torch, boundaries[family], buffers)
+        return out
 
     def _excitation_chunk(self, R: Any, D: Any, L: Any, psi: Any, S: Any, k: Any, scale_f: Any, boundary: Any,
                           per_member: bool, workspace: Workspace | None = None, result: Any = None) -> Any:
