@@ -172,11 +172,16 @@ def _scaled_product(kind: str, tr: Any, ti: Any, k: Any, L: Any, cos_psi: Any, s
     o = out if out is not None else TransformBuffers(*(None,) * 7)
     amp, c, s = _multiplier(kind, k, L, cos_psi, xp, boundary, out)
     gain = xp.multiply(amp, scale, out=o.amp if o.amp is amp else None)
-    scratch = o.kl  # kL is spent once c and s are known
-    re = xp.multiply(gain, xp.subtract(xp.multiply(tr, c, out=o.re), xp.multiply(ti, s, out=scratch), out=o.re),
-                     out=o.re)
-    im = xp.multiply(gain, xp.add(xp.multiply(tr, s, out=o.im), xp.multiply(ti, c, out=scratch), out=o.im), out=o.im)
+    re = xp.multiply(gain, _product_sum(tr, c, ti, s, -1.0, xp, o.re), out=o.re)
+    im = xp.multiply(gain, _product_sum(tr, s, ti, c, 1.0, xp, o.im), out=o.im)
     return re, im
+
+
+def _product_sum(a: Any, b: Any, c: Any, d: Any, sign: float, xp: Any, out: Any = None) -> Any:
+    """a b + sign c d (elementwise; into ``out``): torch by one multiply and one ``addcmul`` (two passes, not three)."""
+    if xp is np:
+        return xp.add(a * b, sign * (c * d), out=out)
+    return xp.addcmul(xp.multiply(a, b, out=out), c, d, value=sign, out=out)
 
 
 def radiation_from_targets(family: str, tr: Any, ti: Any, k: Any, L: Any, omega: Any, scale_a: Any,
