@@ -13,6 +13,8 @@ from wecviz.hydro.providers import MBEProvider
 from wecviz.hydro.surrogate import (
     TransformBuffers,
     _cos_sin,
+    _multiplier,
+    _squared,
     excitation_from_targets,
     load_student_terms,
     radiation_from_targets,
@@ -75,6 +77,18 @@ def test_cos_sin_by_numpy_matches_torch_and_keeps_autograd():
     gc, _ = _cos_sin(wanted, torch)
     gc.sum().backward()
     torch.testing.assert_close(wanted.grad, -torch.sin(phase))
+
+
+def test_self_multiplier_is_the_square_of_the_cross_one_inside_and_beyond_the_boundary():
+    gen = torch.Generator().manual_seed(5)
+    k = torch.as_tensor(wavenumber(np.linspace(0.3, 2.0, 17), 50.0, 9.81)).float()
+    L = 10 + 300 * torch.rand(6, 4, 1, generator=gen)
+    for boundary in (None, torch.full((6, 1, 1), 150.0)):  # the second: some pairs beyond L_b (far-field law)
+        amp, c, s = _multiplier("pair_self", k, L, None, torch, boundary)
+        sq_amp, sq_c, sq_s = _squared(*_multiplier("pair_cross", k, L, None, torch, boundary), torch)
+        torch.testing.assert_close(sq_amp, amp, rtol=1e-6, atol=0)
+        torch.testing.assert_close(sq_c, c, rtol=0, atol=1e-5)
+        torch.testing.assert_close(sq_s, s, rtol=0, atol=1e-5)
 
 
 @pytest.fixture(scope="module")

@@ -43,7 +43,7 @@ import hashlib
 import json
 import math
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -163,18 +163,48 @@ def _amplitude_phase(kind: str, k: Any, L: Any, cos_psi: Any, xp: Any, out: Tran
 
 
 def _scaled_product(kind: str, tr: Any, ti: Any, k: Any, L: Any, cos_psi: Any, scale: Any, xp: Any,
-                    boundary: Any, out: TransformBuffers | None = None) -> tuple[Any, Any]:
+                    boundary: Any, out: TransformBuffers | None = None, multiplier: tuple[Any, Any, Any] | None = None
+                    ) -> tuple[Any, Any]:
     """(Re, Im) of scale t m (m of :func:`_factor`), the scale folded into the amplitude (fewer passes).
 
     With ``out`` the same operations in the same order write into its buffers (bit for bit the
-    allocating result); the result is then (``out.re``, ``out.im``).
+    allocating result); the result is then (``out.re``, ``out.im``). ``multiplier``: m as (amp, c, s)
+    when already known (:func:`_squared`; its amplitude is then overwritten when it is ``out.amp``).
     """
     o = out if out is not None else TransformBuffers(*(None,) * 7)
-    amp, c, s = _multiplier(kind, k, L, cos_psi, xp, boundary, out)
+    amp, c, s = _multiplier(kind, k, L, cos_psi, xp, boundary, out) if multiplier is None else multiplier
     gain = xp.multiply(amp, scale, out=o.amp if o.amp is amp else None)
     re = xp.multiply(gain, _product_sum(tr, c, ti, s, -1.0, xp, o.re), out=o.re)
     im = xp.multiply(gain, _product_sum(tr, s, ti, c, 1.0, xp, o.im), out=o.im)
     return re, im
+
+
+def _squared(amp: Any, c: Any, s: Any, xp: Any, out: TransformBuffers | None = None) -> tuple[Any, Any, Any]:
+    """m^2 as (amp^2, c^2 - s^2, 2 c s) for m = amp (c + i s) (into ``out.amp``, ``out.c``, ``out.s``).
+
+    ``pair_self``'s multiplier is the square of ``pair_cross``'s at the same distance (1/(1 + kL) e^{2ikL}
+    inside the training range, and the far-field law's round trip beyond it): no second cos and sin.
+    """
+    o = out if out is not None else TransformBuffers(*(None,) * 7)
+    cs = xp.multiply(c, s, out=o.s)
+    return (xp.multiply(amp, amp, out=o.amp), _product_sum(c, c, s, s, -1.0, xp, o.c),
+            xp.multiply(cs, 2.0, out=o.s))
+
+
+def _shared_multipliers(k: Any, L: Any, boundaries: dict[str, Any], buffers: dict[str, TransformBuffers | None]
+                        ) -> dict[str, tuple[Any, Any, Any] | None]:
+    """Each radiation family's multiplier (amp, c, s) at the distances ``L``, or None for one to compute itself.
+
+    With both ``pair_cross`` and ``pair_self`` at the same boundary (torch), ``pair_self``'s is the square of
+    ``pair_cross``'s (:func:`_squared`), each into its family's ``buffers``.
+    """
+    import torch
+
+    out: dict[str, tuple[Any, Any, Any] | None] = dict.fromkeys(boundaries)
+    if {"pair_self", "pair_cross"} <= set(boundaries) and torch.equal(boundaries["pair_self"], boundaries["pair_cross"]):
+        cross = _multiplier("pair_cross", k, L, None, torch, boundaries["pair_cross"], buffers["pair_cross"])
+        out |= {"pair_cross": cross, "pair_self": _squared(*cross, torch, buffers["pair_self"])}
+    return out
 
 
 def _product_sum(a: Any, b: Any, c: Any, d: Any, sign: float, xp: Any, out: Any = None) -> Any:
@@ -185,16 +215,16 @@ def _product_sum(a: Any, b: Any, c: Any, d: Any, sign: float, xp: Any, out: Any 
 
 
 def radiation_from_targets(family: str, tr: Any, ti: Any, k: Any, L: Any, omega: Any, scale_a: Any,
-                           xp: Any = np, boundary: Any = None, out: TransformBuffers | None = None
-                           ) -> tuple[Any, Any]:
+                           xp: Any = np, boundary: Any = None, out: TransformBuffers | None = None,
+                           multiplier: tuple[Any, Any, Any] | None = None) -> tuple[Any, Any]:
     """Inverse transform of ``pair_self`` / ``pair_cross``: (A kg, B N s/m) from target (Re, Im).
 
     For ``pair_self`` these are the corrections A_pp^(pq) - A1 and B_pp^(pq) - B1. ``scale_a`` is
     rho pi R^3 (broadcastable); ``k``, ``omega`` (nw,) on the target grid; ``L`` broadcastable;
     ``boundary``: far-field continuation beyond this distance (m), see :func:`_factor`; ``out``:
-    torch buffers to compute into (A in ``out.im``, B in ``out.re``).
+    torch buffers to compute into (A in ``out.im``, B in ``out.re``); ``multiplier``: as :func:`_scaled_product`.
     """
-    zr, zi = _scaled_product(family, tr, ti, k, L, None, scale_a, xp, boundary, out)  # z = i A_n - B_n / omega, scaled
+    zr, zi = _scaled_product(family, tr, ti, k, L, None, scale_a, xp, boundary, out, multiplier)  # z = i A_n - B_n / omega, scaled
     return zi, xp.multiply(zr, -omega, out=None if out is None else zr)
 
 
@@ -948,14 +978,22 @@ class SurrogateTerms:
         hidden = [None] * len(families) if per_member else self._hidden(families, x)
         nw = S.shape[1]
         shape = self._lead(per_member) + (P, c, -1)
+        Lf = L.float()[..., None]
+        buffers = dict.fromkeys(families)
+        if workspace is not None:
+            first = TransformBuffers.of(workspace, (P, c, nw), results[families[0]][1], results[families[0]][0])
+            buffers = {f: first if i == 0 else replace(first, **{v: workspace.get(f"{f}.{v}", (P, c, nw), torch.float32)
+                                                                 for v in ("amp", "c", "s")}, re=results[f][1],
+                                                       im=results[f][0])
+                       for i, f in enumerate(families)}
+        multipliers = _shared_multipliers(k, Lf, boundaries, buffers)
         out = {}
         for family, h in zip(families, hidden):
             targets = None if workspace is None else workspace.get("targets", (P * c, 2 * nw), torch.float32)
             t = self._predict(family, x, S, per_member, targets, h)  # ([K,] P c, 2, nw)
-            buffers = None if workspace is None else TransformBuffers.of(workspace, (P, c, nw), results[family][1],
-                                                                          results[family][0])
             out[family] = radiation_from_targets(family, t[..., 0, :].reshape(shape), t[..., 1, :].reshape(shape), k,
-                                                 L.float()[..., None], w, scale_a, torch, boundaries[family], buffers)
+                                                 Lf, w, scale_a, torch, boundaries[family], buffers[family],
+                                                 multipliers[family])
         return out
 
     def _excitation_chunk(self, R: Any, D: Any, L: Any, psi: Any, S: Any, k: Any, scale_f: Any, boundary: Any,
