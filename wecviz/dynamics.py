@@ -86,8 +86,11 @@ def impedance_matrix(omega: Array, mass: Array, hydrostatic: Array, added_mass: 
         Z = np.empty(shape, dtype=complex) if out is None else out
         real = Z.real.dtype  # float32 for a complex64 Z: no float64 temporaries of the (..., nw, n, n) system
         w = omega.astype(real)[:, None]
-        np.multiply(A, -(w * w)[:, :, None], out=Z.real)
-        np.multiply(B, -w[:, :, None], out=Z.imag)
+        # the frequency factors materialised over the leading axes, (..., nw, 1, 1): the products then run
+        # over designs and frequencies together in the systems' memory order, not one frequency row at a time
+        lead = shape[:-2] + (1, 1)
+        np.multiply(A, np.ascontiguousarray(np.broadcast_to(-(w * w)[:, :, None], lead)), out=Z.real)
+        np.multiply(B, np.ascontiguousarray(np.broadcast_to(-w[:, :, None], lead)), out=Z.imag)
         # the diagonal: inertia, PTO and hydrostatics of each body, as real and imaginary parts formed
         # (..., n, nw), frequencies innermost (no complex temporaries; the same numbers as adding
         # heave_impedance(w, M, G, 0, 0, B_pto, K_pto))
