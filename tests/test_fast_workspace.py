@@ -15,6 +15,7 @@ from wecviz.hydro.surrogate import (
     _cos_sin,
     _multiplier,
     _squared,
+    _unordered_columns,
     excitation_from_targets,
     load_student_terms,
     radiation_from_targets,
@@ -89,6 +90,18 @@ def test_self_multiplier_is_the_square_of_the_cross_one_inside_and_beyond_the_bo
         torch.testing.assert_close(sq_amp, amp, rtol=1e-6, atol=0)
         torch.testing.assert_close(sq_c, c, rtol=0, atol=1e-5)
         torch.testing.assert_close(sq_s, s, rtol=0, atol=1e-5)
+
+
+def test_unordered_columns_map_every_ordered_pair_to_its_unordered_one():
+    x, y = np.array([[0.0, 30.0, 10.0, -20.0]]), np.array([[0.0, 5.0, 40.0, 25.0]])
+    p, q, L, _ = pair_geometry(x, y, 0.0)
+    first, back = _unordered_columns(torch.as_tensor(L))
+    assert first.tolist() == [k for k in range(12) if p[k] < q[k]]
+    for k in range(12):
+        j = int(back[k])
+        assert {p[first[j]], q[first[j]]} == {p[k], q[k]}
+    L[0, 1] += 1e-9  # L_pq != L_qp: every column evaluated
+    assert _unordered_columns(torch.as_tensor(L)) == (slice(None), None)
 
 
 @pytest.fixture(scope="module")

@@ -39,6 +39,7 @@ and the target transforms used by training (:func:`single_targets`, :func:`pair_
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import math
@@ -654,15 +655,25 @@ def _unordered_columns(L: Any) -> tuple[Any, Any]:
     n = int(round((1 + math.sqrt(1 + 4 * K)) / 2))
     if K < 2 or n * (n - 1) != K:
         return slice(None), None
+    first, partner, back = _pair_columns(n)
+    if not bool((L.index_select(-1, first) == L.index_select(-1, partner)).all()):
+        return slice(None), None
+    return first, back
+
+
+@functools.lru_cache(maxsize=16)
+def _pair_columns(n: int) -> tuple[Any, Any, Any]:
+    """For the n (n - 1) ordered pairs of :func:`wecviz.hydro.mbe.pair_geometry`: (column of (p, q), p < q;
+    column of its partner (q, p); the unordered pair of every column), as int64 tensors (built once per n)."""
+    import torch
+
     order = [(p, q) for p in range(n) for q in range(n) if p != q]
     pos = {pq: i for i, pq in enumerate(order)}
     first = [pos[(p, q)] for p, q in order if p < q]
     partner = [pos[(q, p)] for p, q in order if p < q]
-    if not bool((L[:, first] == L[:, partner]).all()):
-        return slice(None), None
     u = {pq: j for j, pq in enumerate((p, q) for p, q in order if p < q)}
     back = [u[(min(p, q), max(p, q))] for p, q in order]
-    return first, back
+    return tuple(torch.as_tensor(v, dtype=torch.int64) for v in (first, partner, back))
 
 
 def _joined(parts: list[Any]) -> Any:
