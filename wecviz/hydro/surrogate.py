@@ -156,11 +156,17 @@ def _amplitude_phase(kind: str, k: Any, L: Any, cos_psi: Any, xp: Any, out: Tran
     if kind == "pair_self":
         return xp.reciprocal(xp.add(kL, 1.0, out=amp), out=amp), xp.multiply(kL, 2.0, out=phase)
     if kind == "pair_cross":
-        return xp.reciprocal(xp.sqrt(xp.add(kL, 1.0, out=amp), out=amp), out=amp), kL
+        return _rsqrt(xp.add(kL, 1.0, out=amp), xp, amp), kL
     if kind == "pair_exc":
-        return (xp.reciprocal(xp.sqrt(xp.add(kL, 1.0, out=amp), out=amp), out=amp),
-                xp.multiply(kL, 1.0 + cos_psi, out=phase))
+        return _rsqrt(xp.add(kL, 1.0, out=amp), xp, amp), xp.multiply(kL, 1.0 + cos_psi, out=phase)
     raise ValueError(f"unknown pair family {kind!r}")
+
+
+def _rsqrt(x: Any, xp: Any, out: Any = None) -> Any:
+    """1 / sqrt(x) (into ``out``): torch's ``rsqrt`` in one pass, numpy's ``reciprocal`` of ``sqrt``."""
+    if xp is np:
+        return np.reciprocal(np.sqrt(x, out=out), out=out)
+    return xp.rsqrt(x, out=out)
 
 
 def _scaled_product(kind: str, tr: Any, ti: Any, k: Any, L: Any, cos_psi: Any, scale: Any, xp: Any,
