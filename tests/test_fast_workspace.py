@@ -12,6 +12,10 @@ from wecviz.hydro.mbe import pair_geometry
 from wecviz.hydro.providers import MBEProvider
 from wecviz.hydro.surrogate import (
     TransformBuffers,
+    _cos_sin,
+    _multiplier,
+    _squared,
+    _unordered_columns,
     excitation_from_targets,
     load_student_terms,
     radiation_from_targets,
@@ -59,6 +63,45 @@ def test_buffered_transforms_equal_the_allocating_ones_bit_for_bit(family):
     got = radiation_from_targets(family, tr, ti, k, L, omega, scale, torch, out=buffers)
     assert got[0].data_ptr() == im.data_ptr() and got[1].data_ptr() == re.data_ptr()
     assert all(torch.equal(g, e) for g, e in zip(got, expected))
+
+
+def test_cos_sin_by_numpy_matches_torch_and_keeps_autograd():
+    phase = 300 * torch.rand(7, 5, 33, generator=torch.Generator().manual_seed(4))
+    c, s = _cos_sin(phase, torch)  # float32, no autograd: numpy's kernels on the tensor's memory
+    torch.testing.assert_close(c, torch.cos(phase), rtol=0, atol=2e-6)
+    torch.testing.assert_close(s, torch.sin(phase), rtol=0, atol=2e-6)
+    ws = Workspace()
+    buffers = TransformBuffers.of(ws, tuple(phase.shape), None, None)
+    bc, bs = _cos_sin(phase, torch, buffers)
+    assert bc.data_ptr() == buffers.c.data_ptr() and torch.equal(bc, c) and torch.equal(bs, s)
+    wanted = phase.clone().requires_grad_()
+    gc, _ = _cos_sin(wanted, torch)
+    gc.sum().backward()
+    torch.testing.assert_close(wanted.grad, -torch.sin(phase))
+
+
+def test_self_multiplier_is_the_square_of_the_cross_one_inside_and_beyond_the_boundary():
+    gen = torch.Generator().manual_seed(5)
+    k = torch.as_tensor(wavenumber(np.linspace(0.3, 2.0, 17), 50.0, 9.81)).float()
+    L = 10 + 300 * torch.rand(6, 4, 1, generator=gen)
+    for boundary in (None, torch.full((6, 1, 1), 150.0)):  # the second: some pairs beyond L_b (far-field law)
+        amp, c, s = _multiplier("pair_self", k, L, None, torch, boundary)
+        sq_amp, sq_c, sq_s = _squared(*_multiplier("pair_cross", k, L, None, torch, boundary), torch)
+        torch.testing.assert_close(sq_amp, amp, rtol=1e-6, atol=0)
+        torch.testing.assert_close(sq_c, c, rtol=0, atol=1e-5)
+        torch.testing.assert_close(sq_s, s, rtol=0, atol=1e-5)
+
+
+def test_unordered_columns_map_every_ordered_pair_to_its_unordered_one():
+    x, y = np.array([[0.0, 30.0, 10.0, -20.0]]), np.array([[0.0, 5.0, 40.0, 25.0]])
+    p, q, L, _ = pair_geometry(x, y, 0.0)
+    first, back = _unordered_columns(torch.as_tensor(L))
+    assert first.tolist() == [k for k in range(12) if p[k] < q[k]]
+    for k in range(12):
+        j = int(back[k])
+        assert {p[first[j]], q[first[j]]} == {p[k], q[k]}
+    L[0, 1] += 1e-9  # L_pq != L_qp: every column evaluated
+    assert _unordered_columns(torch.as_tensor(L)) == (slice(None), None)
 
 
 @pytest.fixture(scope="module")
