@@ -137,6 +137,36 @@ def test_exact_worker_answers_a_repeated_check_from_its_cache(monkeypatch):
     m.jobs.shutdown()
 
 
+def test_a_new_session_on_a_farm_checked_before_opens_with_its_exact_numbers(monkeypatch):
+    """The server keeps the exact results its sessions received: the next session on that farm shows them
+    at once (no job in the worker, no update after the page arrives); another farm is checked as usual."""
+    from wecviz.dashboard import backend
+
+    doubles = {m: CountingEvaluator(m) for m in ("ms", "ms-mbe")}
+    monkeypatch.setattr(backend, "evaluator", lambda site, scenario, method, spread=True: doubles[method])
+    monkeypatch.setattr(backend, "evaluate_cancellable", lambda site, scenario, method, design, cancelled,
+                        progress=None: doubles[method].evaluate(design))
+    backend.clear_exact_results()
+
+    def session_model(**kw) -> FarmModel:
+        return FarmModel(jobs=SessionJobs(), method="ms-mbe", auto_exact=True, evaluation="sync", **kw)
+
+    first = session_model()
+    deadline = time.time() + 10
+    while first.exact is None and time.time() < deadline:
+        first.pump()
+        time.sleep(0.02)
+    assert first.exact is not None and doubles["ms"].calls == 1
+    second = session_model()
+    assert second.exact is first.exact and second.exact_status == "done (this farm was checked before)"
+    assert doubles["ms"].calls == 1 and second.summary()["p_v_exact"] == first.summary()["p_v_exact"]
+    other = session_model(radius=3.2)
+    assert other.exact is None and other.exact_status == "running"
+    for m in (first, second, other):
+        m.jobs.shutdown()
+    backend.clear_exact_results()
+
+
 def test_background_evaluation_for_slow_methods(factory):
     """ms-mbe / ms evaluate in the session worker; the page keeps the last good metrics meanwhile."""
     m = new_model(factory, evaluation="auto")  # ms-mbe -> background

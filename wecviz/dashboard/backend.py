@@ -313,8 +313,9 @@ def exact_pool() -> ProcessPoolExecutor:
 
 
 EXACT_RESULTS_CACHED = 32
-"""Exact results a worker process keeps, per (site, scenario, method, design): every new session opens on the
-same default farm, whose check is then answered at once instead of taking a core for seconds."""
+"""Exact results a process keeps, per (site, scenario, method, design): the worker its results, the server those
+its sessions received. Every new session opens on the same default farm, whose check is then answered at once
+instead of taking a core for seconds."""
 
 _exact_results: OrderedDict[tuple, Any] = OrderedDict()
 
@@ -322,6 +323,33 @@ _exact_results: OrderedDict[tuple, Any] = OrderedDict()
 def clear_exact_results() -> None:
     """Forget this process's cached exact results."""
     _exact_results.clear()
+
+
+def _remember(key: tuple, result: Any) -> Any:
+    """Keep ``result`` under ``key`` among this process's last :data:`EXACT_RESULTS_CACHED` results."""
+    _exact_results[key] = result
+    while len(_exact_results) > EXACT_RESULTS_CACHED:
+        _exact_results.popitem(last=False)
+    return result
+
+
+def known_exact(site_id: str, scenario: str, design: Any) -> Any | None:
+    """The exact (MS) metrics of ``design`` at a shipped site if this process already holds them, else None.
+
+    The server process keeps the exact results its sessions received (:func:`remember_exact`), so a new
+    session that opens on a farm checked before (every session opens on the same default farm) shows the
+    exact numbers at once, with no job in the worker and no update after the page has arrived.
+    """
+    key = (site_id, scenario, EXACT_METHOD, design)
+    if key in _exact_results:
+        _exact_results.move_to_end(key)
+        return _exact_results[key]
+    return None
+
+
+def remember_exact(site_id: str, scenario: str, design: Any, result: Any) -> None:
+    """Keep the exact (MS) metrics of ``design`` at a shipped site for :func:`known_exact`."""
+    _remember((site_id, scenario, EXACT_METHOD, design), result)
 
 
 def _evaluate_in_worker(site_id: str, scenario: str, method: str, design: Any, job: int | None = None) -> Any:
@@ -335,10 +363,7 @@ def _evaluate_in_worker(site_id: str, scenario: str, method: str, design: Any, j
     if job is not None and _worker_progress is not None:
         def progress(done: int, total: int) -> None:
             _worker_progress.put((job, done, total))
-    result = _exact_results[key] = evaluator(site_id, scenario, method).evaluate(design, progress=progress)
-    while len(_exact_results) > EXACT_RESULTS_CACHED:
-        _exact_results.popitem(last=False)
-    return result
+    return _remember(key, evaluator(site_id, scenario, method).evaluate(design, progress=progress))
 
 
 def _shared_worker_progress(job: int) -> tuple[int, int] | None:

@@ -428,6 +428,10 @@ class FarmModel(param.Parameterized):
             return
         design = self.design
         self._exact_for = (design, self.site, self.scenario)
+        known = backend.known_exact(self.site, self.scenario, design) if self._shared_results() else None
+        if known is not None:
+            self.param.update(exact=known, exact_status="done (this farm was checked before)")
+            return
         self._exact_t0 = time.monotonic()
         self.param.update(exact_status="running", exact_elapsed_s=0, exact_done=0, exact_total=0)
         self._submit("exact", backend.EXACT_METHOD, design, progress=self._exact_progress_reporter())
@@ -441,13 +445,17 @@ class FarmModel(param.Parameterized):
             self._exact_progress = (check, done, total)
         return report
 
+    def _shared_results(self) -> bool:
+        """Whether evaluations run on the shipped evaluators of a shipped site (results any session may reuse)."""
+        return self._evaluator_factory is None and self.site not in self.custom_sites
+
     def _submit(self, key: str, method: str, design: Any, progress: Callable[[int, int], None] | None = None) -> None:
         """Evaluate in the background, superseding the previous job under ``key``: for shipped sites in
         the shared worker process or, for large farms, in a process of its own that a newer request ends
         (:func:`backend.evaluate_cancellable`); else in a thread. ``progress(done, total)``: frequencies
         solved, reported from the job's thread (an exact check's; a superseded one stops at its next report
         in a thread)."""
-        if self._evaluator_factory is None and self.site not in self.custom_sites:
+        if self._shared_results():
             self.jobs.submit(key, functools.partial(backend.evaluate_cancellable, progress=progress), self.site,
                              self.scenario, method, design, heavy=len(design.x) >= backend.OWN_PROCESS_MIN_WECS,
                              cancellable=True)
@@ -482,6 +490,8 @@ class FarmModel(param.Parameterized):
             elif res.error:
                 self.exact_status = f"failed: {res.error}"
             elif getattr(self, "_exact_for", (None,))[0] is self.design:
+                if self._shared_results():
+                    backend.remember_exact(self.site, self.scenario, self.design, res.value)
                 self.param.update(exact=res.value, exact_status=f"done in {res.elapsed_s:.1f} s")
         return others
 
