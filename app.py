@@ -12,4 +12,4 @@ from wecviz.dashboard.backend import torch_single_threaded_for_process
 torch_single_threaded_for_process()  # sessions run in parallel; see the function's docstring
 pn.extension("tabulator", sizing_mode="stretch_width", notifications=False)
 
-serve_app()  # built at once, or in steps for a page served from a reused session (see its docstring)
+serve_app()

@@ -6,13 +6,9 @@ shared between sessions (site data and evaluators are read-only process caches).
 
 from __future__ import annotations
 
-import asyncio
-import collections
 import contextlib
 import functools
-import html
 import logging
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -22,7 +18,6 @@ from bokeh.document import Document
 from bokeh.settings import settings as bokeh_settings
 from panel.io.callbacks import PeriodicCallback
 from panel.io.resources import CDN_DIST, LOCAL_DIST
-from panel.io.state import set_curdoc
 
 from wecviz.dashboard import backend, compare_tab, export, page_resources, site_tab
 from wecviz.dashboard.compare_tab import CompareTab
@@ -62,17 +57,6 @@ class DashboardSession:
     """Everything one browser session owns."""
 
     def __init__(self, evaluator_factory=None, **model_params: Any) -> None:
-        collections.deque(self._build(evaluator_factory, model_params), maxlen=0)
-
-    @classmethod
-    def in_steps(cls, evaluator_factory=None, **model_params: Any) -> tuple[DashboardSession, Iterator[None]]:
-        """A session that is built as the returned iterator is advanced, one part (model, controls, a tab)
-        per step, so that the server's event loop can serve other requests between the parts."""
-        session = cls.__new__(cls)
-        return session, session._build(evaluator_factory, model_params)
-
-    def _build(self, evaluator_factory: Any, model_params: dict[str, Any]) -> Iterator[None]:
-        """Build the parts in the order of the data flow, yielding after each."""
         if "bokeh" not in hv.Store.renderers:
             hv.extension("bokeh", logo=False)
         self._pcb = None
@@ -83,9 +67,7 @@ class DashboardSession:
                             site=self.model.site if self.model.site in backend.SITES else backend.SITES[0],
                             method=self.model.method)
         self.defer = TabDeferrer()
-        yield
         self.controls = Controls(self.model)
-        yield
         self.layout = LayoutTab(self.model, self.defer)
 
     @functools.cached_property
@@ -232,90 +214,13 @@ def create_app(**kwargs: Any) -> pn.template.FastListTemplate:
     return page
 
 
-STEP_PAUSE_S = 0.01
-"""Pause (s) between the parts of a session built in steps: the event loop serves other requests meanwhile."""
-
-
 def serve_app(**kwargs: Any) -> None:
-    """Put the dashboard into the current server session's document (``app.py``; ``kwargs`` as for
-    :func:`create_app`).
-
-    The session of a page request is built at once: its document becomes the page's HTML. A
-    session whose page was already sent from another session's HTML (``panel serve --reuse-sessions``,
-    :func:`page_came_from_another_session`) is built in steps on the event loop instead
-    (:func:`build_in_steps`), so that the page's 4.5 MB of scripts are served while it is built and
-    the browser runs them meanwhile; the session's document lock, held until the build is done,
-    makes the browser's request for the document wait for all of it.
-    """
-    doc = pn.state.curdoc
-    if doc is not None and page_came_from_another_session(doc):
-        doc.add_next_tick_callback(functools.partial(build_in_steps, doc, kwargs))
-        return
+    """Build the dashboard (:func:`create_app`, same ``kwargs``) into the current server session's document
+    (``app.py``), with one recomputation of Bokeh's model graph for the whole page instead of one per root."""
     page = create_app(**kwargs)
+    doc = pn.state.curdoc
     with doc.models.freeze() if doc is not None else contextlib.nullcontext():
         page.servable()
-
-
-async def build_in_steps(doc: Document, kwargs: dict[str, Any]) -> pn.template.FastListTemplate:
-    """Build the dashboard into ``doc`` one part at a time, pausing :data:`STEP_PAUSE_S` between parts."""
-    page_resources.load_mathjax_only_for_tex()
-    session = None
-    try:
-        with set_curdoc(doc):
-            ensure_dist_url(doc)
-            session, steps = DashboardSession.in_steps(**kwargs)
-        for _ in steps_with_curdoc(doc, steps):
-            await asyncio.sleep(STEP_PAUSE_S)
-        with set_curdoc(doc):
-            session.start()
-            page = session.template()
-            page._wecviz_session = session
-        await asyncio.sleep(STEP_PAUSE_S)
-        with set_curdoc(doc), doc.models.freeze():  # Bokeh recomputes the model graph once, not per root
-            page.server_doc(doc, title=TITLE, location=True)
-    except Exception as exc:  # the page was sent: say so in it rather than leave it blank
-        logging.getLogger(__name__).exception("the dashboard could not be built for a session")
-        if session is not None and hasattr(session, "jobs"):
-            session.close()  # the parts built so far: no worker left behind
-        with set_curdoc(doc):
-            pn.pane.HTML(f'<div class="wv-alert">The dashboard could not be built: '
-                         f"{html.escape(f'{type(exc).__name__}: {exc}')}</div>").server_doc(doc)
-        raise
-    return page
-
-
-def steps_with_curdoc(doc: Document, steps: Iterator[None]) -> Iterator[None]:
-    """Advance ``steps`` with ``doc`` as Panel's current document, yielding between steps (outside it)."""
-    while True:
-        with set_curdoc(doc):
-            if next(steps, StopIteration) is StopIteration:
-                return
-        yield
-
-
-def page_came_from_another_session(doc: Document) -> bool:
-    """Whether the page of ``doc``'s session was rendered from another session's document.
-
-    Panel's ``--reuse-sessions`` answers a page request with the HTML of the first session for that
-    path (kept in ``panel.io.state.state._sessions`` under the key of ``_session_key_funcs``) and
-    creates the visitor's session afterwards (``warm``) or when its websocket connects. Such a
-    session's own HTML is never rendered, so it can be built after the request. False when Panel
-    keeps no such record (another version) or the session has no request: the session is then built
-    at once, as for any page request.
-    """
-    context = doc.session_context
-    request = getattr(context, "request", None) if context is not None else None
-    key_funcs = getattr(pn.state, "_session_key_funcs", None)
-    sessions = getattr(pn.state, "_sessions", None)
-    if not pn.config.reuse_sessions or request is None or not isinstance(key_funcs, dict) \
-            or not isinstance(sessions, dict):
-        return False
-    try:
-        key_func = key_funcs.get(request.path)
-        reused = sessions.get(key_func(request)) if key_func is not None else None
-    except Exception:  # a request without a path (Panel's --warm run) or one a key function cannot read
-        return False
-    return reused is not None and getattr(reused, "document", None) is not doc
 
 
 def asset_path(name: str) -> Path:
