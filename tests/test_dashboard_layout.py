@@ -251,19 +251,22 @@ def test_a_new_layout_is_evaluated_once_and_never_as_a_mix_of_old_and_new_positi
 
 
 def test_layout_plots_follow_the_shown_metrics_and_site(session):
-    """The four plain Bokeh plots: one bar per WEC (0-based), the q axis holds every q, ω curves of the metrics."""
+    """The two plain Bokeh plots: one bar and one q marker per WEC (0-based), the q axis holds every q, ω curves
+    of the metrics, the W(ω) axis holds the site's weights."""
     m, plots = session.model, session.layout.plots
     figures = plots.figures
     with param.edit_constant(session.controls.farm._widgets["n_wecs"]):
         session.controls.farm._widgets["n_wecs"].value_throttled = 7
     settle(m)
-    assert list(plots.power_bars.x_range.factors) == [str(i) for i in range(7)]
+    assert list(plots.per_device.x_range.factors) == [str(i) for i in range(7)]
     assert list(plots.devices.data["p"]) == pytest.approx(list(m.metrics.device_power_w / 1e3))
-    q = m.metrics.device_q_factor
-    assert plots.q_bars.y_range.start <= min(q) and plots.q_bars.y_range.end >= max(q)
+    q, q_axis = m.metrics.device_q_factor, plots.per_device.extra_y_ranges["q"]
+    assert q_axis.start <= min(q) and q_axis.end >= max(q)
     assert list(plots.spectrum_source.data["omega"]) == pytest.approx(list(m.metrics.omega))
     weights = list(plots.weights_source.data["weights"])
+    assert plots.spectrum.extra_y_ranges["weights"].end >= max(weights) > 0
     m.site = "NAEC8"
     settle(m)
     assert list(plots.weights_source.data["weights"]) != weights
+    assert plots.spectrum.extra_y_ranges["weights"].end >= max(plots.weights_source.data["weights"])
     assert plots.figures == figures  # the same figures, their sources replaced

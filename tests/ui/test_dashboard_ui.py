@@ -245,7 +245,7 @@ DRAWN = """([title]) => { const v = [...Bokeh.index.query(v => v.frame != null &
 
 
 def test_tabs_are_built_when_opened_and_the_layout_plots_are_drawn(browser, app_url: str) -> None:
-    """The Layout tab's four plain Bokeh plots are drawn with data; hidden (dynamic) tabs are rendered
+    """The Layout tab's two plain Bokeh plots are drawn with data; hidden (dynamic) tabs are rendered
     when opened, the comparison's four probability maps and the Validation parity plots included;
     the exact check of the opening farm arrives (answered from the worker's cache after the first page)."""
     context = browser.new_context(viewport={"width": 1440, "height": 900})
@@ -253,8 +253,7 @@ def test_tabs_are_built_when_opened_and_the_layout_plots_are_drawn(browser, app_
     page.set_default_timeout(60_000)
     wait_loaded(page, app_url)
     page.wait_for_function(IDLE)
-    for title in ("Per-device mean absorbed power", "Per-device q-factor", "Farm absorbed power vs frequency",
-                  "Site lifetime weights"):
+    for title in ("Per-device power", "Farm power per ω bin"):
         width, rows = page.evaluate(DRAWN, [title])
         assert width >= 250 and rows >= 5, (title, width, rows)
     assert page.evaluate(DRAWN, ["NAWC24: P(Tp, Hs)"]) is None  # the comparison tab not built yet

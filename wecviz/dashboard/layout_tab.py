@@ -167,7 +167,7 @@ class LayoutTab(pn.viewable.Viewer):
         self.table.on_edit(self._on_table_edit)
         # plain Bokeh figures (layout_plots): a drop replaces their sources' data, not the figures
         self.plots = LayoutPlots(self._plot_data(), self._weights_data())
-        self.power_bars, self.q_bars, self.spectrum, self.weights = (
+        self.per_device, self.spectrum = (
             pn.pane.Bokeh(fig, sizing_mode="stretch_width", height=PLOT_HEIGHT) for fig in self.plots.figures)
         self._weights_for = self._weights_key()
         self.verify = pn.widgets.Button(label="Verify with MS", color="primary", on_click=self._on_verify,
@@ -343,6 +343,5 @@ class LayoutTab(pn.viewable.Viewer):
             pn.Row(left, right, sizing_mode="stretch_width"),
             html('<div class="wv-section">Wave field (one regular wave, exact MS)</div>'),
             self.wavefield,
-            pn.Row(self.power_bars, self.q_bars, sizing_mode="stretch_width"),
-            pn.Row(self.spectrum, self.weights, sizing_mode="stretch_width"),
+            pn.Row(self.per_device, self.spectrum, sizing_mode="stretch_width"),
             sizing_mode="stretch_width")
