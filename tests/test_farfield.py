@@ -122,7 +122,13 @@ def test_chunked_pair_terms_equal_one_chunk(terms):
     assert small.chunk_rows(OMEGA.size, budget_bytes=small.chunk_bytes) == 1
     parts = small.pair(R, D, L, psi, OMEGA)
     for name in ("a_self", "a_cross", "b_self", "b_cross", "f_self"):
-        np.testing.assert_allclose(getattr(parts, name), getattr(whole, name), rtol=1e-6, atol=0)
+        # float32 networks: a GEMM sums its 64-wide layers in an order that depends on the shape and the CPU
+        # (one column per chunk against 42), so the curves agree to round-off of their own size, not per value
+        # (a value near a zero crossing has no relative precision): 4e-6 of each curve's largest magnitude,
+        # 60 float32 ulps; a chunk mixed up with another pair's would be off by O(1).
+        got, want = np.asarray(getattr(parts, name)), np.asarray(getattr(whole, name))
+        scale = np.abs(want).max(axis=-1, keepdims=True)
+        assert np.all(np.abs(got - want) <= 4e-6 * scale), (name, float((np.abs(got - want) / scale).max()))
 
 
 def test_chunk_sizes_follow_the_budget(terms):

@@ -16,14 +16,16 @@ DATA = Path(__file__).parent / "data"
 DESIGN = DATA / "design_near_symmetrical.json"
 RECORDED = [
     ("evaluate_before_ms-mbe_NAWC24.json", ["--site", "NAWC24", "--method", "ms-mbe", "--n-omega", "40"], 1e-12),
-    ("evaluate_before_sm-mbe_NAWC24.json", ["--site", "NAWC24", "--method", "sm-mbe", "--n-omega", "40"], 2e-6),
+    ("evaluate_before_sm-mbe_NAWC24.json", ["--site", "NAWC24", "--method", "sm-mbe", "--n-omega", "40"], 1e-5),
     ("evaluate_before_ms-mbe_regular.json", ["--regular", "0.8", "--method", "ms-mbe"], 1e-12),
 ]
 """(before file, options, relative tolerance). Issue 11's refactor matched all three to 1e-12. The sm-mbe
 numbers then moved by up to ~1e-7 relative when issue 14 folded the committee mean into the networks'
-last layer (float32 networks: another summation order, float32 epsilon 6e-8); 2e-6 relative (and 1e-6
-absolute, for the committee spread, a small difference of large numbers) is float32 round-off of the
-surrogate terms carried through the solve, four orders of magnitude below the surrogates' own error."""
+last layer (float32 networks: another summation order, float32 epsilon 6e-8). The file was recorded on an
+Intel Xeon; on an AMD EPYC the same code differs from it by up to 2.3e-6 relative (its BLAS picks other
+float32 kernels, so other summation orders). 1e-5 relative (and 1e-6 absolute, for the committee spread, a
+small difference of large numbers) is float32 round-off of the surrogate terms carried through the solve,
+on any CPU, and still two orders of magnitude below the surrogates' own error (p99 1 %)."""
 
 
 ADDED_KEYS = frozenset({"max_significant_relative_heave_over_draft", "device_max_significant_relative_heave_m",
