@@ -167,6 +167,16 @@ def test_a_new_session_on_a_farm_checked_before_opens_with_its_exact_numbers(mon
     backend.clear_exact_results()
 
 
+def test_a_server_warm_up_waits_for_the_opening_farms_exact_check():
+    """``panel serve --warm``'s page waits for the check (then kept by the server) so that the first visitors'
+    pages do not share the CPU with it; a check that takes too long is left running."""
+    slow = evaluator_factory(delay_s=lambda method: 0.3 if method == "ms" else 0.0)
+    m = FarmModel(jobs=SessionJobs(), evaluator_factory=slow, method="ms-mbe", auto_exact=True, evaluation="sync")
+    assert m.exact_status == "running" and not m.wait_for_exact(0.01)
+    assert m.wait_for_exact(10.0) and m.exact_status.startswith("done")
+    m.jobs.shutdown()
+
+
 def test_background_evaluation_for_slow_methods(factory):
     """ms-mbe / ms evaluate in the session worker; the page keeps the last good metrics meanwhile."""
     m = new_model(factory, evaluation="auto")  # ms-mbe -> background

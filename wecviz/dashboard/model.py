@@ -436,6 +436,15 @@ class FarmModel(param.Parameterized):
         self.param.update(exact_status="running", exact_elapsed_s=0, exact_done=0, exact_total=0)
         self._submit("exact", backend.EXACT_METHOD, design, progress=self._exact_progress_reporter())
 
+    def wait_for_exact(self, timeout_s: float, poll_s: float = 0.05) -> bool:
+        """Apply background results until the exact check is no longer running or ``timeout_s`` (s) have passed
+        (outside a served page: a server's warm-up); returns whether the exact metrics are known."""
+        deadline = time.monotonic() + timeout_s
+        while self.exact_status == "running" and time.monotonic() < deadline:
+            time.sleep(poll_s)
+            self.pump()
+        return self.exact is not None
+
     def _exact_progress_reporter(self) -> Callable[[int, int], None]:
         """A progress callback for a new exact check (any thread): it leaves (check, done, total) where the
         pump finds it; the checks it supersedes have other numbers, so their late reports are ignored."""

@@ -34,6 +34,9 @@ from wecviz.dashboard.validation_tab import validation_view
 ASSETS = backend.REPO_ROOT / "assets"
 TITLE = "wecviz · WEC farm designer"
 PUMP_PERIOD_MS = 200
+WARM_EXACT_TIMEOUT_S = 180.0
+"""How long the server's warm-up page waits for the opening farm's exact check (s): the worker's start and
+one MS evaluation of the default 5-WEC farm (about 4 s on this 2-core machine)."""
 
 if logging.getLogger("wecviz.dashboard").level == logging.NOTSET:  # GA queue/slot timings in the server log
     logging.getLogger("wecviz.dashboard").setLevel(logging.INFO)
@@ -123,6 +126,11 @@ class DashboardSession:
 
         The pump is a *background* periodic callback: it does not count as busy, so the header's
         busy indicator spins only while a user action is processed, not five times a second.
+
+        The page ``panel serve --warm`` builds while the server starts (a session without a server
+        context) waits for the opening farm's exact check, which the server then keeps
+        (:func:`backend.known_exact`): the first visitors' pages open with it, and the worker is not
+        computing it beside their page loads.
         """
         if pn.state.curdoc is not None and pn.state.curdoc.session_context is not None:
             self._pcb = PeriodicCallback(callback=self.pump, period=PUMP_PERIOD_MS, background=True)
@@ -134,6 +142,8 @@ class DashboardSession:
             self.open_query(pn.state.session_args)
             self.model.param.watch(self._to_url, ["design", "site", "scenario", "method"])
             self._to_url()  # a link copied before any change opens this farm too
+            if pn.state.curdoc.session_context.server_context is None:  # `panel serve --warm`'s page
+                self.model.wait_for_exact(WARM_EXACT_TIMEOUT_S)
 
     def open_query(self, args: dict[str, Any]) -> None:
         """Apply a shared link's site, scenario, method and design (:mod:`wecviz.dashboard.export`)."""
