@@ -325,6 +325,14 @@ def clear_exact_results() -> None:
     _exact_results.clear()
 
 
+def _recall(key: tuple) -> Any | None:
+    """The result kept under ``key`` (now the most recently used), or None."""
+    if key not in _exact_results:
+        return None
+    _exact_results.move_to_end(key)
+    return _exact_results[key]
+
+
 def _remember(key: tuple, result: Any) -> Any:
     """Keep ``result`` under ``key`` among this process's last :data:`EXACT_RESULTS_CACHED` results."""
     _exact_results[key] = result
@@ -340,11 +348,7 @@ def known_exact(site_id: str, scenario: str, design: Any) -> Any | None:
     session that opens on a farm checked before (every session opens on the same default farm) shows the
     exact numbers at once, with no job in the worker and no update after the page has arrived.
     """
-    key = (site_id, scenario, EXACT_METHOD, design)
-    if key in _exact_results:
-        _exact_results.move_to_end(key)
-        return _exact_results[key]
-    return None
+    return _recall((site_id, scenario, EXACT_METHOD, design))
 
 
 def remember_exact(site_id: str, scenario: str, design: Any, result: Any) -> None:
@@ -356,9 +360,9 @@ def _evaluate_in_worker(site_id: str, scenario: str, method: str, design: Any, j
     """The evaluation (in the shared worker), from the last ``EXACT_RESULTS_CACHED`` results when it was
     already made; progress goes to the pool's queue tagged with ``job``."""
     key = (site_id, scenario, method, design)
-    if key in _exact_results:
-        _exact_results.move_to_end(key)
-        return _exact_results[key]
+    known = _recall(key)
+    if known is not None:
+        return known
     progress = None
     if job is not None and _worker_progress is not None:
         def progress(done: int, total: int) -> None:

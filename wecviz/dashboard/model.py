@@ -500,7 +500,8 @@ class FarmModel(param.Parameterized):
                 self.exact_status = f"failed: {res.error}"
             elif getattr(self, "_exact_for", (None,))[0] is self.design:
                 if self._shared_results():
-                    backend.remember_exact(self.site, self.scenario, self.design, res.value)
+                    design, site, scenario = self._exact_for  # what the check was made for
+                    backend.remember_exact(site, scenario, design, res.value)
                 self.param.update(exact=res.value, exact_status=f"done in {res.elapsed_s:.1f} s")
         return others
 
