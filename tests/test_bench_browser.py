@@ -66,13 +66,16 @@ def test_against_must_be_a_checkout_with_app_py(tmp_path):
 
 
 def test_side_by_side_table_gives_median_range_and_target_per_checkout():
-    samples = {lab: {k: [] for k in browser.TARGETS_S} for lab in ("base", "new")}
+    samples = {lab: {k: [] for k in browser.LABELS} for lab in ("base", "new")}
     samples["base"]["drag"] = [1.0, 3.0, 2.0]
     samples["new"]["drag"] = [0.2]
+    samples["new"]["warm_wall"] = [2.5]
     table = browser.side_by_side(samples)
     drag_row = next(line for line in table.splitlines() if line.startswith("| drag"))
     assert drag_row == ("| drag (mouse-up) -> p_v card | <= 0.25 s | 2.00 s (1.00-3.00, n = 3) "
                         "| 0.20 s (0.20-0.20, n = 1) |")
+    harness_row = next(line for line in table.splitlines() if line.startswith("| warm page load, harness"))
+    assert harness_row == "| warm page load, harness clock | - | - | 2.50 s (2.50-2.50, n = 1) |"  # no target
     assert table.count("\n") == 1 + len(browser.LABELS)
 
 

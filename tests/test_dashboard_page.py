@@ -1,6 +1,11 @@
-"""What the dashboard's page loads (issue 13, warm page load): no MathJax bundle, as nothing on it is TeX."""
+"""What the dashboard's page loads (issue 13, warm page load): no MathJax bundle, as nothing on it is TeX, no
+ES-module shim, as nothing on it is an ESM component, and its static files before a reused page's session build."""
 
 from __future__ import annotations
+
+import asyncio
+import time
+from types import SimpleNamespace
 
 import holoviews as hv
 import panel as pn
@@ -9,16 +14,21 @@ import pytest
 from bokeh.document import Document
 from bokeh.resources import Resources
 from fakes import evaluator_factory
+from panel.models.esm import ReactiveESM
 from panel.models.markup import HTML
 
 from wecviz.dashboard import page_resources
 from wecviz.dashboard.session import create_app
 
 
+def page_scripts(models) -> list[str]:
+    """The script URLs of Panel's page bundle for ``models`` (as roots: Panel and Bokeh look at the roots only)."""
+    return [str(url) for url in panel_resources.bundle_resources(list(models), Resources(mode="server")).js_files]
+
+
 def loads_mathjax(models) -> bool:
-    """Whether Panel's page bundle for ``models`` (as roots: Panel and Bokeh look at the roots only) has MathJax."""
-    bundle = panel_resources.bundle_resources(list(models), Resources(mode="server"))
-    return any("bokeh-mathjax" in str(url) for url in bundle.js_files)
+    """Whether Panel's page bundle for ``models`` has MathJax."""
+    return any("bokeh-mathjax" in url for url in page_scripts(models))
 
 
 @pytest.fixture(autouse=True, scope="module")
@@ -50,6 +60,52 @@ def test_the_page_leaves_out_mathjax_and_no_tab_needs_it(page):
         models = view.get_root(Document()).references()
         assert sum(isinstance(m, HTML) for m in models) >= 1, name
         assert not loads_mathjax(models), name  # neither a pane (ours) nor a Bokeh model (Bokeh's rule) has TeX
+        assert not any(isinstance(m, ReactiveESM) for m in models), name  # the page has no ES-module shim for it
+
+
+def test_the_page_leaves_out_the_es_module_shim(page):
+    doc = Document()
+    page.server_doc(doc)
+    scripts = page_scripts(doc.roots)
+    assert any("panel.min.js" in url for url in scripts) and any("tabulator" in url for url in scripts)
+    assert not any("es-module-shims" in url for url in scripts)
+    resources = page.resolve_resources(cdn=False)
+    css = [str(url) for url in resources["css"].values()]
+    assert any("vanilla.css" in url for url in css)  # the template's own styles, from this server
+    assert not [url for kind in ("css", "js", "js_modules") for url in map(str, resources[kind].values())
+                if "//" in url]  # no web font or script from another host: the page works offline
+
+
+def session_context(path: str | None):
+    """A stand-in for Bokeh's session context of a session created from a request to ``path`` (None: no request)."""
+    return SimpleNamespace(request=None if path is None else SimpleNamespace(path=path))
+
+
+@pytest.mark.parametrize("reuse, path, held", [
+    ("warm", "/app", True),  # Panel answered the page and builds the visitor's session: static files first
+    ("warm", "/app/ws", False),  # made when the websocket connects: needed at once
+    ("warm", None, False),
+    (False, "/app", False),  # the page request itself waits for this build
+])
+def test_a_reused_pages_session_build_waits_for_its_static_files(monkeypatch, reuse, path, held):
+    monkeypatch.setattr(pn.config, "reuse_sessions", reuse)
+    monkeypatch.setattr(page_resources, "STATIC_HEADSTART_S", 0.2)
+    t0 = time.perf_counter()
+    asyncio.run(page_resources.StaticFilesFirst().on_session_created(session_context(path)))
+    assert (time.perf_counter() - t0 >= 0.2) is held
+
+
+def test_the_application_gets_the_static_files_first_handler_once():
+    from bokeh.application import Application
+
+    application = Application()
+    server_context = SimpleNamespace(application_context=SimpleNamespace(application=application))
+    doc = SimpleNamespace(session_context=SimpleNamespace(server_context=server_context))
+    assert page_resources.serve_static_files_first(doc) and page_resources.serve_static_files_first(doc)
+    assert sum(isinstance(h, page_resources.StaticFilesFirst) for h in application.handlers) == 1
+    assert application.static_path is None  # the handler serves no files of its own
+    warm_page = SimpleNamespace(session_context=SimpleNamespace(server_context=None))  # `panel serve --warm`
+    assert not page_resources.serve_static_files_first(warm_page) and not page_resources.serve_static_files_first(None)
 
 
 @pytest.mark.parametrize("pane, text, disable_math, needed", [

@@ -1,6 +1,7 @@
 """Geometry of every plot and table on every tab, read through BokehJS, at 1440x900 and 1280x720.
 
-For each visible Bokeh plot: at least 250 px wide; the title fits the canvas; maps (axes in m,
+For each visible Bokeh plot: at least 250 px wide, with a data frame at least 50 px each way (a
+chart laid out at zero size draws every category at one spot); the title fits the canvas; maps (axes in m,
 "x (m)" / "y (m)") true scale, equal metres per pixel on both axes within 2 %, and every WEC
 (the scatter points of a map) inside the view. For each table: no header or cell cut
 (``scrollWidth <= clientWidth``).
@@ -19,6 +20,7 @@ pytestmark = [pytest.mark.ui, pytest.mark.timeout(480)]
 
 LOAD_TIMEOUT_MS = 90_000
 MIN_PLOT_PX = 250
+MIN_FRAME_PX = 50
 SCALE_TOLERANCE = 0.02
 
 PLOTS_JS = """
@@ -73,6 +75,8 @@ def problems_on_page(page: Page, where: str) -> list[str]:
         name = f"{where}: plot {p['title']!r}"
         if p["width"] < MIN_PLOT_PX:
             found.append(f"{name} is {p['width']:.0f} px wide (< {MIN_PLOT_PX})")
+        if min(p["frame_w"], p["frame_h"]) < MIN_FRAME_PX:
+            found.append(f"{name}: its data frame is {p['frame_w']:.0f} x {p['frame_h']:.0f} px (< {MIN_FRAME_PX})")
         if p["title_px"] > p["width"]:
             found.append(f"{name}: title {p['title_px']:.0f} px in a {p['width']:.0f} px plot")
         if p["xl"].endswith("(m)") and p["yl"].endswith("(m)"):

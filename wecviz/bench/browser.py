@@ -6,7 +6,9 @@ the server) and a second one (warm load), and in the second drags a WEC, clicks 
 sliders and changes the site. Every action is timed inside the page: from the input event
 (pointer-up of the drag, pointer-down on the slider track, the select's change) to the p_v
 card's number changing, which a MutationObserver on the card's shadow root timestamps (a 50 ms
-poll of the text backs it up). No fixed waits: the next action starts once BokehJS is idle. ``against`` measures another checkout (a folder with ``app.py``,
+poll of the text backs it up); a page load runs from the page's navigation start to the first
+animation frame at which it is ready (:data:`READY_CLOCK`), and is also given on the harness's clock.
+No fixed waits: the next action starts once BokehJS is idle. ``against`` measures another checkout (a folder with ``app.py``,
 e.g. ``git worktree add /tmp/wecviz-base 9223116``) in the same run, alternating repetitions,
 so before and after see the same machine state. ``wecs`` (more than the default 5) opens the page with
 a grid of that many WECs through the link's ``design`` query (:mod:`wecviz.dashboard.export`) and
@@ -42,7 +44,14 @@ SCREENSHOTS = REPO / "docs" / "screenshots"
 TARGETS_S = {"drag": 0.25, "B": 0.5, "K": 0.5, "site": 0.5, "warm": 2.0, "cold": 6.0}
 """Issue 13's targets (s) on this 2-core machine, one user, otherwise idle."""
 LABELS = {"drag": "drag (mouse-up) -> p_v card", "B": "B slider -> p_v card", "K": "K slider -> p_v card",
-          "site": "site change -> p_v card", "warm": "warm page load", "cold": "cold page load (first session)"}
+          "site": "site change -> p_v card", "warm": "warm page load", "cold": "cold page load (first session)",
+          "warm_wall": "warm page load, harness clock", "cold_wall": "cold page load, harness clock"}
+"""The table's rows: the targets' actions, then the page loads as the harness sees them (no target).
+
+A page load is timed in the page, from its navigation start to the first animation frame at which
+it is ready (:data:`READY_CLOCK`), like the actions. The harness clock runs from Playwright's
+``goto`` to its waits for the same state returning: it adds the page's creation, Playwright's
+round trips and its polling interval (0.1-0.3 s here), which no user waits for."""
 DRAG_SPOTS = ((110.0, -95.0), (80.0, -60.0))
 """Where WEC 4 of the default 5-WEC layout is dragged, alternately (m): both feasible."""
 DEFAULT_WECS = 5
@@ -52,6 +61,23 @@ SLIDER_FRACTIONS = {"B": (0.5, 0.9), "K": (0.35, 0.65)}
 """Where on the B and K slider tracks the clicks land, alternately (fraction of the width)."""
 
 P_V_CARD = '.wv-card[data-key="p_v"] .wv-fast'
+
+READY_CLOCK = """(() => {
+  const deep = (root, sel) => { const hit = root.querySelector(sel); if (hit) return hit;
+    for (const el of root.querySelectorAll('*')) if (el.shadowRoot) { const h = deep(el.shadowRoot, sel); if (h) return h; }
+    return null; };
+  const ready = () => {
+    if (!(window.Bokeh && Bokeh.documents.length > 0 && Bokeh.documents.every(d => d.is_idle))) return false;
+    if (!(%s)()) return false;
+    const card = deep(document, '%s');
+    return card != null && card.getBoundingClientRect().width > 0;
+  };
+  const frame = () => { if (ready()) window.__wvb_ready_ms = performance.now(); else requestAnimationFrame(frame); };
+  requestAnimationFrame(frame);
+})();"""
+"""Init script of every measured page: ``window.__wvb_ready_ms``, the time (ms from the page's navigation
+start, on the page's clock) of the first animation frame at which BokehJS is idle, the map drawn and the
+p_v card shown (what :func:`open_page` waits for). Formatted with the map probe and the card's selector."""
 
 WATCH = """([sel, kind]) => {
   const deep = (root) => { const hit = root.querySelector(sel); if (hit) return hit;
@@ -122,10 +148,13 @@ def launch(playwright):
 
 
 def open_page(browser, url: str, timeout_s: float = 180.0):
-    """A new 1440x900 page at ``url``, ready (p_v card filled, map drawn, BokehJS idle): (context, page, s)."""
+    """A new 1440x900 page at ``url``, ready (p_v card filled, map drawn, BokehJS idle).
+
+    Returns (context, page, s in the page, s on the harness clock): see :data:`LABELS`."""
     lt = loadtest()
 
     context = browser.new_context(viewport=VIEWPORT)
+    context.add_init_script(READY_CLOCK % (lt.HAS_MAP, P_V_CARD))
     page = context.new_page()
     page.set_default_timeout(timeout_s * 1e3)
     t0 = time.perf_counter()
@@ -133,7 +162,9 @@ def open_page(browser, url: str, timeout_s: float = 180.0):
     page.locator(P_V_CARD).first.wait_for()
     page.wait_for_function(lt.HAS_MAP)
     page.wait_for_function(lt.IDLE)
-    return context, page, time.perf_counter() - t0
+    wall = time.perf_counter() - t0
+    in_page = page.wait_for_function("() => window.__wvb_ready_ms").json_value() / 1e3
+    return context, page, in_page, wall
 
 
 def card_latency_s(page, kind: str, act, timeout_s: float = 60.0) -> float:
@@ -265,13 +296,14 @@ RETRIES = 1
 
 
 def one_repetition(browser, checkout: Path, drags: int, clicks: int,
-                   wecs: int = DEFAULT_WECS) -> tuple[float, float, dict[str, list[float]]]:
-    """A fresh server in ``checkout``: cold load, warm load, then the timed actions in the warm page."""
+                   wecs: int = DEFAULT_WECS) -> dict[str, list[float]]:
+    """A fresh server in ``checkout``: cold load, warm load, then the timed actions in the warm page
+    (samples per :data:`LABELS` key)."""
     with loadtest().PanelServer(checkout) as server:
         url = page_url(server.url, wecs)
-        context, _, cold = open_page(browser, url)
+        context, _, cold, cold_wall = open_page(browser, url)
         context.close()
-        context, page, warm = open_page(browser, url)
+        context, page, warm, warm_wall = open_page(browser, url)
         try:
             if wecs != DEFAULT_WECS:
                 zoom_to_farm(page)
@@ -283,7 +315,7 @@ def one_repetition(browser, checkout: Path, drags: int, clicks: int,
             raise
         finally:
             context.close()
-    return cold, warm, acts
+    return acts | {"cold": [cold], "warm": [warm], "cold_wall": [cold_wall], "warm_wall": [warm_wall]}
 
 
 def measure(checkouts: dict[str, Path], repeats: int = 3, drags: int = 3,
@@ -293,7 +325,7 @@ def measure(checkouts: dict[str, Path], repeats: int = 3, drags: int = 3,
     Repetitions alternate between the checkouts."""
     from playwright.sync_api import sync_playwright
 
-    samples = {label: {k: [] for k in TARGETS_S} for label in checkouts}
+    samples = {label: {k: [] for k in LABELS} for label in checkouts}
     failed = dict.fromkeys(checkouts, 0)
     with sync_playwright() as p:
         browser = launch(p)
@@ -302,7 +334,7 @@ def measure(checkouts: dict[str, Path], repeats: int = 3, drags: int = 3,
                 for label, path in checkouts.items():
                     for attempt in range(1, RETRIES + 2):
                         try:
-                            cold, warm, acts = one_repetition(browser, path, drags, clicks, wecs)
+                            acts = one_repetition(browser, path, drags, clicks, wecs)
                             break
                         except Exception as exc:  # e.g. the server killed from outside: repeat, then give up
                             print(f"browser bench: {label} repetition {rep + 1} failed (try {attempt}): "
@@ -310,13 +342,11 @@ def measure(checkouts: dict[str, Path], repeats: int = 3, drags: int = 3,
                             failed[label] += 1
                             if attempt > RETRIES:
                                 raise
-                    samples[label]["cold"].append(cold)
-                    samples[label]["warm"].append(warm)
                     for k, v in acts.items():
                         samples[label][k].extend(v)
-                    print(f"browser bench: {label} repetition {rep + 1}/{repeats}: cold {cold:.2f} s, warm "
-                          f"{warm:.2f} s, " + ", ".join(f"{k} {statistics.median(v) * 1e3:.0f} ms"
-                                                      for k, v in acts.items()), file=sys.stderr, flush=True)
+                    print(f"browser bench: {label} repetition {rep + 1}/{repeats}: " + ", ".join(
+                        f"{k} {statistics.median(v) * 1e3:.0f} ms" for k, v in acts.items()), file=sys.stderr,
+                        flush=True)
         finally:
             browser.close()
     return samples, failed
@@ -335,9 +365,10 @@ def side_by_side(samples: dict[str, dict], wecs: int = DEFAULT_WECS) -> str:
     for key, label in LABELS.items():
         cells = []
         for lab in labels:
-            v = samples[lab][key]
+            v = samples[lab].get(key, [])
             cells.append(f"{statistics.median(v):.2f} s ({min(v):.2f}-{max(v):.2f}, n = {len(v)})" if v else "-")
-        out.append(f"| {label} | <= {targets_s(wecs)[key]:g} s | " + " | ".join(cells) + " |")
+        target = targets_s(wecs).get(key)
+        out.append(f"| {label} | {'-' if target is None else f'<= {target:g} s'} | " + " | ".join(cells) + " |")
     return "\n".join(out)
 
 
@@ -367,9 +398,9 @@ def bench_browser(quick: bool = False, against: str | None = None, wecs: int = D
     rows = []
     for lab, by_key in samples.items():
         for key, v in by_key.items():
+            target = f"target <= {targets[key]:g} s" if key in targets else "no target (see the page-load clock)"
             rows.append({"name": f"{LABELS[key]} ({lab})", "value": statistics.median(v), "unit": "s",
-                         "note": f"median of {len(v)}, min {min(v):.3f}, max {max(v):.3f}; "
-                                 f"target <= {targets[key]:g} s"})
+                         "note": f"median of {len(v)}, min {min(v):.3f}, max {max(v):.3f}; {target}"})
     against_note = f" `against` = {Path(against).resolve()}." if against else ""
     farm = ("default 5-WEC layout" if wecs == DEFAULT_WECS else
             f"a {wecs}-WEC grid opened through the link's design query")
@@ -380,8 +411,9 @@ def bench_browser(quick: bool = False, against: str | None = None, wecs: int = D
             f"{dragged}, "
             f"{clicks} clicks on each of the B and K slider tracks, {clicks} site changes (NAEC8 and back). Each "
             f"latency runs from the input event to the p_v card's number changing, both timed in the page (a "
-            f"MutationObserver on the card); page loads run from navigation to the cards filled, the map drawn "
-            f"and BokehJS idle. 1-min load average {load0:.2f} at the start, {os.getloadavg()[0]:.2f} at the end; "
+            f"MutationObserver on the card); page loads run from the page's navigation start to the first animation "
+            f"frame with the p_v card shown, the map drawn and BokehJS idle, on the page's clock (the harness clock "
+            f"rows: from Playwright's goto to its waits for that state returning). 1-min load average {load0:.2f} at the start, {os.getloadavg()[0]:.2f} at the end; "
             f"repetitions repeated after a failure: {failed}.{against_note}\n\n"
             + side_by_side(samples, wecs))
     return {"rows": rows, "text": text}
@@ -399,7 +431,7 @@ def screenshots(out_dir: Path = SCREENSHOTS, checkout: Path = REPO) -> list[Path
     with lt.PanelServer(checkout) as server, sync_playwright() as p:
         browser = launch(p)
         try:
-            context, page, _ = open_page(browser, server.url)
+            context, page, *_ = open_page(browser, server.url)
             for tab, ready in TABS.items():
                 page.locator(".bk-tab", has_text=tab).first.click()
                 try:

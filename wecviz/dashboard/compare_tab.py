@@ -60,10 +60,10 @@ HEAT_PX = 260
 """Height (px) of a site's small probability map (with its colour bar, %)."""
 BARS_PX = 250
 """Height (px) of the current-design bar charts (their pane is 40 px taller, for the axis label)."""
+BAR_CHARTS = {"p_v (kW/m³)": ("p_v at each site (kW/m³)", "#1565c0"), "AEP (MWh/yr)": ("AEP at each site (MWh/yr)", "#00897b")}
+"""The current-design bar charts: column of the metrics table -> (title after "Current design: ", colour)."""
 THUMB_PX = 220
 """Frame size (px, square) of one layout thumbnail."""
-THUMB_CELL_PX = THUMB_PX + 80
-"""Height (px) of one thumbnail with its title and axes."""
 TITLE_CHARS = 26
 """Longest file name shown in a thumbnail title (the table shows it in full)."""
 
@@ -285,7 +285,9 @@ class CompareTab(pn.viewable.Viewer):
         self.optima = pn.widgets.Tabulator(optimum_table(ga, "I", model.scenario), show_index=False, disabled=True,
                                            height=200, sizing_mode="stretch_width", layout="fit_data_table",
                                            css_classes=["wv-optima"])
-        self.bars = pn.pane.HoloViews(sizing_mode="stretch_width", height=BARS_PX + 40)
+        # one pane per chart: a HoloViews Layout of two responsive charts (a Bokeh GridBox) laid their frames
+        # out at zero size, every category drawn at one spot
+        self.bars = {col: pn.pane.HoloViews(sizing_mode="stretch_width", height=BARS_PX + 40) for col in BAR_CHARTS}
         self.grid = pn.GridBox(ncols=2, sizing_mode="stretch_width", css_classes=["wv-site-grid"])
         self.results: dict[str, Any] = {}
         self.checked: dict[str, tuple[str, float]] = {}  # loaded file -> (method, p_v) by this session
@@ -315,13 +317,9 @@ class CompareTab(pn.viewable.Viewer):
         self.results, self._evaluated = results, self._submitted
         df = metrics_table(results)
         self.current.value = df  # asked for from this tab, so normally shown (the GA's optima are deferred)
-        self.defer.set(self.bars, (
-            hv.Bars(df, "Site", "p_v (kW/m³)").opts(title="Current design: p_v at each site (kW/m³)",
-                                                    color="#1565c0", responsive=True, height=BARS_PX, tools=["hover"])
-            + hv.Bars(df, "Site", "AEP (MWh/yr)").opts(title="Current design: AEP at each site (MWh/yr)",
-                                                       color="#00897b", responsive=True, height=BARS_PX,
-                                                       tools=["hover"])
-        ).opts(shared_axes=False), TAB)
+        for col, (title, color) in BAR_CHARTS.items():
+            self.defer.set(self.bars[col], hv.Bars(df, "Site", col).opts(
+                title=f"Current design: {title}", color=color, responsive=True, height=BARS_PX, tools=["hover"]), TAB)
         self.defer.set(self.msg, f'<div class="wv-ok">Current design evaluated at 4 sites in {elapsed_s:.2f} s.</div>', TAB)
         self._update_cells(names=True, thumbs=True)
 
@@ -435,7 +433,8 @@ class CompareTab(pn.viewable.Viewer):
         for s in backend.SITES:
             self._names[s] = html(self._name_html(s), css_classes=["wv-site-name"])
             self._heats[s] = pn.pane.HoloViews(self._heat(s), height=HEAT_PX + 10, sizing_mode="stretch_width", linked_axes=False)
-            self._thumbs[s] = pn.pane.HoloViews(height=THUMB_CELL_PX, sizing_mode="fixed", linked_axes=False)
+            # no pane height: the figure's own (fixed frame, plus title and axes in the page's font) keeps it true scale
+            self._thumbs[s] = pn.pane.HoloViews(sizing_mode="fixed", linked_axes=False)
             self._thumbs[s].object = self._thumb(s)
             cells.append(pn.Column(self._names[s], self._heats[s], self._thumbs[s], sizing_mode="stretch_width",
                                    css_classes=["wv-site-cell"]))
@@ -466,7 +465,6 @@ class CompareTab(pn.viewable.Viewer):
         session_title = f"This session, Study {self.study.value}" if r is not None else "Current design"
         maps = [] if design is None else [shared_thumbnail(design, f"{session_title} (m)")]
         maps += [shared_thumbnail(o.design, f"{short_name(o.source)}, {o.method} (m)") for o in loaded]
-        self._thumbs[s].height = THUMB_CELL_PX * max(len(maps), 1)
         if not maps:
             return hv.Text(0, 0, "no valid design yet")
         return maps[0] if len(maps) == 1 else hv.Layout(maps).cols(1)
@@ -491,4 +489,4 @@ class CompareTab(pn.viewable.Viewer):
             html('<div class="wv-section">Optimised design per site (this session and loaded files; a file\'s '
                  "p<sub>v</sub> is re-evaluated with this session's method, its own number shown as claimed)</div>"),
             self.optima, pn.Row(self.files, self.load_msg, sizing_mode="stretch_width"),
-            self.bars, self.grid, sizing_mode="stretch_width")
+            pn.Row(*self.bars.values(), sizing_mode="stretch_width"), self.grid, sizing_mode="stretch_width")

@@ -42,13 +42,14 @@ if logging.getLogger("wecviz.dashboard").level == logging.NOTSET:  # GA queue/sl
     logging.getLogger("wecviz.dashboard").setLevel(logging.INFO)
 
 
-class Fast(pn.theme.Fast):
-    """Panel's Fast design without its Google-hosted web font (the page works offline).
+class Page(pn.template.VanillaTemplate):
+    """Panel's Vanilla template without its Google-hosted web font (the page works offline).
 
-    Named ``Fast`` because Panel resolves a design's relative resources by its class name.
+    Vanilla rather than Fast: the same header, sidebar and main area without Fast's web components
+    (0.89 MB of JavaScript that each new browser parses, about 0.15 s of a warm page load).
     """
 
-    _resources = {k: v for k, v in pn.theme.Fast._resources.items() if k != "font"}
+    _resources = {"css": {}}
 
 
 LAZY_TABS = (("Sites", "site"), ("Optimise", "optimise"), ("Site comparison", "compare"), ("Validation", "validation"))
@@ -177,7 +178,7 @@ class DashboardSession:
         if self._pcb is not None:
             self._pcb.stop()
 
-    def template(self) -> pn.template.FastListTemplate:
+    def template(self) -> Page:
         """The page."""
         tabs = pn.Tabs(
             ("Layout", self.layout),
@@ -188,11 +189,9 @@ class DashboardSession:
         self.defer.attach(tabs)
         css = (ASSETS / "wecviz.css").read_text() if (ASSETS / "wecviz.css").exists() else ""
         logo = ASSETS / "logo.svg"
-        return pn.template.FastListTemplate(
+        return Page(
             title=TITLE, logo=str(logo) if logo.exists() else "", favicon=str(logo) if logo.exists() else None,
-            sidebar=[self.controls], main=[tabs], accent="#0b6e99", header_background="#0b3c5d",
-            sidebar_width=300, raw_css=[css], theme_toggle=False, main_layout=None, design=Fast,
-            font="system-ui, 'Liberation Sans', sans-serif")
+            sidebar=[self.controls], main=[tabs], header_background="#0b3c5d", sidebar_width=300, raw_css=[css])
 
 
 def ensure_dist_url(doc: Document) -> None:
@@ -212,9 +211,10 @@ def ensure_dist_url(doc: Document) -> None:
     doc.template_variables.setdefault("dist_url", dist_url)
 
 
-def create_app(**kwargs: Any) -> pn.template.FastListTemplate:
+def create_app(**kwargs: Any) -> Page:
     """Build the dashboard for the current session (call once per session, e.g. from app.py)."""
     page_resources.load_mathjax_only_for_tex()  # no 1.8 MB MathJax bundle: nothing on the page is TeX
+    page_resources.leave_out_the_esm_shim()  # nor the ES-module shim: nothing on it is an ESM component
     if pn.state.curdoc is not None:
         ensure_dist_url(pn.state.curdoc)
     session = DashboardSession(**kwargs)
@@ -226,9 +226,11 @@ def create_app(**kwargs: Any) -> pn.template.FastListTemplate:
 
 def serve_app(**kwargs: Any) -> None:
     """Build the dashboard (:func:`create_app`, same ``kwargs``) into the current server session's document
-    (``app.py``), with one recomputation of Bokeh's model graph for the whole page instead of one per root."""
+    (``app.py``), with one recomputation of Bokeh's model graph for the whole page instead of one per root;
+    later sessions' builds wait for their pages' static files (:class:`page_resources.StaticFilesFirst`)."""
     page = create_app(**kwargs)
     doc = pn.state.curdoc
+    page_resources.serve_static_files_first(doc)
     with doc.models.freeze() if doc is not None else contextlib.nullcontext():
         page.servable()
 
