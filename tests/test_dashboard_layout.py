@@ -4,13 +4,16 @@ from __future__ import annotations
 
 import json
 import time
+import xml.etree.ElementTree as ET
 from types import SimpleNamespace
 
+import numpy as np
 import param
 import pytest
 from fakes import analytic_evaluator, evaluator_factory
 
 from wecviz.dashboard import export
+from wecviz.dashboard.layout_plots import Frame, per_device_svg, q_range, spectrum_svg, ticks, zero_based_top
 from wecviz.dashboard.layout_tab import cards_html, status_html
 from wecviz.dashboard.plots import fit_aspect, layout_thumbnail
 from wecviz.dashboard.session import DashboardSession
@@ -250,23 +253,63 @@ def test_a_new_layout_is_evaluated_once_and_never_as_a_mix_of_old_and_new_positi
         s.close()
 
 
+def svg_shapes(pane) -> dict[str, list[ET.Element]]:
+    """The marked shapes of a chart pane's SVG (bars, q diamonds, the power curve, the W(ω) area), by class."""
+    root = ET.fromstring(pane.object)
+    out: dict[str, list[ET.Element]] = {}
+    for el in root.iter():
+        for cls in (el.get("class") or "").split():
+            out.setdefault(cls, []).append(el)
+    return out
+
+
+def points(el: ET.Element) -> np.ndarray:
+    """The (x, y) SVG points of a polygon or polyline."""
+    return np.array([[float(v) for v in p.split(",")] for p in el.get("points").split()])
+
+
 def test_layout_plots_follow_the_shown_metrics_and_site(session):
-    """The two plain Bokeh plots: one bar and one q marker per WEC (0-based), the q axis holds every q, ω curves
-    of the metrics, the W(ω) axis holds the site's weights."""
+    """The two SVG charts: one bar and one q diamond per WEC (0-based), bar heights in proportion to the
+    devices' power, every diamond and the curve inside the frame, the ω curve of the metrics, and the W(ω)
+    area the site's weights (redrawn, in the same panes, when the site changes)."""
     m, plots = session.model, session.layout.plots
-    figures = plots.figures
+    panes = plots.panes
     with param.edit_constant(session.controls.farm._widgets["n_wecs"]):
         session.controls.farm._widgets["n_wecs"].value_throttled = 7
     settle(m)
-    assert list(plots.per_device.x_range.factors) == [str(i) for i in range(7)]
-    assert list(plots.devices.data["p"]) == pytest.approx(list(m.metrics.device_power_w / 1e3))
-    q, q_axis = m.metrics.device_q_factor, plots.per_device.extra_y_ranges["q"]
-    assert q_axis.start <= min(q) and q_axis.end >= max(q)
-    assert list(plots.spectrum_source.data["omega"]) == pytest.approx(list(m.metrics.omega))
-    weights = list(plots.weights_source.data["weights"])
-    assert plots.spectrum.extra_y_ranges["weights"].end >= max(weights) > 0
+    shapes = svg_shapes(plots.per_device)
+    bars, diamonds = shapes["wv-bar"], shapes["wv-q"]
+    assert len(bars) == 7 and len(diamonds) == 7
+    heights = np.array([float(b.get("height")) for b in bars])
+    p = m.metrics.device_power_w / 1e3
+    assert heights / heights.max() == pytest.approx(p / p.max(), rel=1e-3)
+    frame = Frame((0.0, 7.0), (0.0, zero_based_top(p)), q_range(np.asarray(m.metrics.device_q_factor)))
+    assert all(frame.inside(x, y) for d in diamonds for x, y in points(d))
+    bottoms = [float(b.get("y")) + float(b.get("height")) for b in bars]
+    assert bottoms == pytest.approx([frame.y0] * 7)
+    spectrum = svg_shapes(plots.spectrum)
+    curve, area = points(spectrum["wv-spec"][0]), points(spectrum["wv-weights"][0])
+    assert len(curve) == len(m.metrics.omega) and np.all(np.diff(curve[:, 0]) > 0)
+    assert len(area) == len(plots._weights["weights"]) + 2  # the weights, closed down to the axis at both ends
+    assert area[:, 1].min() >= frame.y1 - 1e-6 and curve[:, 1].min() >= frame.y1 - 1e-6  # nothing above the frame
     m.site = "NAEC8"
     settle(m)
-    assert list(plots.weights_source.data["weights"]) != weights
-    assert plots.spectrum.extra_y_ranges["weights"].end >= max(plots.weights_source.data["weights"])
-    assert plots.figures == figures  # the same figures, their sources replaced
+    assert not np.array_equal(points(svg_shapes(plots.spectrum)["wv-weights"][0]), area)
+    assert plots.panes == panes  # the same panes, their SVG replaced
+
+
+def test_nice_ticks_cover_the_axis_in_steps_of_1_2_or_5():
+    for lo, hi in ((0.0, 1.0), (0.0, 37.2), (0.31, 2.05), (-1.6, 0.2), (0.0, 0.0153)):
+        t = ticks(lo, hi)
+        step = t[1] - t[0]
+        mantissa = step / 10 ** np.floor(np.log10(step))
+        assert min(abs(mantissa - m) for m in (1, 2, 5, 10)) < 1e-9, (lo, hi, step)
+        assert lo - 1e-12 <= t[0] < lo + step and hi - step < t[-1] <= hi + 1e-12 and 3 <= len(t) <= 11
+    assert zero_based_top(np.array([31.9, np.nan])) == 40.0 and zero_based_top(np.array([np.nan])) == 1.0
+
+
+def test_charts_of_no_design_say_so():
+    empty = {"wec": np.zeros(0, str), "p": np.zeros(0), "q": np.zeros(0), "omega": np.zeros(0), "spec": np.zeros(0)}
+    weights = {"omega": np.linspace(0.3, 2.0, 5), "weights": np.ones(5)}
+    assert "no valid design" in per_device_svg(empty) and "no valid design" in spectrum_svg(empty, weights)
+    ET.fromstring(per_device_svg(empty))  # well-formed SVG

@@ -1,6 +1,6 @@
 """Geometry of every plot and table on every tab, read through BokehJS, at 1440x900 and 1280x720.
 
-For each visible Bokeh plot: at least 250 px wide, with a data frame at least 50 px each way (a
+For each visible Bokeh plot (and SVG chart): at least 250 px wide, with a data frame at least 50 px each way (a
 chart laid out at zero size draws every category at one spot); the title fits the canvas; maps (axes in m,
 "x (m)" / "y (m)") true scale, equal metres per pixel on both axes within 2 %, and every WEC
 (the scatter points of a map) inside the view. For each table: no header or cell cut
@@ -87,6 +87,10 @@ def problems_on_page(page: Page, where: str) -> list[str]:
             outside = [pt for pt in p["points"] if not (p["x0"] <= pt[0] <= p["x1"] and p["y0"] <= pt[1] <= p["y1"])]
             if outside:
                 found.append(f"{name}: WECs outside the view at {outside}")
+    for box in page.locator("svg.wv-chart").evaluate_all(
+            "els => els.map(e => e.getBoundingClientRect()).filter(b => b.width > 0).map(b => [b.width, b.height])"):
+        if box[0] < MIN_PLOT_PX:
+            found.append(f"{where}: an SVG chart is {box[0]:.0f} px wide (< {MIN_PLOT_PX})")
     for sel in (".tabulator-col-title", ".tabulator-cell"):
         cut = page.locator(sel).evaluate_all(CLIPPED_JS)
         if cut:

@@ -245,7 +245,7 @@ DRAWN = """([title]) => { const v = [...Bokeh.index.query(v => v.frame != null &
 
 
 def test_tabs_are_built_when_opened_and_the_layout_plots_are_drawn(browser, app_url: str) -> None:
-    """The Layout tab's two plain Bokeh plots are drawn with data; hidden (dynamic) tabs are rendered
+    """The Layout tab's two SVG charts are drawn with data; hidden (dynamic) tabs are rendered
     when opened, the comparison's four probability maps and the Validation parity plots included;
     the exact check of the opening farm arrives (answered from the worker's cache after the first page)."""
     context = browser.new_context(viewport={"width": 1440, "height": 900})
@@ -253,9 +253,13 @@ def test_tabs_are_built_when_opened_and_the_layout_plots_are_drawn(browser, app_
     page.set_default_timeout(60_000)
     wait_loaded(page, app_url)
     page.wait_for_function(IDLE)
-    for title in ("Per-device power", "Farm power per ω bin"):
-        width, rows = page.evaluate(DRAWN, [title])
-        assert width >= 250 and rows >= 5, (title, width, rows)
+    bars = page.locator("svg.wv-per-device rect.wv-bar")
+    expect(bars).to_have_count(5)  # one bar per WEC of the opening farm
+    assert min(bars.nth(i).bounding_box()["height"] for i in range(5)) > 20
+    for chart, shape in (("wv-per-device", "polygon.wv-q"), ("wv-spectrum", "polyline.wv-spec")):
+        box = page.locator(f"svg.{chart}").bounding_box()
+        assert box["width"] >= 250 and box["height"] >= 200, (chart, box)
+        expect(page.locator(f"svg.{chart} {shape}").first).to_be_attached()
     assert page.evaluate(DRAWN, ["NAWC24: P(Tp, Hs)"]) is None  # the comparison tab not built yet
     expect(page.locator(".wv-card .wv-badge", has_text="exact MS").first).to_be_visible(timeout=180_000)
     show_tab(page, "Site comparison")

@@ -21,7 +21,7 @@ import param
 from wecviz.dashboard import backend, export
 from wecviz.dashboard.jobs import JobResult
 from wecviz.dashboard.layout_map import LayoutMap
-from wecviz.dashboard.layout_plots import PLOT_HEIGHT, LayoutPlots
+from wecviz.dashboard.layout_plots import LayoutPlots
 from wecviz.dashboard.model import CARD_METRICS, FarmModel
 from wecviz.dashboard.style import html
 from wecviz.dashboard.tabs import TabDeferrer
@@ -165,10 +165,10 @@ class LayoutTab(pn.viewable.Viewer):
             self._table_frame(), show_index=False, height=230, sizing_mode="stretch_width",
             editors={"WEC": None}, formatters={}, layout="fit_data_stretch", css_classes=["wv-table"])
         self.table.on_edit(self._on_table_edit)
-        # plain Bokeh figures (layout_plots): a drop replaces their sources' data, not the figures
-        self.plots = LayoutPlots(self._plot_data(), self._weights_data())
-        self.per_device, self.spectrum = (
-            pn.pane.Bokeh(fig, sizing_mode="stretch_width", height=PLOT_HEIGHT) for fig in self.plots.figures)
+        # SVG charts (layout_plots): a drop redraws them as text, no Bokeh figure to build in the browser
+        self.plots = LayoutPlots(self._plot_data(), self._weights_data(),
+                                 place=lambda pane, svg: self.defer.set(pane, svg, TAB))
+        self.per_device, self.spectrum = self.plots.panes
         self._weights_for = self._weights_key()
         self.verify = pn.widgets.Button(label="Verify with MS", color="primary", on_click=self._on_verify,
                                         description="Run the exact multiple-scattering solver for this design",
