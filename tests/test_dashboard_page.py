@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import asyncio
 import time
+from concurrent.futures import ThreadPoolExecutor
 from types import SimpleNamespace
 
 import holoviews as hv
@@ -91,7 +92,8 @@ def test_a_reused_pages_session_build_waits_for_its_static_files(monkeypatch, re
     monkeypatch.setattr(pn.config, "reuse_sessions", reuse)
     monkeypatch.setattr(page_resources, "STATIC_HEADSTART_S", 0.2)
     t0 = time.perf_counter()
-    asyncio.run(page_resources.StaticFilesFirst().on_session_created(session_context(path)))
+    with ThreadPoolExecutor(1) as pool:  # a loop of its own: another test may have left one running here
+        pool.submit(asyncio.run, page_resources.StaticFilesFirst().on_session_created(session_context(path))).result()
     assert (time.perf_counter() - t0 >= 0.2) is held
 
 
