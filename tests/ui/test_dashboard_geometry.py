@@ -4,7 +4,7 @@ For each visible Bokeh plot (and SVG chart): at least 250 px wide, with a data f
 chart laid out at zero size draws every category at one spot); the title fits the canvas; maps (axes in m,
 "x (m)" / "y (m)") true scale, equal metres per pixel on both axes within 2 %, and every WEC
 (the scatter points of a map) inside the view. For each table: no header or cell cut
-(``scrollWidth <= clientWidth``).
+(``scrollWidth <= clientWidth``). No widget's label runs past its widget.
 """
 
 from __future__ import annotations
@@ -62,6 +62,12 @@ els => els.filter(e => e.textContent.trim() && e.getBoundingClientRect().width >
           .map(e => e.textContent.trim())
 """
 
+OVERFLOWING_LABELS_JS = """
+els => els.filter(e => e.textContent.trim() && e.getBoundingClientRect().width > 0 && e.closest('.bk-input-group'))
+          .filter(e => e.getBoundingClientRect().right > e.closest('.bk-input-group').getBoundingClientRect().right + 1)
+          .map(e => e.textContent.trim())
+"""
+
 
 def show_tab(page: Page, name: str) -> None:
     page.locator(".bk-tab", has_text=name).first.click()
@@ -91,6 +97,9 @@ def problems_on_page(page: Page, where: str) -> list[str]:
             "els => els.map(e => e.getBoundingClientRect()).filter(b => b.width > 0).map(b => [b.width, b.height])"):
         if box[0] < MIN_PLOT_PX:
             found.append(f"{where}: an SVG chart is {box[0]:.0f} px wide (< {MIN_PLOT_PX})")
+    wide = page.locator("label").evaluate_all(OVERFLOWING_LABELS_JS)
+    if wide:
+        found.append(f"{where}: widget labels wider than their widget: {wide[:6]}")
     for sel in (".tabulator-col-title", ".tabulator-cell"):
         cut = page.locator(sel).evaluate_all(CLIPPED_JS)
         if cut:

@@ -35,12 +35,19 @@ REFINE_MAXITER = 50
 """SLSQP iterations of a refinement (about 4 s for Study I, 5 WECs, sm-mbe, on the idle 2-core machine)."""
 RUN_SETTINGS = ("study", "site", "scenario", "method", *MOTION_LIMITS)
 """GASession settings that define the problem a run solved (recorded when the run starts)."""
-NUMBER_SETTINGS = {"pop_size": ("Population", pn.widgets.IntInput), "n_gen": ("Generations", pn.widgets.IntInput),
-                   "seed": ("Seed", pn.widgets.IntInput),
-                   "heave_limit": ("Heave limit, max Hs-amplitude / D", pn.widgets.FloatInput),
-                   "relative_heave_limit": ("Relative-heave limit, max Hs relative heave / D", pn.widgets.FloatInput),
-                   "stroke_limit_m": ("PTO stroke limit, max Hs stroke (m)", pn.widgets.FloatInput)}
-"""GASession numbers typed in the tab: label and widget (bounds from the GASession parameter)."""
+NUMBER_SETTINGS = {
+    "pop_size": ("Population", pn.widgets.IntInput, None),
+    "n_gen": ("Generations", pn.widgets.IntInput, None),
+    "seed": ("Seed", pn.widgets.IntInput, None),
+    "heave_limit": ("Heave limit (-)", pn.widgets.FloatInput,
+                    "Largest significant heave amplitude over the draft D allowed for any device"),
+    "relative_heave_limit": ("Relative-heave limit (-)", pn.widgets.FloatInput,
+                             "Largest significant heave relative to the incident wave, over the draft D, allowed for "
+                             "any device"),
+    "stroke_limit_m": ("Stroke limit (m)", pn.widgets.FloatInput,
+                       "Largest significant PTO stroke allowed for any device (m)")}
+"""GASession numbers typed in the tab: label, widget and tooltip (bounds, and "blank = off" for a limit that
+may be left out, from the GASession parameter). Labels stay short enough for the settings column."""
 BEST_TITLE = "Best layout so far (true scale, m)"
 BEST_FRAME_PX = 300
 """Frame size (px, square) of the best-layout map."""
@@ -112,11 +119,12 @@ class OptimiseTab(pn.viewable.Viewer):
                            "options": {backend.METHODS[k]: k for k in backend.available_methods()}},
             })
         self.numbers: dict[str, pn.widgets.Widget] = {}
-        for name, (label, widget) in NUMBER_SETTINGS.items():
+        for name, (label, widget, tip) in NUMBER_SETTINGS.items():
             lo, hi = ga.param[name].bounds
-            blank = ", blank = off" if ga.param[name].allow_None else ""
-            self.numbers[name] = w = widget(label=f"{label} ({lo:g}–{hi:g}{blank})", value=getattr(ga, name),
-                                            sizing_mode="stretch_width")
+            blank = "; leave blank for none" if ga.param[name].allow_None else ""
+            extra = {"description": f"{tip} ({lo:g}–{hi:g}){blank}"} if tip else {}
+            self.numbers[name] = w = widget(label=f"{label}, {lo:g}–{hi:g}", value=getattr(ga, name),
+                                            sizing_mode="stretch_width", **extra)
             w.param.watch(lambda e, name=name: self._on_number(name, e.new), "value")
         self.settings_msg = html("", css_classes=["wv-settings-msg"], sizing_mode="stretch_width")
         self.uses = html(self._uses_html(), css_classes=["wv-ga-uses"], sizing_mode="stretch_width")
