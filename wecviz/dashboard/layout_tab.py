@@ -144,6 +144,14 @@ def trust_html(model: FarmModel) -> str:
             f"Fast path ({model.n_wecs} WECs{spacing}): {html_text.escape(verdict.message)}</div>")
 
 
+def next_tick(callback: Any) -> None:
+    """Run ``callback`` after the current message has gone out (at once outside a server session)."""
+    if pn.state.curdoc is not None and pn.state.curdoc.session_context is not None:
+        pn.state.execute(callback, schedule=True)
+    else:
+        callback()
+
+
 class LayoutTab(pn.viewable.Viewer):
     """The layout map, cards, table, plots and save/load for one session's FarmModel."""
 
@@ -234,7 +242,8 @@ class LayoutTab(pn.viewable.Viewer):
         self.model.verify_exact()
 
     def _refresh(self, *events: Any) -> None:
-        """Cards and status now; the map's changed columns now (small); table and plots on the next tick."""
+        """Cards and status now; the map's changed columns now (small); the table on the next tick, the
+        charts on the one after (the browser shows the table before it re-renders the charts' SVG)."""
         names = {e.name for e in events}
         m = self.model
         with pn.io.hold():
@@ -254,15 +263,15 @@ class LayoutTab(pn.viewable.Viewer):
         if self._rest_pending:
             return
         self._rest_pending = True
-        if pn.state.curdoc is not None and pn.state.curdoc.session_context is not None:
-            pn.state.execute(self._refresh_rest, schedule=True)
-        else:
-            self._refresh_rest()
+        next_tick(self._refresh_rest)
 
     def _refresh_rest(self) -> None:
         self._rest_pending = False
+        self.table.value = self._table_frame()
+        next_tick(self._refresh_charts)
+
+    def _refresh_charts(self) -> None:
         with pn.io.hold():
-            self.table.value = self._table_frame()
             if self.model.metrics is not None:
                 self.plots.show(self._plot_data())
             key = self._weights_key()
