@@ -268,6 +268,11 @@ def points(el: ET.Element) -> np.ndarray:
     return np.array([[float(v) for v in p.split(",")] for p in el.get("points").split()])
 
 
+def inside(frame: Frame, px: float, py: float) -> bool:
+    """Whether SVG point (px, py) is in the chart's data frame (edges included)."""
+    return frame.x0 - 1e-6 <= px <= frame.x1 + 1e-6 and frame.y1 - 1e-6 <= py <= frame.y0 + 1e-6
+
+
 def test_layout_plots_follow_the_shown_metrics_and_site(session):
     """The two SVG charts: one bar and one q diamond per WEC (0-based), bar heights in proportion to the
     devices' power, every diamond and the curve inside the frame, the ω curve of the metrics, and the W(ω)
@@ -284,7 +289,7 @@ def test_layout_plots_follow_the_shown_metrics_and_site(session):
     p = m.metrics.device_power_w / 1e3
     assert heights / heights.max() == pytest.approx(p / p.max(), rel=1e-3)
     frame = Frame((0.0, 7.0), (0.0, zero_based_top(p)), q_range(np.asarray(m.metrics.device_q_factor)))
-    assert all(frame.inside(x, y) for d in diamonds for x, y in points(d))
+    assert all(inside(frame, x, y) for d in diamonds for x, y in points(d))
     bottoms = [float(b.get("y")) + float(b.get("height")) for b in bars]
     assert bottoms == pytest.approx([frame.y0] * 7)
     spectrum = svg_shapes(plots.spectrum)

@@ -90,10 +90,6 @@ class Frame:
         a, b = self.left if side == "left" else self.right
         return self.y0 - (v - a) / (b - a) * (self.y0 - self.y1)
 
-    def inside(self, px: float, py: float) -> bool:
-        """Whether SVG point (px, py) is in the frame (edges included)."""
-        return self.x0 - 1e-6 <= px <= self.x1 + 1e-6 and self.y1 - 1e-6 <= py <= self.y0 + 1e-6
-
 
 def _text(x: float, y: float, text: str, anchor: str = "middle", size: int = 11, color: str = AXIS_COLOR,
           rotate: float | None = None, weight: str = "normal") -> str:
@@ -210,19 +206,15 @@ def spectrum_svg(data: dict[str, np.ndarray], weights: dict[str, np.ndarray]) ->
     return _svg(SPECTRUM_TITLE, body, "wv-spectrum")
 
 
-def _set_object(pane: Any, obj: str) -> None:
-    pane.object = obj
-
-
 class LayoutPlots:
     """The two chart panes; :meth:`show` and :meth:`show_weights` redraw them.
 
-    ``place(pane, svg)`` puts a new SVG into a pane: the Layout tab passes its ``TabDeferrer``, which
-    holds an update back while the tab is hidden (a pane of a hidden dynamic tab must not re-render).
+    ``place(pane, svg)`` puts a new SVG into a pane: the Layout tab's goes through its ``TabDeferrer``,
+    which holds an update back while the tab is hidden (a pane of a hidden dynamic tab must not re-render).
     """
 
     def __init__(self, data: dict[str, np.ndarray], weights: dict[str, np.ndarray],
-                 place: Callable[[Any, str], None] = _set_object) -> None:
+                 place: Callable[[Any, str], None]) -> None:
         pane: Callable[[str], Any] = lambda css: html_pane(sizing_mode="stretch_width", height=PLOT_HEIGHT,
                                                           css_classes=[css])
         self.per_device, self.spectrum = pane("wv-per-device-pane"), pane("wv-spectrum-pane")
